@@ -1,0 +1,199 @@
+"""The pure builder: a Scene in; an OpenMM System, Topology and positions out.
+
+No Context is created here.  Every energy term sits in its own force group
+(``GROUPS``), and every global parameter carries a namespace (``shell_``,
+``wca_``, ``core_``, ``wall_``, ``clamp_``) so that it can be read or changed
+in a live Context with ``context.setParameter``.  A scene without a core,
+walls, excluded volume or plasticity gets no force (and no expression branch)
+for it.
+
+Energies (reduced units, theta in radians):
+
+- stretching, per nearest-neighbour bond:  ``E = ks (r - r0)^2 / 2``
+- bending, per triple along a lattice line, ``d = theta - theta0``:
+  ``E = kb d^2 / 2``; with ``plasticity = "softening"`` the stiffness halves
+  beyond the yield angle ``d_y`` while the torque stays continuous:
+  ``E = kb (d^2/2 - max(0, |d| - d_y)^2 / 4)``, which equals
+  ``kb d_y^2/2 + kb d_y (|d| - d_y) + (kb/2) (|d| - d_y)^2 / 2`` beyond yield.
+- excluded volume (WCA) between non-bonded beads, ``s6 = (sigma/r)^6``:
+  ``E = eps (4 s6 (s6 - 1) + 1)`` for ``r < 2^(1/6) sigma``.
+- core: the same WCA form on ``d = sqrt(x^2 + y^2) - R_in``.
+- end walls: the same WCA form on ``d = z - z_fixed`` and ``d = z_moving - z``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import openmm
+from openmm import app
+
+from .lattice import ShellLattice, angles_of, distances_of
+from .scene import WCA_RANGE, Scene
+
+__all__ = ["GROUPS", "BuiltSystem", "build_system", "lattice_of", "bending_expression", "wca_expression"]
+
+#: Force group of each energy term.
+GROUPS = {"stretch": 0, "bend": 1, "wca": 2, "core": 3, "wall_fixed": 4, "wall_moving": 5, "clamp": 6}
+
+_RANGE = repr(WCA_RANGE)
+
+
+def wca_expression(distance: str, eps: str, sigma: str) -> str:
+    """WCA energy on ``distance``, zero beyond 2^(1/6) sigma (the step keeps walls exact at their range)."""
+    return (f"step({_RANGE}*{sigma} - wca_d) * {eps} * (4*wca_s6*(wca_s6 - 1) + 1);"
+            f" wca_s6 = ({sigma}/wca_d)^6; wca_d = {distance}")
+
+
+def bending_expression(plasticity: str) -> str:
+    """CustomAngleForce energy for the plasticity model ("none" or "softening")."""
+    if plasticity == "none":
+        return "0.5*shell_kb*(theta - theta0)^2"
+    if plasticity == "softening":
+        return "shell_kb*(0.5*bend_d^2 - 0.25*max(0, abs(bend_d) - shell_yield)^2); bend_d = theta - theta0"
+    raise ValueError(f"unknown plasticity {plasticity!r}")
+
+
+def lattice_of(scene: Scene) -> ShellLattice:
+    s = scene.shell
+    return ShellLattice(n_per_ring=s.n_per_ring, n_rings=s.n_rings, R0=s.R0, a0=s.a0)
+
+
+@dataclass
+class BuiltSystem:
+    """What the builder returns.
+
+    Attributes
+    ----------
+    system : openmm.System
+    topology : openmm.app.Topology  (one residue per ring, bonds included)
+    positions : ndarray, shape=(n_beads, 3), sigma (= nm)
+    lattice : ShellLattice
+    scene : Scene
+    groups : dict  name -> force group, only for the terms this scene has
+    wall_z0 : (float, float) or None  initial z of the fixed and the moving wall
+    rest_lengths : ndarray, shape=(n_bonds,)
+    rest_angles : ndarray, shape=(n_angles,), radians
+    """
+    system: openmm.System
+    topology: app.Topology
+    positions: np.ndarray
+    lattice: ShellLattice
+    scene: Scene
+    groups: dict = field(default_factory=dict)
+    wall_z0: tuple | None = None
+    rest_lengths: np.ndarray | None = None
+    rest_angles: np.ndarray | None = None
+
+    @property
+    def wall_offset(self) -> float:
+        """Wall separation minus L: the two walls' ranges."""
+        return 2 * self.scene.walls.range
+
+    def wall_length(self, wall_moving_z: float) -> float:
+        """L for a moving-wall position: the wall separation minus its initial offset."""
+        return wall_moving_z - self.wall_z0[0] - self.wall_offset
+
+
+def _topology(lattice: ShellLattice) -> app.Topology:
+    top = app.Topology()
+    chain = top.addChain("A")
+    atoms = []
+    for j in range(lattice.n_rings):
+        res = top.addResidue("SHL", chain, id=str(j + 1))
+        # Written as carbon so that viewers draw the beads; the System's masses are the scene's.
+        atoms.extend(top.addAtom("C", app.element.carbon, res) for _ in range(lattice.n_per_ring))
+    for a, b in lattice.bonds:
+        top.addBond(atoms[a], atoms[b])
+    return top
+
+
+def build_system(scene: Scene) -> BuiltSystem:
+    """Build the System of ``scene``: see the module docstring for the energies."""
+    s = scene.shell
+    lattice = lattice_of(scene)
+    pos = lattice.positions()
+    system = openmm.System()
+    for _ in range(lattice.n_beads):
+        system.addParticle(scene.dynamics.mass)
+    groups = {}
+
+    # Stretching
+    bonds = lattice.bonds
+    r0 = distances_of(pos, bonds)
+    stretch = openmm.CustomBondForce("0.5*shell_ks*(r - r0)^2")
+    stretch.addGlobalParameter("shell_ks", s.ks)
+    stretch.addPerBondParameter("r0")
+    for (a, b), r in zip(bonds.tolist(), r0.tolist()):
+        stretch.addBond(a, b, [r])
+    _add(system, stretch, "stretch", groups)
+
+    # Bending
+    triples = lattice.angles
+    theta0 = angles_of(pos, triples) if s.rest_angles == "geometric" else lattice.study_rest_angles()
+    bend = openmm.CustomAngleForce(bending_expression(s.plasticity))
+    bend.addGlobalParameter("shell_kb", s.bending_stiffness)
+    if s.plasticity == "softening":
+        bend.addGlobalParameter("shell_yield", np.deg2rad(s.yield_angle))
+    bend.addPerAngleParameter("theta0")
+    for (a, b, c), t0 in zip(triples.tolist(), theta0.tolist()):
+        bend.addAngle(a, b, c, [t0])
+    _add(system, bend, "bend", groups)
+
+    # Excluded volume between non-bonded beads
+    if s.excluded_volume:
+        wca = openmm.CustomNonbondedForce(
+            f"wca_eps*(4*wca_s6*(wca_s6 - 1) + 1); wca_s6 = ({s.wca_sigma!r}/r)^6")
+        wca.addGlobalParameter("wca_eps", s.wca_epsilon)
+        wca.setNonbondedMethod(openmm.CustomNonbondedForce.CutoffNonPeriodic)
+        wca.setCutoffDistance(WCA_RANGE * s.wca_sigma)
+        for _ in range(lattice.n_beads):
+            wca.addParticle([])
+        wca.createExclusionsFromBonds(bonds.tolist(), 1)
+        _add(system, wca, "wca", groups)
+
+    # Rigid core
+    if scene.core is not None:
+        c = scene.core
+        core = openmm.CustomExternalForce(wca_expression("sqrt(x*x + y*y) - core_radius", "core_eps", "core_sigma"))
+        for name, value in (("core_radius", c.R_in), ("core_eps", c.epsilon), ("core_sigma", c.sigma)):
+            core.addGlobalParameter(name, value)
+        _add_all_particles(core, lattice.n_beads)
+        _add(system, core, "core", groups)
+
+    # End walls
+    wall_z0 = None
+    if scene.walls is not None:
+        w = scene.walls
+        wall_z0 = (-w.range, lattice.length + w.range)
+        for name, distance, z0 in (("wall_fixed", "z - wall_fixed_z", wall_z0[0]),
+                                   ("wall_moving", "wall_moving_z - z", wall_z0[1])):
+            wall = openmm.CustomExternalForce(wca_expression(distance, "wall_eps", "wall_sigma"))
+            wall.addGlobalParameter(f"{name}_z", z0)
+            wall.addGlobalParameter("wall_eps", w.epsilon)
+            wall.addGlobalParameter("wall_sigma", w.sigma)
+            _add_all_particles(wall, lattice.n_beads)
+            _add(system, wall, name, groups)
+        if w.ends == "clamped":
+            clamp = openmm.CustomExternalForce("0.5*clamp_k*((x - x0)^2 + (y - y0)^2)")
+            clamp.addGlobalParameter("clamp_k", w.clamp_k)
+            clamp.addPerParticleParameter("x0")
+            clamp.addPerParticleParameter("y0")
+            for i in np.concatenate(lattice.end_rings).tolist():
+                clamp.addParticle(i, [pos[i, 0], pos[i, 1]])
+            _add(system, clamp, "clamp", groups)
+
+    return BuiltSystem(system=system, topology=_topology(lattice), positions=pos, lattice=lattice,
+                       scene=scene, groups=groups, wall_z0=wall_z0, rest_lengths=r0, rest_angles=theta0)
+
+
+def _add(system: openmm.System, force: openmm.Force, name: str, groups: dict) -> None:
+    force.setForceGroup(GROUPS[name])
+    force.setName(name)
+    system.addForce(force)
+    groups[name] = GROUPS[name]
+
+
+def _add_all_particles(force: openmm.CustomExternalForce, n: int) -> None:
+    for i in range(n):
+        force.addParticle(i, [])

@@ -1,0 +1,80 @@
+"""The command line: ``omm-coreshell run SCENE --out DIR`` and friends.
+
+Each subcommand is ``parse_args()``, ``main(args)``; ``entry_point()`` is what
+``[project.scripts]`` registers.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["parse_args", "main", "entry_point"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="omm-coreshell",
+        description="Simulate a thin cylindrical shell compressed over a rigid core, in OpenMM. "
+                    "All quantities are in reduced Lennard-Jones units (sigma, epsilon, m, tau).")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="run a scene into a run folder",
+                       description="Build the shell of SCENE and compress it (Langevin dynamics), writing "
+                                   "report.csv, trajectory.dcd, topology.pdb, system.xml, scene.toml, "
+                                   "checkpoint.chk and status.json into --out.")
+    r.add_argument("scene", nargs="?", help="scene file (TOML); optional with --resume, which then uses "
+                                            "the run folder's own scene.toml")
+    r.add_argument("--out", required=True, help="run folder to write (created if absent)")
+    r.add_argument("--steps", type=int, help="total number of steps of the run (default: until walls.target)")
+    r.add_argument("--platform", help="OpenMM platform by name: Reference, CPU, CUDA or OpenCL "
+                                      "(default: the scene's run.platform)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its last checkpoint; rows and frames written after "
+                        "the checkpoint are dropped and written again")
+    r.add_argument("--overwrite", action="store_true", help="replace a run that --out already holds")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    return _parser().parse_args(argv)
+
+
+def _run(args) -> int:
+    from .reporters import SimulationBlowup
+    from .run import Run, RunFolderError
+    from .scene import SceneError, load_scene
+    try:
+        scene = load_scene(args.scene) if args.scene else None
+        if scene is None and not args.resume:
+            print("omm-coreshell run: a SCENE is required unless --resume is given", file=sys.stderr)
+            return 2
+        out = Run(scene, args.out, resume=args.resume, overwrite=args.overwrite, steps=args.steps,
+                  platform=args.platform, progress=not args.quiet).run()
+    except (SceneError, RunFolderError) as exc:
+        print(f"omm-coreshell run: {exc}", file=sys.stderr)
+        return 2
+    except SimulationBlowup as exc:
+        print(f"omm-coreshell run: {exc}\nThe last good checkpoint is kept in {args.out}.", file=sys.stderr)
+        return 3
+    except RuntimeError as exc:  # e.g. a platform that is not there
+        print(f"omm-coreshell run: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\nomm-coreshell run: interrupted; continue with: omm-coreshell run --out {args.out} --resume",
+              file=sys.stderr)
+        return 130
+    print(f"finished: {out}")
+    return 0
+
+
+def main(args: argparse.Namespace) -> int:
+    return {"run": _run}[args.command](args)
+
+
+def entry_point() -> None:
+    sys.exit(main(parse_args()))
+
+
+if __name__ == "__main__":
+    entry_point()

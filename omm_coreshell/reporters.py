@@ -1,0 +1,243 @@
+"""Reporters in OpenMM's protocol (``describeNextReport`` / ``report``).
+
+- :class:`ReportCSV` writes ``report.csv``: one row per report, its columns
+  driven by the single list :data:`COLUMNS` of (name, unit, getter).
+- :class:`Checkpointer` writes an OpenMM checkpoint atomically (temp file,
+  then rename), so a run killed at any moment keeps its last good one.
+- :class:`ProgressBar` shows steps, L/L0 and the time left.
+
+Each works with ``openmm.app.Simulation`` as well as with the package's runner,
+has ``close()`` and is a context manager.  DCD trajectories use OpenMM's own
+``DCDReporter``.
+
+Energy components are read once per report, one ``getState`` per force group
+(each evaluates that group only), never every step.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import openmm
+
+from .build import BuiltSystem
+
+__all__ = ["Sample", "sample", "COLUMNS", "ReportCSV", "Checkpointer", "ProgressBar", "SimulationBlowup",
+           "check_health", "ENERGY_TERMS"]
+
+#: report.csv energy column -> force group name(s) it sums.
+ENERGY_TERMS = {
+    "E_stretch": ("stretch",), "E_bend": ("bend",), "E_wca": ("wca",), "E_core": ("core",),
+    "E_wall": ("wall_fixed", "wall_moving"), "E_clamp": ("clamp",),
+}
+
+
+class SimulationBlowup(RuntimeError):
+    """The integration produced NaN or an energy explosion."""
+
+    def __init__(self, step: int, time: float, term: str, cause: str):
+        self.step, self.time, self.term, self.cause = step, time, term, cause
+        super().__init__(f"the simulation blew up at step {step} (t = {time:.6g} tau) in {term}: {cause}")
+
+
+@dataclass
+class Sample:
+    """What one report reads from a Context.
+
+    energies: force group name -> energy (epsilon); wall_fz: group name -> sum of
+    the z forces that group puts on the beads (epsilon/sigma); positions:
+    shape=(n_beads, 3) sigma."""
+    step: int
+    time: float
+    energies: dict
+    wall_fz: dict
+    kinetic: float
+    positions: np.ndarray
+
+
+def sample(context: openmm.Context, built: BuiltSystem, state: openmm.State, step: int) -> Sample:
+    """Read every energy component (one getState per group) and the walls' forces."""
+    energies, wall_fz = {}, {}
+    for name, group in built.groups.items():
+        want_forces = name.startswith("wall_")
+        st = context.getState(getEnergy=True, getForces=want_forces, groups={group})
+        energies[name] = st.getPotentialEnergy()._value
+        if want_forces:
+            wall_fz[name] = float(st.getForces(asNumpy=True)._value[:, 2].sum())
+    return Sample(step=step, time=state.getTime()._value, energies=energies, wall_fz=wall_fz,
+                  kinetic=state.getKineticEnergy()._value, positions=state.getPositions(asNumpy=True)._value)
+
+
+def _wall_L(s: Sample, b: BuiltSystem) -> float:
+    if b.scene.walls is None:
+        return math.nan
+    return b.scene.shell.length + b.scene.walls.v * s.time
+
+
+def _shell_length(s: Sample, b: BuiltSystem) -> float:
+    lo, hi = b.lattice.end_rings
+    return float(s.positions[hi, 2].mean() - s.positions[lo, 2].mean())
+
+
+def _energy(*groups):
+    return lambda s, b: sum(s.energies.get(g, 0.0) for g in groups)
+
+
+def _potential(s: Sample, b: BuiltSystem) -> float:
+    return sum(s.energies.values())
+
+
+#: The columns of report.csv: (name, unit, getter(sample, built)).  Reduced units.
+COLUMNS = [
+    ("step", "", lambda s, b: s.step),
+    ("time", "tau", lambda s, b: s.time),
+    ("L", "sigma", _wall_L),
+    ("L_over_L0", "", lambda s, b: _wall_L(s, b) / b.scene.shell.length),
+    ("L_shell", "sigma", _shell_length),
+    *[(name, "epsilon", _energy(*groups)) for name, groups in ENERGY_TERMS.items()],
+    ("E_potential", "epsilon", _potential),
+    ("E_kinetic", "epsilon", lambda s, b: s.kinetic),
+    ("E_total", "epsilon", lambda s, b: _potential(s, b) + s.kinetic),
+    ("F_wall", "epsilon/sigma", lambda s, b: -s.wall_fz.get("wall_moving", 0.0)),
+    ("F_wall_fixed", "epsilon/sigma", lambda s, b: s.wall_fz.get("wall_fixed", 0.0)),
+    ("temperature", "epsilon/kB", lambda s, b: 2.0 * s.kinetic / (3 * b.lattice.n_beads)),
+]
+COLUMN_NAMES = [c[0] for c in COLUMNS]
+
+
+def check_health(s: Sample, built: BuiltSystem) -> None:
+    """Raise SimulationBlowup if an energy is not finite or the kinetic temperature exploded."""
+    d = built.scene.dynamics
+    for name, e in s.energies.items():
+        if not math.isfinite(e):
+            raise SimulationBlowup(s.step, s.time, name, _cause(name, built))
+    temperature = 2.0 * s.kinetic / (3 * built.lattice.n_beads)
+    limit = max(100.0 * d.temperature, 10.0)
+    if not math.isfinite(temperature) or temperature > limit or not np.isfinite(s.positions).all():
+        worst = max(s.energies, key=lambda g: abs(s.energies[g]))
+        raise SimulationBlowup(s.step, s.time, worst,
+                               f"kinetic temperature {temperature:.3g} exceeds {limit:.3g}; " + _cause(worst, built))
+
+
+def _cause(term: str, built: BuiltSystem) -> str:
+    s, d = built.scene.shell, built.scene.dynamics
+    if term in ("stretch", "bend"):
+        period = 2 * math.pi / math.sqrt(12 * s.ks / d.mass)
+        return (f"the time step dt = {d.dt:g} tau is likely too large for ks = {s.ks:g}, kb = "
+                f"{s.bending_stiffness:g}: the fastest lattice vibration has a period of about {period:.3g} tau; "
+                "reduce dynamics.dt")
+    return ("overlap: beads were pushed into each other, the core or a wall (compression too fast, "
+            "or dt too large for the contact stiffness); reduce walls.v or dynamics.dt")
+
+
+class _Reporter:
+    def __init__(self, interval: int):
+        self.interval = int(interval)
+
+    def _steps(self, simulation) -> int:
+        return self.interval - simulation.currentStep % self.interval
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class ReportCSV(_Reporter):
+    """report.csv: a header line, then one row of :data:`COLUMNS` per report.
+
+    With ``append`` an existing file is continued (no new header).  Each row
+    is flushed, and checked with :func:`check_health` before it is written."""
+
+    def __init__(self, path: str | Path, built: BuiltSystem, interval: int, append: bool = False):
+        super().__init__(interval)
+        self.built = built
+        self.path = Path(path)
+        new = not (append and self.path.exists() and self.path.stat().st_size > 0)
+        self._fh = open(self.path, "w" if new else "a")
+        if new:
+            self._fh.write(",".join(COLUMN_NAMES) + "\n")
+            self._fh.flush()
+        self.last: dict | None = None
+
+    def describeNextReport(self, simulation):
+        return {"steps": self._steps(simulation), "periodic": False, "include": ["positions", "energy"]}
+
+    def report(self, simulation, state):
+        s = sample(simulation.context, self.built, state, simulation.currentStep)
+        check_health(s, self.built)
+        row = {name: get(s, self.built) for name, _, get in COLUMNS}
+        self._fh.write(",".join(_fmt(row[name]) for name in COLUMN_NAMES) + "\n")
+        self._fh.flush()
+        self.last = row
+
+    def close(self):
+        if not self._fh.closed:
+            self._fh.close()
+
+
+def _fmt(value) -> str:
+    return str(value) if isinstance(value, (int, np.integer)) else repr(float(value))
+
+
+class Checkpointer(_Reporter):
+    """Writes ``context.createCheckpoint()`` to ``path`` every ``interval`` steps,
+    atomically: a run killed mid-write keeps the previous checkpoint whole.
+
+    The checkpoint holds positions, velocities, time, step count, every context
+    parameter (the wall position included) and the thermostat's random state,
+    so a resumed run continues exactly on the same platform."""
+
+    def __init__(self, path: str | Path, interval: int):
+        super().__init__(interval)
+        self.path = Path(path)
+
+    def describeNextReport(self, simulation):
+        return {"steps": self._steps(simulation), "periodic": False, "include": []}
+
+    def report(self, simulation, state):
+        self.save(simulation.context)
+
+    def save(self, context: openmm.Context) -> None:
+        data = context.createCheckpoint()
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.path)
+
+
+class ProgressBar(_Reporter):
+    """A tqdm progress bar over steps, showing L/L0 (when the walls move)."""
+
+    def __init__(self, built: BuiltSystem, total_steps: int, interval: int, start_step: int = 0,
+                 enabled: bool = True):
+        super().__init__(interval)
+        from tqdm.auto import tqdm
+        self.built = built
+        self._bar = tqdm(total=total_steps, initial=start_step, unit="step", disable=not enabled,
+                         dynamic_ncols=True, smoothing=0.1)
+        self._last = start_step
+
+    def describeNextReport(self, simulation):
+        return {"steps": self._steps(simulation), "periodic": False, "include": []}
+
+    def report(self, simulation, state):
+        step = simulation.currentStep
+        w = self.built.scene.walls
+        if w is not None:
+            L = self.built.scene.shell.length + w.v * state.getTime()._value
+            self._bar.set_postfix_str(f"L/L0={L / self.built.scene.shell.length:.4f}", refresh=False)
+        self._bar.update(step - self._last)
+        self._last = step
+
+    def close(self):
+        self._bar.close()

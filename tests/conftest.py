@@ -1,0 +1,35 @@
+"""Shared fixtures: the platforms to test on, and the --runslow switch."""
+import openmm
+import pytest
+
+
+def _platforms():
+    names = [openmm.Platform.getPlatform(i).getName() for i in range(openmm.Platform.getNumPlatforms())]
+    out = [("Reference", None), ("CPU", None)]
+    for gpu in ("CUDA", "OpenCL"):
+        if gpu in names:
+            out += [(gpu, p) for p in ("single", "mixed", "double")]
+    return out
+
+
+PLATFORMS = _platforms()
+PLATFORM_IDS = [name if p is None else f"{name}-{p}" for name, p in PLATFORMS]
+
+
+def pytest_addoption(parser):
+    parser.addoption("--runslow", action="store_true", default=False, help="also run tests marked slow")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--runslow"):
+        return
+    skip = pytest.mark.skip(reason="slow: run with --runslow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+@pytest.fixture(params=PLATFORMS, ids=PLATFORM_IDS)
+def platform(request):
+    """(name, precision) of every platform present: Reference and CPU always."""
+    return request.param
