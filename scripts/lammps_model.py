@@ -1,0 +1,244 @@
+"""The shell model of omm_coreshell written for LAMMPS, and a driver for the ``lammps`` Python package.
+
+The same energies as ``omm_coreshell.build`` (reduced LJ units, ``units lj``):
+
+- stretching: ``bond_style harmonic``, one bond type per distinct rest length,
+  ``E = K (r - r0)^2`` with ``K = ks/2``.
+- bending: ``angle_style harmonic`` (``K = kb/2``, theta0 in degrees) without
+  plasticity; with the study's softening ``angle_style table spline N``, one
+  table per distinct rest angle holding
+  ``E = kb (d^2/2 - max(0, |d| - d_y)^2 / 4)``, ``d = theta - theta0``, and its
+  force ``-dE/dtheta`` per degree (LAMMPS's table convention).
+- excluded volume: ``pair_style lj/cut 2^(1/6) sigma`` with ``pair_modify
+  shift yes``: ``E = 4 eps ((s/r)^12 - (s/r)^6) + eps`` for ``r < 2^(1/6) s``,
+  bonded (1-2) pairs excluded, 1-3 and 1-4 pairs kept: ``special_bonds lj 0 1 1``.
+- core: ``fix wall/region`` on a ``region cylinder ... side out`` of radius
+  R_in, style ``lj126`` with cutoff 2^(1/6) sigma: LAMMPS shifts a wall's
+  energy to zero at its cutoff, which is the WCA form on ``d = r - R_in``.
+- end walls: ``fix wall/lj126`` at ``zlo`` (fixed) and ``zhi`` (moving, an
+  equal-style variable ``z0 + v*time``), cutoff 2^(1/6) sigma: the same WCA
+  form on ``z - z_fixed`` and ``z_moving - z``.
+- Langevin: ``fix nve`` + ``fix langevin T T 1/gamma seed``.
+
+``import lammps`` needs ``libmpi.so.12``; Debian's libmpich12 ships it as
+``libmpich.so.12``.  :func:`lammps_env` makes a symlink in a cache folder and
+returns an environment whose ``LD_LIBRARY_PATH`` holds it; since the loader
+reads that variable only at start-up, LAMMPS always runs in a child process
+(:func:`run_lammps`, which runs this file with ``--worker``).  LAMMPS is an
+optional extra, never a dependency of the package.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+WCA_RANGE = 2.0 ** (1.0 / 6.0)
+MPICH = Path("/usr/lib/x86_64-linux-gnu/libmpich.so.12")
+CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "omm_coreshell" / "mpi"
+
+#: Energy terms reported by the worker, named as omm_coreshell.build.GROUPS.
+TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving")
+
+
+def lammps_env(base: dict | None = None) -> dict:
+    """An environment in which ``import lammps`` finds libmpi.so.12 (a symlink to libmpich.so.12
+    in ``~/.cache/omm_coreshell/mpi``).  The symlink is made only if the library is there."""
+    env = dict(os.environ if base is None else base)
+    if MPICH.exists():
+        CACHE.mkdir(parents=True, exist_ok=True)
+        link = CACHE / "libmpi.so.12"
+        if not link.exists():
+            try:
+                link.symlink_to(MPICH)
+            except FileExistsError:
+                pass
+        env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (str(CACHE), env.get("LD_LIBRARY_PATH", "")) if p)
+    return env
+
+
+@lru_cache(maxsize=1)
+def lammps_available() -> str | None:
+    """None if LAMMPS can be started in a child process here, else the reason it cannot."""
+    code = "import lammps; l = lammps.lammps(cmdargs=['-log', 'none', '-screen', 'none']); print(l.version()); l.close()"
+    try:
+        p = subprocess.run([sys.executable, "-c", code], env=lammps_env(), capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"cannot start python for lammps: {exc}"
+    if p.returncode != 0:
+        return "cannot import lammps: " + (p.stderr.strip().splitlines() or ["?"])[-1]
+    return None
+
+
+# --------------------------------------------------------------------------- writing the model
+
+def _types(values: np.ndarray, decimals: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct values, 1-based type of each value), distinct up to ``decimals``."""
+    uniq, inverse = np.unique(np.round(values, decimals), return_inverse=True)
+    return uniq, inverse + 1
+
+
+def bend_table(theta0: float, kb: float, yield_rad: float, n: int) -> str:
+    """One angle_style table section body: ``n`` rows ``i theta_deg E F``, F = -dE/dtheta per degree."""
+    theta = np.linspace(0.0, 180.0, n)
+    d = np.deg2rad(theta) - theta0
+    beyond = np.maximum(0.0, np.abs(d) - yield_rad)
+    e = kb * (0.5 * d ** 2 - 0.25 * beyond ** 2)
+    de = kb * (d - 0.5 * beyond * np.sign(d))      # dE/dtheta per radian
+    f = -de * np.pi / 180.0
+    rows = "\n".join(f"{i + 1} {t:.10f} {ei:.15e} {fi:.15e}" for i, (t, ei, fi) in enumerate(zip(theta, e, f)))
+    return f"N {n} EQ {np.rad2deg(theta0):.12f}\n\n{rows}\n"
+
+
+def write_model(built, folder: str | Path, positions: np.ndarray | None = None,
+                wall_z: tuple[float, float] | None = None, table_points: int = 18001) -> dict:
+    """Write the LAMMPS data file, angle tables and the model's input lines into ``folder``.
+
+    built : omm_coreshell BuiltSystem; positions : shape=(n_beads, 3) sigma (default the built ones);
+    wall_z : (z_fixed, z_moving) at time 0 (default built.wall_z0).  Returns a job dict for
+    :func:`run_lammps` (paths and the scene's dynamics)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    scene, lat = built.scene, built.lattice
+    sh, dyn = scene.shell, scene.dynamics
+    x = np.asarray(built.positions if positions is None else positions, dtype=float)
+    n = len(x)
+    r_types, bond_type = _types(built.rest_lengths)
+    t_types, angle_type = _types(built.rest_angles)
+    span = np.ptp(x, axis=0).max() + 4 * sh.R0 + 10.0
+    lo, hi = x.min(axis=0) - span / 2, x.max(axis=0) + span / 2
+    if wall_z is None and built.wall_z0 is not None:
+        wall_z = built.wall_z0
+    if wall_z is not None:
+        wall_z = (float(wall_z[0]), float(wall_z[1]))
+    if wall_z is not None:
+        lo[2] = min(lo[2], wall_z[0] - 1.0)
+        hi[2] = max(hi[2], wall_z[1] + 1.0)
+    bonds, angles = lat.bonds + 1, lat.angles + 1
+    with open(folder / "shell.data", "w") as fh:
+        fh.write("omm_coreshell shell (reduced LJ units)\n\n")
+        fh.write(f"{n} atoms\n{len(bonds)} bonds\n{len(angles)} angles\n1 atom types\n"
+                 f"{len(r_types)} bond types\n{len(t_types)} angle types\n\n")
+        for k, (a, b) in enumerate(zip(lo, hi)):
+            fh.write(f"{a:.10f} {b:.10f} {'xyz'[k]}lo {'xyz'[k]}hi\n")
+        fh.write(f"\nMasses\n\n1 {dyn.mass!r}\n\nAtoms # angle\n\n")
+        ids = np.arange(1, n + 1)
+        np.savetxt(fh, np.column_stack([ids, np.ones(n), np.ones(n), x]), fmt=["%d", "%d", "%d", "%.15g", "%.15g", "%.15g"])
+        fh.write("\nBonds\n\n")
+        np.savetxt(fh, np.column_stack([np.arange(1, len(bonds) + 1), bond_type, bonds]), fmt="%d")
+        fh.write("\nAngles\n\n")
+        np.savetxt(fh, np.column_stack([np.arange(1, len(angles) + 1), angle_type, angles]), fmt="%d")
+    lines = ["units lj", "dimension 3", "boundary f f f", "atom_style angle", "atom_modify map array sort 0 0",
+             f"read_data {folder / 'shell.data'}", "bond_style harmonic"]
+    lines += [f"bond_coeff {k + 1} {0.5 * sh.ks!r} {float(r)!r}" for k, r in enumerate(r_types)]
+    kb = sh.bending_stiffness
+    if sh.plasticity == "softening":
+        y = math.radians(sh.yield_angle)
+        with open(folder / "bend.table", "w") as fh:
+            for k, t0 in enumerate(t_types):
+                fh.write(f"BEND{k + 1}\n{bend_table(t0, kb, y, table_points)}\n")
+        lines.append(f"angle_style table spline {table_points}")
+        lines += [f"angle_coeff {k + 1} {folder / 'bend.table'} BEND{k + 1}" for k in range(len(t_types))]
+    else:
+        lines.append("angle_style harmonic")
+        lines += [f"angle_coeff {k + 1} {0.5 * kb!r} {math.degrees(float(t))!r}" for k, t in enumerate(t_types)]
+    if sh.excluded_volume:
+        lines += [f"pair_style lj/cut {WCA_RANGE * sh.wca_sigma!r}", "pair_modify shift yes",
+                  f"pair_coeff 1 1 {sh.wca_epsilon!r} {sh.wca_sigma!r}"]
+    else:
+        lines += ["pair_style zero 1.0", "pair_coeff * *"]
+    lines += ["special_bonds lj 0.0 1.0 1.0", "neighbor 0.3 bin", "neigh_modify every 1 delay 0 check yes"]
+    fixes = []
+    if scene.core is not None:
+        c = scene.core
+        lines += [f"region core cylinder z 0 0 {c.R_in!r} INF INF side out units box",
+                  f"fix core all wall/region core lj126 {c.epsilon!r} {c.sigma!r} {c.range!r}", "fix_modify core energy yes"]
+        fixes.append(("core", "core"))
+    if wall_z is not None:
+        w = scene.walls
+        lines += [f"variable zmov equal {wall_z[1]!r}+({w.v!r})*time",
+                  f"fix wlo all wall/lj126 zlo {wall_z[0]!r} {w.epsilon!r} {w.sigma!r} {w.range!r} units box",
+                  f"fix whi all wall/lj126 zhi v_zmov {w.epsilon!r} {w.sigma!r} {w.range!r} units box",
+                  "fix_modify wlo energy yes", "fix_modify whi energy yes"]
+        fixes += [("wall_fixed", "wlo"), ("wall_moving", "whi")]
+    lines += ["compute e_bond all pe bond", "compute e_angle all pe angle", "compute e_pair all pe pair",
+              f"timestep {dyn.dt!r}", "thermo_modify norm no", "thermo 0"]
+    seed = dyn.seed if dyn.seed > 0 else 12345
+    dynamics = ["fix nve all nve"]
+    if dyn.friction > 0:
+        dynamics.append(f"fix lang all langevin {dyn.temperature!r} {dyn.temperature!r} {1.0 / dyn.friction!r} {seed}")
+    vel = f"velocity all create {dyn.temperature!r} {seed} dist gaussian mom yes" if dyn.temperature > 0 else ""
+    (folder / "model.in").write_text("\n".join(lines) + "\n")
+    return {"model": str(folder / "model.in"), "fixes": fixes, "dynamics": dynamics, "velocity": vel,
+            "n_beads": n}
+
+
+def run_lammps(job: dict, steps: int = 0, threads: int = 1, energies: bool = True, forces: bool = False,
+               repeats: int = 1, timeout: float = 1800) -> dict:
+    """Run a job from :func:`write_model` in a child process with :func:`lammps_env`.
+
+    Returns {"energies": {term: epsilon}, "forces": list (n_beads, 3) or None, "steps_per_s": [per repeat],
+    "threads": threads}.  Raises RuntimeError with LAMMPS's last lines if it fails."""
+    reason = lammps_available()
+    if reason:
+        raise RuntimeError(reason)
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = dict(job, steps=steps, threads=threads, energies=energies, forces=forces, repeats=repeats)
+        path = Path(tmp) / "job.json"
+        path.write_text(json.dumps(spec))
+        env = lammps_env()
+        env["OMP_NUM_THREADS"] = str(threads)
+        p = subprocess.run([sys.executable, __file__, "--worker", str(path)], env=env, capture_output=True,
+                           text=True, timeout=timeout)
+        if p.returncode != 0:
+            raise RuntimeError("LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:]))
+        return json.loads((Path(tmp) / "result.json").read_text())
+
+
+def _worker(path: str) -> None:
+    import lammps
+    spec = json.loads(Path(path).read_text())
+    threads = int(spec["threads"])
+    args = ["-log", "none", "-screen", "none", "-nocite"]
+    if threads > 1:
+        args += ["-sf", "omp", "-pk", "omp", str(threads)]
+    lmp = lammps.lammps(cmdargs=args)
+    lmp.file(spec["model"])
+    for line in spec["dynamics"]:
+        lmp.command(line)
+    out = {"threads": threads, "n_beads": spec["n_beads"], "steps_per_s": []}
+    lmp.command("run 0")
+    if spec["energies"]:
+        e = {"stretch": lmp.extract_compute("e_bond", 0, 0), "bend": lmp.extract_compute("e_angle", 0, 0),
+             "wca": lmp.extract_compute("e_pair", 0, 0)}
+        for term, fix in spec["fixes"]:
+            e[term] = lmp.extract_fix(fix, 0, 0)
+        out["energies"] = e
+        out["wall_force"] = {term: lmp.extract_fix(fix, 0, 1, 0) for term, fix in spec["fixes"] if term.startswith("wall")}
+    if spec["forces"]:
+        out["forces"] = np.array(lmp.gather_atoms("f", 1, 3)).reshape(-1, 3).tolist()
+    if spec["steps"] > 0:
+        if spec["velocity"]:
+            lmp.command(spec["velocity"])
+        lmp.command("run 50")  # warm up: neighbour lists, threads
+        for _ in range(int(spec["repeats"])):
+            t = time.perf_counter()
+            lmp.command(f"run {int(spec['steps'])} pre no post no")
+            out["steps_per_s"].append(spec["steps"] / (time.perf_counter() - t))
+    lmp.close()
+    Path(path).with_name("result.json").write_text(json.dumps(out))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--worker":
+        _worker(sys.argv[2])
+    else:
+        sys.exit("usage: lammps_model.py --worker JOB.json (run_lammps() calls this in a child process)")
