@@ -46,11 +46,15 @@ def wca_expression(distance: str, eps: str, sigma: str) -> str:
 
 
 def bending_expression(plasticity: str) -> str:
-    """CustomAngleForce energy for the plasticity model ("none" or "softening")."""
+    """CustomAngleForce energy for the plasticity model ("none", "softening" or "permanent_set")."""
     if plasticity == "none":
         return "0.5*shell_kb*(theta - theta0)^2"
     if plasticity == "softening":
         return "shell_kb*(0.5*bend_d^2 - 0.25*max(0, abs(bend_d) - shell_yield)^2); bend_d = theta - theta0"
+    if plasticity == "permanent_set":
+        # Elastic-perfectly-plastic loading curve (torque capped at kb*yield); plasticity.py's updater
+        # moves theta0 so that the set is permanent.
+        return "shell_kb*(0.5*bend_d^2 - 0.5*max(0, abs(bend_d) - shell_yield)^2); bend_d = theta - theta0"
     raise ValueError(f"unknown plasticity {plasticity!r}")
 
 
@@ -133,7 +137,7 @@ def build_system(scene: Scene) -> BuiltSystem:
     theta0 = angles_of(pos, triples) if s.rest_angles == "geometric" else lattice.study_rest_angles()
     bend = openmm.CustomAngleForce(bending_expression(s.plasticity))
     bend.addGlobalParameter("shell_kb", s.bending_stiffness)
-    if s.plasticity == "softening":
+    if s.plasticity in ("softening", "permanent_set"):
         bend.addGlobalParameter("shell_yield", np.deg2rad(s.yield_angle))
     bend.addPerAngleParameter("theta0")
     for (a, b, c), t0 in zip(triples.tolist(), theta0.tolist()):

@@ -1,0 +1,173 @@
+"""The runner and its run folder: resume after a kill, no silent overwrite, blow-up
+reports, trajectory round trip, the CLI, and OpenMM's own Simulation with our reporters."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mdtraj as md
+import numpy as np
+import pandas as pd
+import pytest
+from openmm import app
+
+from omm_coreshell import (ReportCSV, Run, RunFolderError, SimulationBlowup, WallDriver, build_system,
+                           dump_scene, get_platform, make_integrator, replace, scene_from_dict)
+from omm_coreshell.reporters import COLUMNS
+
+SMALL = {"shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"}, "core": {"R_in": 3.0},
+         "walls": {"v": -0.05, "target": 0.97},
+         "run": {"report_interval": 50, "trajectory_interval": 200, "checkpoint_interval": 300}}
+
+
+def small(**changes):
+    return replace(scene_from_dict(SMALL), **changes)
+
+
+def test_report_columns_and_trajectory_round_trip(tmp_path):
+    scene = small(**{"run.steps": 1000})
+    out = Run(scene, tmp_path / "r", progress=False).run()
+    rep = pd.read_csv(out / "report.csv")
+    for name in ("step", "time", "L", "L_over_L0", "E_stretch", "E_bend", "E_wca", "E_core", "E_wall",
+                 "E_kinetic", "E_total", "F_wall", "F_wall_fixed", "temperature"):
+        assert name in rep.columns
+    assert list(rep.step) == list(range(50, 1001, 50))
+    # L = L0 + v t, and the energy columns add up
+    assert np.allclose(rep.L, scene.shell.length + scene.walls.v * rep.time)
+    parts = rep[["E_stretch", "E_bend", "E_wca", "E_core", "E_wall", "E_clamp"]].sum(axis=1)
+    assert np.allclose(parts, rep.E_potential) and np.allclose(rep.E_potential + rep.E_kinetic, rep.E_total)
+    traj = md.load(out / "trajectory.dcd", top=out / "topology.pdb")
+    assert traj.n_atoms == scene.shell.n_beads and traj.n_frames == 5
+    assert traj.topology.n_bonds == len(build_system(scene).lattice.bonds)
+    assert json.loads((out / "status.json").read_text())["status"] == "finished"
+    # the shell's length in the report is the end rings' distance in the last frame
+    lo, hi = build_system(scene).lattice.end_rings
+    assert rep.L_shell.iloc[-1] == pytest.approx(traj.xyz[-1, hi, 2].mean() - traj.xyz[-1, lo, 2].mean(), abs=1e-5)
+
+
+def test_resumed_run_equals_uninterrupted(tmp_path):
+    """Stopped at a step that is no checkpoint, then resumed: the rows and frames written after
+    the last checkpoint are dropped and written again, and everything equals one straight run."""
+    scene = small(**{"run.steps": 1500})
+    a = Run(scene, tmp_path / "a", progress=False).run()
+    b = tmp_path / "b"
+    Run(scene, b, steps=1000, progress=False).run()  # leaves a checkpoint at step 1000
+    # as if killed at step 1130 after writing rows and a frame past a checkpoint at 900
+    Run(scene, tmp_path / "c", steps=900, progress=False).run()
+    c = tmp_path / "c"
+    with open(c / "report.csv", "a") as fh:
+        fh.write("950,0.475,1,2,3\n1000,0.5,1,2")  # a full stale row and one cut mid-write
+    Run(None, c, resume=True, progress=False).run()
+    Run(None, b, resume=True, progress=False).run()
+    ra = pd.read_csv(a / "report.csv")
+    for other in (b, c):
+        rb = pd.read_csv(other / "report.csv")
+        assert list(rb.step) == list(ra.step)
+        assert np.abs(ra.values - rb.values).max() < 1e-9
+        ta = md.load(a / "trajectory.dcd", top=a / "topology.pdb")
+        tb = md.load(other / "trajectory.dcd", top=other / "topology.pdb")
+        assert ta.n_frames == tb.n_frames == 7
+        assert np.abs(ta.xyz - tb.xyz).max() < 1e-6
+
+
+def test_killed_process_resumes(tmp_path):
+    """SIGKILL a real CLI run after its first checkpoints, resume it, compare with a straight run."""
+    scene = small(**{"run.steps": 3000, "run.report_interval": 20, "run.checkpoint_interval": 200})
+    path = tmp_path / "scene.toml"
+    path.write_text(dump_scene(scene))
+    cli = [sys.executable, "-m", "omm_coreshell.cli", "run", str(path), "--quiet"]
+    subprocess.run(cli + ["--out", str(tmp_path / "straight")], check=True, capture_output=True)
+    proc = subprocess.Popen(cli + ["--out", str(tmp_path / "killed")], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    report = tmp_path / "killed" / "report.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and (not report.exists() or len(report.read_text().splitlines()) < 40):
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    rows_at_kill = len(report.read_text().splitlines()) - 1
+    assert 0 < rows_at_kill < 150, "the kill must land mid-run"
+    done = subprocess.run(cli[:4] + ["--out", str(tmp_path / "killed"), "--resume", "--quiet"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    ra = pd.read_csv(tmp_path / "straight" / "report.csv")
+    rb = pd.read_csv(report)
+    assert list(ra.step) == list(rb.step)
+    assert np.abs(ra.values - rb.values).max() < 1e-9
+
+
+def test_folder_with_a_run_is_not_overwritten(tmp_path):
+    scene = small(**{"run.steps": 100})
+    Run(scene, tmp_path / "r", progress=False).run()
+    before = (tmp_path / "r" / "report.csv").read_bytes()
+    with pytest.raises(RunFolderError, match="already holds a run"):
+        Run(scene, tmp_path / "r", progress=False)
+    assert (tmp_path / "r" / "report.csv").read_bytes() == before
+    with pytest.raises(RunFolderError, match="differs"):
+        Run(small(**{"core.R_in": 2.5}), tmp_path / "r", resume=True, progress=False)
+    with pytest.raises(RunFolderError, match="no run to resume"):
+        Run(scene, tmp_path / "empty", resume=True, progress=False)
+    Run(scene, tmp_path / "r", overwrite=True, steps=200, progress=False).run()
+    assert len(pd.read_csv(tmp_path / "r" / "report.csv")) == 4
+
+
+def test_blowup_names_time_term_and_cause(tmp_path):
+    """dt far beyond the lattice's stability limit: the run stops with when, which term and why,
+    and the checkpoint of step 0 (the last good one) is kept."""
+    scene = small(**{"dynamics.dt": 0.02, "run.steps": 2000, "run.report_interval": 10})
+    with pytest.raises(SimulationBlowup) as err:
+        Run(scene, tmp_path / "r", progress=False).run()
+    msg = str(err.value)
+    assert "blew up at step" in msg and "dt" in msg
+    assert err.value.step <= 2000
+    status = json.loads((tmp_path / "r" / "status.json").read_text())
+    assert status["status"] == "failed" and "checkpoint is kept" in status["message"]
+    assert (tmp_path / "r" / "checkpoint.chk").stat().st_size > 0
+
+
+def test_cli_help_and_errors(tmp_path):
+    cli = [sys.executable, "-m", "omm_coreshell.cli"]
+    helptext = subprocess.run(cli + ["run", "--help"], capture_output=True, text=True).stdout
+    for option in ("--out", "--steps", "--platform", "--resume", "--overwrite"):
+        assert option in helptext
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[shell]\nR0 = 10.0\nL0 = 100.0\nt = -1.0\n[walls]\n")
+    res = subprocess.run(cli + ["run", str(bad), "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert res.returncode == 2 and "shell.t: must be positive" in res.stderr
+    good = tmp_path / "good.toml"
+    good.write_text(dump_scene(small(**{"run.steps": 10})))
+    res = subprocess.run(cli + ["run", str(good), "--out", str(tmp_path / "o"), "--platform", "Metal"],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "must be one of" in res.stderr
+
+
+def test_unavailable_platform_is_a_clear_error():
+    with pytest.raises(RuntimeError, match="not available here; available: Reference"):
+        get_platform("HIP")
+
+
+def test_openmm_simulation_with_package_reporters(tmp_path):
+    """A script can drive OpenMM's own Simulation with our reporters, and change a live parameter."""
+    scene = small()
+    built = build_system(scene)
+    platform, props = get_platform("CPU")
+    sim = app.Simulation(built.topology, built.system, make_integrator(scene), platform, props)
+    sim.context.setPositions(built.positions)
+    WallDriver.for_scene(built).attach(sim)
+    with ReportCSV(tmp_path / "report.csv", built, 100) as rep:
+        sim.reporters.append(rep)
+        sim.step(400)
+        e_before = rep.last["E_bend"]
+        sim.context.setParameter("shell_kb", 2 * scene.shell.bending_stiffness)
+        sim.reporters.remove(rep)
+        st = sim.context.getState(getEnergy=True, groups={built.groups["bend"]})
+    assert st.getPotentialEnergy()._value == pytest.approx(2 * e_before, rel=1e-3)
+    rows = pd.read_csv(tmp_path / "report.csv")
+    assert list(rows.columns) == [c[0] for c in COLUMNS] and len(rows) == 4
+    # the wall moved with the driver: z at step 400 is z0 + v (t + chunk/2)
+    z = sim.context.getParameter("wall_moving_z")
+    dt, chunk = scene.dynamics.dt, scene.walls.update_interval
+    assert z == pytest.approx(built.wall_z0[1] + scene.walls.v * (400 + chunk / 2) * dt)
