@@ -187,6 +187,11 @@ class Run:
             if sim.currentStep % self.driver.interval == 0:
                 self.driver.apply(sim.context, sim.integrator.getStepSize(), sim.context.getState().getTime())
             sim.reporters.append(self.driver)
+        # --- plasticity "permanent_set" (issue 4; plasticity.py): the rest-angle updater, and a
+        # checkpointer that keeps the set rest angles in checkpoint.rest_angles.npz. No-op otherwise.
+        from .plasticity import attach_to_run
+        attach_to_run(self)
+        # --- end plasticity
         sim.reporters += [self.checkpointer, self.bar]
         if not self.resume:
             self.checkpointer.save(sim.context)

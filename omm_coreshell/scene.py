@@ -100,8 +100,10 @@ class ShellParams(_Section):
     ks: float = _param(2e5, doc="stretching stiffness", unit="epsilon/sigma^2")
     t: float | None = _param(None, doc="thickness; kb = 3 t^2 ks / 32", unit="sigma")
     kb: float | None = _param(None, doc="bending stiffness (instead of t)", unit="epsilon/rad^2")
-    plasticity: str = _param("none", doc="'none' or 'softening' (the study's: kb halved beyond the yield angle)",
-                             kind=("none", "softening"))
+    plasticity: str = _param("none", doc="'none', 'softening' (the study's: kb halved beyond the yield angle) "
+                             "or 'permanent_set' (history-dependent: the rest angle follows beyond yield; "
+                             "see plasticity.py)",
+                             kind=("none", "softening", "permanent_set"))
     yield_angle: float = _param(10.0, doc="yield angle |theta - theta0|", unit="degrees")
     rest_angles: str = _param("geometric", doc="'geometric' (from the built lattice: zero energy undeformed) "
                               "or 'study' (pi along the length, (2 pi R - 2)/(2 pi R) pi around the ring)",
@@ -445,3 +447,24 @@ def dump_scene(scene: Scene) -> str:
             lines.append(f"{key} = {_toml_value(value)}{comment}")
         lines.append("")
     return "\n".join(lines)
+
+
+def reference_markdown() -> str:
+    """Every scene key with its default, unit and meaning, as Markdown (docs/scenes.md)."""
+    out = ["# Scene keys", "",
+           "Generated from `omm_coreshell/scene.py` by `python -m omm_coreshell.scene > docs/scenes.md`;",
+           "a test checks that it matches the code. Reduced Lennard-Jones units throughout.",
+           "`[core]` and `[walls]` are optional: a scene without them has no force for them."]
+    for name, cls in _SECTIONS.items():
+        out += ["", f"## [{name}]", "", (cls.__doc__ or "").strip().splitlines()[0], "",
+                "| key | default | unit | meaning |", "|---|---|---|---|"]
+        for f in fields(cls):
+            default = "required" if f.default is dataclasses.MISSING else (
+                "none" if f.default is None else _toml_value(f.default))
+            doc = f.metadata["doc"].replace("|", "\\|")
+            out.append(f"| `{f.name}` | {default} | {f.metadata.get('unit', '')} | {doc} |")
+    return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":
+    print(reference_markdown(), end="")

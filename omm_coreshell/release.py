@@ -1,0 +1,528 @@
+"""Release runs: compress, remove the moving wall at once, watch the shell recoil and relax.
+
+A release starts from a state of a compression run (MODEL.md, experiment 4):
+
+- from a **run folder** at a chosen L/L0: the nearest saved state, which is
+  either the folder's checkpoint (positions and velocities, exact) or a frame
+  of ``trajectory.dcd`` (positions only, in single precision; the velocities
+  are then drawn at the scene's temperature).  Ties go to the checkpoint.
+  What was used is stated (:meth:`ReleaseStart.describe`, ``release.toml``).
+  With ``plasticity = "permanent_set"`` only the checkpoint carries the set
+  rest angles, so only the checkpoint is used; the error then says to run
+  the compression with ``walls.target`` at the release point;
+- from a **scene file with a** ``[release]`` **table** (keys ``at``: L/L0 of
+  the release, default ``walls.target``; ``time``: how long to follow the
+  release, tau): the compression runs to ``walls.target = at`` into
+  ``OUT/compression``, and the release from its final checkpoint into
+  ``OUT/release``.
+
+**decision**: the moving wall is removed from the System
+(``System.removeForce`` of the force named ``wall_moving``), not parked far
+away: both walls share ``wall_eps`` and ``wall_sigma``, so switching it off
+through a parameter would switch off the fixed wall too, and a parked wall
+would still cost a force evaluation.  The release System is the compression
+System less that force; everything else (fixed wall, core, clamp, thermostat)
+is unchanged.  The dynamics go on with the scene's integrator
+(LangevinMiddle at its temperature and friction, a fresh random stream from
+``dynamics.seed``), the step count and the time carrying on from the
+compression's.
+
+A release folder holds what a run folder holds (``scene.toml``,
+``system.xml`` of the release System, ``topology.pdb`` at the release,
+``report.csv``, ``trajectory.dcd``, ``checkpoint.chk``, ``status.json``) and
+``release.toml`` (where the start came from).  report.csv has the columns of
+a compression run (:data:`omm_coreshell.reporters.COLUMNS`; ``L`` and
+``L_over_L0`` hold their values at the release, the wall being gone;
+``F_wall`` is 0) and three more: ``t_release`` (tau since the release),
+``z_free`` (sigma, mean z of the top ring, the free end) and ``v_recoil``
+(sigma/tau, mean z velocity of the top ring: positive when the free end moves
+away from the fixed wall).  The first row is the state at the release.
+"""
+from __future__ import annotations
+
+import math
+import struct
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import openmm
+from openmm import app
+
+from .build import BuiltSystem, build_system
+from .dynamics import get_platform, kelvin, make_integrator
+from .reporters import COLUMNS, Checkpointer, ProgressBar, SimulationBlowup, _fmt, check_health, sample
+from .run import RUN_FILES, _write_status, truncate_dcd, truncate_report
+from .scene import Scene, SceneError, _toml_value, dump_scene, load_scene, replace, scene_from_dict
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["ReleaseError", "ReleaseStart", "ReleaseRun", "build_release_system", "reached_range",
+           "find_start", "release_run", "release_scene", "load_release_scene", "RELEASE_COLUMNS",
+           "RELEASE_FILE"]
+
+RELEASE_FILE = "release.toml"
+#: How far outside the reached L/L0 range a request may lie and still count as reached.
+AT_TOLERANCE = 1e-6
+
+
+class ReleaseError(ValueError):
+    """A release cannot start as asked (an L/L0 never reached, no moving wall, no saved state)."""
+
+
+# --------------------------------------------------------------------------------------------
+# The release System
+def build_release_system(scene: Scene) -> BuiltSystem:
+    """The compression System of ``scene`` less its moving wall (the force named ``wall_moving``).
+
+    ``groups`` loses ``"wall_moving"``; everything else is :func:`build_system`'s."""
+    if scene.walls is None:
+        raise ReleaseError("the scene has no [walls]: there is no moving wall to remove")
+    built = build_system(scene)
+    index = [i for i, f in enumerate(built.system.getForces()) if f.getName() == "wall_moving"]
+    built.system.removeForce(index[0])
+    built.groups.pop("wall_moving")
+    return built
+
+
+# --------------------------------------------------------------------------------------------
+# Where to start
+@dataclass
+class ReleaseStart:
+    """The state a release starts from.
+
+    kind: "checkpoint" or "frame"; step, time (tau): of the source state; L_over_L0:
+    of the source state (L = L0 + v t); frame: DCD frame index (kind "frame");
+    positions: shape=(n_beads, 3) sigma; velocities: shape=(n_beads, 3) sigma/tau, or None
+    (drawn at the scene's temperature); rest_angles: shape=(n_angles,) radians for a
+    permanent_set shell, else None; requested: the L/L0 asked for."""
+    kind: str
+    step: int
+    time: float
+    L_over_L0: float
+    positions: np.ndarray
+    velocities: np.ndarray | None = None
+    rest_angles: np.ndarray | None = None
+    frame: int | None = None
+    requested: float | None = None
+    source: str = ""
+    notes: list = field(default_factory=list)
+
+    def describe(self) -> str:
+        what = "the checkpoint" if self.kind == "checkpoint" else f"trajectory frame {self.frame}"
+        vel = "its velocities" if self.velocities is not None else "velocities drawn at the scene's temperature"
+        asked = f" (asked for {self.requested:.6g})" if self.requested is not None else ""
+        text = (f"released from {what} of {self.source} at step {self.step}, t = {self.time:.6g} tau, "
+                f"L/L0 = {self.L_over_L0:.6g}{asked}, with {vel}")
+        return "; ".join([text, *self.notes])
+
+
+def _L_over_L0(scene: Scene, step: int) -> float:
+    return 1.0 + scene.walls.v * step * scene.dynamics.dt / scene.shell.length
+
+
+def _dcd_frames(path: Path) -> tuple[int, int, int]:
+    """(n_frames actually on disk, first step, interval) of an OpenMM DCD file (0, 0, 1 if absent)."""
+    if not path.exists() or path.stat().st_size < 104:
+        return 0, 0, 1
+    with open(path, "rb") as fh:
+        head = fh.read(104)
+        _, first, interval = struct.unpack("<3i", head[8:20])
+        box = struct.unpack("<i", head[48:52])[0]
+        fh.seek(92)
+        comments = struct.unpack("<i", fh.read(4))[0]
+        fh.seek(104 + comments)
+        n_atoms = struct.unpack("<i", fh.read(4))[0]
+    header = 104 + comments + 8
+    frame = 3 * (4 * n_atoms + 8) + (56 if box else 0)
+    return max(0, (path.stat().st_size - header) // frame), first, max(interval, 1)
+
+
+def _report_steps(path: Path) -> np.ndarray:
+    if not path.exists():
+        return np.zeros(0, dtype=int)
+    steps = []
+    with open(path) as fh:
+        next(fh, None)
+        for line in fh:
+            if line.endswith("\n") and line.strip():
+                steps.append(int(line.split(",", 1)[0]))
+    return np.asarray(steps, dtype=int)
+
+
+def _checkpoint_state(run_dir: Path, scene: Scene):
+    """(step, time, positions, velocities) of the run's checkpoint, loaded on the run's platform."""
+    built = build_system(scene)
+    r = scene.run
+    platform, props = get_platform(r.platform, r.precision, r.threads)
+    context = openmm.Context(built.system, make_integrator(scene), platform, props)
+    with open(run_dir / "checkpoint.chk", "rb") as fh:
+        context.loadCheckpoint(fh.read())
+    st = context.getState(getPositions=True, getVelocities=True)
+    return (context.getStepCount(), st.getTime()._value, st.getPositions(asNumpy=True)._value.copy(),
+            st.getVelocities(asNumpy=True)._value.copy())
+
+
+def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tuple[float, float, int]:
+    """(lowest, highest) L/L0 a compression run has reached, and its last step on disk: the
+    largest step of report.csv, trajectory.dcd and ``checkpoint_step`` (the final checkpoint of a
+    run lies at its last step, which need not be a report step)."""
+    run_dir = Path(run_dir)
+    scene = load_scene(run_dir / "scene.toml")
+    steps = _report_steps(run_dir / "report.csv")
+    n, first, interval = _dcd_frames(run_dir / "trajectory.dcd")
+    last = max([0, *steps.tolist(), *([first + (n - 1) * interval] if n else []),
+                *([checkpoint_step] if checkpoint_step is not None else [])])
+    ends = (1.0, _L_over_L0(scene, last))
+    return min(ends), max(ends), last
+
+
+def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> ReleaseStart:
+    """The saved state of a compression run nearest to L/L0 = ``at``.
+
+    prefer: "nearest" (checkpoint or frame, ties to the checkpoint) or "checkpoint".
+    Raises :class:`ReleaseError` when ``at`` lies outside the L/L0 range the run reached,
+    naming that range."""
+    run_dir = Path(run_dir)
+    if not (run_dir / "scene.toml").exists():
+        raise ReleaseError(f"{run_dir}: not a run folder (no scene.toml)")
+    scene = load_scene(run_dir / "scene.toml")
+    if scene.walls is None or scene.walls.v == 0:
+        raise ReleaseError(f"{run_dir}: the run's walls do not move; there is no compression to release")
+    at = float(at)
+    permanent = scene.shell.plasticity == "permanent_set"
+    candidates = []  # (distance, order, kind, step, frame)
+    notes = []
+    ck_state = None
+    if (run_dir / "checkpoint.chk").exists():
+        try:
+            ck_state = _checkpoint_state(run_dir, scene)
+            candidates.append((abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None))
+        except (openmm.OpenMMException, RuntimeError) as exc:
+            notes.append(f"the checkpoint could not be read on the {scene.run.platform} platform here "
+                         f"({str(exc).splitlines()[0]}), so frames only were considered")
+    lo, hi, last = reached_range(run_dir, None if ck_state is None else ck_state[0])
+    if not (lo - AT_TOLERANCE <= at <= hi + AT_TOLERANCE):
+        raise ReleaseError(f"{run_dir}: the run never reached L/L0 = {at:g}: it went from L/L0 = 1 to "
+                           f"{_L_over_L0(scene, last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
+                           "or continue the run further (omm-coreshell run --resume --steps N)")
+    n, first, interval = _dcd_frames(run_dir / "trajectory.dcd")
+    if not permanent and prefer == "nearest":
+        for k in range(n):
+            step = first + k * interval
+            candidates.append((abs(_L_over_L0(scene, step) - at), 1, "frame", step, k))
+    if not candidates:
+        raise ReleaseError(f"{run_dir}: holds no readable checkpoint" + ("" if permanent else " and no frames"))
+    _, _, kind, step, frame = min(candidates)
+    L = _L_over_L0(scene, step)
+    if permanent and abs(L - at) > 1e-3:
+        raise ReleaseError(f"{run_dir}: a permanent_set shell can be released only from its checkpoint (the "
+                           f"frames do not hold the set rest angles), which is at L/L0 = {L:.6g}, not {at:g}; "
+                           f"run the compression with walls.target = {at:g}")
+    rest = None
+    if kind == "checkpoint":
+        step, time, x, v = ck_state
+        if permanent:
+            from .plasticity import REST_ANGLES_FILE, load_rest_angles
+            rest = load_rest_angles(run_dir / REST_ANGLES_FILE, step)
+    else:
+        import mdtraj as md
+        traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=str(run_dir / "topology.pdb"))
+        x, v, time = traj.xyz[0].astype(float), None, step * scene.dynamics.dt
+    return ReleaseStart(kind=kind, step=int(step), time=float(time), L_over_L0=L, positions=x, velocities=v,
+                        rest_angles=rest, frame=frame, requested=at, source=str(run_dir), notes=notes)
+
+
+# --------------------------------------------------------------------------------------------
+# Reporting
+def _release_L(s, b) -> float:
+    return b.release_L
+
+
+def _top(b) -> np.ndarray:
+    return b.lattice.end_rings[1]
+
+
+#: report.csv of a release: the compression columns (L and L_over_L0 frozen at the release), then
+#: t_release (tau), z_free (sigma), v_recoil (sigma/tau).
+RELEASE_COLUMNS = [
+    *[(name, unit, {"L": _release_L,
+                    "L_over_L0": lambda s, b: b.release_L / b.scene.shell.length}.get(name, get))
+      for name, unit, get in COLUMNS],
+    ("t_release", "tau", lambda s, b: s.time - b.release_time),
+    ("z_free", "sigma", lambda s, b: float(s.positions[_top(b), 2].mean())),
+    ("v_recoil", "sigma/tau", lambda s, b: float(s.velocities[_top(b), 2].mean())),
+]
+RELEASE_COLUMN_NAMES = [c[0] for c in RELEASE_COLUMNS]
+
+
+class ReleaseReportCSV:
+    """report.csv of a release (:data:`RELEASE_COLUMNS`), in OpenMM's reporter protocol."""
+
+    def __init__(self, path, built: BuiltSystem, interval: int, append: bool = False):
+        self.built, self.interval, self.path = built, int(interval), Path(path)
+        new = not (append and self.path.exists() and self.path.stat().st_size > 0)
+        self._fh = open(self.path, "w" if new else "a")
+        if new:
+            self._fh.write(",".join(RELEASE_COLUMN_NAMES) + "\n")
+            self._fh.flush()
+        self.last = None
+
+    def describeNextReport(self, simulation):
+        return {"steps": self.interval - simulation.currentStep % self.interval, "periodic": False,
+                "include": ["positions", "velocities", "energy"]}
+
+    def report(self, simulation, state):
+        s = sample(simulation.context, self.built, state, simulation.currentStep)
+        s.velocities = state.getVelocities(asNumpy=True)._value
+        check_health(s, self.built)
+        row = {name: get(s, self.built) for name, _, get in RELEASE_COLUMNS}
+        self._fh.write(",".join(_fmt(row[n]) for n in RELEASE_COLUMN_NAMES) + "\n")
+        self._fh.flush()
+        self.last = row
+
+    def close(self):
+        if not self._fh.closed:
+            self._fh.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class _ReleaseProgress(ProgressBar):
+    def report(self, simulation, state):
+        step = simulation.currentStep
+        self._bar.set_postfix_str(f"t_release={state.getTime()._value - self.built.release_time:.4g}",
+                                  refresh=False)
+        self._bar.update(step - self._last)
+        self._last = step
+
+
+# --------------------------------------------------------------------------------------------
+# The run
+def _write_release_toml(out: Path, table: dict) -> None:
+    lines = ["# Where this release started from (omm_coreshell.release). Reduced LJ units.", "[release]"]
+    for key, value in table.items():
+        if value is None:
+            continue
+        if isinstance(value, (np.integer,)):
+            value = int(value)
+        if isinstance(value, (np.floating,)):
+            value = float(value)
+        lines.append(f"{key} = {_toml_value(value)}")
+    (out / RELEASE_FILE).write_text("\n".join(lines) + "\n")
+
+
+def read_release(out: str | Path) -> dict:
+    """The [release] table of a release folder's release.toml."""
+    with open(Path(out) / RELEASE_FILE, "rb") as fh:
+        return tomllib.load(fh)["release"]
+
+
+class ReleaseRun:
+    """Follow a release for ``time`` tau into the folder ``out``.
+
+    Parameters
+    ----------
+    scene : the compression's Scene (the release System is built from it)
+    start : ReleaseStart, or None with ``resume``
+    out : the release folder
+    time : tau to follow after the release (with resume: taken from release.toml)
+    resume, overwrite, platform, progress : as for :class:`omm_coreshell.run.Run`
+    """
+
+    def __init__(self, scene: Scene | None, start: ReleaseStart | None, out, time: float | None = None, *,
+                 resume: bool = False, overwrite: bool = False, platform: str | None = None,
+                 progress: bool = True):
+        self.out = Path(out)
+        holds = (self.out / RELEASE_FILE).exists() or (self.out / "scene.toml").exists()
+        if resume:
+            if not (self.out / RELEASE_FILE).exists() or not (self.out / "checkpoint.chk").exists():
+                from .run import RunFolderError
+                raise RunFolderError(f"{self.out}: holds no release to resume (no release.toml and checkpoint.chk)")
+            meta = read_release(self.out)
+            scene = load_scene(self.out / "scene.toml")
+            self.release_step, self.release_time = int(meta["step"]), float(meta["time"])
+            self.release_L = float(meta["L_over_L0"]) * scene.shell.length
+            self.duration = float(meta["duration"])
+        else:
+            if holds and not overwrite:
+                from .run import RunFolderError
+                raise RunFolderError(f"{self.out}: already holds a run; use overwrite to replace it")
+            if scene is None or start is None or time is None:
+                raise ValueError("a scene, a start and a time are required unless resuming")
+            if not time > 0:
+                raise ReleaseError(f"the release time must be positive, got {time}")
+            self.release_step, self.release_time = start.step, start.time
+            self.release_L = start.L_over_L0 * scene.shell.length
+            self.duration = float(time)
+        self.n_steps = int(math.ceil(self.duration / scene.dynamics.dt - 1e-9))
+        self.final_step = self.release_step + self.n_steps
+        changes = {"run.steps": self.final_step}
+        if platform is not None and platform != scene.run.platform:
+            changes.update({"run.platform": platform, "run.precision": None, "run.threads": None})
+        self.scene = replace(scene, **changes)
+        self.start, self.resume, self.progress = start, resume, progress
+        self.built = None
+        self.simulation = None
+        self.plastic = None
+
+    def _start(self) -> None:
+        scene, out = self.scene, self.out
+        out.mkdir(parents=True, exist_ok=True)
+        self.built = built = build_release_system(scene)
+        built.release_L, built.release_time = self.release_L, self.release_time
+        platform, props = get_platform(scene.run.platform, scene.run.precision, scene.run.threads)
+        sim = app.Simulation(built.topology, built.system, make_integrator(scene), platform, props)
+        self.simulation = sim
+        r = scene.run
+        if self.resume:
+            with open(out / "checkpoint.chk", "rb") as fh:
+                sim.context.loadCheckpoint(fh.read())
+            truncate_report(out / "report.csv", sim.currentStep)
+            n_before = self.release_step // r.trajectory_interval
+            kept = truncate_dcd(out / "trajectory.dcd", sim.currentStep // r.trajectory_interval - n_before)
+            append_dcd = kept > 0
+        else:
+            st = self.start
+            for name in (*RUN_FILES, RELEASE_FILE):
+                (out / name).unlink(missing_ok=True)
+            (out / "scene.toml").write_text(dump_scene(scene))
+            (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
+            with open(out / "topology.pdb", "w") as fh:
+                app.PDBFile.writeFile(built.topology, st.positions, fh, keepIds=True)
+            _write_release_toml(out, {
+                "source": st.source, "kind": st.kind, "frame": st.frame, "step": st.step, "time": st.time,
+                "L_over_L0": st.L_over_L0, "requested": st.requested, "duration": self.duration,
+                "velocities": "from the checkpoint" if st.velocities is not None else "drawn at the temperature",
+                "wall": "moving wall removed from the System (force 'wall_moving')",
+                "description": st.describe()})
+            sim.context.setPositions(st.positions)
+            sim.context.setTime(st.time)
+            sim.currentStep = st.step
+            if st.velocities is not None:
+                sim.context.setVelocities(st.velocities)
+            elif scene.dynamics.temperature > 0:
+                sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
+            append_dcd = False
+        self.report = ReleaseReportCSV(out / "report.csv", built, r.report_interval, append=self.resume)
+        self.checkpointer = Checkpointer(out / "checkpoint.chk", r.checkpoint_interval)
+        if scene.shell.plasticity == "permanent_set":
+            from .plasticity import REST_ANGLES_FILE, PermanentSetUpdater, PlasticCheckpointer, load_rest_angles
+            self.plastic = PermanentSetUpdater(built)
+            if self.resume:
+                rest = load_rest_angles(out / REST_ANGLES_FILE, sim.currentStep)
+            else:
+                rest = self.start.rest_angles
+            if rest is not None:
+                self.plastic.set_rest_angles(sim.context, rest)
+            self.checkpointer = PlasticCheckpointer(out / "checkpoint.chk", r.checkpoint_interval, self.plastic)
+        self.bar = _ReleaseProgress(built, self.final_step, r.report_interval, sim.currentStep, self.progress)
+        sim.reporters = [self.report, app.DCDReporter(str(out / "trajectory.dcd"), r.trajectory_interval,
+                                                      append=append_dcd)]
+        if self.plastic is not None:
+            sim.reporters.append(self.plastic)
+        sim.reporters += [self.checkpointer, self.bar]
+        if not self.resume:
+            self.report.report(sim, sim.context.getState(getPositions=True, getVelocities=True, getEnergy=True))
+            self.checkpointer.save(sim.context)
+
+    def run(self) -> Path:
+        """Run to the end; return the release folder (statuses as :class:`omm_coreshell.run.Run`)."""
+        self._start()
+        sim = self.simulation
+        _write_status(self.out, "running", sim.currentStep)
+        try:
+            remaining = self.final_step - sim.currentStep
+            if remaining > 0:
+                sim.step(remaining)
+        except KeyboardInterrupt:
+            _write_status(self.out, "interrupted", sim.currentStep,
+                          "the last periodic checkpoint is kept; resume with --resume")
+            raise
+        except (SimulationBlowup, openmm.OpenMMException) as exc:
+            _write_status(self.out, "failed", sim.currentStep, f"{exc} (the last good checkpoint is kept)")
+            raise
+        finally:
+            for reporter in sim.reporters:
+                if hasattr(reporter, "close"):
+                    reporter.close()
+                if isinstance(reporter, app.DCDReporter):
+                    reporter._out.close()
+        self.checkpointer.save(sim.context)
+        _write_status(self.out, "finished", sim.currentStep)
+        return self.out
+
+
+def release_run(run_dir, at: float, time: float, out, **kwargs) -> tuple[Path, ReleaseStart]:
+    """Release the compression run in ``run_dir`` at L/L0 = ``at`` for ``time`` tau into ``out``.
+
+    Returns (release folder, the start used).  kwargs: overwrite, platform, progress."""
+    start = find_start(run_dir, at)
+    scene = load_scene(Path(run_dir) / "scene.toml")
+    return ReleaseRun(scene, start, out, time, **kwargs).run(), start
+
+
+def load_release_scene(path: str | Path) -> tuple[Scene, dict]:
+    """A scene file with a [release] table: (the compression scene with walls.target = at, the table).
+
+    [release] keys: ``at`` (L/L0 of the release; default walls.target), ``time`` (tau, required)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    table = data.pop("release", None)
+    if table is None:
+        raise SceneError(f"{path}: release: the scene has no [release] table (keys: at, time)")
+    bad = set(table) - {"at", "time"}
+    if bad:
+        raise SceneError(f"{path}: release.{sorted(bad)[0]}: unknown key; the [release] keys are at, time")
+    try:
+        scene = scene_from_dict(data)
+    except SceneError as exc:
+        raise SceneError(f"{path}: {exc}") from None
+    if scene.walls is None or scene.walls.v >= 0:
+        raise SceneError(f"{path}: release: a release needs a compression (walls.v < 0)")
+    if "time" not in table:
+        raise SceneError(f"{path}: release.time: required key is missing")
+    for key in table:
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise SceneError(f"{path}: release.{key}: expected a number, got {value!r}")
+    at = float(table.get("at", scene.walls.target))
+    if not 0 < at < 1:
+        raise SceneError(f"{path}: release.at: must lie in (0, 1), got {at}")
+    if not table["time"] > 0:
+        raise SceneError(f"{path}: release.time: must be positive, got {table['time']}")
+    scene = replace(scene, **{"walls.target": at, "run.steps": None})
+    return scene, {"at": at, "time": float(table["time"])}
+
+
+def release_scene(path, out, *, at: float | None = None, time: float | None = None,
+                  overwrite: bool = False, platform: str | None = None,
+                  progress: bool = True) -> tuple[Path, ReleaseStart]:
+    """Compress the scene of ``path`` to its [release] ``at`` into OUT/compression, then release it
+    from the final checkpoint for ``time`` tau into OUT/release.  ``at`` and ``time`` override the
+    table's.  Returns (release folder, start)."""
+    from .run import Run
+    scene, table = load_release_scene(path)
+    if at is not None:
+        scene = replace(scene, **{"walls.target": float(at)})
+    time = table["time"] if time is None else time
+    out = Path(out)
+    comp = out / "compression"
+    Run(scene, comp, overwrite=overwrite, platform=platform, progress=progress).run()
+    start = find_start(comp, scene.walls.target, prefer="checkpoint")
+    return ReleaseRun(load_scene(comp / "scene.toml"), start, out / "release", time, overwrite=overwrite,
+                      platform=platform, progress=progress).run(), start
