@@ -113,3 +113,9 @@ def test_file_errors_name_the_file(tmp_path):
 def test_shipped_scenes_load(path):
     scene = load_scene(path)
     assert scene.n_steps > 0
+
+
+def test_docs_list_every_key_as_the_code_has_it():
+    from omm_coreshell.scene import reference_markdown
+    docs = Path(__file__).resolve().parents[1] / "docs" / "scenes.md"
+    assert docs.read_text() == reference_markdown(), "regenerate: python -m omm_coreshell.scene > docs/scenes.md"
