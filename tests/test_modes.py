@@ -34,7 +34,7 @@ def taper(lo, hi, width=2.0):
     return 0.5 * (np.tanh((S - lo) / width) - np.tanh((S - hi) / width))
 
 
-def helix_ridges(amp=0.45, m=2, alpha=np.deg2rad(35), hand=+1, width=0.9):
+def helix_ridges(amp=0.5, m=2, alpha=np.deg2rad(35), hand=+1, width=1.5):
     """m parallel Gaussian ridges on helices phi = hand * s tan(alpha) / R0 + 2 pi l / m."""
     psi = PHI - hand * S * np.tan(alpha) / R0
     d = np.angle(np.exp(1j * m * psi)) / m * R0 * np.cos(alpha)  # distance to the nearest ridge
@@ -188,12 +188,14 @@ def test_noise_alone_is_not_a_mode_at_larger_noise():
 
 
 def test_thresholds_are_what_decides():
-    # a spiral just below the amplitude threshold is smooth; just above, a spiral
-    # (the Gaussian ridges' fundamental is below their peak height)
-    crit = ModeCriteria()
-    strong = modes_of(shell(helix_ridges(amp=0.45)), criteria=crit)
-    weak = modes_of(shell(helix_ridges(amp=0.45)), criteria=ModeCriteria(a_min=0.6))
+    # the same spiral is smooth with a threshold just above its amplitude, a spiral just below;
+    # its amplitude (sqrt(2) rms of the pattern) is below the ridges' height 0.5 since they are narrow
+    x = shell(helix_ridges(amp=0.5))
+    a = modes_of(x).amplitude["spiral"]
+    strong = modes_of(x, criteria=ModeCriteria(a_min=0.9 * a))
+    weak = modes_of(x, criteria=ModeCriteria(a_min=1.1 * a))
     assert strong.modes == {"spiral"} and weak.modes == {"smooth"}
+    assert 0.1 < a < 0.5
 
 
 def test_label_order():

@@ -1,0 +1,436 @@
+"""Which modes are on the shell: smooth, groove, spiral, ladder, diamond, wrinkle, sagging.
+
+Everything is read in the shell's lattice (material) coordinates (shape.py):
+ring j at reference height ``s_j = j h`` and bead azimuth ``phi_ref``, so a
+pattern keeps its wavenumbers however the shell is squeezed, and a fold does
+not smear it.  Per frame:
+
+1. **Folds (sagging).**  The ring-mean height ``zbar_j`` of an unfolded shell
+   grows with j.  A sagging is the shell turned back over itself: a run of
+   ring intervals with ``zbar_{j+1} - zbar_j < -sag_step h`` (runs closer than
+   two rings merge).  Each run is one sagging (an S-shaped fold has one
+   reversed layer), so two runs are ``n_sagging = 2``.  Its extent is the z
+   range of the reversed layer and its two turns; amplitude = that overlap
+   length.  Using the ring *mean* makes it axisymmetric by construction: a
+   crease that folds a few columns only does not reverse the mean.
+   ``sag_step = 0.05``: the thermal noise of a ring mean is far below 5% of h,
+   and a real fold reverses by a whole ring spacing.
+2. **Windows.**  The rest of the analysis runs in axial windows of
+   ``window`` rings (default ``max(12, round(pi R0 / h))``, half a
+   circumference), stepped by a quarter window; the rings of a fold (with two
+   rings' margin) are taken out.  In each window the non-axisymmetric
+   residual ``r - rbar_j`` is Fourier-transformed in the exact lattice phases,
+   ``W(k, m) = sum_j hann_j sum_i f_ji exp(-i (m phi_ref_ji + k s_j))``
+   (m = 1 .. N/2 - 1, k on a 2x zero-padded axis), and an amplitude read as
+   ``A = 2 |W| / (N sum hann)`` (a pattern ``A cos(m phi - k s)`` gives A).  A
+   helix ``A cos(m (phi - s tan(alpha)/R0))`` rising with dphi/ds > 0 sits at
+   k < 0; we call it handedness "+" (the lattice's HELIX_PLUS direction).
+   The ring-mean profile ``rbar_j`` (linear trend removed) gives the
+   axisymmetric spectrum A0(k) the same way.
+3. **Thresholds.**  A pattern counts when its amplitude is at least
+   ``a_min = 0.15 sigma`` (a sixth of a bead spacing: clearly visible, ten
+   times the thermal roughness at T* = 0.01) and at least ``noise_factor = 6``
+   times the window's median spectral amplitude (a white-noise floor: the
+   largest of ~1000 noise bins is about 3.5 medians).  Short waves (wavelength
+   ``2 pi / sqrt(k^2 + (m/R0)^2) < lambda_wrinkle = 5 a0``) are the wrinkle
+   band, with their own lower threshold ``a_wrinkle = 0.06 sigma`` (wrinkles
+   are small by definition); the bins at harmonics and combination tones of
+   the long-wave peaks (``a p + b q``, ``|a| + |b| <= 4``, one bin around) are
+   left out of it, so the creases of sharp diamonds are not read as wrinkles.
+   Long waves need ``|k| >= 2 pi / (window h)`` (at least one period in the
+   window) to have a handedness.
+4. **Per window.**  With ``A+`` and ``A-`` the strongest long-wave helices of
+   each handedness:
+
+   - diamond: both handednesses, ``min(A+, A-) >= threshold`` and
+     ``min/max >= handed_ratio = 0.35`` (a Yoshimura lattice
+     ``cos(m phi) cos(k s)`` has the ratio 1; a noisy one-handed spiral
+     stays far below 0.35);
+   - spiral: ``max(A+, A-) >= threshold`` and ``min/max < handed_ratio``;
+   - ladder: a spiral plus periodic axisymmetric rings (the rungs);
+   - rings: ``A0`` at ``|k| >= 2 pi / (window h)`` above threshold and
+     *periodic*: the peak holds at least ``ring_concentration = 0.4`` of the
+     profile's spectral power (a single dip spreads over all k, a ring train
+     does not).  Rings with a spiral are ladder rungs; rings alone are
+     circumferential grooves and are reported as groove;
+   - wrinkle: a short-wave peak above its threshold.
+5. **Groove.**  An axisymmetric, localised indentation at an end: the
+   ring-mean radius departs from the shell's median ring radius by at least
+   ``groove_depth = 0.15 sigma`` at a ring within ``end_zone = 8 a0`` (of
+   reference length) of an end ring, and that ring is axisymmetric (its
+   residual's rms below half the departure).
+6. **Smooth.**  None of the above.
+
+A mode's axial extent (z_lo, z_hi) is the z range of the central halves of
+the windows where it was found (the first and last window reach the ends);
+a sagging's is its fold.  Modes may coexist: the result is a set.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .lattice import ShellLattice
+from .shape import lattice_coordinates, material_axial, reference_azimuth
+
+__all__ = ["MODES", "ModeCriteria", "FrameModes", "detect_modes", "find_folds", "window_spectrum"]
+
+#: Every mode name, in the order they are reported.
+MODES = ("smooth", "groove", "spiral", "ladder", "diamond", "wrinkle", "sagging")
+
+
+@dataclass(frozen=True)
+class ModeCriteria:
+    """The thresholds of the classification (see the module docstring for why)."""
+    a_min: float = 0.1              # sigma, long-wave amplitude (sqrt(2) rms)
+    a_wrinkle: float = 0.05         # sigma, short-wave amplitude (sqrt(2) rms)
+    noise_factor: float = 6.0       # times the median spectral amplitude
+    lambda_wrinkle: float = 5.0     # sigma, short waves are below this wavelength
+    handed_ratio: float = 0.35      # weaker/stronger handedness: diamond above, spiral below
+    ring_concentration: float = 0.4  # fraction of axisymmetric spectral power in the peak
+    groove_depth: float = 0.15      # sigma
+    end_zone: float = 8.0           # sigma of reference length from an end ring
+    sag_step: float = 0.05          # reversed ring-mean step, in units of h
+    window: int | None = None       # rings per window (default max(12, round(pi R0 / h)))
+
+
+@dataclass
+class FrameModes:
+    """The modes of one frame.
+
+    modes: frozenset of names from MODES; n_sagging: number of folds;
+    regions: mode -> (z_lo, z_hi) in sigma (lab z); amplitude: mode -> sigma
+    (sagging: overlap length); wavenumbers: mode -> dict (k in 1/sigma of
+    reference length, m the azimuthal number; for diamond both helices);
+    folds: list of (z_lo, z_hi) per sagging; masks: mode -> bead mask,
+    shape=(n_beads,), the beads in the mode's region (for region energies);
+    windows: per-window diagnostics (list of dicts).
+    """
+    modes: frozenset
+    n_sagging: int
+    regions: dict
+    amplitude: dict = field(default_factory=dict)
+    wavenumbers: dict = field(default_factory=dict)
+    folds: list = field(default_factory=list)
+    masks: dict = field(default_factory=dict)
+    windows: list = field(default_factory=list)
+
+    def label(self) -> str:
+        """The modes ';'-separated, in MODES order."""
+        return ";".join(m for m in MODES if m in self.modes)
+
+
+# ---------------------------------------------------------------------------
+# Folds
+# ---------------------------------------------------------------------------
+
+def find_folds(zbar: np.ndarray, h: float, sag_step: float = 0.05) -> list[tuple[int, int]]:
+    """Reversed runs of the ring-mean height.
+
+    zbar: shape=(M,), sigma.  Returns a list of (ja, jb): ring intervals
+    ja..jb-1 (interval j joins ring j and j+1) have ``zbar_{j+1} - zbar_j <
+    -sag_step h``; runs separated by fewer than two rings are merged."""
+    rev = np.diff(zbar) < -sag_step * h
+    runs = []
+    j = 0
+    while j < len(rev):
+        if rev[j]:
+            k = j
+            while k < len(rev) and rev[k]:
+                k += 1
+            if runs and j - runs[-1][1] < 2:
+                runs[-1] = (runs[-1][0], k)
+            else:
+                runs.append((j, k))
+            j = k
+        else:
+            j += 1
+    return runs
+
+
+# ---------------------------------------------------------------------------
+# Spectra
+# ---------------------------------------------------------------------------
+
+def _phase(lattice: ShellLattice) -> np.ndarray:
+    """exp(-i m phi_ref), shape=(M, N, n_m) for m = 0 .. N//2 - 1 (cached per lattice)."""
+    key = (lattice.n_per_ring, lattice.n_rings)
+    if key not in _PHASES:
+        m = np.arange(lattice.n_per_ring // 2)
+        _PHASES.clear()
+        _PHASES[key] = np.exp(-1j * reference_azimuth(lattice)[..., None] * m)
+    return _PHASES[key]
+
+
+_PHASES: dict = {}
+
+
+def window_spectrum(f: np.ndarray, phase: np.ndarray, h: float, pad: int = 2):
+    """Amplitude spectrum of a windowed field on the lattice.
+
+    f: shape=(W, N) real, a field on W consecutive rings; phase: shape=(W, N, n_m)
+    from the lattice.  Returns (k, A): k shape=(n_k,) in 1/sigma (reference length),
+    A shape=(n_k, n_m) in the units of f, with ``A = 2 |W(k, m)| / (N sum hann)``."""
+    W, N = f.shape
+    win = np.hanning(W + 2)[1:-1]
+    c = np.einsum("ji,jim->jm", f, phase)
+    npad = pad * W
+    F = np.fft.fft(win[:, None] * c, n=npad, axis=0)
+    k = 2 * np.pi * np.fft.fftfreq(npad, d=h)
+    return k, 2 * np.abs(F) / (N * win.sum())
+
+
+def _profile_spectrum(p: np.ndarray, h: float, pad: int = 2):
+    """Amplitude spectrum of a ring profile (shape=(W,)), linear trend removed: (k, A, concentration-ready power)."""
+    W = len(p)
+    j = np.arange(W)
+    p = p - np.polyval(np.polyfit(j, p, 1), j)
+    win = np.hanning(W + 2)[1:-1]
+    F = np.fft.fft(win * p, n=pad * W)
+    k = 2 * np.pi * np.fft.fftfreq(pad * W, d=h)
+    return k, 2 * np.abs(F) / win.sum()
+
+
+def _combinations(peaks, order: int = 6):
+    """Integer combinations sum a_i p_i of peaks (k, m), with their order 0 < sum |a_i| <= order:
+    a set of (k, m, order)."""
+    import itertools
+    out = set()
+    for coef in itertools.product(range(-order, order + 1), repeat=len(peaks)):
+        n = sum(map(abs, coef))
+        if 0 < n <= order:
+            out.add((sum(c * p[0] for c, p in zip(coef, peaks)), sum(c * p[1] for c, p in zip(coef, peaks)), n))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# The classifier
+# ---------------------------------------------------------------------------
+
+def _kappa(W: int, pad: int = 2) -> float:
+    """Sum over bins of A^2 for a unit sinusoid: npad sum(hann^2) / (sum hann)^2 (Parseval)."""
+    win = np.hanning(W + 2)[1:-1]
+    return pad * W * float((win ** 2).sum()) / float(win.sum()) ** 2
+
+
+def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
+    """Spectral features of one window: res shape=(W, N) (r minus ring mean), rbar shape=(W,)."""
+    Wn = res.shape[0]
+    k, A = window_spectrum(res, phase, h)
+    m = np.arange(A.shape[1])
+    dk = abs(k[1] - k[0])
+    kmin = 2 * np.pi / (Wn * h)
+    kappa = _kappa(Wn)
+    q = np.sqrt(k[:, None] ** 2 + (m[None, :] / R0) ** 2)
+    lam = 2 * np.pi / np.where(q > 0, q, 1e-12)
+    floor = float(np.median(A[:, 1:]))
+    sig = A >= crit.noise_factor * floor
+    long_band = sig & (lam >= crit.lambda_wrinkle) & (m[None, :] >= 1)
+    plus_band = long_band & (k[:, None] <= -kmin)     # handedness "+" (dphi/ds > 0) sits at k < 0
+    minus_band = long_band & (k[:, None] >= kmin)
+    out = {"floor": floor}
+
+    def band_amp(mask):
+        return float(np.sqrt((A[mask] ** 2).sum() / kappa))
+
+    def peak(mask):
+        a = np.where(mask, A, 0.0)
+        i = np.unravel_index(np.argmax(a), a.shape)
+        return float(k[i[0]]), int(m[i[1]])
+
+    ap, am = band_amp(plus_band), band_amp(minus_band)
+    kp, mp = peak(plus_band)
+    km, mm = peak(minus_band)
+    out.update(A_plus=ap, k_plus=abs(kp), m_plus=mp, A_minus=am, k_minus=abs(km), m_minus=mm)
+    hi, lo = max(ap, am), min(ap, am)
+    present = np.hypot(ap, am) >= crit.a_min
+    out["diamond"] = bool(present and lo >= crit.handed_ratio * hi)
+    out["spiral"] = bool(present and not out["diamond"])
+
+    # axisymmetric periodic rings, from the ring-mean profile (same noise floor: both are
+    # normalised per bead)
+    k0, A0 = _profile_spectrum(rbar, h)
+    lam0 = 2 * np.pi / np.where(k0 != 0, np.abs(k0), 1e-12)
+    sig0 = A0 >= crit.noise_factor * floor
+    band0 = sig0 & (np.abs(k0) >= kmin) & (lam0 >= crit.lambda_wrinkle)
+    i0 = int(np.argmax(np.where(band0, A0, 0.0)))
+    power = A0 ** 2
+    near = np.abs(np.abs(k0) - abs(k0[i0])) <= 4 * abs(k0[1] - k0[0])
+    conc = float(power[near].sum() / power.sum()) if power.sum() > 0 else 0.0
+    a_rings = float(np.sqrt((A0[band0] ** 2).sum() / (2 * kappa)))
+    out.update(A_rings=a_rings, k_rings=float(abs(k0[i0])), rings_concentration=conc)
+    out["rings"] = a_rings >= crit.a_min and conc >= crit.ring_concentration
+
+    # wrinkles: short waves, without the harmonics and combination tones of the long-wave peaks
+    short = sig & (lam < crit.lambda_wrinkle) & (m[None, :] >= 1)
+    peaks = [(pk, pm) for amp, pk, pm in ((ap, kp, mp), (am, km, mm)) if amp > 0 and amp >= crit.handed_ratio * hi]
+    if a_rings > 0:
+        peaks.append((float(k0[i0]), 0))
+    excl = np.zeros_like(short)
+    combos = np.array(sorted(_combinations(peaks[:3])), dtype=float).reshape(-1, 3)
+    flip = combos[:, 1] < 0  # W(k, -m) is the conjugate of W(-k, m)
+    combos[flip, :2] *= -1
+    for mj in np.unique(combos[:, 1]).astype(int):
+        if mj < A.shape[1]:
+            c = combos[combos[:, 1] == mj]
+            excl[:, mj] = (np.abs(k[:, None] - c[None, :, 0]) <= (4 + 0.5 * c[None, :, 2]) * dk).any(axis=1)
+    aw = band_amp(short & ~excl)
+    kw, mw = peak(short & ~excl)
+    short0 = sig0 & (k0 != 0) & (lam0 < crit.lambda_wrinkle)
+    c0 = combos[combos[:, 1] == 0]
+    if len(c0):
+        short0 &= ~(np.abs(np.abs(k0)[:, None] - np.abs(c0[None, :, 0])) <= (4 + 0.5 * c0[None, :, 2]) * dk).any(axis=1)
+    aw0 = float(np.sqrt((A0[short0] ** 2).sum() / (2 * kappa)))
+    if aw0 > aw:
+        kw, mw = float(k0[short0][np.argmax(A0[short0])]), 0
+    aw = float(np.hypot(aw, aw0))
+    out["excluded_bins"] = int(excl.sum())
+    out.update(A_wrinkle=aw, k_wrinkle=abs(kw), m_wrinkle=mw)
+    out["wrinkle"] = aw >= crit.a_wrinkle
+    return out
+
+
+def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: float | None = None,
+                 criteria: ModeCriteria | None = None) -> FrameModes:
+    """Classify one frame.
+
+    positions: shape=(n_beads, 3), sigma; lattice: the shell's ShellLattice; R0:
+    built radius (sigma); R_in: the core radius, or None for a shell without a
+    core (the axis is then each frame's centroid).  See the module docstring
+    for the criteria.  Returns a :class:`FrameModes`.
+    """
+    crit = criteria or ModeCriteria()
+    h = lattice.ring_spacing
+    M, N = lattice.n_rings, lattice.n_per_ring
+    sh = lattice_coordinates(positions, lattice, center=(0.0, 0.0) if R_in is not None else "centroid")
+    r, z = sh.r, sh.z
+    zbar, rbar = z.mean(axis=1), r.mean(axis=1)
+    res = r - rbar[:, None]
+    s = material_axial(lattice)
+    ring_of_bead = lattice.ring
+    modes, regions, amplitude, wavenumbers, masks = set(), {}, {}, {}, {}
+
+    # 1. folds
+    folds_idx = find_folds(zbar, h, crit.sag_step)
+    folded = np.zeros(M, bool)
+    folds = []
+    fold_mask = np.zeros(lattice.n_beads, bool)
+    for ja, jb in folds_idx:
+        lo_j, hi_j = max(ja - 1, 0), min(jb + 1, M - 1)
+        zl, zh = float(zbar[lo_j:hi_j + 1].min()), float(zbar[lo_j:hi_j + 1].max())
+        folds.append((zl, zh))
+        inside = (zbar >= zl - 0.5) & (zbar <= zh + 0.5)
+        inside[max(ja - 2, 0):min(jb + 3, M)] = True
+        folded |= inside
+        bz = z.reshape(-1)
+        fold_mask |= (bz >= zl) & (bz <= zh)
+    if folds:
+        modes.add("sagging")
+        regions["sagging"] = (min(f[0] for f in folds), max(f[1] for f in folds))
+        amplitude["sagging"] = float(sum(f[1] - f[0] for f in folds))
+        masks["sagging"] = fold_mask
+
+    # 2-4. windows
+    W = crit.window or max(12, int(round(np.pi * R0 / h)))
+    W = min(W, M)
+    phase = _phase(lattice)
+    starts = list(range(0, max(M - W, 0) + 1, max(W // 4, 1)))
+    if starts[-1] != M - W:
+        starts.append(M - W)
+    windows = []
+    found: dict[str, list] = {}
+    for j0 in starts:
+        rings = np.arange(j0, j0 + W)
+        keep = ~folded[rings]
+        if keep.sum() < max(8, W // 2):
+            continue
+        # the fold's rings are left out; a gap in the window would bias the transform, so use
+        # the longest unfolded stretch when a fold cuts the window
+        if not keep.all():
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(int), [0]])))
+            runs = list(zip(edges[::2], edges[1::2]))
+            a, b = max(runs, key=lambda t: t[1] - t[0])
+            if b - a < max(8, W // 2):
+                continue
+            rings = rings[a:b]
+        info = _analyse_window(res[rings], rbar[rings], phase[rings], h, R0, crit)
+        core_lo = rings[0] if j0 == starts[0] else rings[0] + len(rings) // 4
+        core_hi = rings[-1] if j0 == starts[-1] else rings[0] + (3 * len(rings)) // 4
+        info.update(j_lo=int(rings[0]), j_hi=int(rings[-1]), z_lo=float(zbar[core_lo:core_hi + 1].min()),
+                    z_hi=float(zbar[core_lo:core_hi + 1].max()), core=(int(core_lo), int(core_hi)))
+        windows.append(info)
+        if info["diamond"]:
+            found.setdefault("diamond", []).append((info, float(np.hypot(info["A_plus"], info["A_minus"]))))
+        if info["spiral"] and info["rings"]:
+            found.setdefault("ladder", []).append((info, max(info["A_plus"], info["A_minus"])))
+        elif info["spiral"]:
+            found.setdefault("spiral", []).append((info, max(info["A_plus"], info["A_minus"])))
+        elif info["rings"] and not info["diamond"]:
+            found.setdefault("groove", []).append((info, info["A_rings"]))
+        if info["wrinkle"]:
+            found.setdefault("wrinkle", []).append((info, info["A_wrinkle"]))
+
+    for mode, hits in found.items():
+        modes.add(mode)
+        regions[mode] = (min(i["z_lo"] for i, _ in hits), max(i["z_hi"] for i, _ in hits))
+        best, a = max(hits, key=lambda t: t[1])
+        amplitude[mode] = float(a)
+        ring_in = np.zeros(M, bool)
+        for i, _ in hits:
+            ring_in[i["core"][0]:i["core"][1] + 1] = True
+        masks[mode] = ring_in[ring_of_bead]
+        if mode in ("spiral", "ladder"):
+            plus = best["A_plus"] >= best["A_minus"]
+            wavenumbers[mode] = {"k": best["k_plus" if plus else "k_minus"],
+                                 "m": best["m_plus" if plus else "m_minus"], "hand": "+" if plus else "-"}
+            if mode == "ladder":
+                wavenumbers[mode]["k_rungs"] = best["k_rings"]
+        elif mode == "diamond":
+            wavenumbers[mode] = {"k_plus": best["k_plus"], "m_plus": best["m_plus"],
+                                 "k_minus": best["k_minus"], "m_minus": best["m_minus"]}
+        elif mode == "wrinkle":
+            wavenumbers[mode] = {"k": best["k_wrinkle"], "m": best["m_wrinkle"]}
+        elif mode == "groove":
+            wavenumbers[mode] = {"k": best["k_rings"], "m": 0}
+
+    # 5. end groove
+    unfolded = ~folded
+    if unfolded.sum() >= 4:
+        base = float(np.median(rbar[unfolded]))
+        dev = rbar - base
+        nonax = res.std(axis=1)
+        for end in (0, M - 1):
+            zone = unfolded & (np.abs(s - s[end]) <= crit.end_zone)
+            if not zone.any():
+                continue
+            j = np.flatnonzero(zone)[np.argmax(np.abs(dev[zone]))]
+            if abs(dev[j]) >= crit.groove_depth and nonax[j] < 0.5 * abs(dev[j]):
+                sig = np.abs(dev) >= 0.5 * abs(dev[j])
+                # the connected stretch of rings around j that departs by at least half as much
+                a = j
+                while a > 0 and sig[a - 1] and zone[a - 1]:
+                    a -= 1
+                b = j
+                while b < M - 1 and sig[b + 1] and zone[b + 1]:
+                    b += 1
+                zl, zh = float(zbar[a:b + 1].min()), float(zbar[a:b + 1].max())
+                ring_in = np.zeros(M, bool)
+                ring_in[a:b + 1] = True
+                if "groove" in modes:
+                    zl, zh = min(zl, regions["groove"][0]), max(zh, regions["groove"][1])
+                    masks["groove"] = masks["groove"] | ring_in[ring_of_bead]
+                else:
+                    masks["groove"] = ring_in[ring_of_bead]
+                modes.add("groove")
+                regions["groove"] = (zl, zh)
+                amplitude["groove"] = max(amplitude.get("groove", 0.0), float(abs(dev[j])))
+                wavenumbers.setdefault("groove", {"k": 0.0, "m": 0})
+
+    if not modes:
+        modes.add("smooth")
+        regions["smooth"] = (float(zbar.min()), float(zbar.max()))
+        amplitude["smooth"] = float(res.std())
+        masks["smooth"] = np.ones(lattice.n_beads, bool)
+    return FrameModes(modes=frozenset(modes), n_sagging=len(folds), regions=regions, amplitude=amplitude,
+                      wavenumbers=wavenumbers, folds=folds, masks=masks, windows=windows)
