@@ -33,6 +33,20 @@ def _parser() -> argparse.ArgumentParser:
                         "the checkpoint are dropped and written again")
     r.add_argument("--overwrite", action="store_true", help="replace a run that --out already holds")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    from . import collect as _collect, modemap as _modemap, sweep as _sweep
+    _sweep.add_arguments(sub.add_parser(
+        "sweep", help="run every point of a sweep file on Dask (resumable)",
+        description="Run the points of SWEEP (a base scene and axes) into one run folder each under --out, "
+                    "on a local Dask cluster or an existing one; a second call skips finished points and "
+                    "resumes the others. See docs/sweeps.md."))
+    _collect.add_arguments(sub.add_parser(
+        "collect", help="tabulate a sweep folder into summary.parquet and summary.csv",
+        description="One row per point and analysed frame: the point's parameters, L/L0, modes, "
+                    "n_sagging, energies and the wall force."))
+    _modemap.add_arguments(sub.add_parser(
+        "modemap", help="draw the mode map of a sweep folder (PNG and SVG)",
+        description="Mode bands against two columns of the summary, coexisting modes split."))
     return p
 
 
@@ -69,7 +83,9 @@ def _run(args) -> int:
 
 
 def main(args: argparse.Namespace) -> int:
-    return {"run": _run}[args.command](args)
+    from . import collect as _collect, modemap as _modemap, sweep as _sweep
+    return {"run": _run, "sweep": _sweep.main, "collect": _collect.main,
+            "modemap": _modemap.main}[args.command](args)
 
 
 def entry_point() -> None:
