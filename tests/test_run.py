@@ -171,3 +171,47 @@ def test_openmm_simulation_with_package_reporters(tmp_path):
     z = sim.context.getParameter("wall_moving_z")
     dt, chunk = scene.dynamics.dt, scene.walls.update_interval
     assert z == pytest.approx(built.wall_z0[1] + scene.walls.v * (400 + chunk / 2) * dt)
+
+
+def test_ctrl_c_checkpoints_and_resumes(tmp_path):
+    """SIGINT (Ctrl-C) mid-run: exit code 130, status 'interrupted', and the resumed run's report
+    equals a straight run's."""
+    scene = small(**{"run.steps": 3000, "run.report_interval": 20, "run.checkpoint_interval": 1000})
+    path = tmp_path / "scene.toml"
+    path.write_text(dump_scene(scene))
+    cli = [sys.executable, "-m", "omm_coreshell.cli", "run", str(path), "--quiet"]
+    subprocess.run(cli + ["--out", str(tmp_path / "straight")], check=True, capture_output=True)
+    proc = subprocess.Popen(cli + ["--out", str(tmp_path / "int")], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    report = tmp_path / "int" / "report.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and (not report.exists() or len(report.read_text().splitlines()) < 30):
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "--resume" in err
+    status = json.loads((tmp_path / "int" / "status.json").read_text())
+    assert status["status"] == "interrupted" and 0 < status["step"] < 3000
+    subprocess.run(cli[:4] + ["--out", str(tmp_path / "int"), "--resume", "--quiet"], check=True,
+                   capture_output=True)
+    ra = pd.read_csv(tmp_path / "straight" / "report.csv")
+    rb = pd.read_csv(report)
+    assert list(ra.step) == list(rb.step)
+    assert np.abs(ra.values - rb.values).max() < 1e-9
+
+
+def test_wall_chunks_change_the_force_little(tmp_path):
+    """The wall moves in chunks of walls.update_interval steps, held at each chunk's mid-time.
+    Without noise (T = 0) and at a rate 500 times the study's, the chunked wall's force departs from
+    the per-step wall's by less than 1% of the force at interval 10 (the default; measured 0.64%),
+    and the error grows with the chunk (measured 7% at interval 100): it scales with |v| interval."""
+    forces = {}
+    for interval in (1, 10, 100):
+        scene = small(**{"walls.update_interval": interval, "dynamics.temperature": 0.0, "run.steps": 2000,
+                         "walls.v": -0.05})
+        out = Run(scene, tmp_path / f"i{interval}", progress=False).run()
+        forces[interval] = pd.read_csv(out / "report.csv").F_wall.to_numpy()
+    assert forces[1][-1] > 200  # compressed (the wall has moved 0.05 sigma)
+    error = {k: np.abs(forces[k] - forces[1]).max() / np.abs(forces[1]).max() for k in (10, 100)}
+    assert error[10] < 0.01
+    assert error[100] > 3 * error[10]
