@@ -206,7 +206,7 @@ class WallParams(_Section):
                                   "(each chunk holds the wall at the chunk's mid-time)", kind=int)
     ends: str = _param("free", doc="'free' (end rings slide radially on the walls) or 'clamped' "
                        "(end rings held at their initial x, y)", kind=("free", "clamped"))
-    clamp_k: float = _param(1e4, doc="stiffness of the clamp of the end rings (ends = 'clamped')",
+    clamp_k: float = _param(1e6, doc="stiffness of the clamp of the end rings (ends = 'clamped'; as stiff as the lattice, whose fastest vibration it does not outpace)",
                             unit="epsilon/sigma^2")
 
     def _validate(self):

@@ -61,3 +61,27 @@ def test_wall_forces_balance_up_to_the_langevin_drag(tmp_path, friction):
     assert late.F_wall.mean() > 500  # really compressed
     drag = friction * scene.shell.n_beads * scene.dynamics.mass * abs(v) / 2
     assert (late.F_wall - late.F_wall_fixed).mean() == pytest.approx(drag, rel=0.25, abs=0.02 * late.F_wall.mean())
+
+
+@pytest.mark.parametrize("ends", ["free", "clamped"])
+def test_end_rings_free_or_clamped(ends):
+    """Compressed and relaxed: the middle of the shell widens by the Poisson expansion (nu = 1/3:
+    dR/R0 = strain/3); free end rings slide out radially too (less than the middle: an end ring has
+    4 neighbours, measured 0.55 of it), clamped ones stay at R0."""
+    built = build_system(scene_from_dict({**SCENE, "walls": {"v": -0.05, "ends": ends}}))
+    ctx = make_context(built, "Reference")
+    strain = 0.002
+    ctx.setParameter("wall_moving_z", built.wall_z0[1] - strain * built.lattice.length - 0.2)
+    openmm.LocalEnergyMinimizer.minimize(ctx, 1e-4, 20000)
+    x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+    lo, hi = built.lattice.end_rings
+    R0 = built.scene.shell.R0
+    end_radius = np.hypot(x[hi, 0], x[hi, 1]).mean()
+    real_strain = 1 - shell_length(x, built) / built.lattice.length
+    middle = built.lattice.ring == built.lattice.n_rings // 2
+    mid_radius = np.hypot(x[middle, 0], x[middle, 1]).mean()
+    assert (mid_radius - R0) / R0 == pytest.approx(real_strain / 3, rel=0.1)
+    if ends == "free":
+        assert 0.4 * (mid_radius - R0) < end_radius - R0 < mid_radius - R0
+    else:
+        assert abs(end_radius - R0) < 0.05 * (mid_radius - R0)
