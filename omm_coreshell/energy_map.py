@@ -4,7 +4,9 @@ The same formulas as the forces of build.py (reduced units, theta in radians):
 
 - stretch, per bond: ``ks (r - r0)^2 / 2``, split half to each of its two beads;
 - bend, per triple along a lattice line, ``d = theta - theta0``: ``kb d^2/2``, or
-  with softening ``kb (d^2/2 - max(0, |d| - d_y)^2 / 4)``; given to the middle bead;
+  with softening ``kb (d^2/2 - max(0, |d| - d_y)^2 / 4)``, or with permanent_set
+  ``kb (d^2/2 - max(0, |d| - d_y)^2 / 2)``; given to the middle bead.  With
+  permanent_set theta0 moves during a run: pass the current rest angles;
 - wca, per non-bonded pair closer than 2^(1/6) sigma_w:
   ``eps (4 s6 (s6 - 1) + 1)``, ``s6 = (sigma_w / r)^6``, split half to each bead;
 - core, per bead, the same WCA form on ``d = sqrt(x^2 + y^2) - R_in``;
@@ -40,6 +42,8 @@ def bend_energy_of(theta: np.ndarray, theta0: np.ndarray, kb: float, plasticity:
     e = 0.5 * d ** 2
     if plasticity == "softening":
         e = e - 0.25 * np.maximum(0.0, np.abs(d) - yield_rad) ** 2
+    elif plasticity == "permanent_set":
+        e = e - 0.5 * np.maximum(0.0, np.abs(d) - yield_rad) ** 2
     return kb * e
 
 
@@ -54,11 +58,13 @@ def wall_position(built, step: int) -> float:
     return built.wall_z0[1] + w.v * d.dt * (max(step, ui) - 0.5 * ui)
 
 
-def bead_energies(positions: np.ndarray, built, wall_moving_z: float | None = None) -> dict:
+def bead_energies(positions: np.ndarray, built, wall_moving_z: float | None = None,
+                  rest_angles: np.ndarray | None = None) -> dict:
     """Energy of each term given to beads.
 
     positions: shape=(n_beads, 3), sigma; built: BuiltSystem; wall_moving_z:
-    the moving wall's z (default: where it was built).
+    the moving wall's z (default: where it was built); rest_angles: theta0 of
+    every angle, shape=(n_angles,) (default: built.rest_angles).
     Returns term name -> shape=(n_beads,) array in epsilon, for the terms in
     ``built.groups`` (stretch, bend, wca, core, wall_fixed, wall_moving, clamp).
     """
@@ -73,7 +79,8 @@ def bead_energies(positions: np.ndarray, built, wall_moving_z: float | None = No
     out["stretch"] = 0.5 * (np.bincount(bonds[:, 0], eb, n) + np.bincount(bonds[:, 1], eb, n))
 
     tri = lat.angles
-    ea = bend_energy_of(angles_of(x, tri), built.rest_angles, s.bending_stiffness, s.plasticity,
+    theta0 = built.rest_angles if rest_angles is None else rest_angles
+    ea = bend_energy_of(angles_of(x, tri), theta0, s.bending_stiffness, s.plasticity,
                         np.deg2rad(s.yield_angle))
     out["bend"] = np.bincount(tri[:, 1], ea, n)
 

@@ -1,0 +1,205 @@
+"""The energetic and mechanical response against L/L0, and its transitions.
+
+From report.csv (one row per report; reduced units):
+
+- ``Eb_Es = E_bend / E_stretch`` (NaN where E_stretch is 0);
+- ``E_tot/E_0``: E_total (potential + kinetic) over its value E_0 at
+  L/L0 = 0.99 (interpolated; the nearest row if the run does not reach it);
+- ``F/F_0``: the moving wall's force F_wall over F_0, its smoothed value at
+  L/L0 = 0.99 (same rule);
+- ``Y = -(L0 / A) dF/dL`` with ``A = 2 pi R0 t`` (epsilon/sigma^3), the slope
+  from :func:`smooth_derivative`.
+
+**Derivative.**  ``smooth_derivative(x, y, width)`` fits a straight line by
+least squares to the points within ``|x - x_i| <= width/2`` of each x_i and
+returns its slope: unbiased for a linear y, and its noise falls as
+``width^(-3/2)``; it needs no even spacing.
+
+**Transitions.**  At each point i, three models are fitted by least squares
+to the ``w`` points on each side (x relative to x_i): a quadratic (smooth, 3
+parameters), a hinge (continuous, its slope changing at x_i, 3 parameters)
+and a step (two independent lines, 4 parameters).  With sigma the noise of
+the curve (from the median absolute second difference, exact for white
+noise, insensitive to a few jumps):
+
+- a **jump** at i: ``(min(RSS_quad, RSS_hinge) - RSS_step) / sigma^2 >=
+  jump_score`` (25: a 5-sigma improvement from one extra parameter) and the
+  step's size ``|right(x_i) - left(x_i)| >= jump_rel`` times the curve's
+  range (2%); a jump is a discontinuity no smooth or kinked curve fits;
+- a **kink** at i: ``(RSS_quad - RSS_hinge) / sigma^2 >= kink_score`` (25),
+  not within w points of a jump, and the slope change ``>= kink_rel`` (0.3)
+  times the curve's mean slope magnitude ``range / span``: a smooth curve is
+  fitted by the quadratic as well as by any hinge, so it gives no kinks
+  however noisy it is;
+- each transition is the local maximum of its score; two are at least w
+  points apart.
+
+The defaults apply jumps to E_tot and F and kinks to E_b/E_s, as the study
+reads them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["smooth_derivative", "noise_sigma", "find_transitions", "Transition", "response_curves",
+           "youngs_modulus", "reference_value"]
+
+
+def smooth_derivative(x: np.ndarray, y: np.ndarray, width: float) -> np.ndarray:
+    """dy/dx by a local least-squares line over ``|x - x_i| <= width/2``.
+
+    x, y: shape=(n,), x monotonic (either direction); returns shape=(n,) (NaN
+    where fewer than 3 points fall in the window)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    order = np.argsort(x)
+    xs, ys = x[order], y[order]
+    good = np.isfinite(ys)
+    cx = np.concatenate([[0], np.cumsum(np.where(good, xs, 0))])
+    cy = np.concatenate([[0], np.cumsum(np.where(good, ys, 0))])
+    cxx = np.concatenate([[0], np.cumsum(np.where(good, xs * xs, 0))])
+    cxy = np.concatenate([[0], np.cumsum(np.where(good, xs * ys, 0))])
+    cn = np.concatenate([[0], np.cumsum(good)])
+    lo = np.searchsorted(xs, xs - width / 2, side="left")
+    hi = np.searchsorted(xs, xs + width / 2, side="right")
+    n = cn[hi] - cn[lo]
+    sx, sy, sxx, sxy = cx[hi] - cx[lo], cy[hi] - cy[lo], cxx[hi] - cxx[lo], cxy[hi] - cxy[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        den = n * sxx - sx * sx
+        slope = np.where((n >= 3) & (den > 0), (n * sxy - sx * sy) / den, np.nan)
+    out = np.empty_like(slope)
+    out[order] = slope
+    return out
+
+
+def noise_sigma(y: np.ndarray) -> float:
+    """White-noise sigma of a curve: median |second difference| / (0.6745 sqrt(6))."""
+    d2 = np.diff(np.asarray(y, float), 2)
+    d2 = d2[np.isfinite(d2)]
+    return float(np.median(np.abs(d2)) / (0.6745 * np.sqrt(6))) if len(d2) else 0.0
+
+
+@dataclass
+class Transition:
+    """One transition: index i, x (L/L0), kind ("jump" or "kink"), the quantity's name,
+    the fitted values (jump) or slopes (kink) just before and after, and the score."""
+    index: int
+    x: float
+    kind: str
+    quantity: str
+    before: float
+    after: float
+    score: float
+
+
+def _lstsq_rss(X, y):
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    r = y - X @ coef
+    return float(r @ r), coef
+
+
+def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("jump", "kink"),
+                     w: int | None = None, jump_score: float = 25.0, kink_score: float = 25.0,
+                     jump_rel: float = 0.02, kink_rel: float = 0.3) -> list[Transition]:
+    """Jumps and kinks of y(x) (see the module docstring).
+
+    x, y: shape=(n,) in report order (x need not be evenly spaced); w: points on each
+    side (default max(8, n // 20)).  Returns Transitions ordered along the curve."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    idx = np.flatnonzero(ok)
+    x, y = x[ok], y[ok]
+    n = len(x)
+    w = w or max(8, n // 20)
+    if n < 2 * w + 1:
+        return []
+    sigma = noise_sigma(y)
+    rng = float(np.ptp(y))
+    span = float(np.ptp(x))
+    sigma = max(sigma, 1e-9 * max(rng, 1e-300))
+    jump_s = np.zeros(n)
+    kink_s = np.zeros(n)
+    fits = {}
+    for i in range(w, n - w):
+        sl = slice(i - w, i + w)
+        t = x[sl] - x[i]
+        ys = y[sl]
+        left = np.arange(2 * w) < w
+        ones = np.ones_like(t)
+        rq, _ = _lstsq_rss(np.column_stack([ones, t, t * t]), ys)
+        rh, ch = _lstsq_rss(np.column_stack([ones, np.where(left, t, 0), np.where(left, 0, t)]), ys)
+        rs, cs = _lstsq_rss(np.column_stack([left, np.where(left, t, 0), ~left, np.where(left, 0, t)]).astype(float), ys)
+        jump_s[i] = (min(rq, rh) - rs) / sigma ** 2
+        kink_s[i] = (rq - rh) / sigma ** 2
+        fits[i] = (cs[0], cs[2], ch[1], ch[2])
+    out = []
+
+    def local_maxima(score, thr):
+        cand = [i for i in range(w, n - w) if score[i] >= thr and score[i] == score[max(0, i - w):i + w + 1].max()]
+        return cand
+
+    jumps = []
+    if "jump" in kinds:
+        for i in local_maxima(jump_s, jump_score):
+            before, after = fits[i][0], fits[i][1]
+            if abs(after - before) >= jump_rel * rng:
+                jumps.append(i)
+                out.append(Transition(int(idx[i]), float(x[i]), "jump", quantity, float(before), float(after),
+                                      float(jump_s[i])))
+    if "kink" in kinds:
+        mean_slope = rng / span if span > 0 else 0.0
+        for i in local_maxima(kink_s, kink_score):
+            if any(abs(i - j) <= w for j in jumps):
+                continue
+            s_before, s_after = fits[i][2], fits[i][3]
+            if abs(s_after - s_before) >= kink_rel * mean_slope:
+                out.append(Transition(int(idx[i]), float(x[i]), "kink", quantity, float(s_before), float(s_after),
+                                      float(kink_s[i])))
+    out.sort(key=lambda t: t.index)
+    return out
+
+
+def reference_value(x: np.ndarray, y: np.ndarray, at: float = 0.99) -> float:
+    """y at x = at, linearly interpolated; the value at the nearest x if ``at`` lies outside."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if not len(x):
+        return float("nan")
+    order = np.argsort(x)
+    xs, ys = x[order], y[order]
+    if xs[0] <= at <= xs[-1]:
+        return float(np.interp(at, xs, ys))
+    return float(ys[np.argmin(np.abs(xs - at))])
+
+
+def youngs_modulus(L: np.ndarray, F: np.ndarray, L0: float, R0: float, t: float, width: float) -> np.ndarray:
+    """Y = -(L0 / A) dF/dL, A = 2 pi R0 t; L, F shape=(n,) (sigma, epsilon/sigma);
+    width: the derivative's window in sigma.  Returns shape=(n,), epsilon/sigma^3."""
+    return -(L0 / (2 * np.pi * R0 * t)) * smooth_derivative(L, F, width)
+
+
+def response_curves(report: pd.DataFrame, L0: float, R0: float, t: float, width: float = 0.01,
+                    at: float = 0.99) -> pd.DataFrame:
+    """The study's four curves from report.csv's columns.
+
+    width: the derivative window in L/L0.  Returns a DataFrame with columns
+    step, L_over_L0, Eb_Es, E_tot_over_E0, F_over_F0, Y (and E_0, F_0 in .attrs)."""
+    x = report["L_over_L0"].to_numpy(float)
+    es = report["E_stretch"].to_numpy(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eb_es = np.where(es > 0, report["E_bend"].to_numpy(float) / es, np.nan)
+    e_tot = report["E_total"].to_numpy(float)
+    F = report["F_wall"].to_numpy(float)
+    E0 = reference_value(x, e_tot, at)
+    # F_0 from the locally fitted line, less noisy than one row
+    near = np.abs(x - at) <= width / 2
+    F0 = float(np.mean(F[near])) if near.sum() >= 3 else reference_value(x, F, at)
+    Y = youngs_modulus(x * L0, F, L0, R0, t, width * L0)
+    out = pd.DataFrame({"step": report["step"].to_numpy(), "L_over_L0": x, "Eb_Es": eb_es,
+                        "E_tot_over_E0": e_tot / E0 if E0 else np.nan,
+                        "F_over_F0": F / F0 if F0 else np.nan, "Y": Y})
+    out.attrs.update(E_0=E0, F_0=F0, A=2 * np.pi * R0 * t)
+    return out
