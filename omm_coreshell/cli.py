@@ -47,6 +47,12 @@ def _parser() -> argparse.ArgumentParser:
     _modemap.add_arguments(sub.add_parser(
         "modemap", help="draw the mode map of a sweep folder (PNG and SVG)",
         description="Mode bands against two columns of the summary, coexisting modes split."))
+    from . import release as _release
+    _release.add_arguments(sub.add_parser(
+        "release", help="remove the compressing wall at a chosen L/L0 and follow the shell (recoil, relaxation)",
+        description="Release the compression run in SOURCE (a run folder) at --at L/L0 from its nearest saved "
+                    "state, or run SOURCE (a scene file with a [release] table) and release it; follow it "
+                    "for --time tau into --out, then fit the relaxation and draw release.png. See docs/release.md."))
     return p
 
 
@@ -82,10 +88,15 @@ def _run(args) -> int:
     return 0
 
 
+def _release_main(args) -> int:
+    from .release import main as release_main
+    return release_main(args)
+
+
 def main(args: argparse.Namespace) -> int:
     from . import collect as _collect, modemap as _modemap, sweep as _sweep
     return {"run": _run, "sweep": _sweep.main, "collect": _collect.main,
-            "modemap": _modemap.main}[args.command](args)
+            "modemap": _modemap.main, "release": _release_main}[args.command](args)
 
 
 def entry_point() -> None:

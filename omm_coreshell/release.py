@@ -63,7 +63,7 @@ else:  # pragma: no cover
 
 __all__ = ["ReleaseError", "ReleaseStart", "ReleaseRun", "build_release_system", "reached_range",
            "find_start", "release_run", "release_scene", "load_release_scene", "RELEASE_COLUMNS",
-           "RELEASE_FILE"]
+           "RELEASE_FILE", "read_release", "add_arguments", "main"]
 
 RELEASE_FILE = "release.toml"
 #: How far outside the reached L/L0 range a request may lie and still count as reached.
@@ -126,7 +126,10 @@ def _L_over_L0(scene: Scene, step: int) -> float:
 
 
 def _dcd_frames(path: Path) -> tuple[int, int, int]:
-    """(n_frames actually on disk, first step, interval) of an OpenMM DCD file (0, 0, 1 if absent)."""
+    """(n_frames actually on disk, first step, interval) of an OpenMM DCD file (0, 0, 1 if absent).
+
+    OpenMM's DCDReporter always writes its interval as the first step: right for a run that
+    started at step 0 (a compression run, resumed or not), not for a release."""
     if not path.exists() or path.stat().st_size < 104:
         return 0, 0, 1
     with open(path, "rb") as fh:
@@ -526,3 +529,71 @@ def release_scene(path, out, *, at: float | None = None, time: float | None = No
     start = find_start(comp, scene.walls.target, prefer="checkpoint")
     return ReleaseRun(load_scene(comp / "scene.toml"), start, out / "release", time, overwrite=overwrite,
                       platform=platform, progress=progress).run(), start
+
+
+# --------------------------------------------------------------------------------------------
+# Command line: omm-coreshell release SOURCE [--at X] [--time T] --out DIR
+def add_arguments(p) -> None:
+    """The arguments of ``omm-coreshell release``."""
+    p.add_argument("source", help="a compression run folder, or a scene file (TOML) with a [release] table")
+    p.add_argument("--at", type=float, help="L/L0 of the release (a run folder: required; a scene: "
+                                            "overrides release.at)")
+    p.add_argument("--time", type=float, help="tau to follow after the release (a run folder: required; "
+                                              "a scene: overrides release.time)")
+    p.add_argument("--out", required=True, help="release folder to write (a scene: OUT/compression and "
+                                                "OUT/release)")
+    p.add_argument("--platform", help="OpenMM platform by name (default: the scene's run.platform)")
+    p.add_argument("--resume", action="store_true", help="continue the release in --out from its checkpoint")
+    p.add_argument("--overwrite", action="store_true", help="replace what --out already holds")
+    p.add_argument("--no-analysis", action="store_true", help="do not fit the relaxation nor draw release.png")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def main(args) -> int:
+    """Run ``omm-coreshell release``; returns the exit status (2: bad input, 3: blow-up)."""
+    from .run import RunFolderError
+    name = "omm-coreshell release"
+    source = Path(args.source)
+    try:
+        if args.resume:
+            out = ReleaseRun(None, None, args.out, resume=True, platform=args.platform,
+                             progress=not args.quiet).run()
+            print(f"resumed: {read_release(out)['description']}")
+        elif source.is_dir():
+            if args.at is None or args.time is None:
+                print(f"{name}: a run folder needs --at L/L0 and --time T", file=sys.stderr)
+                return 2
+            out, start = release_run(source, args.at, args.time, args.out, overwrite=args.overwrite,
+                                     platform=args.platform, progress=not args.quiet)
+            print(start.describe())
+        else:
+            out, start = release_scene(source, args.out, at=args.at, time=args.time, overwrite=args.overwrite,
+                                       platform=args.platform, progress=not args.quiet)
+            print(start.describe())
+    except (ReleaseError, SceneError, RunFolderError, FileNotFoundError) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    except SimulationBlowup as exc:
+        print(f"{name}: {exc}\nThe last good checkpoint is kept in {args.out}.", file=sys.stderr)
+        return 3
+    except RuntimeError as exc:  # e.g. a platform that is not there
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\n{name}: interrupted; continue with: omm-coreshell release {args.source} --out {args.out} "
+              "--resume", file=sys.stderr)
+        return 130
+    print(f"finished: {out}")
+    if not args.no_analysis:
+        from .relax import analyze_release
+        result = analyze_release(out)
+        print(f"recoil: peak v = {result['v_peak']:.4g} sigma/tau at t = {result['t_peak']:.4g} tau after the release")
+        print(str(result["fit"]))
+        print(f"energy steps: {len(result['steps']['t'])}" + "".join(
+            f"; t = {t:.4g} (drop {d:.3g})" for t, d in zip(result["steps"]["t"], result["steps"]["drop"])))
+        if result["untyings"] is not None:
+            print(f"saggings untying (mode analysis): {len(result['untyings'])}")
+        for note in result["notes"]:
+            print(f"note: {note}")
+        print(f"wrote {out / 'relax.csv'}, {out / 'energy_steps.csv'}, {out / 'release.png'}")
+    return 0
