@@ -50,6 +50,7 @@ PARAM_COLUMNS = {
 MODE_COLUMNS = ("modes", "n_sagging")
 SUMMARY_FILES = ("summary.parquet", "summary.csv")
 _HEAD = ("point", "status", "error")
+_INT_COLUMNS = ("step", "seed", "n_beads")
 
 
 def point_parameters(folder: str | Path) -> dict:
@@ -75,10 +76,20 @@ def point_parameters(folder: str | Path) -> dict:
             section, name = key.split(".", 1)
             part = getattr(scene, section)
             out[key] = getattr(part, name) if part is not None else None
-    else:  # no scene: the values as given (the bad one among them)
+    else:  # no scene: the values as given (the bad one among them), unvalidated
         friendly = {v: k for k, v in PARAM_COLUMNS.items()}
+        tables = info.get("tables") or {}
+        for key in PARAM_COLUMNS.values():
+            section, _, name = key.partition(".")
+            if name and name in tables.get(section, {}):
+                out[friendly[key]] = tables[section][name]
         for key, value in params.items():
             out[friendly.get(key, key)] = value
+        if "R0" in out and "R_in" in out and "gap" not in out:
+            try:
+                out["gap"] = float(out["R0"]) - float(out["R_in"])
+            except (TypeError, ValueError):
+                pass
     return out
 
 
@@ -160,6 +171,9 @@ def collect(out: str | Path, *, analysis: bool | Callable = True, write: bool = 
     params = [c for c in df.columns if c not in _HEAD and c in _param_order(tables)]
     rest = [c for c in df.columns if c not in _HEAD and c not in params and c not in MODE_COLUMNS]
     df = df[list(_HEAD) + params + rest + list(MODE_COLUMNS)]
+    for col in _INT_COLUMNS:  # integers stay integers next to a point without rows
+        if col in df:
+            df[col] = pd.to_numeric(df[col], errors="coerce").astype("Int64")
     df = df.sort_values(["point", "step"], kind="stable", na_position="first").reset_index(drop=True)
     if write:
         df.to_parquet(out / "summary.parquet", index=False)

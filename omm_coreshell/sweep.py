@@ -90,11 +90,13 @@ class Point:
     params: the point's axis values as given (dotted key or ``gap`` -> value);
     scene: the resolved Scene, or None when the values make no valid scene;
     name: the run folder's name (:func:`scene_hash`, or ``invalid-<hash>``);
-    error: the SceneError's message when ``scene`` is None."""
+    error: the SceneError's message when ``scene`` is None; tables: the scene's tables
+    before validation (:func:`point_tables`)."""
     params: dict
     scene: Scene | None
     name: str
     error: str | None = None
+    tables: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -186,13 +188,15 @@ def scene_hash(scene: Scene, n: int = 12) -> str:
 
 
 def _resolve(base: dict, params: dict) -> Point:
+    tables = None
     try:
-        scene = scene_from_dict(point_tables(base, params))
+        tables = point_tables(base, params)
+        scene = scene_from_dict(tables)
     except SceneError as exc:
         raw = json.dumps({"base": base, "params": params}, sort_keys=True, default=repr)
         name = "invalid-" + hashlib.sha256(raw.encode()).hexdigest()[:12]
-        return Point(params=params, scene=None, name=name, error=f"SceneError: {exc}")
-    return Point(params=params, scene=scene, name=scene_hash(scene))
+        return Point(params=params, scene=None, name=name, error=f"SceneError: {exc}", tables=tables)
+    return Point(params=params, scene=scene, name=scene_hash(scene), tables=tables)
 
 
 def sweep_from_dict(data: Mapping[str, Any], root: str | Path = ".", text: str = "",
@@ -388,6 +392,8 @@ def run_point(folder: str, tables: dict, threads: int | None = None, host_slots:
 def _write_point_files(folder: Path, point: Point) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     info = {"name": point.name, "params": point.params}
+    if point.scene is None:
+        info["tables"] = point.tables  # what was asked for, since no scene.toml will say it
     text = json.dumps(info, indent=1, sort_keys=True, default=repr) + "\n"
     path = folder / POINT_FILE
     if not path.exists():
