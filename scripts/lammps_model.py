@@ -185,8 +185,9 @@ def run_lammps(job: dict, steps: int = 0, threads: int = 1, energies: bool = Tru
                repeats: int = 1, timeout: float = 1800) -> dict:
     """Run a job from :func:`write_model` in a child process with :func:`lammps_env`.
 
-    Returns {"energies": {term: epsilon}, "forces": list (n_beads, 3) or None, "steps_per_s": [per repeat],
-    "threads": threads}.  Raises RuntimeError with LAMMPS's last lines if it fails."""
+    Returns {"energies": {term: epsilon}, "wall_force": {term: force on the wall}, "forces": list
+    (n_beads, 3) if asked, "steps_per_s": [wall-clock, per repeat], "cpu_s_per_step": [process CPU
+    time, per repeat], "threads": threads}.  Raises RuntimeError with LAMMPS's last lines if it fails."""
     reason = lammps_available()
     if reason:
         raise RuntimeError(reason)
@@ -214,7 +215,7 @@ def _worker(path: str) -> None:
     lmp.file(spec["model"])
     for line in spec["dynamics"]:
         lmp.command(line)
-    out = {"threads": threads, "n_beads": spec["n_beads"], "steps_per_s": []}
+    out = {"threads": threads, "n_beads": spec["n_beads"], "steps_per_s": [], "cpu_s_per_step": []}
     lmp.command("run 0")
     if spec["energies"]:
         e = {"stretch": lmp.extract_compute("e_bond", 0, 0), "bend": lmp.extract_compute("e_angle", 0, 0),
@@ -230,9 +231,10 @@ def _worker(path: str) -> None:
             lmp.command(spec["velocity"])
         lmp.command("run 50")  # warm up: neighbour lists, threads
         for _ in range(int(spec["repeats"])):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             lmp.command(f"run {int(spec['steps'])} pre no post no")
             out["steps_per_s"].append(spec["steps"] / (time.perf_counter() - t))
+            out["cpu_s_per_step"].append((time.process_time() - c) / spec["steps"])
     lmp.close()
     Path(path).with_name("result.json").write_text(json.dumps(out))
 
