@@ -36,7 +36,8 @@ a compression run (:data:`omm_coreshell.reporters.COLUMNS`; ``L`` and
 ``F_wall`` is 0) and three more: ``t_release`` (tau since the release),
 ``z_free`` (sigma, mean z of the top ring, the free end) and ``v_recoil``
 (sigma/tau, mean z velocity of the top ring: positive when the free end moves
-away from the fixed wall).  The first row is the state at the release.
+away from the fixed wall).  The first row is the state at the release, the last the state at
+its end (whether or not a report step).
 """
 from __future__ import annotations
 
@@ -339,11 +340,13 @@ class ReleaseRun:
     out : the release folder
     time : tau to follow after the release (with resume: taken from release.toml)
     resume, overwrite, platform, progress : as for :class:`omm_coreshell.run.Run`
+    report_interval, trajectory_interval : override the scene's (a release often wants finer rows)
     """
 
     def __init__(self, scene: Scene | None, start: ReleaseStart | None, out, time: float | None = None, *,
                  resume: bool = False, overwrite: bool = False, platform: str | None = None,
-                 progress: bool = True):
+                 progress: bool = True, report_interval: int | None = None,
+                 trajectory_interval: int | None = None):
         self.out = Path(out)
         holds = (self.out / RELEASE_FILE).exists() or (self.out / "scene.toml").exists()
         if resume:
@@ -369,6 +372,10 @@ class ReleaseRun:
         self.n_steps = int(math.ceil(self.duration / scene.dynamics.dt - 1e-9))
         self.final_step = self.release_step + self.n_steps
         changes = {"run.steps": self.final_step}
+        if report_interval is not None:
+            changes["run.report_interval"] = int(report_interval)
+        if trajectory_interval is not None:
+            changes["run.trajectory_interval"] = int(trajectory_interval)
         if platform is not None and platform != scene.run.platform:
             changes.update({"run.platform": platform, "run.precision": None, "run.threads": None})
         self.scene = replace(scene, **changes)
@@ -446,6 +453,9 @@ class ReleaseRun:
             remaining = self.final_step - sim.currentStep
             if remaining > 0:
                 sim.step(remaining)
+                if sim.currentStep % self.report.interval:  # the end of the release gets its row
+                    self.report.report(sim, sim.context.getState(getPositions=True, getVelocities=True,
+                                                                 getEnergy=True))
         except KeyboardInterrupt:
             _write_status(self.out, "interrupted", sim.currentStep,
                           "the last periodic checkpoint is kept; resume with --resume")
@@ -467,7 +477,7 @@ class ReleaseRun:
 def release_run(run_dir, at: float, time: float, out, **kwargs) -> tuple[Path, ReleaseStart]:
     """Release the compression run in ``run_dir`` at L/L0 = ``at`` for ``time`` tau into ``out``.
 
-    Returns (release folder, the start used).  kwargs: overwrite, platform, progress."""
+    Returns (release folder, the start used).  kwargs: those of :class:`ReleaseRun`."""
     start = find_start(run_dir, at)
     scene = load_scene(Path(run_dir) / "scene.toml")
     return ReleaseRun(scene, start, out, time, **kwargs).run(), start
@@ -514,10 +524,10 @@ def load_release_scene(path: str | Path) -> tuple[Scene, dict]:
 
 def release_scene(path, out, *, at: float | None = None, time: float | None = None,
                   overwrite: bool = False, platform: str | None = None,
-                  progress: bool = True) -> tuple[Path, ReleaseStart]:
+                  progress: bool = True, **kwargs) -> tuple[Path, ReleaseStart]:
     """Compress the scene of ``path`` to its [release] ``at`` into OUT/compression, then release it
     from the final checkpoint for ``time`` tau into OUT/release.  ``at`` and ``time`` override the
-    table's.  Returns (release folder, start)."""
+    table's; kwargs go to :class:`ReleaseRun`.  Returns (release folder, start)."""
     from .run import Run
     scene, table = load_release_scene(path)
     if at is not None:
@@ -528,7 +538,7 @@ def release_scene(path, out, *, at: float | None = None, time: float | None = No
     Run(scene, comp, overwrite=overwrite, platform=platform, progress=progress).run()
     start = find_start(comp, scene.walls.target, prefer="checkpoint")
     return ReleaseRun(load_scene(comp / "scene.toml"), start, out / "release", time, overwrite=overwrite,
-                      platform=platform, progress=progress).run(), start
+                      platform=platform, progress=progress, **kwargs).run(), start
 
 
 # --------------------------------------------------------------------------------------------
@@ -543,6 +553,8 @@ def add_arguments(p) -> None:
     p.add_argument("--out", required=True, help="release folder to write (a scene: OUT/compression and "
                                                 "OUT/release)")
     p.add_argument("--platform", help="OpenMM platform by name (default: the scene's run.platform)")
+    p.add_argument("--report-interval", type=int, help="steps between rows of report.csv (default: the scene's)")
+    p.add_argument("--trajectory-interval", type=int, help="steps between frames (default: the scene's)")
     p.add_argument("--resume", action="store_true", help="continue the release in --out from its checkpoint")
     p.add_argument("--overwrite", action="store_true", help="replace what --out already holds")
     p.add_argument("--no-analysis", action="store_true", help="do not fit the relaxation nor draw release.png")
@@ -554,6 +566,7 @@ def main(args) -> int:
     from .run import RunFolderError
     name = "omm-coreshell release"
     source = Path(args.source)
+    intervals = {"report_interval": args.report_interval, "trajectory_interval": args.trajectory_interval}
     try:
         if args.resume:
             out = ReleaseRun(None, None, args.out, resume=True, platform=args.platform,
@@ -564,11 +577,11 @@ def main(args) -> int:
                 print(f"{name}: a run folder needs --at L/L0 and --time T", file=sys.stderr)
                 return 2
             out, start = release_run(source, args.at, args.time, args.out, overwrite=args.overwrite,
-                                     platform=args.platform, progress=not args.quiet)
+                                     platform=args.platform, progress=not args.quiet, **intervals)
             print(start.describe())
         else:
             out, start = release_scene(source, args.out, at=args.at, time=args.time, overwrite=args.overwrite,
-                                       platform=args.platform, progress=not args.quiet)
+                                       platform=args.platform, progress=not args.quiet, **intervals)
             print(start.describe())
     except (ReleaseError, SceneError, RunFolderError, FileNotFoundError) as exc:
         print(f"{name}: {exc}", file=sys.stderr)

@@ -1,0 +1,237 @@
+"""Release experiments: the relaxation fit on synthetic data, energy steps, a real release that
+recoils with no wall force left, the choice of the start state, and clear errors."""
+import math
+
+import mdtraj as md
+import numpy as np
+import openmm
+import pandas as pd
+import pytest
+
+from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
+from omm_coreshell.cli import main, parse_args
+from omm_coreshell.plasticity import REST_ANGLES_FILE, load_rest_angles
+from omm_coreshell.relax import energy_steps, fit_relaxation, relaxation_model, untying_frames
+from omm_coreshell.release import (ReleaseError, ReleaseRun, build_release_system, find_start,
+                                   load_release_scene, read_release, release_run, release_scene)
+from omm_coreshell.scene import SceneError
+
+# 130 beads with a core; buckles between L/L0 = 0.9 and 0.85; ~1 s to compress on the CPU platform.
+SMALL = {
+    "shell": {"R0": 2.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "plasticity": "softening"},
+    "core": {"R_in": 1.0},
+    "walls": {"v": -0.2, "target": 0.85},
+    "dynamics": {"temperature": 0.001, "dt": 0.002, "friction": 1.0, "seed": 5},
+    "run": {"platform": "CPU", "report_interval": 100, "trajectory_interval": 500, "checkpoint_interval": 1000},
+}
+
+
+def small(**changes):
+    return replace(scene_from_dict(SMALL), **changes)
+
+
+def L_over_L0(scene, step):
+    return (scene.shell.length + scene.walls.v * step * scene.dynamics.dt) / scene.shell.length
+
+
+@pytest.fixture(scope="module")
+def compressed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compress") / "run"
+    Run(small(), out, progress=False).run()
+    return out
+
+
+# ------------------------------------------------------------------------------------- the fit
+def test_fit_recovers_known_parameters_with_honest_errors():
+    """40 noisy data sets: estimates within 4 standard errors each, and the true value inside
+    +-2 errors in most of them (the errors are neither far too small nor far too large)."""
+    a, tau, e_min, noise = 0.35, 4.0, 0.62, 0.004
+    t = np.linspace(0, 30, 150)
+    inside = {"a": 0, "tau": 0, "e_min": 0}
+    for seed in range(40):
+        y = relaxation_model(t, a, tau, e_min) + np.random.default_rng(seed).normal(0, noise, t.size)
+        fit = fit_relaxation(t, y)
+        assert fit.fits and fit.message == "" and fit.r2 > 0.99
+        for name, true in (("a", a), ("tau", tau), ("e_min", e_min)):
+            est, err = getattr(fit, name), getattr(fit, name + "_err")
+            assert 0 < err < 0.05 * abs(true)
+            assert abs(est - true) < 4 * err, (seed, name, est, err)
+            inside[name] += abs(est - true) < 2 * err
+    assert all(n >= 32 for n in inside.values()), inside  # 95% expected; 80% required
+
+
+@pytest.mark.parametrize("case", ["noise", "oscillation", "too_few"])
+def test_fit_says_when_the_data_do_not_fit(case):
+    t = np.linspace(0, 20, 200)
+    rng = np.random.default_rng(2)
+    y = {"noise": 0.7 + rng.normal(0, 0.01, t.size),
+         "oscillation": 0.7 + 0.1 * np.sin(2.0 * t) + rng.normal(0, 0.005, t.size),
+         "too_few": np.array([1.0, 0.8, 0.7])}[case]
+    fit = fit_relaxation(t[:y.size], y)
+    assert not fit.fits
+    assert ("R^2" in fit.message or "not determined" in fit.message or "too few" in fit.message)
+    assert "DOES NOT FIT" in str(fit)
+    if case != "too_few":
+        assert fit.r2 < 0.5
+
+
+def test_energy_steps_found_where_they_are_and_nowhere_else():
+    t = np.linspace(0, 20, 201)
+    rng = np.random.default_rng(4)
+    smooth = relaxation_model(t, 0.4, 3.0, 0.6)
+    y0 = smooth + rng.normal(0, 0.003, t.size)
+    fit = fit_relaxation(t, y0)
+    assert energy_steps(t, y0, smooth=relaxation_model(t, fit.a, fit.tau, fit.e_min))["t"].size == 0
+    y = y0 - 0.05 * (t > 9.03) - 0.08 * (t > 14.03)
+    found = energy_steps(t, y)
+    assert np.allclose(found["t"], [9.05, 14.05], atol=0.06)
+    assert np.allclose(found["drop"], [0.05, 0.08], atol=0.015)
+
+
+def test_untying_is_where_the_sagging_count_falls():
+    steps = np.array([0, 100, 200, 300, 400, 500])
+    assert list(untying_frames(steps, np.array([2, 2, 1, 1, 1, 0]))) == [200, 500]
+    assert untying_frames(steps, np.array([1, 1, 2, 2, 2, 2])).size == 0
+
+
+# ------------------------------------------------------------------------------------- the run
+def test_released_shell_recoils_and_no_wall_force_remains(compressed, tmp_path):
+    scene = small()
+    out, start = release_run(compressed, 0.85, 2.0, tmp_path / "rel", progress=False, report_interval=5)
+    assert start.kind == "checkpoint" and start.velocities is not None
+    assert start.L_over_L0 == pytest.approx(L_over_L0(scene, scene.n_steps), abs=1e-12)
+    rep = pd.read_csv(out / "report.csv")
+    assert rep.t_release.iloc[0] == 0.0 and rep.step.iloc[0] == start.step
+    # the free end moves away from the fixed wall, by more than half the compression
+    travel = scene.shell.length - rep.L_shell.iloc[0]
+    assert rep.z_free.iloc[-1] - rep.z_free.iloc[0] > 0.5 * travel
+    # the elastic energy falls
+    elastic = rep.E_stretch + rep.E_bend
+    assert elastic.iloc[-1] < 0.1 * elastic.iloc[0]
+    # v_recoil is the time derivative of z_free (trapezoid rule over 5-step rows)
+    dz = np.diff(rep.z_free.to_numpy())
+    integral = 0.5 * (rep.v_recoil.to_numpy()[1:] + rep.v_recoil.to_numpy()[:-1]) * np.diff(rep.time.to_numpy())
+    assert np.sum(integral) == pytest.approx(rep.z_free.iloc[-1] - rep.z_free.iloc[0], rel=0.05)
+    # z_free is the top ring's mean z in the trajectory's frames
+    lat = build_system(scene).lattice
+    traj = md.load(out / "trajectory.dcd", top=out / "topology.pdb")
+    frame_steps = (start.step // scene.run.trajectory_interval + 1 + np.arange(traj.n_frames)) * scene.run.trajectory_interval
+    row = rep.set_index("step").loc[frame_steps]
+    assert np.allclose(row.z_free, traj.xyz[:, lat.end_rings[1], 2].mean(axis=1), atol=1e-5)
+    # no moving wall: the report says 0, the System has no such force, and the net axial force on
+    # the shell is the fixed wall's alone (internal forces cancel, the core pushes radially), while
+    # a moving wall at the release position would push hard on the same configuration.
+    assert (rep.F_wall == 0).all()
+    released = build_release_system(scene)
+    assert "wall_moving" not in [f.getName() for f in released.system.getForces()]
+    ctx = make_context(released, "Reference")
+    ctx.setPositions(start.positions)
+    fz = ctx.getState(getForces=True).getForces(asNumpy=True)._value[:, 2].sum()
+    fz_fixed = ctx.getState(getForces=True, groups={released.groups["wall_fixed"]}).getForces(asNumpy=True)._value[:, 2].sum()
+    full = build_system(scene)
+    cctx = make_context(full, "Reference")
+    cctx.setPositions(start.positions)
+    cctx.setParameter("wall_moving_z", full.wall_z0[1] + scene.walls.v * start.time)
+    f_moving = cctx.getState(getForces=True, groups={full.groups["wall_moving"]}).getForces(asNumpy=True)._value[:, 2].sum()
+    assert f_moving < -100.0
+    assert abs(fz - fz_fixed) < 1e-6 * abs(f_moving)
+    assert read_release(out)["kind"] == "checkpoint"
+
+
+def test_release_from_the_nearest_frame(compressed, tmp_path):
+    scene = small()
+    interval = scene.run.trajectory_interval
+    target = L_over_L0(scene, 2 * interval) + 0.1 * abs(scene.walls.v) * interval * scene.dynamics.dt / scene.shell.length
+    start = find_start(compressed, target)
+    assert start.kind == "frame" and start.step == 2 * interval and start.frame == 1
+    frame = md.load_frame(str(compressed / "trajectory.dcd"), 1, top=str(compressed / "topology.pdb"))
+    assert np.array_equal(start.positions, frame.xyz[0].astype(float))
+    assert "trajectory frame 1" in start.describe() and "drawn at the scene's temperature" in start.describe()
+    out = ReleaseRun(scene, start, tmp_path / "rel", 0.2, progress=False).run()
+    first = pd.read_csv(out / "report.csv").iloc[0]
+    assert first.step == 2 * interval and first.time == pytest.approx(2 * interval * scene.dynamics.dt)
+    # velocities drawn at T* = 0.001 (130 beads: a sampling spread of ~10%)
+    assert first.temperature == pytest.approx(scene.dynamics.temperature, rel=0.4)
+
+
+@pytest.mark.parametrize("at", [0.7, 1.05])
+def test_release_at_an_unreached_length_is_a_clear_error(compressed, tmp_path, capsys, at):
+    scene = small()
+    reached = L_over_L0(scene, scene.n_steps)
+    with pytest.raises(ReleaseError, match=rf"never reached L/L0 = {at:g}.*to {reached:.6g}"):
+        find_start(compressed, at)
+    rc = main(parse_args(["release", str(compressed), "--at", str(at), "--time", "1", "--out",
+                          str(tmp_path / "x"), "--quiet"]))
+    assert rc == 2 and "never reached" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_permanent_set_release_carries_the_set_rest_angles(tmp_path):
+    scene = small(**{"shell.plasticity": "permanent_set"})
+    comp = tmp_path / "c"
+    Run(scene, comp, progress=False).run()
+    start = find_start(comp, 0.85)
+    assert start.kind == "checkpoint"
+    rest = load_rest_angles(comp / REST_ANGLES_FILE, start.step)
+    assert np.array_equal(start.rest_angles, rest)
+    built = build_system(scene)
+    assert np.abs(rest - built.rest_angles).max() > np.deg2rad(10)
+    out = ReleaseRun(scene, start, tmp_path / "r", 0.1, progress=False).run()
+    # the release's first bending energy is the numpy energy about the set rest angles
+    x = start.positions
+    tri = built.lattice.angles
+    u, w = x[tri[:, 0]] - x[tri[:, 1]], x[tri[:, 2]] - x[tri[:, 1]]
+    theta = np.arccos(np.clip(np.sum(u * w, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(w, axis=1), -1, 1))
+    d, dy, kb = theta - rest, np.deg2rad(10), scene.shell.bending_stiffness
+    e_np = (kb * (0.5 * d ** 2 - 0.5 * np.maximum(0, np.abs(d) - dy) ** 2)).sum()
+    e_built = (kb * (0.5 * (theta - built.rest_angles) ** 2
+                     - 0.5 * np.maximum(0, np.abs(theta - built.rest_angles) - dy) ** 2)).sum()
+    first = pd.read_csv(out / "report.csv").iloc[0]
+    assert first.E_bend == pytest.approx(e_np, rel=1e-4)
+    assert abs(e_np - e_built) > 0.1 * e_np  # the set matters
+    assert (out / REST_ANGLES_FILE).exists()
+    with pytest.raises(ReleaseError, match="only from its checkpoint"):
+        find_start(comp, 0.9)
+
+
+def test_scene_with_a_release_table(tmp_path):
+    text = """
+[shell]
+R0 = 2.0
+L0 = 8.0
+ks = 2000.0
+kb = 50.0
+[walls]
+v = -0.2
+target = 0.5
+[dynamics]
+temperature = 0.001
+dt = 0.002
+[run]
+report_interval = 100
+trajectory_interval = 500
+[release]
+at = 0.95
+time = 0.2
+"""
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    scene, table = load_release_scene(path)
+    assert scene.walls.target == 0.95 and table == {"at": 0.95, "time": 0.2}
+    out, start = release_scene(path, tmp_path / "o", progress=False)
+    assert out == tmp_path / "o" / "release" and start.kind == "checkpoint"
+    assert abs(start.L_over_L0 - 0.95) < 1e-3
+    rep = pd.read_csv(out / "report.csv")
+    assert rep.t_release.iloc[-1] == pytest.approx(0.2, abs=scene.dynamics.dt)
+    path.write_text(text.replace("time = 0.2", "time = 0.2\nspeed = 3"))
+    with pytest.raises(SceneError, match="release.speed: unknown key"):
+        load_release_scene(path)
+    path.write_text(text.replace("time = 0.2", ""))
+    with pytest.raises(SceneError, match="release.time: required"):
+        load_release_scene(path)
+
+
+def test_demo_release_scene_is_valid():
+    from pathlib import Path
+    scene, table = load_release_scene(Path(__file__).parent.parent / "systems" / "release_demo.toml")
+    assert 0 < table["at"] < 1 and table["time"] > 0 and scene.walls.target == table["at"]
