@@ -92,6 +92,7 @@ class ModeCriteria:
     groove_depth: float = 0.15      # sigma
     end_zone: float = 8.0           # sigma of reference length from an end ring
     sag_step: float = 0.05          # reversed ring-mean step, in units of h
+    envelope_fraction: float = 0.3  # rings of a long-wave mode: envelope >= this times its largest
     window: int | None = None       # rings per window (default max(12, round(pi R0 / h)))
 
 
@@ -105,7 +106,8 @@ class FrameModes:
     reference length, m the azimuthal number; for diamond both helices);
     folds: list of (z_lo, z_hi) per sagging; masks: mode -> bead mask,
     shape=(n_beads,), the beads in the mode's region (for region energies);
-    windows: per-window diagnostics (list of dicts).
+    windows: per-window diagnostics (list of dicts); fraction: mode -> fraction of the
+    rings in its region.
     """
     modes: frozenset
     n_sagging: int
@@ -115,6 +117,7 @@ class FrameModes:
     folds: list = field(default_factory=list)
     masks: dict = field(default_factory=dict)
     windows: list = field(default_factory=list)
+    fraction: dict = field(default_factory=dict)
 
     def label(self) -> str:
         """The modes ';'-separated, in MODES order."""
@@ -226,10 +229,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     lam = 2 * np.pi / np.where(q > 0, q, 1e-12)
     floor = float(np.median(A[:, 1:]))
     sig = A >= crit.noise_factor * floor
-    long_band = sig & (lam >= crit.lambda_wrinkle) & (m[None, :] >= 1)
-    plus_band = long_band & (k[:, None] <= -kmin)     # handedness "+" (dphi/ds > 0) sits at k < 0
-    minus_band = long_band & (k[:, None] >= kmin)
-    out = {"floor": floor}
+    handed = sig & (m[None, :] >= 1) & (np.abs(k[:, None]) >= kmin)
 
     def band_amp(mask):
         return float(np.sqrt((A[mask] ** 2).sum() / kappa))
@@ -238,6 +238,18 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
         a = np.where(mask, A, 0.0)
         i = np.unravel_index(np.argmax(a), a.shape)
         return float(k[i[0]]), int(m[i[1]])
+
+    # The wrinkle band starts below lambda_wrinkle, or below half the wavelength of the
+    # strongest long wave if that is shorter (small shells, whose diamonds are short)
+    lam_cut = crit.lambda_wrinkle
+    first = handed & (lam >= lam_cut)
+    if np.hypot(band_amp(first & (k[:, None] < 0)), band_amp(first & (k[:, None] > 0))) >= crit.a_min:
+        pk, pm = peak(first)
+        lam_cut = min(lam_cut, 0.5 * 2 * np.pi / np.hypot(pk, pm / R0))
+    long_band = handed & (lam >= lam_cut)
+    plus_band = long_band & (k[:, None] < 0)     # handedness "+" (dphi/ds > 0) sits at k < 0
+    minus_band = long_band & (k[:, None] > 0)
+    out = {"floor": floor, "lambda_cut": float(lam_cut)}
 
     ap, am = band_amp(plus_band), band_amp(minus_band)
     kp, mp = peak(plus_band)
@@ -253,7 +265,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     k0, A0 = _profile_spectrum(rbar, h)
     lam0 = 2 * np.pi / np.where(k0 != 0, np.abs(k0), 1e-12)
     sig0 = A0 >= crit.noise_factor * floor
-    band0 = sig0 & (np.abs(k0) >= kmin) & (lam0 >= crit.lambda_wrinkle)
+    band0 = sig0 & (np.abs(k0) >= kmin) & (lam0 >= lam_cut)
     i0 = int(np.argmax(np.where(band0, A0, 0.0)))
     power = A0 ** 2
     near = np.abs(np.abs(k0) - abs(k0[i0])) <= 4 * abs(k0[1] - k0[0])
@@ -263,7 +275,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     out["rings"] = a_rings >= crit.a_min and conc >= crit.ring_concentration
 
     # wrinkles: short waves, without the harmonics and combination tones of the long-wave peaks
-    short = sig & (lam < crit.lambda_wrinkle) & (m[None, :] >= 1)
+    short = sig & (lam < lam_cut) & (m[None, :] >= 1)
     peaks = [(pk, pm) for amp, pk, pm in ((ap, kp, mp), (am, km, mm)) if amp > 0 and amp >= crit.handed_ratio * hi]
     if a_rings > 0:
         peaks.append((float(k0[i0]), 0))
@@ -277,7 +289,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
             excl[:, mj] = (np.abs(k[:, None] - c[None, :, 0]) <= (4 + 0.5 * c[None, :, 2]) * dk).any(axis=1)
     aw = band_amp(short & ~excl)
     kw, mw = peak(short & ~excl)
-    short0 = sig0 & (k0 != 0) & (lam0 < crit.lambda_wrinkle)
+    short0 = sig0 & (k0 != 0) & (lam0 < lam_cut)
     c0 = combos[combos[:, 1] == 0]
     if len(c0):
         short0 &= ~(np.abs(np.abs(k0)[:, None] - np.abs(c0[None, :, 0])) <= (4 + 0.5 * c0[None, :, 2]) * dk).any(axis=1)
@@ -309,7 +321,7 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
     res = r - rbar[:, None]
     s = material_axial(lattice)
     ring_of_bead = lattice.ring
-    modes, regions, amplitude, wavenumbers, masks = set(), {}, {}, {}, {}
+    modes, regions, amplitude, wavenumbers, masks, fraction = set(), {}, {}, {}, {}, {}
 
     # 1. folds
     folds_idx = find_folds(zbar, h, crit.sag_step)
@@ -330,6 +342,7 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         regions["sagging"] = (min(f[0] for f in folds), max(f[1] for f in folds))
         amplitude["sagging"] = float(sum(f[1] - f[0] for f in folds))
         masks["sagging"] = fold_mask
+        fraction["sagging"] = float(np.unique(ring_of_bead[fold_mask]).size / M)
 
     # 2-4. windows
     W = crit.window or max(12, int(round(np.pi * R0 / h)))
@@ -371,14 +384,24 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         if info["wrinkle"]:
             found.setdefault("wrinkle", []).append((info, info["A_wrinkle"]))
 
+    # per-ring envelope of the non-axisymmetric part, sqrt(2) rms over the ring, smoothed over 3 rings
+    env = np.sqrt(2.0) * res.std(axis=1)
+    env = np.convolve(np.pad(env, 1, mode="edge"), np.ones(3) / 3, mode="valid")
     for mode, hits in found.items():
         modes.add(mode)
-        regions[mode] = (min(i["z_lo"] for i, _ in hits), max(i["z_hi"] for i, _ in hits))
         best, a = max(hits, key=lambda t: t[1])
         amplitude[mode] = float(a)
         ring_in = np.zeros(M, bool)
         for i, _ in hits:
             ring_in[i["core"][0]:i["core"][1] + 1] = True
+        if mode in ("spiral", "diamond", "ladder"):
+            # narrow the windows to the rings whose envelope reaches envelope_fraction of the
+            # largest in them (the windows are half a circumference long, patterns may be shorter)
+            strong = ring_in & (env >= crit.envelope_fraction * env[ring_in].max()) & ~folded
+            if strong.any():
+                ring_in = strong
+        regions[mode] = (float(zbar[ring_in].min()), float(zbar[ring_in].max()))
+        fraction[mode] = float(ring_in.mean())
         masks[mode] = ring_in[ring_of_bead]
         if mode in ("spiral", "ladder"):
             plus = best["A_plus"] >= best["A_minus"]
@@ -424,6 +447,7 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
                     masks["groove"] = ring_in[ring_of_bead]
                 modes.add("groove")
                 regions["groove"] = (zl, zh)
+                fraction["groove"] = float(np.unique(ring_of_bead[masks["groove"]]).size / M)
                 amplitude["groove"] = max(amplitude.get("groove", 0.0), float(abs(dev[j])))
                 wavenumbers.setdefault("groove", {"k": 0.0, "m": 0})
 
@@ -432,5 +456,6 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         regions["smooth"] = (float(zbar.min()), float(zbar.max()))
         amplitude["smooth"] = float(res.std())
         masks["smooth"] = np.ones(lattice.n_beads, bool)
+        fraction["smooth"] = 1.0
     return FrameModes(modes=frozenset(modes), n_sagging=len(folds), regions=regions, amplitude=amplitude,
-                      wavenumbers=wavenumbers, folds=folds, masks=masks, windows=windows)
+                      wavenumbers=wavenumbers, folds=folds, masks=masks, windows=windows, fraction=fraction)

@@ -74,11 +74,32 @@ def smooth_derivative(x: np.ndarray, y: np.ndarray, width: float) -> np.ndarray:
     return out
 
 
-def noise_sigma(y: np.ndarray) -> float:
-    """White-noise sigma of a curve: median |second difference| / (0.6745 sqrt(6))."""
-    d2 = np.diff(np.asarray(y, float), 2)
+def noise_sigma(y: np.ndarray, w: int = 0) -> float:
+    """Noise sigma of a curve, robust to a few jumps.
+
+    With ``w = 0``: median |second difference| / (0.6745 sqrt(6)), exact for white noise.
+    With ``w > 0``: 1.4826 times the median absolute residual from a running
+    least-squares line over w points, so fluctuations correlated over fewer
+    than w points (thermal waves in a fast run) count as noise too; the larger
+    of the two is returned."""
+    y = np.asarray(y, float)
+    d2 = np.diff(y, 2)
     d2 = d2[np.isfinite(d2)]
-    return float(np.median(np.abs(d2)) / (0.6745 * np.sqrt(6))) if len(d2) else 0.0
+    white = float(np.median(np.abs(d2)) / (0.6745 * np.sqrt(6))) if len(d2) else 0.0
+    if w <= 2 or len(y) < 2 * w:
+        return white
+    t = np.arange(len(y), dtype=float)
+    kernel = np.ones(w)
+    n = np.convolve(np.ones_like(y), kernel, "same")
+    sy, st = np.convolve(y, kernel, "same"), np.convolve(t, kernel, "same")
+    sty, stt = np.convolve(t * y, kernel, "same"), np.convolve(t * t, kernel, "same")
+    slope = (n * sty - st * sy) / (n * stt - st * st)
+    fit = (sy - slope * st) / n + slope * t
+    r = (y - fit)[w:-w]
+    r = r[np.isfinite(r)]
+    # a residual from a w-point line has variance sigma^2 (1 - 2/w) roughly; undo it
+    corr = 1.4826 * float(np.median(np.abs(r))) / np.sqrt(max(1 - 2.0 / w, 0.1)) if len(r) else 0.0
+    return max(white, corr)
 
 
 @dataclass
@@ -115,7 +136,7 @@ def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("
     w = w or max(8, n // 20)
     if n < 2 * w + 1:
         return []
-    sigma = noise_sigma(y)
+    sigma = noise_sigma(y, w)
     rng = float(np.ptp(y))
     span = float(np.ptp(x))
     sigma = max(sigma, 1e-9 * max(rng, 1e-300))

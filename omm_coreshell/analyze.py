@@ -1,0 +1,202 @@
+"""A run folder in; its modes, transitions, response figure and shell pictures out.
+
+``analyze_run(DIR)`` reads ``scene.toml``, ``report.csv``, ``topology.pdb``
+and ``trajectory.dcd`` and writes beside them:
+
+- ``modes.csv``: one row per analysed frame: ``step``, ``L_over_L0``,
+  ``modes`` (';'-separated, MODES order), ``n_sagging``, ``Eb_Es`` (whole
+  shell, from the per-bead energies), then for every mode ``<mode>_z_lo``,
+  ``<mode>_z_hi`` (sigma), ``<mode>_fraction`` (of the rings),
+  ``<mode>_amplitude`` (sigma) and ``<mode>_Eb_Es``
+  (E_bend / E_stretch over the beads of the mode's region), empty where the
+  mode is absent;
+- ``transitions.csv``: ``L_over_L0``, ``kind``, ``before``, ``after``,
+  ``step``, ``modes_before``, ``modes_after``.  Kinds: ``jump_E_tot`` and
+  ``jump_F`` (before/after: the fitted values either side), ``kink_Eb_Es``
+  (before/after: the slopes d(E_b/E_s)/d(L/L0) either side), ``modes`` (the
+  set of modes changed between two analysed frames; before/after: the sets,
+  with the number of saggings as ``sagging x2``).  modes_before/modes_after
+  are the sets of the analysed frames on either side;
+- ``response.png``: the four panels (plot.plot_response);
+- ``pictures/shell_<step>.png``: the shell at each transition (the first
+  analysed frame at or after it) and at the chosen frames.
+
+Frame k of trajectory.dcd holds step ``(k + 1) * run.trajectory_interval``.
+The trajectory is read with ``mdtraj.iterload`` in chunks, so memory stays
+flat and time is linear in its length; only the frames to be pictured are
+kept.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .build import build_system
+from .energy_map import bead_energies, region_energies, wall_position
+from .modes import MODES, ModeCriteria, detect_modes
+from .response import find_transitions, response_curves
+from .scene import load_scene
+
+__all__ = ["analyze_run", "iter_frames", "frame_count", "mode_columns", "MAX_PICTURES"]
+
+#: At most this many shell pictures per analysis (transitions first, then chosen frames).
+MAX_PICTURES = 24
+
+
+def frame_count(dcd: str | Path) -> int:
+    """Frames in a DCD file (from its header, without reading the frames)."""
+    from mdtraj.formats import DCDTrajectoryFile
+    with DCDTrajectoryFile(str(dcd)) as fh:
+        return len(fh)
+
+
+def iter_frames(run_dir: str | Path, every: int = 1, chunk: int = 50):
+    """Yield (frame index, step, positions shape=(n_beads, 3) sigma) through the run's trajectory
+    with mdtraj.iterload, every ``every``-th frame."""
+    import mdtraj as md
+    run_dir = Path(run_dir)
+    scene = load_scene(run_dir / "scene.toml")
+    top = md.load_topology(str(run_dir / "topology.pdb"))
+    interval = scene.run.trajectory_interval
+    k = 0
+    for piece in md.iterload(str(run_dir / "trajectory.dcd"), top=top, chunk=chunk, stride=every):
+        for x in piece.xyz:
+            yield k, (k + 1) * interval, x.astype(float)
+            k += every
+
+
+def mode_columns() -> list[str]:
+    cols = ["step", "L_over_L0", "modes", "n_sagging", "Eb_Es"]
+    for m in MODES:
+        cols += [f"{m}_z_lo", f"{m}_z_hi", f"{m}_fraction", f"{m}_amplitude", f"{m}_Eb_Es"]
+    return cols
+
+
+def _label(fm) -> str:
+    lab = fm.label()
+    return lab.replace("sagging", f"sagging x{fm.n_sagging}") if fm.n_sagging > 1 else lab
+
+
+def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pictures: bool = True,
+                picture_at=(), criteria: ModeCriteria | None = None, chunk: int = 50) -> pd.DataFrame:
+    """Analyse a run folder (see the module docstring); returns modes.csv as a DataFrame.
+
+    every: analyse every n-th frame; progress: a tqdm bar over frames; pictures:
+    write pictures/ (transitions and ``picture_at``, a list of L/L0 values, plus the
+    first and last analysed frames); criteria: the mode thresholds."""
+    from tqdm.auto import tqdm
+    run_dir = Path(run_dir)
+    scene = load_scene(run_dir / "scene.toml")
+    built = build_system(scene)
+    lat = built.lattice
+    sh = scene.shell
+    L0, R0 = sh.length, sh.R0
+    R_in = scene.core.R_in if scene.core is not None else None
+    report = pd.read_csv(run_dir / "report.csv")
+    curves = response_curves(report, L0, R0, sh.thickness)
+
+    # transitions of the curves first: they say which frames to keep for pictures
+    x = curves["L_over_L0"].to_numpy(float)
+    curve_tr = []
+    for name, col, kinds in (("E_tot", report["E_total"], ("jump",)), ("F", report["F_wall"], ("jump",)),
+                             ("Eb_Es", curves["Eb_Es"], ("kink",))):
+        for t in find_transitions(x, col.to_numpy(float), name, kinds):
+            curve_tr.append({"L_over_L0": t.x, "kind": f"{t.kind}_{name}", "before": t.before, "after": t.after,
+                             "step": int(report["step"].iloc[t.index])})
+
+    interval = scene.run.trajectory_interval
+    n_frames = frame_count(run_dir / "trajectory.dcd")
+    frame_steps = (np.arange(n_frames) + 1) * interval
+    analysed = np.arange(0, n_frames, every)
+    want = set()
+    for t in curve_tr:
+        later = analysed[frame_steps[analysed] >= t["step"]]
+        if len(later):
+            want.add(int(later[0]))
+    step_to_x = dict(zip(report["step"].to_numpy(), x))
+
+    def l_over_l0(step):
+        if step in step_to_x:
+            return float(step_to_x[step])
+        if scene.walls is None:
+            return float("nan")
+        return 1.0 + scene.walls.v * scene.dynamics.dt * step / L0
+
+    if len(analysed):
+        want |= {int(analysed[0]), int(analysed[-1])}
+        ax_ = np.array([l_over_l0(int(frame_steps[k])) for k in analysed])
+        for target in picture_at:
+            if np.isfinite(ax_).any():
+                want.add(int(analysed[np.nanargmin(np.abs(ax_ - target))]))
+
+    rows, kept, mode_tr = [], {}, []
+    prev = None
+    bar = tqdm(total=len(analysed), unit="frame", disable=not progress, desc="analyse")
+    for k, step, pos in iter_frames(run_dir, every, chunk):
+        fm = detect_modes(pos, lat, R0, R_in, criteria)
+        zm = wall_position(built, step) if scene.walls is not None else None
+        e = bead_energies(pos, built, wall_moving_z=zm)
+        whole = region_energies(e, np.ones(lat.n_beads, bool))
+        row = {"step": step, "L_over_L0": l_over_l0(step), "modes": fm.label(), "n_sagging": fm.n_sagging,
+               "Eb_Es": whole["Eb_Es"]}
+        for m in MODES:
+            if m in fm.modes:
+                lo, hi = fm.regions[m]
+                reg = region_energies(e, fm.masks[m]) if m in fm.masks else {"Eb_Es": np.nan}
+                row.update({f"{m}_z_lo": lo, f"{m}_z_hi": hi, f"{m}_fraction": fm.fraction.get(m, np.nan),
+                            f"{m}_amplitude": fm.amplitude.get(m, np.nan),
+                            f"{m}_Eb_Es": reg["Eb_Es"]})
+        rows.append(row)
+        label = _label(fm)
+        if prev is not None and label != prev[1]:
+            mode_tr.append({"L_over_L0": row["L_over_L0"], "kind": "modes", "before": prev[1], "after": label,
+                            "step": step})
+            want.add(k)
+        if pictures and k in want and len(kept) < MAX_PICTURES:
+            kept[k] = (step, row["L_over_L0"], pos, fm)
+        prev = (step, label)
+        bar.update(1)
+    bar.close()
+
+    modes_df = pd.DataFrame(rows, columns=mode_columns())
+    modes_df.to_csv(run_dir / "modes.csv", index=False)
+
+    tr = pd.DataFrame(curve_tr + mode_tr, columns=["L_over_L0", "kind", "before", "after", "step"])
+    tr = tr.sort_values("step", kind="stable").reset_index(drop=True)
+    msteps = modes_df["step"].to_numpy()
+    labels = modes_df["modes"].to_numpy()
+
+    def around(step):
+        if not len(msteps):
+            return "", ""
+        i = np.searchsorted(msteps, step)  # first analysed frame at or after step
+        before = labels[i - 1] if i - 1 >= 0 else ""
+        after = labels[min(i, len(labels) - 1)]
+        return before, after
+
+    ba = [around(s) for s in tr["step"]]
+    tr["modes_before"] = [b for b, _ in ba]
+    tr["modes_after"] = [a for _, a in ba]
+    tr.to_csv(run_dir / "transitions.csv", index=False)
+
+    from .plot import plot_response, plot_shell
+    import matplotlib.pyplot as plt
+    title = (f"R0 = {R0:g}, L0 = {L0:.4g}, t = {sh.thickness:.3g}"
+             + (f", R_in = {R_in:g}" if R_in is not None else "")
+             + (f", v = {scene.walls.v:g}" if scene.walls is not None else ""))
+    fig = plot_response(curves, tr, modes_df, title=title)
+    fig.savefig(run_dir / "response.png", dpi=120)
+    plt.close(fig)
+    if pictures and kept:
+        pic_dir = run_dir / "pictures"
+        pic_dir.mkdir(exist_ok=True)
+        for old in pic_dir.glob("shell_*.png"):
+            old.unlink()
+        for k, (step, xl, pos, fm) in sorted(kept.items()):
+            fig = plot_shell(pos, lat, title=f"step {step}, L/L0 = {xl:.4f}: {_label(fm).replace(';', ' + ')}",
+                             center=(0.0, 0.0) if R_in is not None else "centroid", regions=fm.regions)
+            fig.savefig(pic_dir / f"shell_{step:09d}.png", dpi=100)
+            plt.close(fig)
+    return modes_df

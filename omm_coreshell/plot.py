@@ -1,0 +1,198 @@
+"""Figures: the response panels and pictures of the shell (matplotlib, Agg).
+
+- :func:`plot_response` draws the study's four panels against L/L0 (E_b/E_s,
+  E_tot/E_0, F/F_0, Y), compression running left to right (L/L0 falls), with
+  transitions as thin vertical lines and the bands of L/L0 where each set of
+  modes was seen shaded.
+- :func:`plot_shell` draws one frame: a 3D view of the lattice's triangles
+  coloured by the radial displacement ``w = r - R0`` (sigma) beside the
+  unrolled map (azimuth in degrees, z in sigma) in the same colours.
+
+Plot functions take ``ax=None`` (or ``fig=None``) and return what they drew on;
+none calls ``plt.show()``.
+"""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+from .modes import MODES  # noqa: E402
+from .shape import lattice_coordinates, lattice_triangles  # noqa: E402
+
+__all__ = ["plot_response", "plot_curve", "mode_bands", "plot_shell", "plot_shell_3d", "plot_unrolled",
+           "MODE_COLORS"]
+
+#: One colour per mode (a set of modes takes the colour of its last member in MODES order).
+MODE_COLORS = {"smooth": "#dddddd", "groove": "#8dd3c7", "spiral": "#fdb462", "ladder": "#b3de69",
+               "diamond": "#80b1d3", "wrinkle": "#bebada", "sagging": "#fb8072"}
+
+PANELS = [("Eb_Es", r"$E_b/E_s$"), ("E_tot_over_E0", r"$E_{tot}/E_0$"), ("F_over_F0", r"$F/F_0$"),
+          ("Y", r"$Y$ ($\epsilon/\sigma^3$)")]
+
+
+def mode_bands(x: np.ndarray, labels) -> list[tuple[float, float, str]]:
+    """Contiguous runs of the same mode label: [(x_start, x_end, label)], with the edges
+    half-way between analysed frames.  x: shape=(n,) L/L0 of the frames; labels: n strings."""
+    x = np.asarray(x, float)
+    labels = list(labels)
+    if not len(x):
+        return []
+    half = 0.5 * (x[1] - x[0]) if len(x) > 1 else 0.0
+    mid = np.concatenate([[x[0] - half], 0.5 * (x[1:] + x[:-1]), [x[-1] + half]])
+    out = []
+    start = 0
+    for i in range(1, len(x) + 1):
+        if i == len(x) or labels[i] != labels[start]:
+            out.append((float(mid[start]), float(mid[i]), labels[start]))
+            start = i
+    return out
+
+
+def _label_color(label: str) -> str:
+    names = [m for m in MODES if m in label.split(";")]
+    return MODE_COLORS[names[-1]] if names else "#ffffff"
+
+
+def plot_curve(curves: pd.DataFrame, column: str, ylabel: str, ax=None, transitions=None, bands=None):
+    """One response panel: column against L/L0 (inverted axis).  transitions: DataFrame with
+    L_over_L0 and kind; bands: output of :func:`mode_bands`.  Returns the Axes."""
+    if ax is None:
+        _, ax = plt.subplots()
+    for lo, hi, label in bands or []:
+        ax.axvspan(lo, hi, color=_label_color(label), alpha=0.35, lw=0, zorder=0)
+        if ";" in label:  # coexisting modes: hatch on top
+            ax.axvspan(lo, hi, facecolor="none", edgecolor="0.6", hatch="//", lw=0, zorder=0)
+    ax.plot(curves["L_over_L0"], curves[column], color="k", lw=0.9, zorder=3)
+    if transitions is not None and len(transitions):
+        styles = {"jump": ("tab:red", "-"), "kink": ("tab:blue", "--"), "mode": ("0.4", ":")}
+        for _, t in transitions.iterrows():
+            kind = str(t["kind"]).split("_")[0]
+            c, ls = styles.get(kind, ("0.4", ":"))
+            ax.axvline(t["L_over_L0"], color=c, ls=ls, lw=0.6, zorder=2)
+    ax.set_ylabel(ylabel)
+    ax.set_xlabel(r"$L/L_0$")
+    if not ax.xaxis_inverted():
+        ax.invert_xaxis()
+    ax.tick_params(direction="in", top=True, right=True)
+    return ax
+
+
+def plot_response(curves: pd.DataFrame, transitions: pd.DataFrame | None = None, modes: pd.DataFrame | None = None,
+                  title: str = "", fig=None):
+    """The four panels.  curves: response.response_curves output; transitions: transitions.csv;
+    modes: modes.csv (for the bands).  Returns the Figure."""
+    fig = fig or plt.figure(figsize=(10, 7.2))
+    axes = fig.subplots(2, 2, sharex=True)
+    bands = mode_bands(modes["L_over_L0"], modes["modes"]) if modes is not None and len(modes) else []
+    ylim_y = None
+    y = curves["Y"].to_numpy(float)
+    if np.isfinite(y).sum() > 10:  # the derivative spikes at jumps: clip the view to the bulk
+        lo, hi = np.nanpercentile(y, [2, 98])
+        pad = 0.15 * (hi - lo) or abs(hi) * 0.1 or 1.0
+        ylim_y = (lo - pad, hi + pad)
+    for ax, (col, label), tag in zip(axes.flat, PANELS, "abcd"):
+        plot_curve(curves, col, label, ax=ax, transitions=transitions, bands=bands)
+        ax.text(0.02, 0.95, f"({tag})", transform=ax.transAxes, va="top", fontsize=10)
+        if col == "Y" and ylim_y is not None:
+            ax.set_ylim(*ylim_y)
+    for ax in axes[0]:
+        ax.set_xlabel("")
+    seen = []
+    for _, _, label in bands:
+        if label not in seen:
+            seen.append(label)
+    handles = [Patch(facecolor=_label_color(lb), alpha=0.5, hatch="//" if ";" in lb else None, edgecolor="0.6",
+                     label=lb.replace(";", " + ")) for lb in seen]
+    from matplotlib.lines import Line2D
+    handles += [Line2D([], [], color="tab:red", lw=0.8, label="jump"),
+                Line2D([], [], color="tab:blue", ls="--", lw=0.8, label="kink"),
+                Line2D([], [], color="0.4", ls=":", lw=0.8, label="modes change")]
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.965), ncol=min(len(handles), 6),
+               frameon=False, fontsize=8)
+    if title:
+        fig.suptitle(title, y=0.995, fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.925))
+    return fig
+
+
+def _w_limits(w):
+    v = float(np.nanpercentile(np.abs(w), 99)) if np.size(w) else 0.0
+    return max(v, 0.05)
+
+
+def plot_shell_3d(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu_r", center=(0.0, 0.0)):
+    """3D view of the shell's triangles coloured by w = r - R0 (mean of the three corners).
+    positions: shape=(n_beads, 3).  Returns the Axes (3D) and the mappable."""
+    if ax is None:
+        ax = plt.figure().add_subplot(projection="3d")
+    x = np.asarray(positions, float)
+    sh = lattice_coordinates(x, lattice, center=center)
+    w = sh.w.reshape(-1)
+    vmax = vmax or _w_limits(w)
+    tri = lattice_triangles(lattice)
+    surf = ax.plot_trisurf(x[:, 0], x[:, 1], x[:, 2], triangles=tri, shade=False, linewidth=0,
+                           antialiased=False, cmap=cmap)
+    surf.set_array(w[tri].mean(axis=1))
+    surf.set_clim(-vmax, vmax)
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo, hi):
+        setter(a, b)
+    ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-3)), zoom=0.95)
+    ax.view_init(elev=15, azim=-60)
+    ax.set_xlabel(r"$x$ ($\sigma$)", fontsize=8)
+    ax.set_ylabel(r"$y$ ($\sigma$)", fontsize=8)
+    ax.set_zlabel(r"$z$ ($\sigma$)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    return ax, surf
+
+
+def plot_unrolled(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu_r", center=(0.0, 0.0),
+                  regions: dict | None = None):
+    """The unrolled shell: azimuth (degrees) against z, coloured by w = r - R0 (sigma).
+
+    regions: mode -> (z_lo, z_hi), drawn as brackets at the right edge.  Returns the Axes
+    and the mappable."""
+    if ax is None:
+        _, ax = plt.subplots()
+    x = np.asarray(positions, float)
+    sh = lattice_coordinates(x, lattice, center=center)
+    w = sh.w.reshape(-1)
+    vmax = vmax or _w_limits(w)
+    phi = np.degrees(sh.phi.reshape(-1))
+    tri = lattice_triangles(lattice, wrap=False)
+    # drop triangles that a large twist stretched across the map
+    bad = np.ptp(phi[tri], axis=1) > 90
+    m = ax.tripcolor(phi, x[:, 2], tri[~bad], w, shading="gouraud", cmap=cmap, vmin=-vmax, vmax=vmax)
+    ax.set_xlim(0, 360)
+    ax.set_xticks([0, 90, 180, 270, 360])
+    ax.set_xlabel("azimuth (degrees)")
+    ax.set_ylabel(r"$z$ ($\sigma$)")
+    for i, (mode, (lo, hi)) in enumerate(sorted((regions or {}).items())):
+        xx = 366 + 10 * i
+        ax.plot([xx, xx], [lo, hi], color=MODE_COLORS.get(mode, "k"), lw=4, solid_capstyle="butt", clip_on=False)
+        ax.text(xx, hi, mode, rotation=90, fontsize=7, va="bottom", ha="center", clip_on=False)
+    return ax, m
+
+
+def plot_shell(positions: np.ndarray, lattice, title: str = "", fig=None, vmax=None, center=(0.0, 0.0),
+               regions: dict | None = None):
+    """A 3D view beside the unrolled map, one colour bar (w = r - R0 in sigma).  Returns the Figure."""
+    fig = fig or plt.figure(figsize=(11, 5.0))
+    w = lattice_coordinates(positions, lattice, center=center).w
+    vmax = vmax or _w_limits(w)
+    gs = fig.add_gridspec(1, 3, width_ratios=(1.0, 1.4, 0.04), wspace=0.3, left=0.0, right=0.93,
+                          bottom=0.11, top=0.9)
+    ax3 = fig.add_subplot(gs[0], projection="3d")
+    plot_shell_3d(positions, lattice, ax=ax3, vmax=vmax, center=center)
+    ax2 = fig.add_subplot(gs[1])
+    _, m = plot_unrolled(positions, lattice, ax=ax2, vmax=vmax, center=center, regions=regions)
+    cb = fig.colorbar(m, cax=fig.add_subplot(gs[2]))
+    cb.set_label(r"radial displacement $r - R_0$ ($\sigma$)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
