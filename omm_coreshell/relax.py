@@ -326,9 +326,11 @@ def analyze_release(release_dir: str | Path, *, r2_min: float = 0.9, modes: bool
         if sag is None and not notes:
             notes.append("omm_coreshell.modes is not importable: untying read from the energy steps only")
         elif sag is not None:
-            dt = float(df["time"].iloc[1] - df["time"].iloc[0]) / max(1, int(df["step"].iloc[1] - df["step"].iloc[0])) \
-                if len(df) > 1 else 0.0
+            from .scene import load_scene
+            dt = load_scene(release_dir / "scene.toml").dynamics.dt
             untyings = (untying_frames(*sag) - int(meta["step"])) * dt
+    if len(steps["t"]) and fit.fits:
+        notes.append(f"{len(steps['t'])} energy step(s): the single exponential averages over them")
     result = {"fit": fit, "t_peak": t_p, "v_peak": v_p, "steps": steps, "untyings": untyings,
               "sagging": sag, "notes": notes}
     if write:

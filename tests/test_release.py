@@ -136,6 +136,13 @@ def test_released_shell_recoils_and_no_wall_force_remains(compressed, tmp_path):
     assert f_moving < -100.0
     assert abs(fz - fz_fixed) < 1e-6 * abs(f_moving)
     assert read_release(out)["kind"] == "checkpoint"
+    # the analysis: the (reversible) softening shell releases nearly all its energy, exponentially
+    from omm_coreshell.relax import analyze_release
+    result = analyze_release(out, modes=False)
+    fit = result["fit"]
+    assert fit.fits and fit.e_min < 0.1 and 0 < fit.tau < 2.0
+    assert result["v_peak"] == rep.v_recoil.max() > 0
+    assert (out / "release.png").stat().st_size > 0 and pd.read_csv(out / "relax.csv").tau.iloc[0] == fit.tau
 
 
 def test_release_from_the_nearest_frame(compressed, tmp_path):
