@@ -53,6 +53,15 @@ def _parser() -> argparse.ArgumentParser:
         description="Release the compression run in SOURCE (a run folder) at --at L/L0 from its nearest saved "
                     "state, or run SOURCE (a scene file with a [release] table) and release it; follow it "
                     "for --time tau into --out, then fit the relaxation and draw release.png. See docs/release.md."))
+    from . import analyze as _analyze, movie as _movie
+    _analyze.add_arguments(sub.add_parser(
+        "analyze", help="read a run folder's modes, transitions and response; draw it",
+        description="Classify the modes of every trajectory frame (smooth, groove, spiral, ladder, diamond, "
+                    "wrinkle, sagging), find transitions in E_tot, F and E_b/E_s, and write modes.csv, "
+                    "transitions.csv, response.png and pictures/ into DIR. See docs/analysis.md."))
+    _movie.add_arguments(sub.add_parser(
+        "movie", help="render a run folder's compression as a GIF (or MP4 where ffmpeg exists)",
+        description="One frame per trajectory frame: the shell in 3D, its unrolled map and the force curve."))
     return p
 
 
@@ -93,10 +102,21 @@ def _release_main(args) -> int:
     return release_main(args)
 
 
+def _analyze_main(args) -> int:
+    from .analyze import main as analyze_main
+    return analyze_main(args)
+
+
+def _movie_main(args) -> int:
+    from .movie import main as movie_main
+    return movie_main(args)
+
+
 def main(args: argparse.Namespace) -> int:
     from . import collect as _collect, modemap as _modemap, sweep as _sweep
     return {"run": _run, "sweep": _sweep.main, "collect": _collect.main,
-            "modemap": _modemap.main, "release": _release_main}[args.command](args)
+            "modemap": _modemap.main, "release": _release_main, "analyze": _analyze_main,
+            "movie": _movie_main}[args.command](args)
 
 
 def entry_point() -> None:

@@ -1,0 +1,138 @@
+"""An animation of the compression: the shell picture (plot.plot_shell) frame by frame,
+with the force curve F(L/L0) and a marker at the current frame.
+
+GIF through matplotlib's PillowWriter (Pillow comes with matplotlib: no system
+package needed); MP4 through FFMpegWriter where an ``ffmpeg`` executable is on
+the PATH.  Frames are streamed from the trajectory (mdtraj.iterload) and
+written one at a time, so memory stays flat.  The colour scale (radial
+displacement, sigma) is fixed for the whole movie from the last frame, so
+colours compare across frames.
+"""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .analyze import frame_count, iter_frames  # noqa: E402
+from .build import lattice_of  # noqa: E402
+from .modes import detect_modes  # noqa: E402
+from .plot import plot_shell_3d, plot_unrolled  # noqa: E402
+from .scene import load_scene  # noqa: E402
+from .shape import lattice_coordinates  # noqa: E402
+
+__all__ = ["make_movie", "ffmpeg_available"]
+
+
+def ffmpeg_available() -> bool:
+    return shutil.which("ffmpeg") is not None
+
+
+def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 1, fps: int = 8,
+               fmt: str = "auto", dpi: int = 80, progress: bool = False, label_modes: bool = True) -> Path:
+    """Render the run's trajectory to ``out`` (default ``DIR/compression.gif`` or ``.mp4``).
+
+    fmt: "gif", "mp4" or "auto" (mp4 where ffmpeg exists, else gif); every: use every
+    n-th frame; label_modes: classify each frame (modes.detect_modes) and show the
+    modes in the title.  Returns the path written."""
+    from matplotlib.animation import FFMpegWriter, PillowWriter
+    from tqdm.auto import tqdm
+    run_dir = Path(run_dir)
+    if fmt == "auto":
+        fmt = "mp4" if ffmpeg_available() else "gif"
+    if fmt not in ("gif", "mp4"):
+        raise ValueError(f"fmt must be 'gif', 'mp4' or 'auto', got {fmt!r}")
+    if fmt == "mp4" and not ffmpeg_available():
+        raise RuntimeError("MP4 needs an ffmpeg executable on the PATH; use fmt='gif'")
+    out = Path(out) if out is not None else run_dir / f"compression.{fmt}"
+    scene = load_scene(run_dir / "scene.toml")
+    lat = lattice_of(scene)
+    R_in = scene.core.R_in if scene.core is not None else None
+    center = (0.0, 0.0) if R_in is not None else "centroid"
+    report = pd.read_csv(run_dir / "report.csv")
+    n = frame_count(run_dir / "trajectory.dcd")
+    if n == 0:
+        raise RuntimeError(f"{run_dir / 'trajectory.dcd'} holds no frames")
+    last = None
+    for _, _, pos in iter_frames(run_dir, every=max(n - 1, 1)):
+        last = pos
+    vmax = max(float(np.percentile(np.abs(lattice_coordinates(last, lat, center=center).w), 99)), 0.05)
+
+    writer = PillowWriter(fps=fps) if fmt == "gif" else FFMpegWriter(fps=fps)
+    fig = plt.figure(figsize=(12, 4.6))
+    gs = fig.add_gridspec(1, 3, width_ratios=(0.8, 1.2, 1.0), wspace=0.4, left=0.0, right=0.97, bottom=0.13,
+                          top=0.88)
+    x_all = report["L_over_L0"].to_numpy(float)
+    F_all = report["F_wall"].to_numpy(float)
+    lo_z = -1.0
+    hi_z = scene.shell.length + 1.0
+    bar = tqdm(total=len(range(0, n, every)), unit="frame", disable=not progress, desc="movie")
+    with writer.saving(fig, str(out), dpi):
+        for k, step, pos in iter_frames(run_dir, every):
+            fig.clf()
+            gs = fig.add_gridspec(1, 3, width_ratios=(0.8, 1.2, 1.0), wspace=0.4, left=0.0, right=0.97,
+                                  bottom=0.13, top=0.88)
+            ax3 = fig.add_subplot(gs[0], projection="3d")
+            plot_shell_3d(pos, lat, ax=ax3, vmax=vmax, center=center)
+            ax3.set_zlim(lo_z, hi_z)
+            ax2 = fig.add_subplot(gs[1])
+            fm = detect_modes(pos, lat, scene.shell.R0, R_in) if label_modes else None
+            plot_unrolled(pos, lat, ax=ax2, vmax=vmax, center=center, regions=fm.regions if fm else None)
+            ax2.set_ylim(lo_z, hi_z)
+            axf = fig.add_subplot(gs[2])
+            axf.plot(x_all, F_all, color="0.7", lw=0.8)
+            seen = report["step"].to_numpy() <= step
+            axf.plot(x_all[seen], F_all[seen], color="k", lw=0.9)
+            if seen.any():
+                axf.plot(x_all[seen][-1], F_all[seen][-1], "o", color="tab:red", ms=4)
+            axf.set_xlabel(r"$L/L_0$")
+            axf.set_ylabel(r"$F$ ($\epsilon/\sigma$)")
+            if not axf.xaxis_inverted():
+                axf.invert_xaxis()
+            xl = x_all[seen][-1] if seen.any() else 1.0
+            title = f"step {step}   L/L0 = {xl:.4f}"
+            if fm is not None:
+                title += "   " + fm.label().replace(";", " + ")
+            fig.suptitle(title, fontsize=10)
+            writer.grab_frame()
+            bar.update(1)
+    bar.close()
+    plt.close(fig)
+    return out
+
+
+def add_arguments(p) -> None:
+    """The ``omm-coreshell movie`` arguments."""
+    p.add_argument("run_dir", metavar="DIR", help="a run folder")
+    p.add_argument("--out", help="file to write (default DIR/compression.gif or .mp4)")
+    p.add_argument("--format", choices=("auto", "gif", "mp4"), default="auto",
+                   help="gif (Pillow, always there), mp4 (needs ffmpeg), auto: mp4 if ffmpeg exists (default)")
+    p.add_argument("--every", type=int, default=1, help="use every n-th trajectory frame (default 1)")
+    p.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
+    p.add_argument("--dpi", type=int, default=80, help="resolution (default 80)")
+    p.add_argument("--no-modes", action="store_true", help="do not classify frames for the titles")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def main(args) -> int:
+    """``omm-coreshell movie DIR``."""
+    import sys
+    run_dir = Path(args.run_dir)
+    missing = [f for f in ("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd") if not (run_dir / f).exists()]
+    if missing:
+        print(f"omm-coreshell movie: {run_dir} is not a run folder (missing {', '.join(missing)})", file=sys.stderr)
+        return 2
+    try:
+        out = make_movie(run_dir, args.out, every=max(args.every, 1), fps=args.fps, fmt=args.format, dpi=args.dpi,
+                         progress=not args.quiet, label_modes=not args.no_modes)
+    except RuntimeError as exc:
+        print(f"omm-coreshell movie: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
