@@ -242,3 +242,32 @@ def test_demo_release_scene_is_valid():
     from pathlib import Path
     scene, table = load_release_scene(Path(__file__).parent.parent / "systems" / "release_demo.toml")
     assert 0 < table["at"] < 1 and table["time"] > 0 and scene.walls.target == table["at"]
+
+
+def test_resumed_release_equals_a_straight_one(compressed, tmp_path):
+    """A release stopped (here: a shorter one) and resumed to the full time writes the same rows and
+    frames as one straight release; frames lie at the multiples of the interval after the release."""
+    kw = dict(progress=False, report_interval=1, trajectory_interval=25)
+    a, start = release_run(compressed, 0.85, 0.4, tmp_path / "a", **kw)
+    b, _ = release_run(compressed, 0.85, 0.2, tmp_path / "b", **kw)
+    # c as if killed at step +150 with its last checkpoint at +100: rows and frames past it are stale
+    c, _ = release_run(compressed, 0.85, 0.3, tmp_path / "c", **kw)
+    (c / "checkpoint.chk").write_bytes((b / "checkpoint.chk").read_bytes())
+    for folder in (b, c):
+        meta = (folder / "release.toml").read_text()
+        (folder / "release.toml").write_text(meta.replace("duration = 0.2", "duration = 0.4")
+                                             .replace("duration = 0.3", "duration = 0.4"))
+        ReleaseRun(None, None, folder, resume=True, progress=False).run()
+    ra = pd.read_csv(a / "report.csv")
+    ta = md.load(a / "trajectory.dcd", top=a / "topology.pdb")
+    first = (start.step // 25 + 1) * 25
+    steps = np.arange(first, start.step + 201, 25)
+    for folder in (b, c):
+        rb = pd.read_csv(folder / "report.csv")
+        assert list(ra.step) == list(rb.step) == list(range(start.step, start.step + 201))
+        assert np.abs(ra.values - rb.values).max() < 1e-9
+        tb = md.load(folder / "trajectory.dcd", top=folder / "topology.pdb")
+        assert ta.n_frames == tb.n_frames == steps.size
+        assert np.abs(ta.xyz - tb.xyz).max() < 1e-6
+    lat = build_system(small()).lattice
+    assert np.allclose(ra.set_index("step").loc[steps].z_free, ta.xyz[:, lat.end_rings[1], 2].mean(1), atol=1e-5)
