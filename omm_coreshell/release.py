@@ -527,16 +527,26 @@ def release_scene(path, out, *, at: float | None = None, time: float | None = No
                   progress: bool = True, **kwargs) -> tuple[Path, ReleaseStart]:
     """Compress the scene of ``path`` to its [release] ``at`` into OUT/compression, then release it
     from the final checkpoint for ``time`` tau into OUT/release.  ``at`` and ``time`` override the
-    table's; kwargs go to :class:`ReleaseRun`.  Returns (release folder, start)."""
+    table's; kwargs go to :class:`ReleaseRun`.  A finished compression of the same scene already in
+    OUT/compression is reused (``overwrite`` then replaces the release only; delete the folder to
+    compress again).  Returns (release folder, start)."""
     from .run import Run
     scene, table = load_release_scene(path)
     if at is not None:
         scene = replace(scene, **{"walls.target": float(at)})
     time = table["time"] if time is None else time
+    from .run import _comparable, read_status
     out = Path(out)
     comp = out / "compression"
-    Run(scene, comp, overwrite=overwrite, platform=platform, progress=progress).run()
+    wanted = scene if platform in (None, scene.run.platform) else replace(
+        scene, **{"run.platform": platform, "run.precision": None, "run.threads": None})
+    reuse = (read_status(comp)["status"] == "finished"
+             and _comparable(load_scene(comp / "scene.toml")) == _comparable(wanted))
+    if not reuse:
+        Run(scene, comp, overwrite=overwrite, platform=platform, progress=progress).run()
     start = find_start(comp, scene.walls.target, prefer="checkpoint")
+    if reuse:
+        start.notes.append(f"the finished compression in {comp} was reused")
     return ReleaseRun(load_scene(comp / "scene.toml"), start, out / "release", time, overwrite=overwrite,
                       platform=platform, progress=progress, **kwargs).run(), start
 

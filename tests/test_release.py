@@ -230,6 +230,11 @@ time = 0.2
     assert abs(start.L_over_L0 - 0.95) < 1e-3
     rep = pd.read_csv(out / "report.csv")
     assert rep.t_release.iloc[-1] == pytest.approx(0.2, abs=scene.dynamics.dt)
+    # a second call reuses the finished compression, and --overwrite replaces the release only
+    mtime = (tmp_path / "o" / "compression" / "report.csv").stat().st_mtime_ns
+    _, again = release_scene(path, tmp_path / "o", progress=False, overwrite=True)
+    assert "was reused" in again.describe() and again.step == start.step
+    assert (tmp_path / "o" / "compression" / "report.csv").stat().st_mtime_ns == mtime
     path.write_text(text.replace("time = 0.2", "time = 0.2\nspeed = 3"))
     with pytest.raises(SceneError, match="release.speed: unknown key"):
         load_release_scene(path)
