@@ -1,0 +1,121 @@
+"""One real compression, analysed end to end.
+
+The scene: a thin shell (t = 0.23, R0 = 4, L0 = 20, 475 beads) with a 1-sigma
+gap to its core, compressed at v = -0.2 (2000 times the study's rate) to
+L/L0 = 0.85: about 30,000 steps, ~15 s on one core.  What it does (seen in
+its pictures): it shortens as a plain cylinder, buckles at L/L0 ~ 0.955
+(the wall force drops) into rings of diamonds, inward facets on the core and
+outward ridges between them, which spread over the whole shell.  So the test
+expects: smooth frames, then diamond frames, the change at the force drop;
+no sagging, spiral or groove (a thin shell over a close core, MODEL.md) and
+checks each classification against the frame's own geometry with plain numpy.
+"""
+import numpy as np
+import pandas as pd
+import pytest
+
+from omm_coreshell import Run, build_system, scene_from_dict
+from omm_coreshell.analyze import analyze_run, iter_frames, mode_columns
+from omm_coreshell.modes import detect_modes
+from omm_coreshell.shape import lattice_coordinates
+
+SCENE = {
+    "shell": {"R0": 4.0, "L0": 20.0, "t": 0.23},
+    "core": {"R_in": 3.0},
+    "walls": {"v": -0.2, "target": 0.85},
+    "dynamics": {"temperature": 0.01, "dt": 0.0005, "seed": 3},
+    "run": {"platform": "CPU", "threads": 1, "report_interval": 100, "trajectory_interval": 1000,
+            "checkpoint_interval": 100000},
+}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("analyze") / "run"
+    scene = scene_from_dict(SCENE)
+    Run(scene, out, progress=False).run()
+    modes = analyze_run(out)
+    return out, scene, modes
+
+
+def test_files_and_columns(run):
+    out, scene, modes = run
+    assert list(modes.columns) == mode_columns()
+    on_disk = pd.read_csv(out / "modes.csv")
+    assert list(on_disk.columns) == mode_columns() and len(on_disk) == len(modes)
+    n_frames = scene.n_steps // scene.run.trajectory_interval
+    assert modes["step"].tolist() == [1000 * (k + 1) for k in range(n_frames)]
+    tr = pd.read_csv(out / "transitions.csv")
+    assert list(tr.columns)[:4] == ["L_over_L0", "kind", "before", "after"]
+    assert (out / "response.png").stat().st_size > 10_000
+    assert len(list((out / "pictures").glob("shell_*.png"))) >= 2
+
+
+def test_smooth_then_diamond_at_the_force_drop(run):
+    out, scene, modes = run
+    labels = modes["modes"].tolist()
+    assert labels[0] == "smooth"
+    assert set(labels) <= {"smooth", "diamond", "diamond;wrinkle"}
+    first = labels.index(next(lb for lb in labels if "diamond" in lb))
+    assert all(lb == "smooth" for lb in labels[:first])
+    assert all("diamond" in lb for lb in labels[first:])
+    assert 0.93 < modes["L_over_L0"].iloc[first] < 0.98
+    tr = pd.read_csv(out / "transitions.csv")
+    jump = tr[tr["kind"] == "jump_F"]
+    assert len(jump) >= 1 and float(jump["after"].iloc[0]) < float(jump["before"].iloc[0])  # the force drops
+    dx = abs(scene.walls.v) * scene.dynamics.dt * scene.run.trajectory_interval / scene.shell.length
+    assert abs(jump["L_over_L0"].iloc[0] - modes["L_over_L0"].iloc[first]) <= 1.01 * dx
+    change = tr[tr["kind"] == "modes"]
+    assert change["before"].iloc[0] == "smooth" and "diamond" in change["after"].iloc[0]
+    assert (modes["n_sagging"] == 0).all()
+
+
+def test_classification_matches_the_geometry_of_the_frames(run):
+    out, scene, modes = run
+    built = build_system(scene)
+    lat, R0 = built.lattice, scene.shell.R0
+    labels = dict(zip(modes["step"], modes["modes"]))
+    for k, step, x in iter_frames(out):
+        sh = lattice_coordinates(x, lat)
+        rbar = sh.r.mean(axis=1)
+        res = sh.r - rbar[:, None]
+        assert np.all(np.diff(sh.z.mean(axis=1)) > 0)              # no fold anywhere
+        if labels[step] == "smooth":  # a cylinder: no bead off it by half the depth of a facet
+            assert np.abs(res).max() < 0.15 and np.ptp(rbar) < 0.06
+        else:                                                       # facets in, ridges out, not axisymmetric
+            assert sh.r.min() < R0 - 0.25 and sh.r.max() > R0 + 0.1
+            assert res.std() > 2 * rbar.std()
+
+
+def test_mirror_image_is_the_same_mode(run):
+    # a diamond lattice is achiral: relabel the beads of the mirrored frame (y -> -y, so the bead
+    # at column u takes the place of column -u) and the classification is the same
+    out, scene, modes = run
+    built = build_system(scene)
+    lat = built.lattice
+    *_, (_, step, x) = list(iter_frames(out))
+    mirror = x * np.array([1.0, -1.0, 1.0])
+    relabel = lat.index(lat.ring, -lat.column)
+    fm = detect_modes(x, lat, scene.shell.R0, scene.core.R_in)
+    fm_mirror = detect_modes(mirror[relabel], lat, scene.shell.R0, scene.core.R_in)
+    assert "diamond" in fm.modes and fm_mirror.modes == fm.modes
+
+
+def test_region_energies_agree_with_the_report(run):
+    # the whole-shell E_b/E_s from per-bead energies of the (float32) frames equals report.csv's
+    out, scene, modes = run
+    report = pd.read_csv(out / "report.csv").set_index("step")
+    both = modes.set_index("step").join(report[["E_bend", "E_stretch"]], how="inner")
+    assert len(both) == len(modes)
+    expected = both["E_bend"] / both["E_stretch"]
+    assert np.allclose(both["Eb_Es"], expected, rtol=2e-3)
+    d = modes.dropna(subset=["diamond_Eb_Es"])
+    assert len(d) and np.all(d["diamond_Eb_Es"] > 0)
+
+
+def test_every_other_frame(run):
+    out, scene, modes = run
+    half = analyze_run(out, every=2, pictures=False)
+    full = modes.iloc[::2].reset_index(drop=True)
+    assert half["step"].tolist() == full["step"].tolist()
+    assert half["modes"].tolist() == full["modes"].tolist()
