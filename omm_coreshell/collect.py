@@ -93,16 +93,30 @@ def point_parameters(folder: str | Path) -> dict:
     return out
 
 
-def _analysis_function(analysis) -> Callable | None:
+def _analysis_function(analysis, reanalyse: bool = False) -> Callable | None:
     if callable(analysis):
         return analysis
     if not analysis:
         return None
     try:
-        from .analyze import analyze_run  # written alongside; imported only when collecting
+        from .analyze import analyze_run  # imported only when collecting with modes
     except ImportError:
         return None
-    return analyze_run
+
+    def analyse(folder: Path) -> pd.DataFrame:
+        """modes.csv if it is newer than the trajectory and the report, else a fresh analysis
+        (without pictures: a sweep has many points)."""
+        cached = folder / "modes.csv"
+        inputs = [folder / "trajectory.dcd", folder / "report.csv"]
+        if (not reanalyse and cached.exists()
+                and all(cached.stat().st_mtime >= f.stat().st_mtime for f in inputs if f.exists())):
+            df = pd.read_csv(cached)
+        else:
+            df = analyze_run(folder, pictures=False)
+        if "modes" in df:
+            df["modes"] = df["modes"].fillna("")  # analysed: an empty set, not a missing one
+        return df
+    return analyse
 
 
 def _report(folder: Path) -> pd.DataFrame | None:
@@ -142,18 +156,20 @@ def _frames(folder: Path, report: pd.DataFrame | None, analyze: Callable | None)
     return merged
 
 
-def collect(out: str | Path, *, analysis: bool | Callable = True, write: bool = True) -> pd.DataFrame:
+def collect(out: str | Path, *, analysis: bool | Callable = True, reanalyse: bool = False,
+            write: bool = True) -> pd.DataFrame:
     """Tabulate every point folder of the sweep folder ``out`` (see the module docstring).
 
     ``analysis``: True uses omm_coreshell.analyze.analyze_run when it exists,
     False skips the mode analysis, a callable ``f(run_dir) -> DataFrame`` (columns
-    step, modes, n_sagging, ...) replaces it.  With ``write``, save
+    step, modes, n_sagging, ...) replaces it.  A point's modes.csv is reused while it
+    is newer than its trajectory and report, unless ``reanalyse``.  With ``write``, save
     ``out/summary.parquet`` and ``out/summary.csv``.  Returns the table."""
     out = Path(out)
     folders = sorted(p.parent for p in out.glob(f"*/{POINT_FILE}"))
     if not folders:
         raise FileNotFoundError(f"{out}: holds no sweep points (no */{POINT_FILE})")
-    analyze = _analysis_function(analysis)
+    analyze = _analysis_function(analysis, reanalyse)
     tables = []
     for folder in folders:
         head = {"point": folder.name, "status": point_status(folder), "error": ""}
@@ -198,11 +214,13 @@ def add_arguments(p) -> None:
     p.add_argument("dir", help="sweep folder (what omm-coreshell sweep --out wrote)")
     p.add_argument("--no-modes", action="store_true",
                    help="skip the mode analysis: rows are report.csv's, modes empty")
+    p.add_argument("--reanalyse", action="store_true",
+                   help="analyse every point again, even where its modes.csv is up to date")
 
 
 def main(args) -> int:
     try:
-        df = collect(args.dir, analysis=not args.no_modes)
+        df = collect(args.dir, analysis=not args.no_modes, reanalyse=args.reanalyse)
     except FileNotFoundError as exc:
         print(f"omm-coreshell collect: {exc}", file=sys.stderr)
         return 2

@@ -40,13 +40,16 @@ _EXTRA_COLORS = ("#9467bd", "#e377c2", "#bcbd22", "#7f7f7f", "#aec7e8", "#98df8a
 @dataclass(frozen=True)
 class Cell:
     """One rectangle of the map: x in [x0, x1], y in [y0, y1], filled with ``mode``
-    (a mode name or :data:`UNANALYSED`); ``point`` is the sweep point it belongs to."""
+    (a mode name or :data:`UNANALYSED`); ``point`` is the sweep point it belongs to,
+    whose band spans y in [band0, band1]."""
     x0: float
     x1: float
     y0: float
     y1: float
     mode: str
     point: str
+    band0: float = math.nan
+    band1: float = math.nan
 
 
 def parse_modes(value) -> tuple[str, ...] | None:
@@ -114,9 +117,10 @@ def mode_cells(summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", log_
                 for s, mode in enumerate(group):
                     c0 = b0 + (b1 - b0) * s / len(group)
                     c1 = b0 + (b1 - b0) * (s + 1) / len(group)
+                    e0, e1 = (math.exp(b0), math.exp(b1)) if log_y else (b0, b1)
                     if log_y:
                         c0, c1 = math.exp(c0), math.exp(c1)
-                    cells.append(Cell(float(x_edges[start]), float(x_edges[i]), c0, c1, mode, point))
+                    cells.append(Cell(float(x_edges[start]), float(x_edges[i]), c0, c1, mode, point, e0, e1))
                 start = i
     return cells
 
@@ -167,6 +171,9 @@ def plot_modemap(summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", ax
     if cells:
         ax.set_xlim(min(c.x0 for c in cells), max(c.x1 for c in cells))
         ax.set_ylim(min(c.y0 for c in cells), max(c.y1 for c in cells))
+        # white lines between bands, so that a band split by coexisting modes reads as one band
+        for edge in {c.band0 for c in cells} | {c.band1 for c in cells}:
+            ax.axhline(edge, color="white", linewidth=1.5)
     if log_y:
         ax.set_yscale("log")
     ys = np.sort(np.unique(summary[y].dropna().astype(float))) if y in summary else []

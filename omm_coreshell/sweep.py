@@ -337,11 +337,17 @@ def _threads_here(threads: int | None, host_slots: Mapping[str, int] | None) -> 
         return int(threads)
     slots = 1
     try:
-        from distributed import get_worker
+        from distributed import get_client, get_worker
         from distributed.comm import get_address_host
         worker = get_worker()
         host = get_address_host(worker.address)
-        slots = (host_slots or {}).get(host) or worker.state.nthreads
+        slots = (host_slots or {}).get(host)
+        if not slots:  # this worker joined after the sweep started (an adaptive cluster): ask now
+            try:
+                slots = _host_slots(get_client()).get(host)
+            except Exception:  # noqa: BLE001 - fall back to this worker alone
+                slots = None
+        slots = slots or worker.state.nthreads
     except (ImportError, ValueError):
         pass
     return max(1, cpu_cores() // max(1, int(slots)))

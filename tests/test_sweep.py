@@ -24,7 +24,7 @@ import pytest
 
 from omm_coreshell import load_scene, replace
 from omm_coreshell.collect import collect
-from omm_coreshell.modemap import MODE_COLORS, UNANALYSED, Cell, band_edges, mode_cells, plot_modemap
+from omm_coreshell.modemap import MODE_COLORS, MODE_ORDER, UNANALYSED, Cell, band_edges, mode_cells, plot_modemap
 from omm_coreshell.sweep import (GAP, SweepError, cpu_cores, load_sweep, point_tables, run_sweep,
                                  scene_hash, sweep_from_dict)
 
@@ -423,6 +423,12 @@ def test_mode_cells_split_coexisting_modes():
     for g, e in zip(got, sorted(expected, key=key)):
         assert (g.mode, g.point) == (e.mode, e.point)
         np.testing.assert_allclose([g.x0, g.x1, g.y0, g.y1], [e.x0, e.x1, e.y0, e.y1], atol=1e-12)
+        assert (g.band0, g.band1) == ((0.0, 2.0) if g.point == "a" else (2.0, 4.0))
+
+
+def test_mode_order_is_the_analysis_order():
+    modes = pytest.importorskip("omm_coreshell.modes")
+    assert MODE_ORDER == tuple(modes.MODES)
 
 
 def test_plot_modemap_draws_cells_and_legend():
