@@ -417,20 +417,23 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         elif mode == "groove":
             wavenumbers[mode] = {"k": best["k_rings"], "m": 0}
 
-    # 5. end groove
+    # 5. end groove: an inward, axisymmetric dip near an end, measured from the rings just beyond it
     unfolded = ~folded
     if unfolded.sum() >= 4:
-        base = float(np.median(rbar[unfolded]))
-        dev = rbar - base
         nonax = res.std(axis=1)
         for end in (0, M - 1):
-            zone = unfolded & (np.abs(s - s[end]) <= crit.end_zone)
-            if not zone.any():
+            dist = np.abs(s - s[end])
+            zone = unfolded & (dist <= crit.end_zone)
+            beyond = unfolded & (dist > crit.end_zone) & (dist <= 2 * crit.end_zone)
+            # a trough of a periodic ring train (ladder rungs, circumferential grooves) is not an end groove
+            if not zone.any() or any(w["rings"] and w["j_lo"] <= end <= w["j_hi"] for w in windows):
                 continue
-            j = np.flatnonzero(zone)[np.argmax(np.abs(dev[zone]))]
-            if abs(dev[j]) >= crit.groove_depth and nonax[j] < 0.5 * abs(dev[j]):
-                sig = np.abs(dev) >= 0.5 * abs(dev[j])
-                # the connected stretch of rings around j that departs by at least half as much
+            base = float(np.median(rbar[beyond])) if beyond.sum() >= 3 else float(np.median(rbar[unfolded]))
+            dev = rbar - base
+            j = np.flatnonzero(zone)[np.argmin(dev[zone])]
+            if -dev[j] >= crit.groove_depth and nonax[j] < 0.5 * abs(dev[j]):
+                sig = dev <= 0.5 * dev[j]
+                # the connected stretch of rings around j that dips by at least half as much
                 a = j
                 while a > 0 and sig[a - 1] and zone[a - 1]:
                     a -= 1

@@ -6,7 +6,9 @@
   modes was seen shaded.
 - :func:`plot_shell` draws one frame: a 3D view of the lattice's triangles
   coloured by the radial displacement ``w = r - R0`` (sigma) beside the
-  unrolled map (azimuth in degrees, z in sigma) in the same colours.
+  unrolled map (azimuth in degrees, z in sigma) in the same colours, and the
+  meridian (ring-mean r against ring-mean z), where folds show as the curve
+  turning back.
 
 Plot functions take ``ax=None`` (or ``fig=None``) and return what they drew on;
 none calls ``plt.show()``.
@@ -24,7 +26,7 @@ from matplotlib.patches import Patch  # noqa: E402
 from .modes import MODES  # noqa: E402
 from .shape import lattice_coordinates, lattice_triangles  # noqa: E402
 
-__all__ = ["plot_response", "plot_curve", "mode_bands", "plot_shell", "plot_shell_3d", "plot_unrolled",
+__all__ = ["plot_response", "plot_curve", "mode_bands", "plot_shell", "plot_shell_3d", "plot_unrolled", "plot_meridian",
            "MODE_COLORS"]
 
 #: One colour per mode (a set of modes takes the colour of its last member in MODES order).
@@ -146,7 +148,7 @@ def plot_shell_3d(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     ax.view_init(elev=15, azim=-60)
     ax.set_xlabel(r"$x$ ($\sigma$)", fontsize=8)
     ax.set_ylabel(r"$y$ ($\sigma$)", fontsize=8)
-    ax.set_zlabel(r"$z$ ($\sigma$)", fontsize=8)
+    ax.set_zlabel("")  # z is read off the map beside it
     ax.tick_params(labelsize=7)
     return ax, surf
 
@@ -166,8 +168,10 @@ def plot_unrolled(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     phi = np.degrees(sh.phi.reshape(-1))
     tri = lattice_triangles(lattice, wrap=False)
     # drop triangles that a large twist stretched across the map
-    bad = np.ptp(phi[tri], axis=1) > 90
-    m = ax.tripcolor(phi, x[:, 2], tri[~bad], w, shading="gouraud", cmap=cmap, vmin=-vmax, vmax=vmax)
+    tri = tri[np.ptp(phi[tri], axis=1) <= 90]
+    # where layers of a fold overlap, draw the outer layer last (on top)
+    tri = tri[np.argsort(w[tri].mean(axis=1), kind="stable")]
+    m = ax.tripcolor(phi, x[:, 2], tri, w, shading="gouraud", cmap=cmap, vmin=-vmax, vmax=vmax)
     ax.set_xlim(0, 360)
     ax.set_xticks([0, 90, 180, 270, 360])
     ax.set_xlabel("azimuth (degrees)")
@@ -179,19 +183,40 @@ def plot_unrolled(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     return ax, m
 
 
+def plot_meridian(positions: np.ndarray, lattice, ax=None, center=(0.0, 0.0)):
+    """The meridian: ring-mean radius against ring-mean z (sigma), in lattice order, with the
+    range of each ring's radius shaded.  Folds show as the curve turning back.  Returns the Axes."""
+    if ax is None:
+        _, ax = plt.subplots()
+    sh = lattice_coordinates(positions, lattice, center=center)
+    rbar, zbar = sh.r.mean(axis=1), sh.z.mean(axis=1)
+    ax.fill_betweenx(zbar, sh.r.min(axis=1), sh.r.max(axis=1), color="0.85", lw=0)
+    ax.plot(rbar, zbar, color="k", lw=1.0)
+    ax.axvline(lattice.R0, color="0.5", lw=0.6, ls=":")
+    ax.set_xlabel(r"$r$ ($\sigma$)")
+    ax.set_ylabel(r"$z$ ($\sigma$)")
+    ax.set_title("meridian", fontsize=8)
+    return ax
+
+
 def plot_shell(positions: np.ndarray, lattice, title: str = "", fig=None, vmax=None, center=(0.0, 0.0),
                regions: dict | None = None):
-    """A 3D view beside the unrolled map, one colour bar (w = r - R0 in sigma).  Returns the Figure."""
-    fig = fig or plt.figure(figsize=(11, 5.0))
+    """A 3D view beside the unrolled map and the meridian, one colour bar (w = r - R0 in sigma).
+    Returns the Figure."""
+    fig = fig or plt.figure(figsize=(12, 5.0))
     w = lattice_coordinates(positions, lattice, center=center).w
     vmax = vmax or _w_limits(w)
-    gs = fig.add_gridspec(1, 3, width_ratios=(1.0, 1.4, 0.04), wspace=0.3, left=0.0, right=0.93,
+    gs = fig.add_gridspec(1, 4, width_ratios=(1.0, 1.4, 0.35, 0.04), wspace=0.3, left=0.0, right=0.94,
                           bottom=0.11, top=0.9)
     ax3 = fig.add_subplot(gs[0], projection="3d")
     plot_shell_3d(positions, lattice, ax=ax3, vmax=vmax, center=center)
     ax2 = fig.add_subplot(gs[1])
     _, m = plot_unrolled(positions, lattice, ax=ax2, vmax=vmax, center=center, regions=regions)
-    cb = fig.colorbar(m, cax=fig.add_subplot(gs[2]))
+    axm = fig.add_subplot(gs[2], sharey=ax2)
+    plot_meridian(positions, lattice, ax=axm, center=center)
+    axm.tick_params(labelleft=False)
+    axm.set_ylabel("")
+    cb = fig.colorbar(m, cax=fig.add_subplot(gs[3]))
     cb.set_label(r"radial displacement $r - R_0$ ($\sigma$)")
     if title:
         fig.suptitle(title, fontsize=10)

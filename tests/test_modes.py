@@ -143,8 +143,10 @@ def test_one_sagging():
 def test_two_saggings():
     r, z = folded_meridian([(14.0, 3.0), (28.0, 3.0)])
     fm = modes_of(shell(r=r, z=z))
-    assert fm.n_sagging == 2 and "sagging" in fm.modes
-    assert len(fm.folds) == 2
+    assert fm.modes == {"sagging"} and fm.n_sagging == 2
+    (lo1, hi1), (lo2, hi2) = fm.folds
+    assert hi1 == pytest.approx(0.97 * 14 + 1, abs=1.5) and lo1 == pytest.approx(0.97 * 14 - 3, abs=1.5)
+    assert hi2 > lo2 > hi1
 
 
 def test_fold_runs_of_a_reversed_profile():
