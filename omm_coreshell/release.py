@@ -53,7 +53,7 @@ from openmm import app
 
 from .build import BuiltSystem, build_system
 from .dynamics import get_platform, kelvin, make_integrator
-from .reporters import COLUMNS, Checkpointer, ProgressBar, SimulationBlowup, _fmt, check_health, sample
+from .reporters import COLUMNS, Checkpointer, ProgressBar, SimulationBlowup, _cause, _fmt, sample
 from .run import RUN_FILES, _write_status, truncate_dcd, truncate_report
 from .scene import Scene, SceneError, _toml_value, dump_scene, load_scene, replace, scene_from_dict
 
@@ -264,12 +264,38 @@ RELEASE_COLUMNS = [
 RELEASE_COLUMN_NAMES = [c[0] for c in RELEASE_COLUMNS]
 
 
+def check_release_health(s, built: BuiltSystem, e_total: float, e0: float) -> None:
+    """Raise SimulationBlowup if an energy or position is not finite, or the total energy rose above
+    its value at the release by more than ``1.5 N T_lim`` (``T_lim = max(100 T*, 10)``, the
+    kinetic allowance of :func:`omm_coreshell.reporters.check_health`).
+
+    A release turns the stored elastic energy into heat: the kinetic temperature may reach about
+    ``2 E_0 / (3 N)``, far above a compression's limit, without anything being wrong; what a
+    thermostat at a low temperature cannot do is raise the total energy."""
+    for name, e in s.energies.items():
+        if not math.isfinite(e):
+            raise SimulationBlowup(s.step, s.time, name, _cause(name, built))
+    d = built.scene.dynamics
+    allowance = 1.5 * built.lattice.n_beads * max(100.0 * d.temperature, 10.0)
+    if not math.isfinite(e_total) or not np.isfinite(s.positions).all() or e_total > e0 + allowance:
+        worst = max(s.energies, key=lambda g: abs(s.energies[g]))
+        raise SimulationBlowup(s.step, s.time, worst,
+                               f"the total energy {e_total:.4g} exceeds its value at the release {e0:.4g} by more "
+                               f"than {allowance:.3g}; " + _cause(worst, built))
+
+
 class ReleaseReportCSV:
     """report.csv of a release (:data:`RELEASE_COLUMNS`), in OpenMM's reporter protocol."""
 
     def __init__(self, path, built: BuiltSystem, interval: int, append: bool = False):
         self.built, self.interval, self.path = built, int(interval), Path(path)
         new = not (append and self.path.exists() and self.path.stat().st_size > 0)
+        self.e0 = None
+        if not new:  # the energy at the release is the first row's
+            import pandas as pd
+            first = pd.read_csv(self.path, nrows=1)
+            if len(first):
+                self.e0 = float(first["E_total"].iloc[0])
         self._fh = open(self.path, "w" if new else "a")
         if new:
             self._fh.write(",".join(RELEASE_COLUMN_NAMES) + "\n")
@@ -283,8 +309,10 @@ class ReleaseReportCSV:
     def report(self, simulation, state):
         s = sample(simulation.context, self.built, state, simulation.currentStep)
         s.velocities = state.getVelocities(asNumpy=True)._value
-        check_health(s, self.built)
         row = {name: get(s, self.built) for name, _, get in RELEASE_COLUMNS}
+        if self.e0 is None:
+            self.e0 = row["E_total"]
+        check_release_health(s, self.built, row["E_total"], self.e0)
         self._fh.write(",".join(_fmt(row[n]) for n in RELEASE_COLUMN_NAMES) + "\n")
         self._fh.flush()
         self.last = row
