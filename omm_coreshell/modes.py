@@ -3,67 +3,78 @@
 Everything is read in the shell's lattice (material) coordinates (shape.py):
 ring j at reference height ``s_j = j h`` and bead azimuth ``phi_ref``, so a
 pattern keeps its wavenumbers however the shell is squeezed, and a fold does
-not smear it.  Per frame:
+not smear it.  Lengths in sigma, wavenumbers k in 1/sigma of reference length,
+m the azimuthal number.  The thresholds are the fields of :class:`ModeCriteria`;
+docs/analysis.md says the same with examples.  Per frame:
 
 1. **Folds (sagging).**  The ring-mean height ``zbar_j`` of an unfolded shell
    grows with j.  A sagging is the shell turned back over itself: a run of
-   ring intervals with ``zbar_{j+1} - zbar_j < -sag_step h`` (runs closer than
-   two rings merge).  Each run is one sagging (an S-shaped fold has one
-   reversed layer), so two runs are ``n_sagging = 2``.  Its extent is the z
-   range of the reversed layer and its two turns; amplitude = that overlap
+   ring intervals with ``zbar_{j+1} - zbar_j < -sag_step h`` (runs less than
+   two rings apart merge).  Each run is one sagging (an S-shaped fold has one
+   reversed layer), so two runs give ``n_sagging = 2``.  Its extent is the z
+   range of the reversed layer and its two turns; its amplitude the overlap
    length.  Using the ring *mean* makes it axisymmetric by construction: a
-   crease that folds a few columns only does not reverse the mean.
+   crease that folds a few columns does not reverse the mean.
    ``sag_step = 0.05``: the thermal noise of a ring mean is far below 5% of h,
-   and a real fold reverses by a whole ring spacing.
-2. **Windows.**  The rest of the analysis runs in axial windows of
-   ``window`` rings (default ``max(12, round(pi R0 / h))``, half a
-   circumference), stepped by a quarter window; the rings of a fold (with two
-   rings' margin) are taken out.  In each window the non-axisymmetric
-   residual ``r - rbar_j`` is Fourier-transformed in the exact lattice phases,
+   and a real fold reverses by about a whole ring spacing.
+2. **Windows.**  The rest runs in axial windows of ``window`` rings (default
+   ``max(12, round(pi R0 / h))``, half a circumference), a quarter window
+   apart; the rings of a fold (with two rings' margin) are left out.  In each
+   window the non-axisymmetric residual ``f = r - rbar_j`` is transformed in
+   the exact lattice phases,
    ``W(k, m) = sum_j hann_j sum_i f_ji exp(-i (m phi_ref_ji + k s_j))``
-   (m = 1 .. N/2 - 1, k on a 2x zero-padded axis), and an amplitude read as
-   ``A = 2 |W| / (N sum hann)`` (a pattern ``A cos(m phi - k s)`` gives A).  A
-   helix ``A cos(m (phi - s tan(alpha)/R0))`` rising with dphi/ds > 0 sits at
-   k < 0; we call it handedness "+" (the lattice's HELIX_PLUS direction).
-   The ring-mean profile ``rbar_j`` (linear trend removed) gives the
-   axisymmetric spectrum A0(k) the same way.
-3. **Thresholds.**  A pattern counts when its amplitude is at least
-   ``a_min = 0.15 sigma`` (a sixth of a bead spacing: clearly visible, ten
-   times the thermal roughness at T* = 0.01) and at least ``noise_factor = 6``
-   times the window's median spectral amplitude (a white-noise floor: the
-   largest of ~1000 noise bins is about 3.5 medians).  Short waves (wavelength
-   ``2 pi / sqrt(k^2 + (m/R0)^2) < lambda_wrinkle = 5 a0``) are the wrinkle
-   band, with their own lower threshold ``a_wrinkle = 0.06 sigma`` (wrinkles
-   are small by definition); the bins at harmonics and combination tones of
-   the long-wave peaks (``a p + b q``, ``|a| + |b| <= 4``, one bin around) are
-   left out of it, so the creases of sharp diamonds are not read as wrinkles.
-   Long waves need ``|k| >= 2 pi / (window h)`` (at least one period in the
-   window) to have a handedness.
-4. **Per window.**  With ``A+`` and ``A-`` the strongest long-wave helices of
-   each handedness:
+   (m = 0 .. N/2 - 1, k on a 2x zero-padded axis), amplitude per bin
+   ``A = 2 |W| / (N sum hann)``.  A helix rising with dphi/ds > 0,
+   ``cos(m phi - k s)`` with k, m > 0, sits at k < 0: handedness "+" (the
+   lattice's HELIX_PLUS direction).  The ring-mean profile ``rbar_j``
+   (linear trend removed) gives the axisymmetric spectrum A0(k).
+3. **Amplitudes.**  Only bins above ``noise_factor = 6`` times the window's
+   median bin amplitude count (white noise: the largest of ~1000 noise bins
+   is about 3.5 medians).  A band's amplitude is
+   ``sqrt(sum_band A^2 / kappa)``, kappa the Parseval factor of the window,
+   so a pattern ``a cos(...)`` gives a, and any pattern gives sqrt(2) times its
+   rms: narrow ridges read lower than their height.
+4. **Bands.**  Long waves: ``|k| >= 2 pi / (window h)`` (at least one period
+   in the window, so a handedness means something), m >= 1 and wavelength
+   ``2 pi / sqrt(k^2 + (m/R0)^2) >= lambda_cut``.  Short waves (the wrinkle
+   band) are below lambda_cut, where ``lambda_cut = lambda_wrinkle = 5 a0``,
+   or half the wavelength of the strongest long wave if that is shorter
+   (small shells, whose diamonds are only a few sigma across).  Harmonics and
+   combination tones of the strongest peak of each handedness and of the
+   rings (``sum a_i p_i``, ``sum |a_i| <= 6``, within the window's main lobe
+   plus half a bin per order) are left out of the short band, so the creases
+   of sharp diamonds or narrow ridges are not read as wrinkles.
+5. **Per window**, with A+ and A- the long-wave amplitudes of each handedness:
 
-   - diamond: both handednesses, ``min(A+, A-) >= threshold`` and
-     ``min/max >= handed_ratio = 0.35`` (a Yoshimura lattice
-     ``cos(m phi) cos(k s)`` has the ratio 1; a noisy one-handed spiral
-     stays far below 0.35);
-   - spiral: ``max(A+, A-) >= threshold`` and ``min/max < handed_ratio``;
-   - ladder: a spiral plus periodic axisymmetric rings (the rungs);
-   - rings: ``A0`` at ``|k| >= 2 pi / (window h)`` above threshold and
-     *periodic*: the peak holds at least ``ring_concentration = 0.4`` of the
-     profile's spectral power (a single dip spreads over all k, a ring train
-     does not).  Rings with a spiral are ladder rungs; rings alone are
+   - a long-wave pattern is there when ``hypot(A+, A-) >= a_min = 0.1 sigma``
+     (a tenth of a bead spacing: ten times the thermal roughness at
+     T* = 0.01, and what a person sees in the pictures);
+   - diamond: ``min/max(A+, A-) >= handed_ratio = 0.35`` (a Yoshimura lattice
+     ``cos(m phi) cos(k s)`` has 1; a noisy one-handed spiral stays near 0);
+   - spiral: below that ratio (one handedness);
+   - rings: A0 in the long band ``>= a_min`` and *periodic*, the peak (both
+     signs of k, main lobe) holding ``>= ring_concentration = 0.4`` of the
+     profile's spectral power (a single dip spreads over all k, a train of
+     rings does not);
+   - ladder: a spiral with rings (the rungs);  rings without a spiral are
      circumferential grooves and are reported as groove;
-   - wrinkle: a short-wave peak above its threshold.
-5. **Groove.**  An axisymmetric, localised indentation at an end: the
-   ring-mean radius departs from the shell's median ring radius by at least
-   ``groove_depth = 0.15 sigma`` at a ring within ``end_zone = 8 a0`` (of
-   reference length) of an end ring, and that ring is axisymmetric (its
-   residual's rms below half the departure).
-6. **Smooth.**  None of the above.
+   - wrinkle: short-wave amplitude ``>= a_wrinkle = 0.05 sigma`` (wrinkles are
+     small by definition; half of a_min, still 5 times the thermal roughness).
+6. **End groove.**  An axisymmetric inward dip near an end: within
+   ``end_zone = 8 a0`` (reference length) of an end ring the ring-mean radius
+   falls ``>= groove_depth = 0.15 sigma`` below the median of the rings just
+   beyond (``end_zone`` to ``2 end_zone`` from the end), at a ring whose
+   non-axisymmetric rms is below half the dip, and not as a trough of a
+   periodic ring train.  (An outward axisymmetric bulge is the onset of a
+   sagging and is reported when it folds.)
+7. **Smooth.**  None of the above.
 
-A mode's axial extent (z_lo, z_hi) is the z range of the central halves of
-the windows where it was found (the first and last window reach the ends);
-a sagging's is its fold.  Modes may coexist: the result is a set.
+A long-wave mode's axial extent (z_lo, z_hi) spans the rings, inside the
+central halves of the windows that found it (the first and last window reach
+the ends), whose envelope ``sqrt(2) std_i(f_ji)`` (3-ring mean) is at least
+``envelope_fraction = 0.3`` of its largest there; wrinkle and rings keep the
+windows' extent; a sagging's is its fold(s), a groove's its dip.  ``fraction``
+is the share of rings in the region.  Modes may coexist: the result is a set.
 """
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ returns its slope: unbiased for a linear y, and its noise falls as
 ``width^(-3/2)``; it needs no even spacing.
 
 **Transitions.**  At each point i, three models are fitted by least squares
-to the ``w`` points on each side (x relative to x_i): a quadratic (smooth, 3
+to the ``w`` points on each side (default: the points within 0.01 in L/L0) (x relative to x_i): a quadratic (smooth, 3
 parameters), a hinge (continuous, its slope changing at x_i, 3 parameters)
 and a step (two independent lines, 4 parameters).  With sigma the noise of
 the curve (from the median absolute second difference, exact for white
@@ -115,25 +115,29 @@ class Transition:
     score: float
 
 
-def _lstsq_rss(X, y):
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    r = y - X @ coef
-    return float(r @ r), coef
+def _batch_rss(X, y):
+    """Least squares for a stack of problems: X shape=(b, n, p), y shape=(b, n) -> (rss (b,), coef (b, p))."""
+    Xt = np.swapaxes(X, 1, 2)
+    coef = np.linalg.solve(Xt @ X, Xt @ y[..., None])
+    r = y - (X @ coef)[..., 0]
+    return (r * r).sum(axis=1), coef[..., 0]
 
 
 def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("jump", "kink"),
-                     w: int | None = None, jump_score: float = 25.0, kink_score: float = 25.0,
+                     w: int | None = None, window: float = 0.01, jump_score: float = 25.0, kink_score: float = 25.0,
                      jump_rel: float = 0.02, kink_rel: float = 0.3) -> list[Transition]:
     """Jumps and kinks of y(x) (see the module docstring).
 
     x, y: shape=(n,) in report order (x need not be evenly spaced); w: points on each
-    side (default max(8, n // 20)).  Returns Transitions ordered along the curve."""
+    side (default: those within ``window`` of x, at least 8, at most n // 20).  Returns Transitions ordered along the curve."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     idx = np.flatnonzero(ok)
     x, y = x[ok], y[ok]
     n = len(x)
-    w = w or max(8, n // 20)
+    if not w:
+        dx = float(np.median(np.abs(np.diff(x)))) if n > 1 else 0.0
+        w = max(8, min(n // 20, int(round(window / dx)) if dx > 0 else 8))
     if n < 2 * w + 1:
         return []
     sigma = noise_sigma(y, w)
@@ -142,19 +146,31 @@ def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("
     sigma = max(sigma, 1e-9 * max(rng, 1e-300))
     jump_s = np.zeros(n)
     kink_s = np.zeros(n)
-    fits = {}
-    for i in range(w, n - w):
-        sl = slice(i - w, i + w)
-        t = x[sl] - x[i]
-        ys = y[sl]
-        left = np.arange(2 * w) < w
+    fit_step = np.zeros((n, 4))
+    fit_hinge = np.zeros((n, 3))
+    left = np.arange(2 * w) < w
+    centres = np.arange(w, n - w)
+    chunk = max(1, 4_000_000 // (2 * w * 4))  # batched least squares, in chunks of bounded memory
+    for start in range(0, len(centres), chunk):
+        c = centres[start:start + chunk]
+        rows = c[:, None] + np.arange(-w, w)[None, :]
+        t = x[rows] - x[c][:, None]
+        scale = np.abs(t).max(axis=1, keepdims=True)
+        scale[scale == 0] = 1.0
+        t = t / scale  # O(1) for a well-conditioned fit; slopes are scaled back below
+        ys = y[rows]
         ones = np.ones_like(t)
-        rq, _ = _lstsq_rss(np.column_stack([ones, t, t * t]), ys)
-        rh, ch = _lstsq_rss(np.column_stack([ones, np.where(left, t, 0), np.where(left, 0, t)]), ys)
-        rs, cs = _lstsq_rss(np.column_stack([left, np.where(left, t, 0), ~left, np.where(left, 0, t)]).astype(float), ys)
-        jump_s[i] = (min(rq, rh) - rs) / sigma ** 2
-        kink_s[i] = (rq - rh) / sigma ** 2
-        fits[i] = (cs[0], cs[2], ch[1], ch[2])
+        tl, tr = np.where(left, t, 0.0), np.where(left, 0.0, t)
+        L_ = np.broadcast_to(left, t.shape).astype(float)
+        rq, _ = _batch_rss(np.stack([ones, t, t * t], axis=-1), ys)
+        rh, ch = _batch_rss(np.stack([ones, tl, tr], axis=-1), ys)
+        rs, cs = _batch_rss(np.stack([L_, tl, 1.0 - L_, tr], axis=-1), ys)
+        jump_s[c] = (np.minimum(rq, rh) - rs) / sigma ** 2
+        kink_s[c] = (rq - rh) / sigma ** 2
+        cs[:, [1, 3]] /= scale
+        ch[:, 1:] /= scale
+        fit_step[c], fit_hinge[c] = cs, ch
+    fits = {int(i): (fit_step[i, 0], fit_step[i, 2], fit_hinge[i, 1], fit_hinge[i, 2]) for i in centres}
     out = []
 
     def local_maxima(score, thr):
