@@ -119,3 +119,18 @@ def test_every_other_frame(run):
     full = modes.iloc[::2].reset_index(drop=True)
     assert half["step"].tolist() == full["step"].tolist()
     assert half["modes"].tolist() == full["modes"].tolist()
+
+
+def test_cli_analyze_and_movie(run, tmp_path):
+    from omm_coreshell.cli import main, parse_args
+    out, scene, modes = run
+    assert main(parse_args(["analyze", str(out), "--every", "3", "--no-pictures", "--quiet"])) == 0
+    assert len(pd.read_csv(out / "modes.csv")) == len(modes[::3])
+    assert main(parse_args(["analyze", str(tmp_path), "--quiet"])) == 2      # not a run folder
+    gif = tmp_path / "c.gif"
+    assert main(parse_args(["movie", str(out), "--format", "gif", "--every", "10", "--out", str(gif),
+                            "--no-modes", "--quiet"])) == 0
+    from PIL import Image
+    with Image.open(gif) as im:
+        assert im.n_frames == len(range(0, len(modes), 10))
+    analyze_run(out, pictures=False)  # leave the full analysis in place for the other tests
