@@ -468,7 +468,7 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
     if not modes:
         modes.add("smooth")
         regions["smooth"] = (float(zbar.min()), float(zbar.max()))
-        amplitude["smooth"] = float(res.std())
+        amplitude["smooth"] = float(np.sqrt(2.0) * res.std())
         masks["smooth"] = np.ones(lattice.n_beads, bool)
         fraction["smooth"] = 1.0
     return FrameModes(modes=frozenset(modes), n_sagging=len(folds), regions=regions, amplitude=amplitude,

@@ -203,3 +203,29 @@ def test_thresholds_are_what_decides():
 def test_label_order():
     fm = modes_of(shell(diamond() + wrinkle()))
     assert fm.label() == ";".join(m for m in MODES if m in fm.modes)
+
+
+def test_mirror_image_flips_the_handedness_only():
+    # mirror y -> -y and relabel the beads (column u takes the place of -u): a spiral's
+    # handedness flips, a diamond stays a diamond
+    relabel = LAT.index(LAT.ring, -LAT.column)
+    flip = np.array([1.0, -1.0, 1.0])
+    x = shell(helix_ridges(hand=+1))
+    fm, fm_m = modes_of(x), modes_of((x * flip)[relabel])
+    assert fm.modes == fm_m.modes == {"spiral"}
+    assert (fm.wavenumbers["spiral"]["hand"], fm_m.wavenumbers["spiral"]["hand"]) == ("+", "-")
+    x = shell(diamond())
+    assert modes_of((x * flip)[relabel]).modes == {"diamond"}
+
+
+def test_ladder_rungs_alone_are_grooves_not_ladder():
+    # periodic rings without the spiral rails: circumferential grooves
+    fm = modes_of(shell(rings()))
+    assert fm.modes == {"groove"}
+
+
+def test_no_core_uses_the_shells_own_axis():
+    # without a core the axis is the frame's centroid: a shifted shell reads the same
+    x = shell(helix_ridges()) + np.array([1.5, -0.7, 0.0])
+    assert detect_modes(x, LAT, R0, R_in=None).modes == {"spiral"}
+    assert modes_of(x).modes != {"spiral"}  # measured from the wrong axis it is not a spiral
