@@ -7,8 +7,9 @@ agree on the energy of every term at one deformed configuration (relative 1e-7),
 
 Each configuration runs ``--steps`` steps, ``--repeats`` times, the configurations interleaved
 (the machine is shared: a slow moment then hits every configuration alike); the table gives the
-median steps/s, bead-steps/s, the CPU seconds the process used per step (less sensitive to other
-users' load than wall-clock), and the ratio to LAMMPS at the same number of threads.
+median and the best steps/s, bead-steps/s, the CPU seconds the process used per step (less
+sensitive to other users' load than wall-clock), and the ratio to LAMMPS at the same number of
+threads (median to median, and best to best: the best of a few repeats is the least disturbed).
 
 OpenMM variants: ``custom`` is the package's build (omm_coreshell.build); ``compiled`` replaces
 its bonded and external Custom forces with the prototype of scripts/compiled_force.py; ``+driver``
@@ -114,11 +115,13 @@ def configurations(args) -> list[dict]:
     plats = available_platforms()
     out = []
     for th in args.threads:
-        out.append({"engine": "lammps", "variant": "lammps", "threads": th})
-        out.append({"engine": "openmm", "variant": "custom", "platform": "CPU", "threads": th})
-        if args.compiled:
+        if args.lammps:
+            out.append({"engine": "lammps", "variant": "lammps", "threads": th})
+        if "CPU" in args.platforms:
+            out.append({"engine": "openmm", "variant": "custom", "platform": "CPU", "threads": th})
+        if args.compiled and "CPU" in args.platforms:
             out.append({"engine": "openmm", "variant": "compiled", "platform": "CPU", "threads": th})
-    if args.driver:
+    if args.driver and "CPU" in args.platforms:
         out.append({"engine": "openmm", "variant": "custom+driver", "platform": "CPU", "threads": 1})
     for gpu in ("CUDA", "OpenCL", "HIP"):
         if gpu in plats and gpu in args.platforms:
@@ -146,12 +149,14 @@ def main(argv=None):
     ap.add_argument("--precisions", default="single,mixed")
     ap.add_argument("--no-compiled", dest="compiled", action="store_false", help="skip the compiled-force prototype")
     ap.add_argument("--no-driver", dest="driver", action="store_false", help="skip the Simulation+WallDriver timing")
+    ap.add_argument("--no-lammps", dest="lammps", action="store_false",
+                    help="time OpenMM only (no agreement check, no ratio): e.g. on a GPU machine without lammps")
     ap.add_argument("--csv", default="out/bench_throughput.csv")
     args = ap.parse_args(argv)
     args.threads = [int(t) for t in args.threads.split(",")]
     args.platforms = args.platforms.split(",")
     args.precisions = args.precisions.split(",")
-    if lammps_model.lammps_available():
+    if args.lammps and lammps_model.lammps_available():
         raise SystemExit(f"LAMMPS is needed: {lammps_model.lammps_available()}")
     if args.compiled:
         import compiled_force
@@ -160,10 +165,13 @@ def main(argv=None):
         built = build_system(shell_scene(n))
         nb = built.lattice.n_beads
         with tempfile.TemporaryDirectory() as tmp:
-            agree = check_agreement(built, Path(tmp) / "check")
-            print(f"\n{nb} beads (R0 = 10, L0 = {built.scene.shell.length:.1f}): OpenMM and LAMMPS agree on every "
-                  "term: " + ", ".join(f"{k} {v[2]:.0e}" for k, v in agree.items()), flush=True)
-            job = lammps_model.write_model(built, Path(tmp) / "run")
+            if args.lammps:
+                agree = check_agreement(built, Path(tmp) / "check")
+                print(f"\n{nb} beads (R0 = 10, L0 = {built.scene.shell.length:.1f}): OpenMM and LAMMPS agree on "
+                      "every term: " + ", ".join(f"{k} {v[2]:.0e}" for k, v in agree.items()), flush=True)
+                job = lammps_model.write_model(built, Path(tmp) / "run")
+            else:
+                print(f"\n{nb} beads (R0 = 10, L0 = {built.scene.shell.length:.1f}), OpenMM only", flush=True)
             systems = {"custom": built.system, "custom+driver": built.system}
             if args.compiled:
                 systems["compiled"] = compiled_force.compiled_system(built)
@@ -183,19 +191,21 @@ def main(argv=None):
                         steps = args.steps if c["platform"] != "Reference" else max(20, args.steps // 10)
                         results[label(c)].append(time_openmm(built, systems[c["variant"]], c["platform"], props, steps,
                                                              driver="driver" in c["variant"]))
-        lmp = {c["threads"]: np.median([r[0] for r in results[label(c)]]) for c in cfgs if c["engine"] == "lammps"}
-        print(f"{'configuration':34s} {'steps/s':>9s} {'bead-steps/s':>13s} {'CPU ms/step':>12s} {'vs LAMMPS':>10s}  repeats")
+        lmp = {c["threads"]: [r[0] for r in results[label(c)]] for c in cfgs if c["engine"] == "lammps"}
+        print(f"{'configuration':34s} {'steps/s':>8s} {'best':>7s} {'bead-steps/s':>12s} {'CPU ms/step':>11s} "
+              f"{'vs LAMMPS':>9s} {'best/best':>9s}  repeats")
         for c in cfgs:
             v = results[label(c)]
-            sps = float(np.median([r[0] for r in v]))
+            sps, best = float(np.median([r[0] for r in v])), float(max(r[0] for r in v))
             cpu = float(np.median([r[1] for r in v])) * 1e3
-            ref = lmp.get(c["threads"] if c["threads"] in lmp else max(lmp))
-            ratio = sps / ref
-            print(f"{label(c):34s} {sps:9.0f} {sps * nb:13.3g} {cpu:12.3f} {ratio:10.2f}  "
+            th = (c["threads"] if c["threads"] in lmp else max(lmp)) if lmp else None
+            ratio = sps / np.median(lmp[th]) if lmp else float("nan")
+            ratio_best = best / max(lmp[th]) if lmp else float("nan")
+            print(f"{label(c):34s} {sps:8.0f} {best:7.0f} {sps * nb:12.3g} {cpu:11.3f} {ratio:9.2f} {ratio_best:9.2f}  "
                   + " ".join(f"{r[0]:.0f}" for r in v), flush=True)
-            rows.append({"n_beads": nb, "configuration": label(c), "steps_per_s": sps, "bead_steps_per_s": sps * nb,
-                         "cpu_ms_per_step": cpu, "ratio_to_lammps": ratio,
-                         "lammps_threads_compared": c["threads"] if c["threads"] in lmp else max(lmp),
+            rows.append({"n_beads": nb, "configuration": label(c), "steps_per_s": sps, "best_steps_per_s": best,
+                         "bead_steps_per_s": sps * nb, "cpu_ms_per_step": cpu, "ratio_to_lammps": ratio,
+                         "best_ratio_to_lammps": ratio_best, "lammps_threads_compared": th if th else "",
                          "repeats": " ".join(f"{r[0]:.1f}" for r in v)})
     out = Path(args.csv)
     out.parent.mkdir(parents=True, exist_ok=True)

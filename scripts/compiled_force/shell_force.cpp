@@ -50,9 +50,24 @@ inline double wca(double d, double eps, double sigma, double& dEdd) {
     return eps * (4.0 * s6 * (s6 - 1.0) + 1.0);
 }
 
+// atan(t) for |t| <= 1/4: sum over k = 0..14 of (-1)^k t^(2k+1) / (2k+1); the first term left out is below 1e-18 |t|.
+inline double small_atan(double t) {
+    static const double c[15] = {1.0, -1.0 / 3, 1.0 / 5, -1.0 / 7, 1.0 / 9, -1.0 / 11, 1.0 / 13, -1.0 / 15, 1.0 / 17,
+                                 -1.0 / 19, 1.0 / 21, -1.0 / 23, 1.0 / 25, -1.0 / 27, 1.0 / 29};
+    const double t2 = t * t;
+    double p = c[14];
+    for (int k = 13; k >= 0; k--) p = c[k] + t2 * p;
+    return t * p;
+}
+
 class ShellTermImpl : public CustomCPPForceImpl {
 public:
-    explicit ShellTermImpl(const ShellTerm& owner) : CustomCPPForceImpl(owner), owner(owner) {}
+    explicit ShellTermImpl(const ShellTerm& owner) : CustomCPPForceImpl(owner), owner(owner) {
+        for (double t0 : owner.rest) {
+            cos0.push_back(std::cos(t0));
+            sin0.push_back(std::sin(t0));
+        }
+    }
     const ShellTerm& getOwner() const override { return owner; }
     std::map<std::string, double> getDefaultParameters() override {
         std::map<std::string, double> out;
@@ -95,8 +110,9 @@ public:
                 double uu = u.dot(u), ww = w.dot(w), uw = u.dot(w);
                 Vec3 c = u.cross(w);
                 double cn = std::sqrt(c.dot(c));
-                double theta = std::atan2(cn, uw);
-                double d = theta - r0[i];
+                // d = theta - theta0 = atan2(sin(theta - theta0), cos(theta - theta0)), both scaled by |u||w|
+                double sy = cn * cos0[i] - uw * sin0[i], sx = uw * cos0[i] + cn * sin0[i];
+                double d = (sx > 0 && std::fabs(sy) <= 0.25 * sx) ? small_atan(sy / sx) : std::atan2(sy, sx);
                 double e = 0.5 * d * d, de = d;
                 if (owner.soft) {
                     double beyond = std::fabs(d) - dy;
@@ -144,6 +160,7 @@ public:
     }
 private:
     const ShellTerm& owner;
+    std::vector<double> cos0, sin0;  // of each rest angle
 };
 
 ForceImpl* ShellTerm::createImpl() const { return new ShellTermImpl(*this); }
