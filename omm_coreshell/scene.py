@@ -353,7 +353,8 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     """Validate a mapping of tables into a Scene; raise SceneError naming the bad key."""
     if not isinstance(data, Mapping):
         raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
-    unknown = set(data) - set(_SECTIONS) - {"derived"}
+    # [release] (at, time) is read and validated by omm_coreshell.release; a plain run ignores it.
+    unknown = set(data) - set(_SECTIONS) - {"derived", "release"}
     if unknown:
         raise SceneError(f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "
                          f"known: {', '.join(list(_SECTIONS))}")

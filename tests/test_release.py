@@ -247,6 +247,10 @@ def test_demo_release_scene_is_valid():
     from pathlib import Path
     scene, table = load_release_scene(Path(__file__).parent.parent / "systems" / "release_demo.toml")
     assert 0 < table["at"] < 1 and table["time"] > 0 and scene.walls.target == table["at"]
+    # a plain run reads the same file as a compression, ignoring [release]
+    from omm_coreshell import load_scene
+    plain = load_scene(Path(__file__).parent.parent / "systems" / "release_demo.toml")
+    assert plain.shell == scene.shell and plain.walls.v == scene.walls.v
 
 
 def test_resumed_release_equals_a_straight_one(compressed, tmp_path):
