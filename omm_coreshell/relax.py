@@ -1,6 +1,7 @@
 """Analysis of a release: recoil, relaxation of the energy, and untying of saggings.
 
-Array in, array out; plots take ``ax=None`` and return the Axes.  Reduced
+Array in, array out; plots take ``ax=None`` and return the Axes (drawn on a bare
+matplotlib Figure, never pyplot, so no backend is switched and nothing is shown).  Reduced
 units: time in tau, energies in epsilon, speeds in sigma/tau.
 
 - :func:`recoil_peak`: the largest recoil speed of the free end and when.
@@ -229,6 +230,12 @@ def untying_frames(steps: np.ndarray, n_sagging: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------------------------
 # Pictures
+def _new_axes():
+    # A bare Figure (Agg canvas when saved): no pyplot, so no backend is switched or window opened.
+    from matplotlib.figure import Figure
+    return Figure(figsize=(4.5, 3.4), constrained_layout=True).subplots()
+
+
 def _style(ax):
     ax.tick_params(direction="in", top=True, right=True)
     ax.grid(False)
@@ -236,11 +243,8 @@ def _style(ax):
 
 def plot_recoil(t, v, ax=None):
     """Recoil speed of the free end against time since the release; returns the Axes."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     if ax is None:
-        _, ax = plt.subplots(figsize=(4.5, 3.4))
+        ax = _new_axes()
     t_p, v_p = recoil_peak(t, v)
     ax.plot(t, v, "-", color="tab:blue", lw=1.2, label=r"$v_{\rm recoil}$")
     ax.plot([t_p], [v_p], "o", color="tab:red", ms=5, label=f"peak {v_p:.3g} at t = {t_p:.3g}")
@@ -255,11 +259,8 @@ def plot_recoil(t, v, ax=None):
 def plot_relaxation(t, y, fit: RelaxationFit | None = None, steps: dict | None = None,
                     untyings: np.ndarray | None = None, ax=None):
     """E_tot/E_0 against time since the release, the fit and the steps (thin lines); returns the Axes."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     if ax is None:
-        _, ax = plt.subplots(figsize=(4.5, 3.4))
+        ax = _new_axes()
     ax.plot(t, y, "o", ms=2.5, color="k", label=r"$E_{\rm tot}/E_0$")
     if fit is not None and math.isfinite(fit.tau):
         tt = np.linspace(np.min(t), np.max(t), 400)
@@ -282,16 +283,14 @@ def plot_relaxation(t, y, fit: RelaxationFit | None = None, steps: dict | None =
 
 def release_figure(df, fit, steps, untyings=None, path=None):
     """Two panels (recoil; relaxation) from a release's report (a DataFrame); saved to ``path``."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True)
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(9, 3.6), constrained_layout=True)
+    a1, a2 = fig.subplots(1, 2)
     t = df["t_release"].to_numpy()
     plot_recoil(t, df["v_recoil"].to_numpy(), ax=a1)
     plot_relaxation(t, energy_ratio(df["E_total"].to_numpy()), fit, steps, untyings, ax=a2)
     if path is not None:
         fig.savefig(path, dpi=150)
-        plt.close(fig)
     return fig
 
 

@@ -607,7 +607,8 @@ def main(args) -> int:
     intervals = {"report_interval": args.report_interval, "trajectory_interval": args.trajectory_interval}
     try:
         if args.resume:
-            out = ReleaseRun(None, None, args.out, resume=True, platform=args.platform,
+            folder = Path(args.out) if source.is_dir() else Path(args.out) / "release"
+            out = ReleaseRun(None, None, folder, resume=True, platform=args.platform,
                              progress=not args.quiet).run()
             print(f"resumed: {read_release(out)['description']}")
         elif source.is_dir():
