@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+# _SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
 from .scene import _SECTIONS, Scene, SceneError, dump_scene, replace, scene_from_dict, scene_to_dict
 
 if sys.version_info >= (3, 11):
@@ -478,6 +479,7 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, client=None, schedu
         else:
             pending.append(p)
     n_points = len(results) + len(pending)
+    _write_index(out, sweep)
     log(f"{n_points} points: {len(pending)} to run, "
         f"{sum(r['status'] == 'skipped' for r in results.values())} done before, "
         f"{sum(r['status'] == 'failed' for r in results.values())} invalid")

@@ -462,3 +462,14 @@ def test_modemap_command_writes_png_and_svg(baseline, tmp_path):
                                         "--where", "seed=1", "--out", str(tmp_path / "m")])) == 0
     assert (tmp_path / "m.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in (tmp_path / "m.svg").read_bytes()[:1000]
+
+
+def test_dry_run_lists_points_and_status(baseline, grid_file, tmp_path, capsys):
+    from omm_coreshell import cli
+    out, results, _ = baseline
+    assert cli.main(cli.parse_args(["sweep", str(grid_file), "--out", str(out), "--dry-run"])) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[:2] for line in lines] == [[r["name"], "finished"] for r in results]
+    assert cli.main(cli.parse_args(["sweep", str(grid_file), "--out", str(tmp_path / "new"), "--dry-run"])) == 0
+    assert [line.split()[1] for line in capsys.readouterr().out.splitlines()] == ["absent"] * 4
+    assert not (tmp_path / "new").exists()  # nothing written
