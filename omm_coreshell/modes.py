@@ -325,7 +325,7 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
     """
     crit = criteria or ModeCriteria()
     h = lattice.ring_spacing
-    M, N = lattice.n_rings, lattice.n_per_ring
+    M = lattice.n_rings
     sh = lattice_coordinates(positions, lattice, center=(0.0, 0.0) if R_in is not None else "centroid")
     r, z = sh.r, sh.z
     zbar, rbar = z.mean(axis=1), r.mean(axis=1)

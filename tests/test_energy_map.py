@@ -1,7 +1,6 @@
 """Per-bead energies: their sums are the OpenMM force-group energies (Reference platform,
 double precision) on deformed configurations where every term is active."""
 import numpy as np
-import openmm
 import pytest
 
 from omm_coreshell import build_system, make_context, scene_from_dict
