@@ -193,7 +193,8 @@ def attach_to_run(run) -> PermanentSetUpdater | None:
     """Wire the permanent set into a :class:`omm_coreshell.run.Run` being started (called from
     ``Run._start`` once its reporters exist).  Does nothing unless the scene asks for
     ``permanent_set``.  On resume the rest angles of the checkpoint's step are loaded into the
-    Context; on a fresh start a stale rest-angle file is removed.  Appends the updater to the
+    Context; on a fresh start a stale rest-angle file is removed, and the run's
+    ``initial_rest_angles`` (a release's) are loaded if it has them.  Appends the updater to the
     reporters and replaces ``run.checkpointer`` with a :class:`PlasticCheckpointer`."""
     if run.scene.shell.plasticity != "permanent_set":
         return None
@@ -204,6 +205,9 @@ def attach_to_run(run) -> PermanentSetUpdater | None:
         updater.set_rest_angles(sim.context, load_rest_angles(rest_path, sim.currentStep))
     else:
         rest_path.unlink(missing_ok=True)
+        initial = getattr(run, "initial_rest_angles", None)  # a release starts from set rest angles
+        if initial is not None:
+            updater.set_rest_angles(sim.context, initial)
     sim.reporters.append(updater)
     run.checkpointer = PlasticCheckpointer(run.checkpointer.path, run.checkpointer.interval, updater)
     run.plastic = updater

@@ -42,7 +42,6 @@ its end (whether or not a report step).
 from __future__ import annotations
 
 import math
-import struct
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,8 +52,8 @@ from openmm import app
 
 from .build import BuiltSystem, build_system
 from .dynamics import get_platform, kelvin, make_integrator
-from .reporters import COLUMNS, Checkpointer, ProgressBar, SimulationBlowup, _cause, _fmt, sample
-from .run import RUN_FILES, _write_status, truncate_dcd, truncate_report
+from .reporters import COLUMNS, ReportCSV, SimulationBlowup
+from .run import RUN_FILES, Run, RunFolderError, dcd_layout
 from .scene import Scene, SceneError, _toml_value, dump_scene, load_scene, replace, scene_from_dict
 
 if sys.version_info >= (3, 11):
@@ -131,19 +130,10 @@ def _dcd_frames(path: Path) -> tuple[int, int, int]:
 
     OpenMM's DCDReporter always writes its interval as the first step: right for a run that
     started at step 0 (a compression run, resumed or not), not for a release."""
-    if not path.exists() or path.stat().st_size < 104:
+    layout = dcd_layout(path)
+    if layout is None:
         return 0, 0, 1
-    with open(path, "rb") as fh:
-        head = fh.read(104)
-        _, first, interval = struct.unpack("<3i", head[8:20])
-        box = struct.unpack("<i", head[48:52])[0]
-        fh.seek(92)
-        comments = struct.unpack("<i", fh.read(4))[0]
-        fh.seek(104 + comments)
-        n_atoms = struct.unpack("<i", fh.read(4))[0]
-    header = 104 + comments + 8
-    frame = 3 * (4 * n_atoms + 8) + (56 if box else 0)
-    return max(0, (path.stat().st_size - header) // frame), first, max(interval, 1)
+    return layout["n_frames"], layout["first_step"], layout["interval"]
 
 
 def _report_steps(path: Path) -> np.ndarray:
@@ -264,79 +254,6 @@ RELEASE_COLUMNS = [
 RELEASE_COLUMN_NAMES = [c[0] for c in RELEASE_COLUMNS]
 
 
-def check_release_health(s, built: BuiltSystem, e_total: float, e0: float) -> None:
-    """Raise SimulationBlowup if an energy or position is not finite, or the total energy rose above
-    its value at the release by more than ``1.5 N T_lim`` (``T_lim = max(100 T*, 10)``, the
-    kinetic allowance of :func:`omm_coreshell.reporters.check_health`).
-
-    A release turns the stored elastic energy into heat: the kinetic temperature may reach about
-    ``2 E_0 / (3 N)``, far above a compression's limit, without anything being wrong; what a
-    thermostat at a low temperature cannot do is raise the total energy."""
-    for name, e in s.energies.items():
-        if not math.isfinite(e):
-            raise SimulationBlowup(s.step, s.time, name, _cause(name, built))
-    d = built.scene.dynamics
-    allowance = 1.5 * built.lattice.n_beads * max(100.0 * d.temperature, 10.0)
-    if not math.isfinite(e_total) or not np.isfinite(s.positions).all() or e_total > e0 + allowance:
-        worst = max(s.energies, key=lambda g: abs(s.energies[g]))
-        raise SimulationBlowup(s.step, s.time, worst,
-                               f"the total energy {e_total:.4g} exceeds its value at the release {e0:.4g} by more "
-                               f"than {allowance:.3g}; " + _cause(worst, built))
-
-
-class ReleaseReportCSV:
-    """report.csv of a release (:data:`RELEASE_COLUMNS`), in OpenMM's reporter protocol."""
-
-    def __init__(self, path, built: BuiltSystem, interval: int, append: bool = False):
-        self.built, self.interval, self.path = built, int(interval), Path(path)
-        new = not (append and self.path.exists() and self.path.stat().st_size > 0)
-        self.e0 = None
-        if not new:  # the energy at the release is the first row's
-            import pandas as pd
-            first = pd.read_csv(self.path, nrows=1)
-            if len(first):
-                self.e0 = float(first["E_total"].iloc[0])
-        self._fh = open(self.path, "w" if new else "a")
-        if new:
-            self._fh.write(",".join(RELEASE_COLUMN_NAMES) + "\n")
-            self._fh.flush()
-        self.last = None
-
-    def describeNextReport(self, simulation):
-        return {"steps": self.interval - simulation.currentStep % self.interval, "periodic": False,
-                "include": ["positions", "velocities", "energy"]}
-
-    def report(self, simulation, state):
-        s = sample(simulation.context, self.built, state, simulation.currentStep)
-        s.velocities = state.getVelocities(asNumpy=True)._value
-        row = {name: get(s, self.built) for name, _, get in RELEASE_COLUMNS}
-        if self.e0 is None:
-            self.e0 = row["E_total"]
-        check_release_health(s, self.built, row["E_total"], self.e0)
-        self._fh.write(",".join(_fmt(row[n]) for n in RELEASE_COLUMN_NAMES) + "\n")
-        self._fh.flush()
-        self.last = row
-
-    def close(self):
-        if not self._fh.closed:
-            self._fh.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
-class _ReleaseProgress(ProgressBar):
-    def report(self, simulation, state):
-        step = simulation.currentStep
-        self._bar.set_postfix_str(f"t_release={state.getTime()._value - self.built.release_time:.4g}",
-                                  refresh=False)
-        self._bar.update(step - self._last)
-        self._last = step
-
-
 # --------------------------------------------------------------------------------------------
 # The run
 def _write_release_toml(out: Path, table: dict) -> None:
@@ -358,8 +275,9 @@ def read_release(out: str | Path) -> dict:
         return tomllib.load(fh)["release"]
 
 
-class ReleaseRun:
-    """Follow a release for ``time`` tau into the folder ``out``.
+class ReleaseRun(Run):
+    """Follow a release for ``time`` tau into the folder ``out``: a :class:`~omm_coreshell.run.Run`
+    of the release System from the start's state, with the release's columns.
 
     Parameters
     ----------
@@ -370,6 +288,9 @@ class ReleaseRun:
     resume, overwrite, platform, progress : as for :class:`omm_coreshell.run.Run`
     report_interval, trajectory_interval : override the scene's (a release often wants finer rows)
     """
+    files = (*RUN_FILES, RELEASE_FILE)
+    report_at_start = True
+    report_at_end = True
 
     def __init__(self, scene: Scene | None, start: ReleaseStart | None, out, time: float | None = None, *,
                  resume: bool = False, overwrite: bool = False, platform: str | None = None,
@@ -379,7 +300,6 @@ class ReleaseRun:
         holds = (self.out / RELEASE_FILE).exists() or (self.out / "scene.toml").exists()
         if resume:
             if not (self.out / RELEASE_FILE).exists() or not (self.out / "checkpoint.chk").exists():
-                from .run import RunFolderError
                 raise RunFolderError(f"{self.out}: holds no release to resume (no release.toml and checkpoint.chk)")
             meta = read_release(self.out)
             scene = load_scene(self.out / "scene.toml")
@@ -388,7 +308,6 @@ class ReleaseRun:
             self.duration = float(meta["duration"])
         else:
             if holds and not overwrite:
-                from .run import RunFolderError
                 raise RunFolderError(f"{self.out}: already holds a run; use overwrite to replace it")
             if scene is None or start is None or time is None:
                 raise ValueError("a scene, a start and a time are required unless resuming")
@@ -397,9 +316,8 @@ class ReleaseRun:
             self.release_step, self.release_time = start.step, start.time
             self.release_L = start.L_over_L0 * scene.shell.length
             self.duration = float(time)
-        self.n_steps = int(math.ceil(self.duration / scene.dynamics.dt - 1e-9))
-        self.final_step = self.release_step + self.n_steps
-        changes = {"run.steps": self.final_step}
+        n_steps = int(math.ceil(self.duration / scene.dynamics.dt - 1e-9))
+        changes = {"run.steps": self.release_step + n_steps}
         if report_interval is not None:
             changes["run.report_interval"] = int(report_interval)
         if trajectory_interval is not None:
@@ -408,98 +326,44 @@ class ReleaseRun:
             changes.update({"run.platform": platform, "run.precision": None, "run.threads": None})
         self.scene = replace(scene, **changes)
         self.start, self.resume, self.progress = start, resume, progress
+        self.first_step = self.release_step
+        self.total_steps = self.final_step = self.release_step + n_steps
+        self.initial_rest_angles = None if start is None else start.rest_angles
         self.built = None
         self.simulation = None
         self.plastic = None
 
-    def _start(self) -> None:
-        scene, out = self.scene, self.out
-        out.mkdir(parents=True, exist_ok=True)
-        self.built = built = build_release_system(scene)
+    def _build(self) -> BuiltSystem:
+        built = build_release_system(self.scene)
         built.release_L, built.release_time = self.release_L, self.release_time
-        platform, props = get_platform(scene.run.platform, scene.run.precision, scene.run.threads)
-        sim = app.Simulation(built.topology, built.system, make_integrator(scene), platform, props)
-        self.simulation = sim
-        r = scene.run
-        if self.resume:
-            with open(out / "checkpoint.chk", "rb") as fh:
-                sim.context.loadCheckpoint(fh.read())
-            truncate_report(out / "report.csv", sim.currentStep)
-            n_before = self.release_step // r.trajectory_interval
-            kept = truncate_dcd(out / "trajectory.dcd", sim.currentStep // r.trajectory_interval - n_before)
-            append_dcd = kept > 0
-        else:
-            st = self.start
-            for name in (*RUN_FILES, RELEASE_FILE):
-                (out / name).unlink(missing_ok=True)
-            (out / "scene.toml").write_text(dump_scene(scene))
-            (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
-            with open(out / "topology.pdb", "w") as fh:
-                app.PDBFile.writeFile(built.topology, st.positions, fh, keepIds=True)
-            _write_release_toml(out, {
-                "source": st.source, "kind": st.kind, "frame": st.frame, "step": st.step, "time": st.time,
-                "L_over_L0": st.L_over_L0, "requested": st.requested, "duration": self.duration,
-                "velocities": "from the checkpoint" if st.velocities is not None else "drawn at the temperature",
-                "wall": "moving wall removed from the System (force 'wall_moving')",
-                "description": st.describe()})
-            sim.context.setPositions(st.positions)
-            sim.context.setTime(st.time)
-            sim.currentStep = st.step
-            if st.velocities is not None:
-                sim.context.setVelocities(st.velocities)
-            elif scene.dynamics.temperature > 0:
-                sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
-            append_dcd = False
-        self.report = ReleaseReportCSV(out / "report.csv", built, r.report_interval, append=self.resume)
-        self.checkpointer = Checkpointer(out / "checkpoint.chk", r.checkpoint_interval)
-        if scene.shell.plasticity == "permanent_set":
-            from .plasticity import REST_ANGLES_FILE, PermanentSetUpdater, PlasticCheckpointer, load_rest_angles
-            self.plastic = PermanentSetUpdater(built)
-            if self.resume:
-                rest = load_rest_angles(out / REST_ANGLES_FILE, sim.currentStep)
-            else:
-                rest = self.start.rest_angles
-            if rest is not None:
-                self.plastic.set_rest_angles(sim.context, rest)
-            self.checkpointer = PlasticCheckpointer(out / "checkpoint.chk", r.checkpoint_interval, self.plastic)
-        self.bar = _ReleaseProgress(built, self.final_step, r.report_interval, sim.currentStep, self.progress)
-        sim.reporters = [self.report, app.DCDReporter(str(out / "trajectory.dcd"), r.trajectory_interval,
-                                                      append=append_dcd)]
-        if self.plastic is not None:
-            sim.reporters.append(self.plastic)
-        sim.reporters += [self.checkpointer, self.bar]
-        if not self.resume:
-            self.report.report(sim, sim.context.getState(getPositions=True, getVelocities=True, getEnergy=True))
-            self.checkpointer.save(sim.context)
+        return built
 
-    def run(self) -> Path:
-        """Run to the end; return the release folder (statuses as :class:`omm_coreshell.run.Run`)."""
-        self._start()
-        sim = self.simulation
-        _write_status(self.out, "running", sim.currentStep)
-        try:
-            remaining = self.final_step - sim.currentStep
-            if remaining > 0:
-                sim.step(remaining)
-                if sim.currentStep % self.report.interval:  # the end of the release gets its row
-                    self.report.report(sim, sim.context.getState(getPositions=True, getVelocities=True,
-                                                                 getEnergy=True))
-        except KeyboardInterrupt:
-            _write_status(self.out, "interrupted", sim.currentStep,
-                          "the last periodic checkpoint is kept; resume with --resume")
-            raise
-        except (SimulationBlowup, openmm.OpenMMException) as exc:
-            _write_status(self.out, "failed", sim.currentStep, f"{exc} (the last good checkpoint is kept)")
-            raise
-        finally:
-            for reporter in sim.reporters:
-                if hasattr(reporter, "close"):
-                    reporter.close()
-                if isinstance(reporter, app.DCDReporter):
-                    reporter._out.close()
-        self.checkpointer.save(sim.context)
-        _write_status(self.out, "finished", sim.currentStep)
-        return self.out
+    def _fresh(self, sim) -> None:
+        scene, out, built, st = self.scene, self.out, self.built, self.start
+        (out / "scene.toml").write_text(dump_scene(scene))
+        (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
+        with open(out / "topology.pdb", "w") as fh:
+            app.PDBFile.writeFile(built.topology, st.positions, fh, keepIds=True)
+        _write_release_toml(out, {
+            "source": st.source, "kind": st.kind, "frame": st.frame, "step": st.step, "time": st.time,
+            "L_over_L0": st.L_over_L0, "requested": st.requested, "duration": self.duration,
+            "velocities": "from the checkpoint" if st.velocities is not None else "drawn at the temperature",
+            "wall": "moving wall removed from the System (force 'wall_moving')",
+            "description": st.describe()})
+        sim.context.setPositions(st.positions)
+        sim.context.setTime(st.time)
+        sim.currentStep = st.step
+        if st.velocities is not None:
+            sim.context.setVelocities(st.velocities)
+        elif scene.dynamics.temperature > 0:
+            sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
+
+    def _report(self, append: bool) -> ReportCSV:
+        return ReportCSV(self.out / "report.csv", self.built, self.scene.run.report_interval, append=append,
+                         columns=RELEASE_COLUMNS, velocities=True)
+
+    def _postfix(self, state) -> str:
+        return f"t_release={state.getTime()._value - self.release_time:.4g}"
 
 
 def release_run(run_dir, at: float, time: float, out, **kwargs) -> tuple[Path, ReleaseStart]:

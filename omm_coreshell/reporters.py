@@ -26,7 +26,7 @@ import openmm
 from .build import BuiltSystem
 
 __all__ = ["Sample", "sample", "COLUMNS", "ReportCSV", "Checkpointer", "ProgressBar", "SimulationBlowup",
-           "check_health", "ENERGY_TERMS"]
+           "EnergyBudget", "ENERGY_TERMS"]
 
 #: report.csv energy column -> force group name(s) it sums.
 ENERGY_TERMS = {
@@ -49,17 +49,20 @@ class Sample:
 
     energies: force group name -> energy (epsilon); wall_fz: group name -> sum of
     the z forces that group puts on the beads (epsilon/sigma); positions:
-    shape=(n_beads, 3) sigma."""
+    shape=(n_beads, 3) sigma; velocities: shape=(n_beads, 3) sigma/tau, when the state has them."""
     step: int
     time: float
     energies: dict
     wall_fz: dict
     kinetic: float
     positions: np.ndarray
+    velocities: np.ndarray | None = None
 
 
-def sample(context: openmm.Context, built: BuiltSystem, state: openmm.State, step: int) -> Sample:
-    """Read every energy component (one getState per group) and the walls' forces."""
+def sample(context: openmm.Context, built: BuiltSystem, state: openmm.State, step: int,
+           velocities: bool = False) -> Sample:
+    """Read every energy component (one getState per group) and the walls' forces;
+    ``state`` must hold positions and energy (and velocities, if asked for)."""
     energies, wall_fz = {}, {}
     for name, group in built.groups.items():
         want_forces = name.startswith("wall_")
@@ -68,7 +71,8 @@ def sample(context: openmm.Context, built: BuiltSystem, state: openmm.State, ste
         if want_forces:
             wall_fz[name] = float(st.getForces(asNumpy=True)._value[:, 2].sum())
     return Sample(step=step, time=state.getTime()._value, energies=energies, wall_fz=wall_fz,
-                  kinetic=state.getKineticEnergy()._value, positions=state.getPositions(asNumpy=True)._value)
+                  kinetic=state.getKineticEnergy()._value, positions=state.getPositions(asNumpy=True)._value,
+                  velocities=state.getVelocities(asNumpy=True)._value if velocities else None)
 
 
 def _wall_L(s: Sample, b: BuiltSystem) -> float:
@@ -108,18 +112,47 @@ COLUMNS = [
 COLUMN_NAMES = [c[0] for c in COLUMNS]
 
 
-def check_health(s: Sample, built: BuiltSystem) -> None:
-    """Raise SimulationBlowup if an energy is not finite or the kinetic temperature exploded."""
-    d = built.scene.dynamics
-    for name, e in s.energies.items():
-        if not math.isfinite(e):
-            raise SimulationBlowup(s.step, s.time, name, _cause(name, built))
-    temperature = 2.0 * s.kinetic / (3 * built.lattice.n_beads)
-    limit = max(100.0 * d.temperature, 10.0)
-    if not math.isfinite(temperature) or temperature > limit or not np.isfinite(s.positions).all():
-        worst = max(s.energies, key=lambda g: abs(s.energies[g]))
-        raise SimulationBlowup(s.step, s.time, worst,
-                               f"kinetic temperature {temperature:.3g} exceeds {limit:.3g}; " + _cause(worst, built))
+class EnergyBudget:
+    """The blow-up check of a run, by energy balance.
+
+    An integration that blows up makes energy from nothing; a physical run cannot.  From the first
+    report on, the total energy may rise only by the work the moving wall does on the shell,
+    W = sum of (F_wall averaged over the interval) * (shortening of L), plus a thermal allowance
+    1.5 N T_lim (T_lim = max(100 T*, 10)) for what the thermostat may add, plus 10% of |W| for
+    the trapezoid rule on a fluctuating force.  A hot state is no blow-up by itself: a buckling
+    shell, or a released one, turns stored elastic energy into heat.  Non-finite energies or
+    positions fail at once."""
+
+    def __init__(self, built: BuiltSystem):
+        self.built = built
+        self.reference: float | None = None
+        self.work = 0.0
+        self._last: tuple | None = None
+        d = built.scene.dynamics
+        self.allowance = 1.5 * built.lattice.n_beads * max(100.0 * d.temperature, 10.0)
+
+    def check(self, s: Sample, row: dict) -> None:
+        for name, e in s.energies.items():
+            if not math.isfinite(e):
+                raise SimulationBlowup(s.step, s.time, name, _cause(name, self.built))
+        e, L, F = row["E_total"], row["L"], row["F_wall"]
+        if not math.isfinite(e) or not np.isfinite(s.positions).all():
+            worst = max(s.energies, key=lambda g: abs(s.energies[g]))
+            raise SimulationBlowup(s.step, s.time, worst, "positions or energies are not finite; "
+                                   + _cause(worst, self.built))
+        if self.reference is None:
+            self.reference, self._last = e, (L, F)
+            return
+        if math.isfinite(L) and math.isfinite(self._last[0]):
+            self.work += 0.5 * (F + self._last[1]) * (self._last[0] - L)
+        self._last = (L, F)
+        budget = self.reference + max(self.work, 0.0) + 0.1 * abs(self.work) + self.allowance
+        if e > budget:
+            worst = max(s.energies, key=lambda g: abs(s.energies[g]))
+            raise SimulationBlowup(s.step, s.time, worst,
+                                   f"the total energy {e:.4g} exceeds what the first report's {self.reference:.4g}, "
+                                   f"the wall's work {self.work:.4g} and the thermostat allow ({budget:.4g}); "
+                                   + _cause(worst, self.built))
 
 
 def _cause(term: str, built: BuiltSystem) -> str:
@@ -151,30 +184,37 @@ class _Reporter:
 
 
 class ReportCSV(_Reporter):
-    """report.csv: a header line, then one row of :data:`COLUMNS` per report.
+    """report.csv: a header line, then one row of ``columns`` (default :data:`COLUMNS`) per report.
 
-    With ``append`` an existing file is continued (no new header).  Each row
-    is flushed, and checked with :func:`check_health` before it is written."""
+    With ``append`` an existing file is continued (no new header).  Each row is checked by an
+    :class:`EnergyBudget` before it is written, and flushed.  ``velocities``: the columns read
+    ``Sample.velocities``."""
 
-    def __init__(self, path: str | Path, built: BuiltSystem, interval: int, append: bool = False):
+    def __init__(self, path: str | Path, built: BuiltSystem, interval: int, append: bool = False,
+                 columns: list | None = None, velocities: bool = False):
         super().__init__(interval)
         self.built = built
         self.path = Path(path)
+        self.columns = COLUMNS if columns is None else columns
+        self.names = [c[0] for c in self.columns]
+        self.velocities = velocities
+        self.budget = EnergyBudget(built)
         new = not (append and self.path.exists() and self.path.stat().st_size > 0)
         self._fh = open(self.path, "w" if new else "a")
         if new:
-            self._fh.write(",".join(COLUMN_NAMES) + "\n")
+            self._fh.write(",".join(self.names) + "\n")
             self._fh.flush()
         self.last: dict | None = None
 
     def describeNextReport(self, simulation):
-        return {"steps": self._steps(simulation), "periodic": False, "include": ["positions", "energy"]}
+        include = ["positions", "energy"] + (["velocities"] if self.velocities else [])
+        return {"steps": self._steps(simulation), "periodic": False, "include": include}
 
     def report(self, simulation, state):
-        s = sample(simulation.context, self.built, state, simulation.currentStep)
-        check_health(s, self.built)
-        row = {name: get(s, self.built) for name, _, get in COLUMNS}
-        self._fh.write(",".join(_fmt(row[name]) for name in COLUMN_NAMES) + "\n")
+        s = sample(simulation.context, self.built, state, simulation.currentStep, self.velocities)
+        row = {name: get(s, self.built) for name, _, get in self.columns}
+        self.budget.check(s, row)
+        self._fh.write(",".join(_fmt(row[name]) for name in self.names) + "\n")
         self._fh.flush()
         self.last = row
 
@@ -216,13 +256,13 @@ class Checkpointer(_Reporter):
 
 
 class ProgressBar(_Reporter):
-    """A tqdm progress bar over steps, showing L/L0 (when the walls move)."""
+    """A tqdm progress bar over steps, with ``postfix(state) -> str`` beside it (L/L0, say)."""
 
-    def __init__(self, built: BuiltSystem, total_steps: int, interval: int, start_step: int = 0,
-                 enabled: bool = True):
+    def __init__(self, total_steps: int, interval: int, start_step: int = 0, enabled: bool = True,
+                 postfix=None):
         super().__init__(interval)
         from tqdm.auto import tqdm
-        self.built = built
+        self.postfix = postfix
         self._bar = tqdm(total=total_steps, initial=start_step, unit="step", disable=not enabled,
                          dynamic_ncols=True, smoothing=0.1)
         self._last = start_step
@@ -232,10 +272,8 @@ class ProgressBar(_Reporter):
 
     def report(self, simulation, state):
         step = simulation.currentStep
-        w = self.built.scene.walls
-        if w is not None:
-            L = self.built.scene.shell.length + w.v * state.getTime()._value
-            self._bar.set_postfix_str(f"L/L0={L / self.built.scene.shell.length:.4f}", refresh=False)
+        if self.postfix is not None:
+            self._bar.set_postfix_str(self.postfix(state), refresh=False)
         self._bar.update(step - self._last)
         self._last = step
 

@@ -30,7 +30,8 @@ from .dynamics import WallDriver, get_platform, kelvin, make_integrator
 from .reporters import Checkpointer, ProgressBar, ReportCSV, SimulationBlowup
 from .scene import Scene, dump_scene, load_scene, scene_to_dict
 
-__all__ = ["Run", "RunFolderError", "run_scene", "truncate_report", "truncate_dcd", "RUN_FILES"]
+__all__ = ["Run", "RunFolderError", "run_scene", "truncate_report", "truncate_dcd", "dcd_layout", "read_status",
+           "RUN_FILES"]
 
 RUN_FILES = ("scene.toml", "system.xml", "topology.pdb", "report.csv", "trajectory.dcd", "checkpoint.chk",
              "status.json")
@@ -60,33 +61,41 @@ def truncate_report(path: Path, last_step: int) -> int:
     return len(kept) - 1
 
 
-def truncate_dcd(path: Path, n_frames: int) -> int:
-    """Cut an OpenMM DCD file (no unit cell) to its first n_frames frames, fixing the header.
-
-    Returns the frames kept (fewer if the file holds fewer)."""
-    if not path.exists():
-        return 0
-    size = path.stat().st_size
-    with open(path, "r+b") as fh:
+def dcd_layout(path: Path) -> dict | None:
+    """The layout of an OpenMM DCD file: n_frames (whole frames on disk), first_step, interval,
+    header and frame (bytes).  None if the file is absent or shorter than a header."""
+    if not path.exists() or path.stat().st_size < 104:
+        return None
+    with open(path, "rb") as fh:
         head = fh.read(104)
-        if len(head) < 104:
-            fh.truncate(0)
-            return 0
-        n_set, first_step, interval = struct.unpack("<3i", head[8:20])
+        first_step, interval = struct.unpack("<2i", head[12:20])
         box = struct.unpack("<i", head[48:52])[0]
         fh.seek(92)
         comments = struct.unpack("<i", fh.read(4))[0]
         fh.seek(104 + comments)
         n_atoms = struct.unpack("<i", fh.read(4))[0]
-        header = 104 + comments + 8
-        frame = 3 * (4 * n_atoms + 8) + (56 if box else 0)
-        have = max(0, (size - header) // frame)
-        keep = min(have, n_frames)
-        fh.truncate(header + keep * frame)
+    header = 104 + comments + 8
+    frame = 3 * (4 * n_atoms + 8) + (56 if box else 0)
+    return {"n_frames": max(0, (path.stat().st_size - header) // frame), "first_step": first_step,
+            "interval": max(interval, 1), "header": header, "frame": frame}
+
+
+def truncate_dcd(path: Path, n_frames: int) -> int:
+    """Cut an OpenMM DCD file to its first n_frames frames, fixing the header.
+
+    Returns the frames kept (fewer if the file holds fewer)."""
+    layout = dcd_layout(path)
+    if layout is None:
+        if path.exists():
+            path.write_bytes(b"")
+        return 0
+    keep = min(layout["n_frames"], n_frames)
+    with open(path, "r+b") as fh:
+        fh.truncate(layout["header"] + keep * layout["frame"])
         fh.seek(8)
         fh.write(struct.pack("<i", keep))
         fh.seek(20)
-        fh.write(struct.pack("<i", first_step + max(keep - 1, 0) * interval))
+        fh.write(struct.pack("<i", layout["first_step"] + max(keep - 1, 0) * layout["interval"]))
     return keep
 
 
@@ -121,7 +130,15 @@ class Run:
     steps : run this many steps in all (overrides the scene's target)
     platform : OpenMM platform name (overrides run.platform)
     progress : show a progress bar
+
+    Subclasses (a release) change what is built and how a fresh run starts through the hooks
+    ``_build``, ``_fresh``, ``_report`` and ``_postfix`` and the class attributes below.
     """
+    #: the files a fresh run replaces
+    files = RUN_FILES
+    #: write a row at the first step (before any dynamics) and at the last, if it is no report step
+    report_at_start = False
+    report_at_end = False
 
     def __init__(self, scene: Scene | None, out: str | Path, *, resume: bool = False, overwrite: bool = False,
                  steps: int | None = None, platform: str | None = None, progress: bool = True):
@@ -145,15 +162,47 @@ class Run:
             scene = replace(scene, **{"run.platform": platform, "run.precision": None, "run.threads": None})
         self.scene = scene
         self.resume = resume
+        self.first_step = 0
         self.total_steps = steps if steps is not None else scene.n_steps
         self.progress = progress
         self.built: BuiltSystem | None = None
         self.simulation: app.Simulation | None = None
 
+    # Hooks ---------------------------------------------------------------------------------
+    def _build(self) -> BuiltSystem:
+        return build_system(self.scene)
+
+    def _fresh(self, sim: app.Simulation) -> None:
+        """Write the run's description and set the initial state."""
+        scene, out, built = self.scene, self.out, self.built
+        (out / "scene.toml").write_text(dump_scene(scene))
+        (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
+        with open(out / "topology.pdb", "w") as fh:
+            app.PDBFile.writeFile(built.topology, built.positions, fh, keepIds=True)
+        sim.context.setPositions(built.positions)
+        if scene.dynamics.temperature > 0:
+            sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
+
+    def _report(self, append: bool) -> ReportCSV:
+        return ReportCSV(self.out / "report.csv", self.built, self.scene.run.report_interval, append=append)
+
+    def _postfix(self, state) -> str:
+        w = self.scene.walls
+        if w is None or w.v == 0:
+            return ""
+        return f"L/L0={1 + w.v * state.getTime()._value / self.scene.shell.length:.4f}"
+
+    # The run -------------------------------------------------------------------------------
+    def _frames_due(self, step: int) -> int:
+        """Trajectory frames a run from first_step holds at ``step`` (OpenMM writes one at every
+        multiple of the interval)."""
+        k = self.scene.run.trajectory_interval
+        return step // k - self.first_step // k
+
     def _start(self) -> None:
         scene, out = self.scene, self.out
         out.mkdir(parents=True, exist_ok=True)
-        self.built = built = build_system(scene)
+        self.built = built = self._build()
         platform, props = get_platform(scene.run.platform, scene.run.precision, scene.run.threads)
         sim = app.Simulation(built.topology, built.system, make_integrator(scene), platform, props)
         self.simulation = sim
@@ -161,40 +210,38 @@ class Run:
             with open(out / "checkpoint.chk", "rb") as fh:
                 sim.context.loadCheckpoint(fh.read())
             truncate_report(out / "report.csv", sim.currentStep)
-            kept = truncate_dcd(out / "trajectory.dcd", sim.currentStep // scene.run.trajectory_interval)
-            append_dcd = kept > 0
+            append_dcd = truncate_dcd(out / "trajectory.dcd", self._frames_due(sim.currentStep)) > 0
         else:
-            for name in RUN_FILES:
+            for name in self.files:
                 (out / name).unlink(missing_ok=True)
-            (out / "scene.toml").write_text(dump_scene(scene))
-            (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
-            with open(out / "topology.pdb", "w") as fh:
-                app.PDBFile.writeFile(built.topology, built.positions, fh, keepIds=True)
-            sim.context.setPositions(built.positions)
-            if scene.dynamics.temperature > 0:
-                sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
+            self._fresh(sim)
             append_dcd = False
         r = scene.run
-        self.report = ReportCSV(out / "report.csv", built, r.report_interval, append=self.resume)
+        self.report = self._report(append=self.resume)
         self.checkpointer = Checkpointer(out / "checkpoint.chk", r.checkpoint_interval)
-        self.bar = ProgressBar(built, self.total_steps, r.report_interval, sim.currentStep, self.progress)
+        self.bar = ProgressBar(self.total_steps, r.report_interval, sim.currentStep, self.progress, self._postfix)
         # Order matters: the report and frames read the state the last chunk ran with; the wall
         # then moves for the next chunk, and the checkpoint holds the moved wall.
         sim.reporters = [self.report, app.DCDReporter(str(out / "trajectory.dcd"), r.trajectory_interval,
                                                       append=append_dcd)]
-        if scene.walls is not None and scene.walls.v != 0:
+        if "wall_moving" in built.groups and scene.walls.v != 0:
             self.driver = WallDriver.for_scene(built)
             if sim.currentStep % self.driver.interval == 0:
                 self.driver.apply(sim.context, sim.integrator.getStepSize(), sim.context.getState().getTime())
             sim.reporters.append(self.driver)
-        # --- plasticity "permanent_set" (issue 4; plasticity.py): the rest-angle updater, and a
-        # checkpointer that keeps the set rest angles in checkpoint.rest_angles.npz. No-op otherwise.
+        # plasticity "permanent_set" (plasticity.py): the rest-angle updater, and a checkpointer
+        # that keeps the set rest angles in checkpoint.rest_angles.npz. No-op otherwise.
         from .plasticity import attach_to_run
         attach_to_run(self)
-        # --- end plasticity
         sim.reporters += [self.checkpointer, self.bar]
         if not self.resume:
+            if self.report_at_start:
+                self._report_now()
             self.checkpointer.save(sim.context)
+
+    def _report_now(self) -> None:
+        self.report.report(self.simulation, self.simulation.context.getState(
+            getPositions=True, getVelocities=self.report.velocities, getEnergy=True))
 
     def run(self) -> Path:
         """Run to the end; return the run folder.  Raises SimulationBlowup (with the last good
@@ -206,6 +253,8 @@ class Run:
             remaining = self.total_steps - sim.currentStep
             if remaining > 0:
                 sim.step(remaining)
+                if self.report_at_end and sim.currentStep % self.report.interval:
+                    self._report_now()
         except KeyboardInterrupt:
             self._interrupted()
             raise
@@ -231,9 +280,10 @@ class Run:
         sim, r = self.simulation, self.scene.run
         step = sim.currentStep
         rows = truncate_report(self.out / "report.csv", step)
-        dcd = next(x for x in sim.reporters if isinstance(x, app.DCDReporter))
-        frames = dcd._dcd._modelCount if dcd._dcd is not None else truncate_dcd(self.out / "trajectory.dcd", 10**9)
-        if rows == step // r.report_interval and frames == step // r.trajectory_interval:
+        layout = dcd_layout(self.out / "trajectory.dcd")
+        frames = 0 if layout is None else layout["n_frames"]
+        rows_due = step // r.report_interval - self.first_step // r.report_interval + self.report_at_start
+        if rows == rows_due and frames == self._frames_due(step):
             self.checkpointer.save(sim.context)
             message = f"checkpoint at step {step}; resume with --resume"
         else:

@@ -280,24 +280,3 @@ def test_resumed_release_equals_a_straight_one(compressed, tmp_path):
         assert np.abs(ta.xyz - tb.xyz).max() < 1e-6
     lat = build_system(small()).lattice
     assert np.allclose(ra.set_index("step").loc[steps].z_free, ta.xyz[:, lat.end_rings[1], 2].mean(1), atol=1e-5)
-
-
-def test_a_hot_release_is_no_blowup_but_a_rising_energy_is():
-    """Releasing turns stored energy into heat (kinetic T* far above the compression's limit of 10)
-    without anything being wrong; a total energy above its value at the release is a blow-up."""
-    from omm_coreshell.reporters import Sample, SimulationBlowup, check_health
-    from omm_coreshell.release import check_release_health
-    built = build_release_system(small())
-    n = built.lattice.n_beads
-    hot = 1.5 * n * 50.0  # kinetic energy at T* = 50
-    s = Sample(step=10, time=0.02, energies={"stretch": 10.0, "bend": 5.0}, wall_fz={}, kinetic=hot,
-               positions=built.positions)
-    e0 = 15.0 + hot + 1e4
-    check_release_health(s, built, 15.0 + hot, e0)
-    with pytest.raises(SimulationBlowup):
-        check_health(s, built)
-    with pytest.raises(SimulationBlowup, match="exceeds its value at the release"):
-        check_release_health(s, built, e0 + 1.5 * n * 10.0 + 1.0, e0)
-    s.energies["bend"] = math.nan
-    with pytest.raises(SimulationBlowup, match="in bend"):
-        check_release_health(s, built, e0, e0)

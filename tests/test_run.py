@@ -215,3 +215,36 @@ def test_wall_chunks_change_the_force_little(tmp_path):
     error = {k: np.abs(forces[k] - forces[1]).max() / np.abs(forces[1]).max() for k in (10, 100)}
     assert error[10] < 0.01
     assert error[100] > 3 * error[10]
+
+
+def test_energy_budget_tells_heat_from_a_blowup():
+    """A hot shell (a buckling or a release turns elastic energy into heat) is no blow-up; a total
+    energy that rises by more than the wall's work and the thermostat's allowance is, and so is a
+    non-finite term, named."""
+    import math
+    from omm_coreshell.reporters import EnergyBudget, Sample
+    built = build_system(small())
+    n = built.lattice.n_beads
+
+    def state(kinetic, potential, step):
+        return Sample(step=step, time=step * 5e-4, energies={"stretch": potential, "bend": 0.0}, wall_fz={},
+                      kinetic=kinetic, positions=built.positions)
+
+    def row(s, L, F):
+        return {"E_total": s.kinetic + sum(s.energies.values()), "L": L, "F_wall": F}
+
+    budget = EnergyBudget(built)
+    s0 = state(0.0, 1e5, 0)
+    budget.check(s0, row(s0, 10.0, 0.0))
+    hot = state(1.5 * n * 50.0, 1e5 - 1.5 * n * 50.0, 10)  # T* = 50, same total energy
+    budget.check(hot, row(hot, 10.0, 0.0))
+    # the wall pushes 1e4 over 0.5 sigma: 5e3 of work lets the energy rise that much
+    pushed = state(1.5 * n * 50.0, 1e5 - 1.5 * n * 50.0 + 5e3, 20)
+    budget.check(pushed, row(pushed, 9.5, 2e4))
+    assert budget.work == pytest.approx(0.5 * (2e4 + 0.0) * 0.5)
+    runaway = state(1.5 * n * 50.0, 1e5 + 1e4 + budget.allowance, 30)
+    with pytest.raises(SimulationBlowup, match="exceeds"):
+        budget.check(runaway, row(runaway, 9.5, 2e4))
+    bad = state(1.0, math.nan, 40)
+    with pytest.raises(SimulationBlowup, match="in stretch"):
+        budget.check(bad, row(bad, 9.5, 2e4))
