@@ -1,0 +1,253 @@
+"""scripts/reproduce.py: every experiment end to end at the tiny size, its tables checked against
+the run folders they come from, and the scaled and full scenes checked against MODEL.md.
+
+The tiny runs share one sweep folder and one Dask worker (module fixtures), as the script's
+``all`` does, so a scene two experiments need runs once; the whole module takes about a minute
+on 2 cores.
+"""
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
+
+from omm_coreshell.scene import load_scene, scene_from_dict, scene_to_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load_script():
+    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["reproduce"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+rp = _load_script()
+
+
+# ---------------------------------------------------------------------------------------------
+# The sizes as data: full = the study (MODEL.md), scaled = what fits here
+
+def _scenes(name, size):
+    return [scene_from_dict(p.tables) for p in rp.points(name, size)]
+
+
+def test_full_size_is_the_study():
+    """Every full-size scene validates and carries MODEL.md's parameters."""
+    for name in rp.ORDER:
+        for p, s in zip(rp.points(name, "full"), _scenes(name, "full")):
+            assert s.walls.v == -1e-4 or p.label.startswith("v:")
+            assert s.shell.ks in (5e4, 1e5, 2e5, 4e5, 8e5)
+            assert s.shell.n_beads == round(2 * math.pi * s.shell.R0) * (round(s.shell.L0 / (math.sqrt(3) / 2)) + 1)
+    for name, t in (("modemap_thin", 0.23), ("modemap_thick", 2.3)):
+        sc = _scenes(name, "full")
+        assert [round(s.gap, 9) for s in sc] == list(map(float, range(1, 11)))
+        assert all((s.shell.R0, s.shell.L0, s.shell.t, s.walls.target) == (20.0, 200.0, t, 0.5) for s in sc)
+    hard = _scenes("hardness", "full")
+    assert all((s.shell.R0, s.core.R_in, s.shell.t) == (20.0, 16.0, 0.23) for s in hard)
+    assert len({s.shell.ks for s in hard}) == len(hard) >= 3
+    # a stiffer lattice vibrates faster: the time step shrinks as 1/sqrt(ks) above 2e5
+    for s in hard:
+        assert s.dynamics.dt == pytest.approx(5e-4 * min(1.0, math.sqrt(2e5 / s.shell.ks)))
+    (thin,) = _scenes("response_thin", "full")
+    assert (thin.shell.R0, thin.core.R_in, thin.shell.L0, thin.shell.t) == (10.0, 9.0, 200.0, 0.23)
+    (thick,) = _scenes("response_thick", "full")
+    assert (thick.shell.R0, thick.core.R_in, thick.shell.L0, thick.shell.t) == (20.0, 18.0, 300.0, 2.3)
+    plastic = _scenes("force_plastic", "full")
+    assert {s.shell.plasticity for s in plastic} == {"softening", "none"}
+    assert all((s.shell.R0, s.shell.L0) == (20.0, 300.0) for s in plastic)
+    force = rp.points("force_curves", "full")
+    varied = {p.label.split(":")[0] for p in force} - {"base"}
+    assert varied == {"L0", "R_in", "v", "t"}
+    assert all(s.shell.R0 == 20.0 for s in _scenes("force_curves", "full"))
+
+
+def test_each_variation_changes_one_thing():
+    """A force-curve variation differs from its base scene only in its variable (and the
+    intervals and time step that follow from it)."""
+    key = {"L0": [("shell", "L0")], "R_in": [("core", "R_in")], "v": [("walls", "v")],
+           "t": [("shell", "t"), ("dynamics", "dt"), ("walls", "target")]}
+    for size in rp.SIZES:
+        specs = rp.points("force_curves", size)
+        base = scene_to_dict(scene_from_dict(specs[0].tables))
+        for p in specs[1:]:
+            d = scene_to_dict(scene_from_dict(p.tables))
+            diff = {(sec, k) for sec in d for k in d[sec] if d[sec][k] != base[sec].get(k)}
+            diff -= {("run", "report_interval"), ("run", "trajectory_interval"), ("run", "checkpoint_interval")}
+            allowed = set(key[p.label.split(":")[0]])
+            assert diff and diff <= allowed, (size, p.label, diff)
+
+
+def test_scaled_keeps_what_selects_the_modes():
+    """Thick shells keep R0 = 20 (shrunk, they buckle into an oval); every scaled experiment
+    fits in about an hour on 2 cores (<= 4e9 bead-steps at ~1e6 bead-steps/s), and every full
+    one is at least 1e4 times costlier."""
+    for name in ("modemap_thick", "response_thick"):
+        assert all(s.shell.R0 == 20.0 and s.shell.t == 2.3 for s in _scenes(name, "scaled"))
+    for name in rp.ORDER:
+        scaled = rp.cost(rp.points(name, "scaled"))["bead_steps"]
+        assert scaled <= 4e9, name
+        assert rp.cost(rp.points(name, "full"))["bead_steps"] >= 1e4 * scaled, name
+
+
+def test_intervals_follow_the_spacing():
+    """Report and frame intervals give the size's spacing in L/L0 whatever L0, v and dt."""
+    for changes in ({}, {"shell.L0": 50.0, "walls.v": -0.05, "dynamics.dt": 1e-3}):
+        tables = rp.scene_tables(changes)
+        iv = rp.intervals(tables, "scaled")
+        s = scene_from_dict(tables)
+        per_step = abs(s.walls.v) * s.dynamics.dt / s.shell.length
+        assert iv["run.report_interval"] * per_step == pytest.approx(rp.SAMPLING["scaled"]["report_dx"], rel=0.01)
+        assert iv["run.trajectory_interval"] % iv["run.report_interval"] == 0
+        assert iv["run.trajectory_interval"] * per_step == pytest.approx(rp.SAMPLING["scaled"]["frame_dx"], rel=0.2)
+
+
+# ---------------------------------------------------------------------------------------------
+# The table functions, against hand computations
+
+def test_mode_onsets_order_and_region_energy():
+    modes = pd.DataFrame({
+        "L_over_L0": [0.99, 0.97, 0.95, 0.93, 0.91],
+        "modes": ["smooth", "groove", "groove;diamond", "diamond;sagging", "sagging"],
+        "Eb_Es": [0.01, 0.1, 0.2, 0.3, 0.4],
+        "groove_Eb_Es": [np.nan, 1.0, 3.0, np.nan, np.nan],
+        "diamond_Eb_Es": [np.nan, np.nan, 2.0, 4.0, np.nan],
+    })
+    on = rp.mode_onsets(modes)
+    assert list(on["mode"]) == ["smooth", "groove", "diamond", "sagging"]
+    assert list(on["L_first"]) == [0.99, 0.97, 0.95, 0.93]
+    assert list(on["L_last"]) == [0.99, 0.95, 0.93, 0.91]
+    assert on.set_index("mode")["Eb_Es_median"]["groove"] == 2.0
+    assert on.set_index("mode")["Eb_Es_median"]["diamond"] == 3.0
+    assert np.isnan(on.set_index("mode")["Eb_Es_median"]["sagging"])  # no region energies given
+    assert on.set_index("mode")["Eb_Es_shell"]["sagging"] == pytest.approx(0.35)
+
+
+def test_force_summary_recovers_a_known_modulus():
+    """A linear loading branch F = k (L0 - L_shell) up to a peak, then a drop: Y = k L0 / A."""
+    L0, R0, t, k = 40.0, 6.0, 0.23, 3.0e4
+    d = np.linspace(0, 2, 201)
+    F = np.where(d <= 1.5, k * d, 0.6 * k * d)
+    report = pd.DataFrame({"L": L0 - d, "L_shell": L0 - d, "F_wall": F})
+    tr = pd.DataFrame({"L_over_L0": [1 - 1.5 / L0], "kind": ["jump_F"], "before": [k * 1.5], "after": [0.9 * k]})
+    out = rp.force_summary(report, tr, L0, R0, t, ks=2e5)
+    assert out["Y_initial"] == pytest.approx(k * L0 / (2 * np.pi * R0 * t), rel=1e-9)
+    assert out["F_max"] == pytest.approx(1.5 * k)
+    assert out["dL_first_jump"] == pytest.approx(1.5)
+    assert out["Y_lattice"] == pytest.approx(2 * 2e5 / (math.sqrt(3) * t))
+
+
+def test_value_at_interpolates_either_direction():
+    x = np.linspace(1.0, 0.8, 21)
+    y = 3 * x + 1
+    assert rp.value_at(x, y, [0.95, 0.81]) == pytest.approx([3.85, 3.43])
+    assert np.isnan(rp.value_at(x, y, [0.5])[0])
+
+
+# ---------------------------------------------------------------------------------------------
+# Every experiment end to end at the tiny size
+
+@pytest.fixture(scope="module")
+def client():
+    with rp.local_client() as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("reproduce")
+
+
+def _run(name, out, client):
+    res = rp.run_experiment(name, "tiny", out, client=client, publish=out / "published", log=lambda *a: None)
+    png = out / name / f"{name}.png"
+    img = mpimg.imread(png)
+    assert img.shape[0] > 200 and img.shape[1] > 300 and img[..., :3].std() > 0.01  # a drawn figure
+    assert (out / "published" / png.name).exists()
+    index = json.loads((out / name / "points.json").read_text())
+    assert [p["label"] for p in index] == [lab for lab, _ in rp.TABLE[name]["tiny"]["points"]]
+    return res, {p["label"]: out / "runs" / p["point"] for p in index}
+
+
+@pytest.mark.parametrize("name", ["modemap_thin", "modemap_thick", "hardness"])
+def test_mode_maps(name, out, client):
+    res, folders = _run(name, out, client)
+    table = pd.read_csv(out / name / f"{name}.csv")
+    summary = pd.read_csv(out / name / "points" / "summary.csv")
+    y = "ks" if name == "hardness" else "gap"
+    want = {lab: (dict(ch)[rp.GAP] if y == "gap" else dict(ch)["shell.ks"])
+            for lab, ch in rp.TABLE[name]["tiny"]["points"]}
+    for label, folder in folders.items():
+        # the map's band sits at the point's own gap (or ks), read back from its scene.toml
+        values = summary.loc[summary["point"] == folder.name, y].unique()
+        assert values == pytest.approx([want[label]])
+        sc = load_scene(folder / "scene.toml")
+        assert (sc.gap if y == "gap" else sc.shell.ks) == pytest.approx(want[label])
+        # the table's onsets, against a plain loop over the point's modes.csv
+        modes = pd.read_csv(folder / "modes.csv")
+        first = {}
+        for x, lab in zip(modes["L_over_L0"], modes["modes"].fillna("")):
+            for m in filter(None, lab.split(";")):
+                first.setdefault(m, x)
+        mine = table[table["label"] == label]
+        assert dict(zip(mine["mode"], mine["L_first"])) == pytest.approx(first)
+
+
+@pytest.mark.parametrize("name", ["response_thin", "response_thick"])
+def test_responses(name, out, client):
+    res, folders = _run(name, out, client)
+    (folder,) = folders.values()
+    report = pd.read_csv(folder / "report.csv")
+    tr = pd.read_csv(out / name / f"{name}_transitions.csv")
+    assert len(tr) == len(pd.read_csv(folder / "transitions.csv"))
+    order = np.argsort(report["L_over_L0"].to_numpy())
+    for _, row in tr.iterrows():
+        F = np.interp(row["L_over_L0"], report["L_over_L0"].to_numpy()[order], report["F_wall"].to_numpy()[order])
+        assert row["F"] == pytest.approx(F, rel=1e-8)
+    onsets = pd.read_csv(out / name / f"{name}_modes.csv")
+    assert onsets["mode"].iloc[0] == "smooth"  # every compression starts undeformed
+    assert (np.diff(onsets["L_first"].to_numpy()) <= 0).all()
+
+
+@pytest.mark.parametrize("name", ["force_curves", "force_plastic"])
+def test_force_curves(name, out, client):
+    res, folders = _run(name, out, client)
+    table = pd.read_csv(out / name / f"{name}.csv").set_index("label")
+    for label, folder in folders.items():
+        report = pd.read_csv(folder / "report.csv")
+        sc = load_scene(folder / "scene.toml")
+        row = table.loc[label]
+        assert row["F_max"] == pytest.approx(report["F_wall"].max())
+        assert row["L0"] == pytest.approx(sc.shell.length) and row["plasticity"] == sc.shell.plasticity
+        # before buckling the shell is a uniformly compressed cylinder: its modulus is the lattice's
+        # Y = Y2D / t = 2 ks / (sqrt(3) t) (MODEL.md), within 10% at this size and rate
+        assert row["Y_initial"] == pytest.approx(2 * sc.shell.ks / (math.sqrt(3) * sc.shell.thickness), rel=0.1)
+    if name == "force_plastic":
+        assert set(table["plasticity"]) == {"softening", "none"}
+
+
+@pytest.mark.parametrize("name", ["release_elastic", "release_plastic"])
+def test_releases(name, out, client):
+    res, folders = _run(name, out, client)
+    at = rp.TABLE[name]["tiny"]["release"]["at"]
+    table = pd.read_csv(out / name / f"{name}.csv")
+    for label, folder in folders.items():
+        rel = out / name / f"release_{folder.name}"
+        report = pd.read_csv(rel / "report.csv")
+        sc = load_scene(folder / "scene.toml")
+        frame_dx = sc.run.trajectory_interval * abs(sc.walls.v) * sc.dynamics.dt / sc.shell.length
+        assert abs(report["L_over_L0"].iloc[0] - at) <= frame_dx / 2 + 1e-9  # the nearest saved state
+        row = table[table["label"] == label].iloc[0]
+        # the free end springs back: away from the fixed wall, its speed peaking after the release
+        assert row["v_peak"] > 0 and report["z_free"].iloc[-1] > report["z_free"].iloc[0]
+        # the stored energy relaxes: the fitted floor is below the start
+        e = report["E_total"].to_numpy()
+        assert row["e_min"] < 1 and e[-1] < e[0]
+        assert row["tau"] > 0 and report["t_release"].iloc[-1] == pytest.approx(rp.TABLE[name]["tiny"]["release"]["time"])
