@@ -111,6 +111,76 @@ def time_openmm(built, system, platform, props, steps, driver=False) -> tuple[fl
     return steps / wall, cpu / steps
 
 
+def _alone(built, names):
+    """A System with the beads of ``built`` and copies of its forces called ``names``."""
+    import copy
+    s = openmm.System()
+    for i in range(built.system.getNumParticles()):
+        s.addParticle(built.system.getParticleMass(i))
+    for f in built.system.getForces():
+        if f.getName() in names:
+            s.addForce(copy.deepcopy(f))
+    return s
+
+
+def _alternatives(built) -> dict:
+    """Forces that could replace the package's, for the breakdown: stock Harmonic forces (same physics
+    without plasticity, no global parameter) and core + both walls merged into one CustomExternalForce."""
+    sc = built.scene
+    hb = openmm.HarmonicBondForce()
+    for (a, b), r in zip(built.lattice.bonds.tolist(), built.rest_lengths.tolist()):
+        hb.addBond(a, b, r, sc.shell.ks)
+    ha = openmm.HarmonicAngleForce()
+    for (a, b, c), t in zip(built.lattice.angles.tolist(), built.rest_angles.tolist()):
+        ha.addAngle(a, b, c, t, sc.shell.bending_stiffness)
+    rc = 2 ** (1 / 6)
+    w = lambda d, s, e: f"step({rc * s!r} - ({d}))*{e!r}*(4*(({s!r}/({d}))^6)*((({s!r}/({d}))^6) - 1) + 1)"  # noqa: E731
+    merged = openmm.CustomExternalForce(
+        " + ".join([w(f"sqrt(x*x + y*y) - {sc.core.R_in!r}", sc.core.sigma, sc.core.epsilon),
+                    w("z - wall_fixed_z", sc.walls.sigma, sc.walls.epsilon),
+                    w("wall_moving_z - z", sc.walls.sigma, sc.walls.epsilon)]))
+    merged.addGlobalParameter("wall_fixed_z", built.wall_z0[0])
+    merged.addGlobalParameter("wall_moving_z", built.wall_z0[1])
+    for i in range(built.lattice.n_beads):
+        merged.addParticle(i, [])
+    return {"HarmonicBondForce": hb, "HarmonicAngleForce": ha, "core+walls merged": merged}
+
+
+def breakdown(built, steps, repeats, compiled=True) -> list[dict]:
+    """CPU ms per step (1 thread, LangevinMiddle) of each force alone, above the integrator with no force."""
+    cases = {"integrator only": _alone(built, [])}
+    for name in built.groups:
+        cases[name] = _alone(built, [name])
+    cases["walls (both)"] = _alone(built, ["wall_fixed", "wall_moving"])
+    cases["all (package)"] = built.system
+    for name, f in _alternatives(built).items():
+        s = _alone(built, [])
+        s.addForce(f)
+        cases[name] = s
+    if compiled:
+        import compiled_force
+        for name in ("stretch", "bend", "core"):
+            cases[f"compiled {name}"] = compiled_force.compiled_system(built, terms=(name,))
+            for i in reversed(range(cases[f"compiled {name}"].getNumForces())):
+                if cases[f"compiled {name}"].getForce(i).getName() != name:
+                    cases[f"compiled {name}"].removeForce(i)
+        cases["all (compiled)"] = compiled_force.compiled_system(built)
+    times = {k: [] for k in cases}
+    for _ in range(repeats):
+        for k, s in cases.items():
+            times[k].append(time_openmm(built, s, "CPU", {"Threads": "1"}, steps)[1] * 1e3)
+    base = float(np.median(times["integrator only"]))
+    rows = []
+    print(f"\nwhere the time goes ({built.lattice.n_beads} beads, CPU platform, 1 thread, CPU ms per step, median of "
+          f"{repeats}):")
+    for k, v in times.items():
+        med = float(np.median(v))
+        extra = med - base if k != "integrator only" else med
+        rows.append({"case": k, "cpu_ms_per_step": med, "above_integrator_ms": extra})
+        print(f"  {k:26s} {med:7.3f}   {'+' if k != 'integrator only' else ' '}{extra:6.3f}")
+    return rows
+
+
 def configurations(args) -> list[dict]:
     plats = available_platforms()
     out = []
@@ -151,8 +221,12 @@ def main(argv=None):
     ap.add_argument("--no-driver", dest="driver", action="store_false", help="skip the Simulation+WallDriver timing")
     ap.add_argument("--no-lammps", dest="lammps", action="store_false",
                     help="time OpenMM only (no agreement check, no ratio): e.g. on a GPU machine without lammps")
+    ap.add_argument("--breakdown", action="store_true", help="also time each force alone (CPU, 1 thread)")
+    ap.add_argument("--breakdown-only", action="store_true", help="only the breakdown (no LAMMPS, no platforms)")
     ap.add_argument("--csv", default="out/bench_throughput.csv")
     args = ap.parse_args(argv)
+    if args.breakdown_only:
+        args.breakdown, args.lammps = True, False
     args.threads = [int(t) for t in args.threads.split(",")]
     args.platforms = args.platforms.split(",")
     args.precisions = args.precisions.split(",")
@@ -175,7 +249,7 @@ def main(argv=None):
             systems = {"custom": built.system, "custom+driver": built.system}
             if args.compiled:
                 systems["compiled"] = compiled_force.compiled_system(built)
-            cfgs = configurations(args)
+            cfgs = configurations(args) if not args.breakdown_only else []
             results = {label(c): [] for c in cfgs}
             for rep in range(args.repeats):
                 for c in cfgs:
@@ -192,8 +266,9 @@ def main(argv=None):
                         results[label(c)].append(time_openmm(built, systems[c["variant"]], c["platform"], props, steps,
                                                              driver="driver" in c["variant"]))
         lmp = {c["threads"]: [r[0] for r in results[label(c)]] for c in cfgs if c["engine"] == "lammps"}
-        print(f"{'configuration':34s} {'steps/s':>8s} {'best':>7s} {'bead-steps/s':>12s} {'CPU ms/step':>11s} "
-              f"{'vs LAMMPS':>9s} {'best/best':>9s}  repeats")
+        if cfgs:
+            print(f"{'configuration':34s} {'steps/s':>8s} {'best':>7s} {'bead-steps/s':>12s} {'CPU ms/step':>11s} "
+                  f"{'vs LAMMPS':>9s} {'best/best':>9s}  repeats")
         for c in cfgs:
             v = results[label(c)]
             sps, best = float(np.median([r[0] for r in v])), float(max(r[0] for r in v))
@@ -207,8 +282,18 @@ def main(argv=None):
                          "bead_steps_per_s": sps * nb, "cpu_ms_per_step": cpu, "ratio_to_lammps": ratio,
                          "best_ratio_to_lammps": ratio_best, "lammps_threads_compared": th if th else "",
                          "repeats": " ".join(f"{r[0]:.1f}" for r in v)})
+        if args.breakdown:
+            bd = breakdown(built, args.steps, args.repeats, args.compiled)
+            bpath = Path(args.csv).with_name(Path(args.csv).stem + f"_breakdown_{nb}.csv")
+            bpath.parent.mkdir(parents=True, exist_ok=True)
+            with open(bpath, "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=list(bd[0]))
+                w.writeheader()
+                w.writerows(bd)
     out = Path(args.csv)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if not rows:
+        return
     with open(out, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()

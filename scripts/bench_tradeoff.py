@@ -17,7 +17,8 @@ Cost: wall-clock and CPU seconds per 0.01 of L/L0.  Error, on bins of width 0.00
 (E_b/E_s - ref) / mean(ref); F is the moving wall's force.  NVE drift: from the reference run's
 last state (deformed, in contact), VerletIntegrator for 1 tau at the knob's dt and platform,
 walls at rest: the slope of E_total(t) per bead, epsilon/tau, and the RMS fluctuation of
-E_total per bead.  The mode sequence is not compared here (it needs the mode detector).
+E_total per bead.  Modes: omm_coreshell.modes.detect_modes at every report; the sequence is the
+order in which each mode first appears (held for 3 reports), compared with the reference's.
 
 ``--stability`` also scans the largest stable time step against ks and kb, and ``--angles``
 measures what each platform's precision does to straight angles (theta near pi).
@@ -85,7 +86,7 @@ def compress(scene, platform="CPU", precision=None, ev_late=False, reach=1.4) ->
     interval = scene.walls.update_interval
     report = max(interval, int(round(0.0005 * L0 / (abs(scene.walls.v) * dt) / interval)) * interval)
     bonds = {tuple(sorted(p)) for p in built.lattice.bonds.tolist()}
-    rows, switched_at = [], None
+    rows, labels, switched_at = [], [], None
     t_wall, t_cpu = time.perf_counter(), _cpu()
     step, n_steps, integ = 0, scene.n_steps, ctx.getIntegrator()
     g = dyn_built.groups
@@ -103,8 +104,9 @@ def compress(scene, platform="CPU", precision=None, ev_late=False, reach=1.4) ->
         st = ctx.getState(getForces=True, groups={g["wall_moving"]})
         fz = st.getForces(asNumpy=True)._value[:, 2].sum()
         rows.append((1 + scene.walls.v * step * dt / L0, -fz, _energy(ctx, g["stretch"]), _energy(ctx, g["bend"])))
+        x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+        labels.append(_modes(x, built))
         if ev_late and switched_at is None:
-            x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
             if contact_possible(x, bonds, reach):
                 switched_at = rows[-1][0]
                 full = make_context(built, platform, precision)
@@ -119,9 +121,36 @@ def compress(scene, platform="CPU", precision=None, ev_late=False, reach=1.4) ->
     final = ctx.getState(getPositions=True, getVelocities=True, getParameters=True)
     travel = 100 * (1 - scene.walls.target)
     arr = np.array(rows) if rows else np.full((1, 4), np.nan)
-    return {"blew_up": blew_up, "L": arr[:, 0], "F": arr[:, 1], "Es": arr[:, 2], "Eb": arr[:, 3], "wall_s_per_pct": wall / travel,
+    return {"blew_up": blew_up, "modes": mode_sequence(arr[:, 0], labels) if rows else "", "L": arr[:, 0], "F": arr[:, 1], "Es": arr[:, 2], "Eb": arr[:, 3], "wall_s_per_pct": wall / travel,
             "cpu_s_per_pct": cpu / travel, "steps": n_steps, "n_beads": built.lattice.n_beads,
             "switched_at": switched_at, "final": final, "built": built}
+
+
+def _modes(x, built) -> str:
+    """The modes of one frame, ';'-separated (omm_coreshell.modes), or '?' if the detector fails."""
+    try:
+        from omm_coreshell.modes import detect_modes
+        c = built.scene.core
+        return detect_modes(x, built.lattice, built.scene.shell.R0, c.R_in if c else None).label()
+    except Exception:  # the detector is another module's; a failure must not stop the benchmark
+        return "?"
+
+
+def mode_sequence(L, labels, persist: int = 3) -> str:
+    """The order in which modes first appear, each held for ``persist`` reports in a row:
+    'name@L/L0>name@L/L0...'.  L: shape=(n,); labels: n ';'-separated mode sets."""
+    sets = [set(x.split(";")) - {"", "?", "smooth"} for x in labels]
+    seen, out = set(), []
+    for i in range(len(sets)):
+        for m in sorted(sets[i]):
+            if m not in seen and all(m in sets[j] for j in range(i, min(i + persist, len(sets)))):
+                seen.add(m)
+                out.append(f"{m}@{L[i]:.3f}")
+    return ">".join(out)
+
+
+def same_order(a: str, b: str) -> bool:
+    return [x.split("@")[0] for x in a.split(">") if x] == [x.split("@")[0] for x in b.split(">") if x]
 
 
 def binned(L, y, edges):
@@ -324,7 +353,7 @@ def main(argv=None):
         ref_scene = replace(base, **{"dynamics.dt": 2.5e-4, "walls.v": base.walls.v / 2})
         print(f"reference: dt 2.5e-4, v {ref_scene.walls.v:g}, {ref_scene.n_steps} steps", flush=True)
         ref = compress(ref_scene)
-        print(f"  {ref['n_beads']} beads, {ref['wall_s_per_pct']:.2f} s per 0.01 of L/L0", flush=True)
+        print(f"  {ref['n_beads']} beads, {ref['wall_s_per_pct']:.2f} s per 0.01 of L/L0; modes {ref['modes']}", flush=True)
         for knob, value, scene, plat, prec, late in knob_scenes(base, args.knobs.split(","), platforms):
             run = compress(scene, plat, prec, ev_late=late)
             if run["blew_up"]:
@@ -334,7 +363,8 @@ def main(argv=None):
                              "n_beads": run["n_beads"], "steps": run["steps"], "wall_s_per_pct": math.inf,
                              "cpu_s_per_pct": math.inf, "F_err": math.inf, "EbEs_err": math.inf,
                              "nve_drift_per_bead": math.inf, "nve_rms_per_bead": math.inf,
-                             "ev_switched_at_L_over_L0": f"unstable at {run['blew_up']}"})
+                             "ev_switched_at_L_over_L0": f"unstable at {run['blew_up']}", "modes": "",
+                             "same_mode_order": False})
                 continue
             err = errors(run, ref, scene.walls.target)
             drift = nve_drift(ref, scene, plat, prec) if knob in ("base", "dt", "platform") else {"drift": math.nan,
@@ -343,17 +373,19 @@ def main(argv=None):
                    "dt": scene.dynamics.dt, "v": scene.walls.v, "a0": scene.shell.a0, "n_beads": run["n_beads"],
                    "steps": run["steps"], "wall_s_per_pct": run["wall_s_per_pct"], "cpu_s_per_pct": run["cpu_s_per_pct"],
                    **err, "nve_drift_per_bead": drift["drift"], "nve_rms_per_bead": drift["rms"],
-                   "ev_switched_at_L_over_L0": run["switched_at"] if late else ""}
+                   "ev_switched_at_L_over_L0": run["switched_at"] if late else "",
+                   "modes": run["modes"], "same_mode_order": same_order(run["modes"], ref["modes"])}
             rows.append(row)
             print(f"  {knob:9s} {value:17s} {row['wall_s_per_pct']:7.2f} s/%  F_err {err['F_err']:.3f}  "
                   f"EbEs_err {err['EbEs_err']:.3f}  NVE drift {drift['drift']:.2e}  rms {drift['rms']:.2e}"
-                  + (f"  (WCA on at L/L0 = {run['switched_at']:.3f})" if late and run["switched_at"] else ""),
+                  + (f"  (WCA on at L/L0 = {run['switched_at']:.3f})" if late and run["switched_at"] else "")
+                  + f"  modes {run['modes']} ({'same order' if row['same_mode_order'] else 'DIFFERENT order'})",
                   flush=True)
         rows.append({"knob": "reference", "value": "reference", "platform": "CPU", "dt": ref_scene.dynamics.dt,
                      "v": ref_scene.walls.v, "a0": ref_scene.shell.a0, "n_beads": ref["n_beads"], "steps": ref["steps"],
                      "wall_s_per_pct": ref["wall_s_per_pct"], "cpu_s_per_pct": ref["cpu_s_per_pct"], "F_err": 0.0,
                      "EbEs_err": 0.0, "nve_drift_per_bead": math.nan, "nve_rms_per_bead": math.nan,
-                     "ev_switched_at_L_over_L0": ""})
+                     "ev_switched_at_L_over_L0": "", "modes": ref["modes"], "same_mode_order": True})
         _write(out / "tradeoff.csv", rows)
         ax = plot(rows[:-1])
         ax.figure.tight_layout()
