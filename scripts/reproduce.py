@@ -485,8 +485,35 @@ def _response(name: str, ctx: Context) -> dict:
     fig = plot_response(curves, tr, modes, title=title)
     result = _save(name, ctx, fig, {"modes": mode_onsets(modes),
                                     "transitions": transitions_with_force(tr, report, curves)})
-    result["pictures"] = sorted((d / "pictures").glob("shell_*.png")) if (d / "pictures").exists() else []
+    montage = _shell_montage(d, tr, ctx.folder(name) / f"{name}_shells.png")
+    if montage is not None:
+        result["files"].append(montage)
     return result
+
+
+def _shell_montage(run_dir: Path, transitions: pd.DataFrame, path: Path, n: int = 4) -> Path | None:
+    """One PNG of up to ``n`` shell pictures of analyze_run: the first frame after each of the
+    first changes of modes, and the last frame."""
+    pics = sorted((run_dir / "pictures").glob("shell_*.png")) if (run_dir / "pictures").exists() else []
+    if not pics:
+        return None
+    by_step = {int(p.stem.split("_")[1]): p for p in pics}
+    steps = np.array(sorted(by_step))
+    chosen = []
+    for s in transitions.loc[transitions["kind"] == "modes", "step"] if len(transitions) else []:
+        later = steps[steps >= s]
+        if len(later) and by_step[int(later[0])] not in chosen:
+            chosen.append(by_step[int(later[0])])
+    chosen = chosen[:n - 1] + [by_step[int(steps[-1])]]
+    chosen = list(dict.fromkeys(chosen))
+    fig, axes = plt.subplots(len(chosen), 1, figsize=(8, 3.2 * len(chosen)), squeeze=False)
+    for ax, p in zip(axes[:, 0], chosen):
+        ax.imshow(plt.imread(p))
+        ax.set_axis_off()
+    fig.tight_layout(pad=0.2)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
 
 
 @experiment
@@ -604,8 +631,8 @@ def release_plastic(ctx: Context) -> dict:
 
 
 #: Experiments in order of cost at the scaled size, cheapest first (shared runs counted once).
-ORDER = ("release_elastic", "release_plastic", "force_plastic", "response_thick", "response_thin",
-         "force_curves", "modemap_thick", "modemap_thin", "hardness")
+ORDER = ("release_elastic", "release_plastic", "force_plastic", "response_thin", "response_thick",
+         "force_curves", "modemap_thin", "modemap_thick", "hardness")
 assert set(ORDER) == set(EXPERIMENTS) == set(TABLE)
 
 
