@@ -610,8 +610,11 @@ def main(args) -> int:
                             threads_per_run=args.threads_per_run, retry_failed=not args.skip_failed,
                             progress=not args.quiet)
     except KeyboardInterrupt:
-        print(f"\nomm-coreshell sweep: interrupted; run the same command again to resume", file=sys.stderr)
+        print("\nomm-coreshell sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
+    except (OSError, TimeoutError) as exc:  # e.g. no scheduler at --scheduler
+        print(f"omm-coreshell sweep: cannot reach the Dask cluster: {exc}", file=sys.stderr)
+        return 2
     n_failed = sum(r["status"] == "failed" for r in results)
     print(f"{len(results) - n_failed} of {len(results)} points finished in {out}; "
           f"tabulate them with: omm-coreshell collect {out}")

@@ -473,3 +473,19 @@ def test_dry_run_lists_points_and_status(baseline, grid_file, tmp_path, capsys):
     assert cli.main(cli.parse_args(["sweep", str(grid_file), "--out", str(tmp_path / "new"), "--dry-run"])) == 0
     assert [line.split()[1] for line in capsys.readouterr().out.splitlines()] == ["absent"] * 4
     assert not (tmp_path / "new").exists()  # nothing written
+
+
+def test_hardness_map_on_a_log_axis():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    summary = _synthetic_summary().rename(columns={"gap": "ks"})
+    summary["ks"] = summary["ks"].map({1.0: 1e5, 3.0: 4e5})
+    cells = mode_cells(summary, y="ks", log_y=True)
+    # geometric band edges of 1e5, 4e5: 5e4, 2e5, 8e5; a split cell halves its band in log(ks)
+    assert sorted({(round(c.band0), round(c.band1)) for c in cells}) == [(50000, 200000), (200000, 800000)]
+    split = sorted(c.y1 for c in cells if c.point == "a" and c.mode in ("diamond", "wrinkle"))
+    assert split == pytest.approx([1e5, 2e5])  # the geometric middle of 5e4 and 2e5
+    ax = plot_modemap(summary, y="ks", log_y=True)
+    assert ax.get_yscale() == "log"
+    plt.close(ax.figure)
