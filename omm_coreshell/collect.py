@@ -39,7 +39,7 @@ import pandas as pd
 
 from .sweep import GAP, POINT_FILE, point_error, point_status
 
-__all__ = ["collect", "point_parameters", "PARAM_COLUMNS", "MODE_COLUMNS", "SUMMARY_FILES"]
+__all__ = ["collect", "point_table", "point_parameters", "PARAM_COLUMNS", "MODE_COLUMNS", "SUMMARY_FILES"]
 
 #: Friendly parameter columns: name -> dotted scene key.
 PARAM_COLUMNS = {
@@ -156,33 +156,42 @@ def _frames(folder: Path, report: pd.DataFrame | None, analyze: Callable | None)
     return merged
 
 
+def point_table(folder: str | Path, analysis: bool | Callable = True, reanalyse: bool = False) -> pd.DataFrame:
+    """The rows of one point folder (see the module docstring), unsorted columns."""
+    folder = Path(folder)
+    analyze = _analysis_function(analysis, reanalyse)
+    head = {"point": folder.name, "status": point_status(folder), "error": ""}
+    if head["status"] == "failed":
+        head["error"] = point_error(folder)
+    head.update(point_parameters(folder))
+    rows = _frames(folder, _report(folder), analyze)
+    if rows is None or len(rows) == 0:
+        rows = pd.DataFrame({"step": [np.nan]})
+        for col in MODE_COLUMNS:
+            rows[col] = None
+    front = pd.DataFrame({k: [v] * len(rows) for k, v in head.items()})
+    return pd.concat([front, rows.reset_index(drop=True)], axis=1)
+
+
 def collect(out: str | Path, *, analysis: bool | Callable = True, reanalyse: bool = False,
-            write: bool = True) -> pd.DataFrame:
+            write: bool = True, client=None) -> pd.DataFrame:
     """Tabulate every point folder of the sweep folder ``out`` (see the module docstring).
 
     ``analysis``: True uses omm_coreshell.analyze.analyze_run when it exists,
     False skips the mode analysis, a callable ``f(run_dir) -> DataFrame`` (columns
     step, modes, n_sagging, ...) replaces it.  A point's modes.csv is reused while it
-    is newer than its trajectory and report, unless ``reanalyse``.  With ``write``, save
-    ``out/summary.parquet`` and ``out/summary.csv``.  Returns the table."""
+    is newer than its trajectory and report, unless ``reanalyse``.  With a Dask
+    ``client`` the points are analysed on its workers, in parallel.  With ``write``,
+    save ``out/summary.parquet`` and ``out/summary.csv``.  Returns the table."""
     out = Path(out)
     folders = sorted(p.parent for p in out.glob(f"*/{POINT_FILE}"))
     if not folders:
         raise FileNotFoundError(f"{out}: holds no sweep points (no */{POINT_FILE})")
-    analyze = _analysis_function(analysis, reanalyse)
-    tables = []
-    for folder in folders:
-        head = {"point": folder.name, "status": point_status(folder), "error": ""}
-        if head["status"] == "failed":
-            head["error"] = point_error(folder)
-        head.update(point_parameters(folder))
-        rows = _frames(folder, _report(folder), analyze)
-        if rows is None or len(rows) == 0:
-            rows = pd.DataFrame({"step": [np.nan]})
-            for col in MODE_COLUMNS:
-                rows[col] = None
-        front = pd.DataFrame({k: [v] * len(rows) for k, v in head.items()})
-        tables.append(pd.concat([front, rows.reset_index(drop=True)], axis=1))
+    if client is None:
+        tables = [point_table(f, analysis, reanalyse) for f in folders]
+    else:
+        futures = [client.submit(point_table, str(f), analysis, reanalyse, pure=False) for f in folders]
+        tables = client.gather(futures)
     df = pd.concat(tables, ignore_index=True, sort=False)
     params = [c for c in df.columns if c not in _HEAD and c in _param_order(tables)]
     rest = [c for c in df.columns if c not in _HEAD and c not in params and c not in MODE_COLUMNS]
@@ -216,13 +225,24 @@ def add_arguments(p) -> None:
                    help="skip the mode analysis: rows are report.csv's, modes empty")
     p.add_argument("--reanalyse", action="store_true",
                    help="analyse every point again, even where its modes.csv is up to date")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="analyse the points on this Dask cluster (address or scheduler file)")
+    p.add_argument("--workers", type=int,
+                   help="analyse the points on a LocalCluster of this many processes (default: here, one by one)")
 
 
 def main(args) -> int:
+    from contextlib import nullcontext
+    from .sweep import dask_client
     try:
-        df = collect(args.dir, analysis=not args.no_modes, reanalyse=args.reanalyse)
+        parallel = args.scheduler or (args.workers or 1) > 1
+        with (dask_client(args.scheduler, args.workers) if parallel else nullcontext()) as client:
+            df = collect(args.dir, analysis=not args.no_modes, reanalyse=args.reanalyse, client=client)
     except FileNotFoundError as exc:
         print(f"omm-coreshell collect: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, TimeoutError) as exc:
+        print(f"omm-coreshell collect: cannot reach the Dask cluster: {exc}", file=sys.stderr)
         return 2
     n_points = df["point"].nunique()
     failed = df.loc[df["status"] == "failed", "point"].nunique()

@@ -66,7 +66,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = ["SweepError", "Sweep", "Point", "load_sweep", "sweep_from_dict", "scene_hash", "canonical_scene",
-           "point_status", "run_point", "run_sweep", "cpu_cores", "GAP", "POINT_FILE", "ERROR_FILE"]
+           "point_status", "run_point", "run_sweep", "dask_client", "cpu_cores", "GAP", "POINT_FILE", "ERROR_FILE"]
 
 #: The derived axis: core.R_in = shell.R0 - gap.
 GAP = "gap"
@@ -506,6 +506,14 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, client=None, schedu
     for r in failed:
         log(f"failed: {r['name']} {r['params']}: {r['error']}")
     return ordered
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, n_workers: int | None = None):
+    """A distributed.Client to ``scheduler`` (address or scheduler file), or to a new LocalCluster
+    of ``n_workers`` processes of one thread (default: one per core); closed on exit."""
+    with _cluster(None, scheduler, n_workers, n_workers or cpu_cores(), lambda *a: None) as (c, _, _d):
+        yield c
 
 
 @contextmanager

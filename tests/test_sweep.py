@@ -489,3 +489,8 @@ def test_hardness_map_on_a_log_axis():
     ax = plot_modemap(summary, y="ks", log_y=True)
     assert ax.get_yscale() == "log"
     plt.close(ax.figure)
+
+
+def test_collect_on_the_cluster_equals_collect_here(baseline, client):
+    out, _, base_summary = baseline
+    pd.testing.assert_frame_equal(collect(out, analysis=False, write=False, client=client), base_summary)
