@@ -182,13 +182,11 @@ def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pic
     tr.to_csv(run_dir / "transitions.csv", index=False)
 
     from .plot import plot_response, plot_shell
-    import matplotlib.pyplot as plt
     title = (f"R0 = {R0:g}, L0 = {L0:.4g}, t = {sh.thickness:.3g}"
              + (f", R_in = {R_in:g}" if R_in is not None else "")
              + (f", v = {scene.walls.v:g}" if scene.walls is not None else ""))
     fig = plot_response(curves, tr, modes_df, title=title)
     fig.savefig(run_dir / "response.png", dpi=120)
-    plt.close(fig)
     if pictures and kept:
         pic_dir = run_dir / "pictures"
         pic_dir.mkdir(exist_ok=True)
@@ -198,7 +196,6 @@ def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pic
             fig = plot_shell(pos, lat, title=f"step {step}, L/L0 = {xl:.4f}: {_label(fm).replace(';', ' + ')}",
                              center=(0.0, 0.0) if R_in is not None else "centroid", regions=fm.regions)
             fig.savefig(pic_dir / f"shell_{step:09d}.png", dpi=100)
-            plt.close(fig)
     return modes_df
 
 

@@ -13,19 +13,15 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from .analyze import frame_count, iter_frames  # noqa: E402
-from .build import lattice_of  # noqa: E402
-from .modes import detect_modes  # noqa: E402
-from .plot import plot_shell_3d, plot_unrolled  # noqa: E402
-from .scene import load_scene  # noqa: E402
-from .shape import lattice_coordinates  # noqa: E402
+from .analyze import frame_count, iter_frames
+from .build import lattice_of
+from .modes import detect_modes
+from .plot import new_figure, plot_shell_3d, plot_unrolled
+from .scene import load_scene
+from .shape import lattice_coordinates
 
 __all__ = ["make_movie", "ffmpeg_available"]
 
@@ -65,7 +61,7 @@ def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 
     vmax = max(float(np.percentile(np.abs(lattice_coordinates(last, lat, center=center).w), 99)), 0.05)
 
     writer = PillowWriter(fps=fps) if fmt == "gif" else FFMpegWriter(fps=fps)
-    fig = plt.figure(figsize=(12, 4.6))
+    fig = new_figure(figsize=(12, 4.6))
     gs = fig.add_gridspec(1, 3, width_ratios=(0.8, 1.2, 1.0), wspace=0.4, left=0.0, right=0.97, bottom=0.13,
                           top=0.88)
     x_all = report["L_over_L0"].to_numpy(float)
@@ -103,7 +99,6 @@ def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 
             writer.grab_frame()
             bar.update(1)
     bar.close()
-    plt.close(fig)
     return out
 
 

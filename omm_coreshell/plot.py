@@ -1,4 +1,4 @@
-"""Figures: the response panels and pictures of the shell (matplotlib, Agg).
+"""Figures: the response panels and pictures of the shell (matplotlib, Agg canvas).
 
 - :func:`plot_response` draws the study's four panels against L/L0 (E_b/E_s,
   E_tot/E_0, F/F_0, Y), compression running left to right (L/L0 falls), with
@@ -11,22 +11,23 @@
   turning back.
 
 Plot functions take ``ax=None`` (or ``fig=None``) and return what they drew on;
-none calls ``plt.show()``.
+none calls ``plt.show()``.  New figures are bare ``matplotlib.figure.Figure``
+objects on an Agg canvas: pyplot and the session's backend are never touched,
+so importing this module in a notebook changes nothing there.
 """
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+from .modes import MODES
+from .shape import lattice_coordinates, lattice_triangles
 
-from .modes import MODES  # noqa: E402
-from .shape import lattice_coordinates, lattice_triangles  # noqa: E402
-
-__all__ = ["plot_response", "plot_curve", "mode_bands", "plot_shell", "plot_shell_3d", "plot_unrolled", "plot_meridian",
+__all__ = ["new_figure", "plot_response", "plot_curve", "mode_bands", "plot_shell", "plot_shell_3d", "plot_unrolled", "plot_meridian",
            "MODE_COLORS"]
 
 #: One colour per mode (a set of modes takes the colour of its last member in MODES order).
@@ -35,6 +36,13 @@ MODE_COLORS = {"smooth": "#dddddd", "groove": "#8dd3c7", "spiral": "#fdb462", "l
 
 PANELS = [("Eb_Es", r"$E_b/E_s$"), ("E_tot_over_E0", r"$E_{tot}/E_0$"), ("F_over_F0", r"$F/F_0$"),
           ("Y", r"$Y$ ($\epsilon/\sigma^3$)")]
+
+
+def new_figure(**kwargs) -> Figure:
+    """A bare Figure on an Agg canvas (no pyplot)."""
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def mode_bands(x: np.ndarray, labels) -> list[tuple[float, float, str]]:
@@ -64,7 +72,7 @@ def plot_curve(curves: pd.DataFrame, column: str, ylabel: str, ax=None, transiti
     """One response panel: column against L/L0 (inverted axis).  transitions: DataFrame with
     L_over_L0 and kind; bands: output of :func:`mode_bands`.  Returns the Axes."""
     if ax is None:
-        _, ax = plt.subplots()
+        ax = new_figure().subplots()
     for lo, hi, label in bands or []:
         ax.axvspan(lo, hi, color=_label_color(label), alpha=0.35, lw=0, zorder=0)
         if ";" in label:  # coexisting modes: hatch on top
@@ -88,7 +96,7 @@ def plot_response(curves: pd.DataFrame, transitions: pd.DataFrame | None = None,
                   title: str = "", fig=None):
     """The four panels.  curves: response.response_curves output; transitions: transitions.csv;
     modes: modes.csv (for the bands).  Returns the Figure."""
-    fig = fig or plt.figure(figsize=(10, 7.2))
+    fig = fig or new_figure(figsize=(10, 7.2))
     axes = fig.subplots(2, 2, sharex=True)
     bands = mode_bands(modes["L_over_L0"], modes["modes"]) if modes is not None and len(modes) else []
     ylim_y = None
@@ -110,7 +118,6 @@ def plot_response(curves: pd.DataFrame, transitions: pd.DataFrame | None = None,
             seen.append(label)
     handles = [Patch(facecolor=_label_color(lb), alpha=0.5, hatch="//" if ";" in lb else None, edgecolor="0.6",
                      label=lb.replace(";", " + ")) for lb in seen]
-    from matplotlib.lines import Line2D
     handles += [Line2D([], [], color="tab:red", lw=0.8, label="jump"),
                 Line2D([], [], color="tab:blue", ls="--", lw=0.8, label="kink"),
                 Line2D([], [], color="0.4", ls=":", lw=0.8, label="modes change")]
@@ -131,7 +138,7 @@ def plot_shell_3d(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     """3D view of the shell's triangles coloured by w = r - R0 (mean of the three corners).
     positions: shape=(n_beads, 3).  Returns the Axes (3D) and the mappable."""
     if ax is None:
-        ax = plt.figure().add_subplot(projection="3d")
+        ax = new_figure().add_subplot(projection="3d")
     x = np.asarray(positions, float)
     sh = lattice_coordinates(x, lattice, center=center)
     w = sh.w.reshape(-1)
@@ -160,7 +167,7 @@ def plot_unrolled(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     regions: mode -> (z_lo, z_hi), drawn as brackets at the right edge.  Returns the Axes
     and the mappable."""
     if ax is None:
-        _, ax = plt.subplots()
+        ax = new_figure().subplots()
     x = np.asarray(positions, float)
     sh = lattice_coordinates(x, lattice, center=center)
     w = sh.w.reshape(-1)
@@ -187,7 +194,7 @@ def plot_meridian(positions: np.ndarray, lattice, ax=None, center=(0.0, 0.0)):
     """The meridian: ring-mean radius against ring-mean z (sigma), in lattice order, with the
     range of each ring's radius shaded.  Folds show as the curve turning back.  Returns the Axes."""
     if ax is None:
-        _, ax = plt.subplots()
+        ax = new_figure().subplots()
     sh = lattice_coordinates(positions, lattice, center=center)
     rbar, zbar = sh.r.mean(axis=1), sh.z.mean(axis=1)
     ax.fill_betweenx(zbar, sh.r.min(axis=1), sh.r.max(axis=1), color="0.85", lw=0)
@@ -203,7 +210,7 @@ def plot_shell(positions: np.ndarray, lattice, title: str = "", fig=None, vmax=N
                regions: dict | None = None):
     """A 3D view beside the unrolled map and the meridian, one colour bar (w = r - R0 in sigma).
     Returns the Figure."""
-    fig = fig or plt.figure(figsize=(12, 5.0))
+    fig = fig or new_figure(figsize=(12, 5.0))
     w = lattice_coordinates(positions, lattice, center=center).w
     vmax = vmax or _w_limits(w)
     gs = fig.add_gridspec(1, 4, width_ratios=(1.0, 1.4, 0.35, 0.04), wspace=0.3, left=0.0, right=0.94,

@@ -48,7 +48,8 @@ def test_files_and_columns(run):
     tr = pd.read_csv(out / "transitions.csv")
     assert list(tr.columns)[:4] == ["L_over_L0", "kind", "before", "after"]
     assert (out / "response.png").stat().st_size > 10_000
-    assert len(list((out / "pictures").glob("shell_*.png"))) >= 2
+    # the first and last frames and the frame where the modes change, at least
+    assert len(list((out / "pictures").glob("shell_*.png"))) >= 3
 
 
 def test_smooth_then_diamond_at_the_force_drop(run):
