@@ -389,7 +389,8 @@ def force_summary(report: pd.DataFrame, transitions: pd.DataFrame, L0: float, R0
     report: report.csv (columns L, L_shell, F_wall); transitions: transitions.csv.  Returns
     F_max and where (``dL = L0 - L``, sigma), the first jump of F (dL, F just before and after,
     from transitions.csv), and the modulus of the loading branch: a straight line
-    ``F = k (L0 - L_shell)`` fitted to the rows before F_max with F between ``band`` times F_max
+    ``F = k (L0 - L_shell)`` fitted to the rows before the first jump of F (or F_max) with F
+    between ``band`` times the largest F there
     (the shell's own length, not the walls', so the walls' soft indentation is left out),
     ``Y_initial = k L0 / A`` with A = 2 pi R0 t, next to the lattice's continuum value
     ``Y_lattice = 2 ks / (sqrt(3) t)`` (Y2D / t, MODEL.md).  Forces in epsilon/sigma, moduli in
@@ -400,8 +401,13 @@ def force_summary(report: pd.DataFrame, transitions: pd.DataFrame, L0: float, R0
     i = int(np.nanargmax(F))
     jumps = transitions[transitions["kind"] == "jump_F"] if len(transitions) else transitions
     first = jumps.iloc[0] if len(jumps) else None
+    # the loading branch ends at the first jump of F (buckling), or at F_max if F never jumps
+    x = report["L_over_L0"].to_numpy(float) if "L_over_L0" in report else 1 - d / L0
+    before = np.flatnonzero(x > first["L_over_L0"]) if first is not None else np.arange(i + 1)
+    end = int(np.nanargmax(F[:before[-1] + 1])) if len(before) else i  # the peak before the jump
+    peak = float(F[end])
     idx = np.arange(len(F))
-    sel = (idx <= i) & (F >= band[0] * F[i]) & (F <= band[1] * F[i])
+    sel = (idx <= end) & (F >= band[0] * peak) & (F <= band[1] * peak)
     k = float(np.polyfit(d_shell[sel], F[sel], 1)[0]) if sel.sum() >= 3 else np.nan
     return {"F_max": float(F[i]), "dL_at_F_max": float(d[i]),
             "dL_first_jump": float((1 - first["L_over_L0"]) * L0) if first is not None else np.nan,
@@ -553,7 +559,8 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
         for ax, var in zip(axes[0], variables):
             for label, v, x, F, tr in curves:
                 if v in (var, "base"):
-                    ax.plot(x, F, lw=0.9, label=label.split(": ")[-1])
+                    line, = ax.plot(x, F, lw=0.9, label=label.split(": ")[-1])
+                    _mark_jumps(ax, tr, _L0_of(label, table), line.get_color())
             ax.set_title(f"varying {var}")
             ax.set_xlabel(r"$L_0 - L$ ($\sigma$)")
             ax.legend(frameon=False, fontsize=7)
@@ -563,14 +570,25 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
         fig, ax = plt.subplots(figsize=(5.5, 3.8), constrained_layout=True)
         for (label, v, x, F, tr), row in zip(curves, rows):
             line, = ax.plot(x, F, lw=0.9, label=label)
-            if np.isfinite(row["dL_first_jump"]):  # the first jump of F, from transitions.csv
-                ax.axvline(row["dL_first_jump"], color=line.get_color(), lw=0.6, ls=":")
+            _mark_jumps(ax, tr, row["L0"], line.get_color())
         ax.set_xlabel(r"$L_0 - L$ ($\sigma$)")
         ax.set_ylabel(r"$F$ ($\epsilon/\sigma$)")
         ax.legend(frameon=False, fontsize=8)
         ax.tick_params(direction="in", top=True, right=True)
     fig.suptitle(f"{name} ({ctx.size})", fontsize=10)
     return _save(name, ctx, fig, {"": table})
+
+
+def _L0_of(label: str, table: pd.DataFrame) -> float:
+    return float(table.loc[table["label"] == label, "L0"].iloc[0])
+
+
+def _mark_jumps(ax, transitions: pd.DataFrame, L0: float, color) -> None:
+    """Open circles at every jump of F (transitions.csv), at L0 - L and the force just before."""
+    if not len(transitions):
+        return
+    j = transitions[transitions["kind"] == "jump_F"]
+    ax.plot((1 - j["L_over_L0"]) * L0, j["before"], "o", mfc="none", mec=color, ms=4, mew=0.8)
 
 
 @experiment
