@@ -197,6 +197,7 @@ def run_lammps(job: dict, steps: int = 0, threads: int = 1, energies: bool = Tru
         path.write_text(json.dumps(spec))
         env = lammps_env()
         env["OMP_NUM_THREADS"] = str(threads)
+        env.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # spinning OpenMP threads lose badly on a shared machine
         p = subprocess.run([sys.executable, __file__, "--worker", str(path)], env=env, capture_output=True,
                            text=True, timeout=timeout)
         if p.returncode != 0:
