@@ -156,7 +156,7 @@ TABLE = {
         "scaled": {"scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN}, "points": _variations(
             "base", ("L0", [("L0 = 30", {"shell.L0": 30.0})]),
             ("R_in", [("R_in = 16", {"core.R_in": 16.0})]),
-            ("v", [("v = -0.1", {"walls.v": -0.1})]),
+            ("v", [("v = -0.025", {"walls.v": -0.025})]),  # half the scaled rate: the check of the rate
             ("t", [("t = 2.3", {"shell.t": 2.3, "dynamics.dt": 5e-4})]))},
         "tiny": {"scene": {**_TINY, "core.R_in": 3.0}, "points": _variations(
             "base", ("L0", [("L0 = 10", {"shell.L0": 10.0})]), ("R_in", [("R_in = 2.5", {"core.R_in": 2.5})]),
@@ -517,7 +517,7 @@ def _shell_montage(run_dir: Path, transitions: pd.DataFrame, path: Path, n: int 
         ax.imshow(plt.imread(p))
         ax.set_axis_off()
     fig.tight_layout(pad=0.2)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=60)
     plt.close(fig)
     return path
 
