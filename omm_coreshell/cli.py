@@ -69,32 +69,44 @@ def parse_args(argv=None) -> argparse.Namespace:
     return _parser().parse_args(argv)
 
 
-def _run(args) -> int:
+def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
+    """Run ``action()`` for the subcommand ``name`` and turn its failures into messages and exit
+    codes: 2 bad input (a scene, a run folder, a platform), 3 a blow-up (the last good checkpoint
+    kept in ``out``), 130 Ctrl-C (``resume`` is the command that continues)."""
     from .reporters import SimulationBlowup
-    from .run import Run, RunFolderError
-    from .scene import SceneError, load_scene
+    from .run import RunFolderError
+    from .scene import SceneError
     try:
-        scene = load_scene(args.scene) if args.scene else None
-        if scene is None and not args.resume:
-            print("omm-coreshell run: a SCENE is required unless --resume is given", file=sys.stderr)
-            return 2
-        out = Run(scene, args.out, resume=args.resume, overwrite=args.overwrite, steps=args.steps,
-                  platform=args.platform, progress=not args.quiet).run()
-    except (SceneError, RunFolderError) as exc:
-        print(f"omm-coreshell run: {exc}", file=sys.stderr)
+        action()
+    except (SceneError, RunFolderError, *bad_input) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
         return 2
     except SimulationBlowup as exc:
-        print(f"omm-coreshell run: {exc}\nThe last good checkpoint is kept in {args.out}.", file=sys.stderr)
+        print(f"{name}: {exc}\nThe last good checkpoint is kept in {out}.", file=sys.stderr)
         return 3
     except RuntimeError as exc:  # e.g. a platform that is not there
-        print(f"omm-coreshell run: {exc}", file=sys.stderr)
+        print(f"{name}: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\nomm-coreshell run: interrupted; continue with: omm-coreshell run --out {args.out} --resume",
-              file=sys.stderr)
+        print(f"\n{name}: interrupted; continue with: {resume}", file=sys.stderr)
         return 130
-    print(f"finished: {out}")
     return 0
+
+
+def _run(args) -> int:
+    from .run import Run
+    from .scene import load_scene
+    if args.scene is None and not args.resume:
+        print("omm-coreshell run: a SCENE is required unless --resume is given", file=sys.stderr)
+        return 2
+
+    def action():
+        scene = load_scene(args.scene) if args.scene else None
+        out = Run(scene, args.out, resume=args.resume, overwrite=args.overwrite, steps=args.steps,
+                  platform=args.platform, progress=not args.quiet).run()
+        print(f"finished: {out}")
+
+    return guarded("omm-coreshell run", args.out, f"omm-coreshell run --out {args.out} --resume", action)
 
 
 def _release_main(args) -> int:

@@ -52,9 +52,9 @@ from openmm import app
 
 from .build import BuiltSystem, build_system
 from .dynamics import get_platform, kelvin, make_integrator
-from .reporters import COLUMNS, ReportCSV, SimulationBlowup
+from .reporters import COLUMNS, ReportCSV
 from .run import RUN_FILES, Run, RunFolderError, dcd_layout
-from .scene import Scene, SceneError, _toml_value, dump_scene, load_scene, replace, scene_from_dict
+from .scene import Scene, SceneError, _toml_value, dump_scene, load_scene, replace
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -376,42 +376,14 @@ def release_run(run_dir, at: float, time: float, out, **kwargs) -> tuple[Path, R
 
 
 def load_release_scene(path: str | Path) -> tuple[Scene, dict]:
-    """A scene file with a [release] table: (the compression scene with walls.target = at, the table).
-
-    [release] keys: ``at`` (L/L0 of the release; default walls.target), ``time`` (tau, required)."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise SceneError(f"{path}: no such scene file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path}: not valid TOML: {exc}") from None
-    table = data.pop("release", None)
-    if table is None:
+    """A scene file with a [release] table (``at``, ``time``; scene.ReleaseParams): (the compression
+    scene with walls.target = at, {"at": at, "time": time})."""
+    scene = load_scene(path)
+    if scene.release is None:
         raise SceneError(f"{path}: release: the scene has no [release] table (keys: at, time)")
-    bad = set(table) - {"at", "time"}
-    if bad:
-        raise SceneError(f"{path}: release.{sorted(bad)[0]}: unknown key; the [release] keys are at, time")
-    try:
-        scene = scene_from_dict(data)
-    except SceneError as exc:
-        raise SceneError(f"{path}: {exc}") from None
-    if scene.walls is None or scene.walls.v >= 0:
-        raise SceneError(f"{path}: release: a release needs a compression (walls.v < 0)")
-    if "time" not in table:
-        raise SceneError(f"{path}: release.time: required key is missing")
-    for key in table:
-        value = table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise SceneError(f"{path}: release.{key}: expected a number, got {value!r}")
-    at = float(table.get("at", scene.walls.target))
-    if not 0 < at < 1:
-        raise SceneError(f"{path}: release.at: must lie in (0, 1), got {at}")
-    if not table["time"] > 0:
-        raise SceneError(f"{path}: release.time: must be positive, got {table['time']}")
+    at = scene.walls.target if scene.release.at is None else scene.release.at
     scene = replace(scene, **{"walls.target": at, "run.steps": None})
-    return scene, {"at": at, "time": float(table["time"])}
+    return scene, {"at": at, "time": scene.release.time}
 
 
 def release_scene(path, out, *, at: float | None = None, time: float | None = None,
@@ -465,51 +437,47 @@ def add_arguments(p) -> None:
 
 def main(args) -> int:
     """Run ``omm-coreshell release``; returns the exit status (2: bad input, 3: blow-up)."""
-    from .run import RunFolderError
+    from .cli import guarded
     name = "omm-coreshell release"
     source = Path(args.source)
     intervals = {"report_interval": args.report_interval, "trajectory_interval": args.trajectory_interval}
-    try:
+    if source.is_dir() and not args.resume and (args.at is None or args.time is None):
+        print(f"{name}: a run folder needs --at L/L0 and --time T", file=sys.stderr)
+        return 2
+    done = {}
+
+    def action():
         if args.resume:
             folder = Path(args.out) if source.is_dir() else Path(args.out) / "release"
             out = ReleaseRun(None, None, folder, resume=True, platform=args.platform,
                              progress=not args.quiet).run()
             print(f"resumed: {read_release(out)['description']}")
-        elif source.is_dir():
-            if args.at is None or args.time is None:
-                print(f"{name}: a run folder needs --at L/L0 and --time T", file=sys.stderr)
-                return 2
-            out, start = release_run(source, args.at, args.time, args.out, overwrite=args.overwrite,
-                                     platform=args.platform, progress=not args.quiet, **intervals)
-            print(start.describe())
         else:
-            out, start = release_scene(source, args.out, at=args.at, time=args.time, overwrite=args.overwrite,
-                                       platform=args.platform, progress=not args.quiet, **intervals)
+            if source.is_dir():
+                out, start = release_run(source, args.at, args.time, args.out, overwrite=args.overwrite,
+                                         platform=args.platform, progress=not args.quiet, **intervals)
+            else:
+                out, start = release_scene(source, args.out, at=args.at, time=args.time,
+                                           overwrite=args.overwrite, platform=args.platform,
+                                           progress=not args.quiet, **intervals)
             print(start.describe())
-    except (ReleaseError, SceneError, RunFolderError, FileNotFoundError) as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
-        return 2
-    except SimulationBlowup as exc:
-        print(f"{name}: {exc}\nThe last good checkpoint is kept in {args.out}.", file=sys.stderr)
-        return 3
-    except RuntimeError as exc:  # e.g. a platform that is not there
-        print(f"{name}: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"\n{name}: interrupted; continue with: omm-coreshell release {args.source} --out {args.out} "
-              "--resume", file=sys.stderr)
-        return 130
-    print(f"finished: {out}")
-    if not args.no_analysis:
-        from .relax import analyze_release
-        result = analyze_release(out)
-        print(f"recoil: peak v = {result['v_peak']:.4g} sigma/tau at t = {result['t_peak']:.4g} tau after the release")
-        print(str(result["fit"]))
-        print(f"energy steps: {len(result['steps']['t'])}" + "".join(
-            f"; t = {t:.4g} (drop {d:.3g})" for t, d in zip(result["steps"]["t"], result["steps"]["drop"])))
-        if result["untyings"] is not None:
-            print(f"saggings untying (mode analysis): {len(result['untyings'])}")
-        for note in result["notes"]:
-            print(f"note: {note}")
-        print(f"wrote {out / 'relax.csv'}, {out / 'energy_steps.csv'}, {out / 'release.png'}")
+        print(f"finished: {out}")
+        done["out"] = out
+
+    status = guarded(name, args.out, f"omm-coreshell release {args.source} --out {args.out} --resume", action,
+                     bad_input=(ReleaseError, FileNotFoundError))
+    if status or args.no_analysis:
+        return status
+    from .relax import analyze_release
+    out = done["out"]
+    result = analyze_release(out)
+    print(f"recoil: peak v = {result['v_peak']:.4g} sigma/tau at t = {result['t_peak']:.4g} tau after the release")
+    print(str(result["fit"]))
+    print(f"energy steps: {len(result['steps']['t'])}" + "".join(
+        f"; t = {t:.4g} (drop {d:.3g})" for t, d in zip(result["steps"]["t"], result["steps"]["drop"])))
+    if result["untyings"] is not None:
+        print(f"saggings untying (mode analysis): {len(result['untyings'])}")
+    for note in result["notes"]:
+        print(f"note: {note}")
+    print(f"wrote {out / 'relax.csv'}, {out / 'energy_steps.csv'}, {out / 'release.png'}")
     return 0

@@ -226,6 +226,20 @@ class WallParams(_Section):
 
 
 @dataclass(frozen=True)
+class ReleaseParams(_Section):
+    """A release (``omm-coreshell release SCENE``): compress to L/L0 = ``at``, remove the moving
+    wall at once, follow the shell for ``time``.  A plain run ignores this table."""
+    _name = "release"
+    time: float = _param(doc="how long the shell is followed after the release", unit="tau")
+    at: float | None = _param(None, doc="L/L0 at which the moving wall is removed (default: walls.target)")
+
+    def _validate(self):
+        if self.at is not None:
+            _check(0 < self.at < 1, "release.at", f"must lie in (0, 1), got {self.at}")
+        _check(self.time > 0, "release.time", f"must be positive, got {self.time}")
+
+
+@dataclass(frozen=True)
 class DynamicsParams(_Section):
     """Langevin dynamics (OpenMM's LangevinMiddleIntegrator)."""
     _name = "dynamics"
@@ -273,22 +287,26 @@ class RunParams(_Section):
 
 _SECTIONS = {
     "shell": ShellParams, "core": CoreParams, "walls": WallParams,
-    "dynamics": DynamicsParams, "run": RunParams,
+    "dynamics": DynamicsParams, "run": RunParams, "release": ReleaseParams,
 }
 
 
 @dataclass(frozen=True)
 class Scene:
-    """One simulation, every parameter validated.  ``core`` and ``walls`` are
-    None when the scene does not model them."""
+    """One simulation, every parameter validated.  ``core``, ``walls`` and ``release`` are
+    None when the scene does not have them."""
     shell: ShellParams
     dynamics: DynamicsParams = field(default_factory=DynamicsParams)
     run: RunParams = field(default_factory=RunParams)
     core: CoreParams | None = None
     walls: WallParams | None = None
+    release: ReleaseParams | None = None
 
     def __post_init__(self):
         s = self.shell
+        if self.release is not None:
+            _check(self.walls is not None and self.walls.v < 0, "release",
+                   "a release needs a compression: [walls] with v < 0")
         if self.core is not None:
             gap = s.R0 - self.core.R_in
             _check(gap > 0, "core.R_in", f"must be smaller than shell.R0 = {s.R0}, got {self.core.R_in}")
@@ -353,8 +371,7 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     """Validate a mapping of tables into a Scene; raise SceneError naming the bad key."""
     if not isinstance(data, Mapping):
         raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
-    # [release] (at, time) is read and validated by omm_coreshell.release; a plain run ignores it.
-    unknown = set(data) - set(_SECTIONS) - {"derived", "release"}
+    unknown = set(data) - set(_SECTIONS) - {"derived"}
     if unknown:
         raise SceneError(f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "
                          f"known: {', '.join(list(_SECTIONS))}")
