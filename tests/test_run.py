@@ -73,24 +73,31 @@ def test_resumed_run_equals_uninterrupted(tmp_path):
         assert np.abs(ta.xyz - tb.xyz).max() < 1e-6
 
 
-def test_killed_process_resumes(tmp_path):
-    """SIGKILL a real CLI run after its first checkpoints, resume it, compare with a straight run."""
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["kill", "ctrl-c"])
+def test_stopped_process_resumes(tmp_path, sig):
+    """Stop a real CLI run mid-run, resume it, compare with a straight run.  SIGKILL leaves the
+    periodic checkpoints; Ctrl-C (SIGINT) exits with 130, says how to resume, records 'interrupted'
+    and checkpoints where it stopped."""
     scene = small(**{"run.steps": 3000, "run.report_interval": 20, "run.checkpoint_interval": 200})
     path = tmp_path / "scene.toml"
     path.write_text(dump_scene(scene))
     cli = [sys.executable, "-m", "omm_coreshell.cli", "run", str(path), "--quiet"]
     subprocess.run(cli + ["--out", str(tmp_path / "straight")], check=True, capture_output=True)
-    proc = subprocess.Popen(cli + ["--out", str(tmp_path / "killed")], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    report = tmp_path / "killed" / "report.csv"
+    proc = subprocess.Popen(cli + ["--out", str(tmp_path / "stopped")], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    report = tmp_path / "stopped" / "report.csv"
     deadline = time.time() + 120
     while time.time() < deadline and (not report.exists() or len(report.read_text().splitlines()) < 40):
         time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    rows_at_kill = len(report.read_text().splitlines()) - 1
-    assert 0 < rows_at_kill < 150, "the kill must land mid-run"
-    done = subprocess.run(cli[:4] + ["--out", str(tmp_path / "killed"), "--resume", "--quiet"],
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    rows_at_stop = len(report.read_text().splitlines()) - 1
+    assert 0 < rows_at_stop < 150, "the stop must land mid-run"
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130 and "--resume" in err
+        status = json.loads((tmp_path / "stopped" / "status.json").read_text())
+        assert status["status"] == "interrupted" and 0 < status["step"] < 3000
+    done = subprocess.run(cli[:4] + ["--out", str(tmp_path / "stopped"), "--resume", "--quiet"],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     ra = pd.read_csv(tmp_path / "straight" / "report.csv")
@@ -171,33 +178,6 @@ def test_openmm_simulation_with_package_reporters(tmp_path):
     z = sim.context.getParameter("wall_moving_z")
     dt, chunk = scene.dynamics.dt, scene.walls.update_interval
     assert z == pytest.approx(built.wall_z0[1] + scene.walls.v * (400 + chunk / 2) * dt)
-
-
-def test_ctrl_c_checkpoints_and_resumes(tmp_path):
-    """SIGINT (Ctrl-C) mid-run: exit code 130, status 'interrupted', and the resumed run's report
-    equals a straight run's."""
-    scene = small(**{"run.steps": 3000, "run.report_interval": 20, "run.checkpoint_interval": 1000})
-    path = tmp_path / "scene.toml"
-    path.write_text(dump_scene(scene))
-    cli = [sys.executable, "-m", "omm_coreshell.cli", "run", str(path), "--quiet"]
-    subprocess.run(cli + ["--out", str(tmp_path / "straight")], check=True, capture_output=True)
-    proc = subprocess.Popen(cli + ["--out", str(tmp_path / "int")], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
-    report = tmp_path / "int" / "report.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline and (not report.exists() or len(report.read_text().splitlines()) < 30):
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "--resume" in err
-    status = json.loads((tmp_path / "int" / "status.json").read_text())
-    assert status["status"] == "interrupted" and 0 < status["step"] < 3000
-    subprocess.run(cli[:4] + ["--out", str(tmp_path / "int"), "--resume", "--quiet"], check=True,
-                   capture_output=True)
-    ra = pd.read_csv(tmp_path / "straight" / "report.csv")
-    rb = pd.read_csv(report)
-    assert list(ra.step) == list(rb.step)
-    assert np.abs(ra.values - rb.values).max() < 1e-9
 
 
 def test_wall_chunks_change_the_force_little(tmp_path):
