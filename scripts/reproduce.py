@@ -175,21 +175,21 @@ TABLE = {
         "full": {"scene": {"core.R_in": 18.0, "walls.target": 0.7},
                  "points": [("base", {}), ("ks = 4e5", {"shell.ks": 4e5, "dynamics.dt": 3.5e-4}),
                             ("gap = 4", {GAP: 4.0}), ("T* = 0.05", {"dynamics.temperature": 0.05})],
-                 "release": {"at": 0.7, "time": 500.0}},
+                 "release": {"at": (0.7, 0.55), "time": 500.0}},
         "scaled": {"scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN}, "points": [("base", {})],
-                   "release": {"at": 0.8, "time": 20.0}},
+                   "release": {"at": (0.8, 0.72), "time": 20.0}},
         "tiny": {"scene": {**_TINY, "core.R_in": 3.0}, "points": [("base", {})],
-                 "release": {"at": 0.92, "time": 2.0}},
+                 "release": {"at": (0.92,), "time": 2.0}},
     },
     "release_plastic": {
         "full": {"scene": {"core.R_in": 18.0, "walls.target": 0.7, "shell.plasticity": "softening"},
                  "points": [("base", {}), ("ks = 4e5", {"shell.ks": 4e5, "dynamics.dt": 3.5e-4}),
                             ("gap = 4", {GAP: 4.0}), ("T* = 0.05", {"dynamics.temperature": 0.05})],
-                 "release": {"at": 0.7, "time": 500.0}},
+                 "release": {"at": (0.7, 0.55), "time": 500.0}},
         "scaled": {"scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN, "shell.plasticity": "softening"},
-                   "points": [("base", {})], "release": {"at": 0.8, "time": 20.0}},
+                   "points": [("base", {})], "release": {"at": (0.8, 0.72), "time": 20.0}},
         "tiny": {"scene": {**_TINY, "core.R_in": 3.0, "shell.plasticity": "softening"}, "points": [("base", {})],
-                 "release": {"at": 0.92, "time": 2.0}},
+                 "release": {"at": (0.92,), "time": 2.0}},
     },
 }
 
@@ -613,25 +613,27 @@ def _release(name: str, ctx: Context) -> dict:
     s = SAMPLING[ctx.size]
     rows, panels = [], []
     for spec, d in runs:
-        out = ctx.folder(name) / f"release_{d.name}"
-        if read_status(out)["status"] != "finished":
-            dt = load_scene(d / "scene.toml").dynamics.dt
-            release_run(d, entry["at"], entry["time"], out, overwrite=True, progress=False,
-                        report_interval=max(1, round(s["release_report_dt"] / dt)),
-                        trajectory_interval=max(1, round(s["release_frame_dt"] / dt)))
-        res = analyze_release(out)
-        relax = pd.read_csv(out / "relax.csv")
-        relax.insert(0, "point", d.name)
-        relax.insert(0, "label", spec.label)
-        rows.append(relax)
-        panels.append((spec.label, pd.read_csv(out / "report.csv"), res))
-    fig, axes = plt.subplots(len(panels), 2, figsize=(9, 3.4 * len(panels)), constrained_layout=True, squeeze=False)
+        for at in entry["at"]:
+            out = ctx.folder(name) / f"release_{d.name}_at{at:g}"
+            if read_status(out)["status"] != "finished":
+                dt = load_scene(d / "scene.toml").dynamics.dt
+                release_run(d, at, entry["time"], out, overwrite=True, progress=False,
+                            report_interval=max(1, round(s["release_report_dt"] / dt)),
+                            trajectory_interval=max(1, round(s["release_frame_dt"] / dt)))
+            res = analyze_release(out)
+            relax = pd.read_csv(out / "relax.csv")
+            relax.insert(0, "at", at)
+            relax.insert(0, "point", d.name)
+            relax.insert(0, "label", spec.label)
+            rows.append(relax)
+            panels.append((f"{spec.label}, L/L0 = {at:g}", pd.read_csv(out / "report.csv"), res))
+    fig, axes = plt.subplots(len(panels), 2, figsize=(9, 3.2 * len(panels)), constrained_layout=True, squeeze=False)
     for (label, df, res), (a1, a2) in zip(panels, axes):
         t = df["t_release"].to_numpy()
         plot_recoil(t, df["v_recoil"].to_numpy(), ax=a1)
         plot_relaxation(t, energy_ratio(df["E_total"].to_numpy()), res["fit"], res["steps"], res["untyings"], ax=a2)
         a1.set_title(f"{label}: recoil", fontsize=9)
-        a2.set_title(f"{label}: released at L/L0 = {entry['at']:g}", fontsize=9)
+        a2.set_title(f"{label}: relaxation", fontsize=9)
     fig.suptitle(f"{name} ({ctx.size})", fontsize=10)
     return _save(name, ctx, fig, {"": pd.concat(rows, ignore_index=True)})
 

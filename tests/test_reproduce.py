@@ -236,15 +236,15 @@ def test_force_curves(name, out, client):
 @pytest.mark.parametrize("name", ["release_elastic", "release_plastic"])
 def test_releases(name, out, client):
     res, folders = _run(name, out, client)
-    at = rp.TABLE[name]["tiny"]["release"]["at"]
+    (at,) = rp.TABLE[name]["tiny"]["release"]["at"]
     table = pd.read_csv(out / name / f"{name}.csv")
     for label, folder in folders.items():
-        rel = out / name / f"release_{folder.name}"
+        rel = out / name / f"release_{folder.name}_at{at:g}"
         report = pd.read_csv(rel / "report.csv")
         sc = load_scene(folder / "scene.toml")
         frame_dx = sc.run.trajectory_interval * abs(sc.walls.v) * sc.dynamics.dt / sc.shell.length
         assert abs(report["L_over_L0"].iloc[0] - at) <= frame_dx / 2 + 1e-9  # the nearest saved state
-        row = table[table["label"] == label].iloc[0]
+        row = table[(table["label"] == label) & (table["at"] == at)].iloc[0]
         # the free end springs back: away from the fixed wall, its speed peaking after the release
         assert row["v_peak"] > 0 and report["z_free"].iloc[-1] > report["z_free"].iloc[0]
         # the stored energy relaxes: the fitted floor is below the start
