@@ -22,6 +22,7 @@ Energies (reduced units, theta in radians):
 """
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -114,6 +115,19 @@ def _topology(lattice: ShellLattice) -> app.Topology:
 
 def build_system(scene: Scene) -> BuiltSystem:
     """Build the System of ``scene``: see the module docstring for the energies."""
+    # A large shell makes millions of short-lived Python objects (Topology atoms and bonds, argument
+    # lists); the cyclic collector's passes over them cost 20-30% of the build at 3e5 beads and free
+    # nothing (scripts/bench_scaling.py).
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _build_system(scene)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _build_system(scene: Scene) -> BuiltSystem:
     s = scene.shell
     lattice = lattice_of(scene)
     pos = lattice.positions()
