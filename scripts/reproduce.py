@@ -537,7 +537,7 @@ def response_thick(ctx: Context) -> dict:
 def _force(name: str, ctx: Context, groups: bool) -> dict:
     from omm_coreshell.scene import load_scene
     runs = run_points(name, ctx)
-    rows, curves = [], []
+    rows, curves, onsets = [], [], []
     for spec, d in runs:
         report, modes, tr = analyse_point(d, pictures=False)
         sc = load_scene(d / "scene.toml")
@@ -549,6 +549,9 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
         on = mode_onsets(modes)
         row["modes"] = " > ".join(f"{m} ({x:.3f})" for m, x in zip(on["mode"], on["L_first"]))
         rows.append(row)
+        on.insert(0, "point", d.name)
+        on.insert(0, "label", spec.label)
+        onsets.append(on)
         curves.append((spec.label, variable, sh.length - report["L"].to_numpy(float),
                        report["F_wall"].to_numpy(float), tr))
     table = pd.DataFrame(rows)
@@ -576,7 +579,7 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
         ax.legend(frameon=False, fontsize=8)
         ax.tick_params(direction="in", top=True, right=True)
     fig.suptitle(f"{name} ({ctx.size})", fontsize=10)
-    return _save(name, ctx, fig, {"": table})
+    return _save(name, ctx, fig, {"": table, "modes": pd.concat(onsets, ignore_index=True)})
 
 
 def _L0_of(label: str, table: pd.DataFrame) -> float:
