@@ -86,9 +86,11 @@ def test_stopped_process_resumes(tmp_path, sig):
     proc = subprocess.Popen(cli + ["--out", str(tmp_path / "stopped")], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     report = tmp_path / "stopped" / "report.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline and (not report.exists() or len(report.read_text().splitlines()) < 40):
+    deadline = time.time() + 300
+    while proc.poll() is None and time.time() < deadline and (
+            not report.exists() or len(report.read_text().splitlines()) < 40):
         time.sleep(0.02)
+    assert proc.poll() is None and report.exists(), f"the run ended or stalled early: {proc.communicate()[1]}"
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     rows_at_stop = len(report.read_text().splitlines()) - 1
