@@ -214,9 +214,10 @@ def main(args) -> int:
     import sys
     from .scene import SceneError
     run_dir = Path(args.run_dir)
-    missing = [f for f in ("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd") if not (run_dir / f).exists()]
-    if missing:
-        print(f"omm-coreshell analyze: {run_dir} is not a run folder (missing {', '.join(missing)})", file=sys.stderr)
+    from .run import not_a_run_folder
+    problem = not_a_run_folder(run_dir)
+    if problem:
+        print(f"omm-coreshell analyze: {problem}", file=sys.stderr)
         return 2
     if args.every < 1:
         print("omm-coreshell analyze: --every must be >= 1", file=sys.stderr)

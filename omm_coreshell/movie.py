@@ -119,9 +119,10 @@ def main(args) -> int:
     """``omm-coreshell movie DIR``."""
     import sys
     run_dir = Path(args.run_dir)
-    missing = [f for f in ("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd") if not (run_dir / f).exists()]
-    if missing:
-        print(f"omm-coreshell movie: {run_dir} is not a run folder (missing {', '.join(missing)})", file=sys.stderr)
+    from .run import not_a_run_folder
+    problem = not_a_run_folder(run_dir)
+    if problem:
+        print(f"omm-coreshell movie: {problem}", file=sys.stderr)
         return 2
     try:
         out = make_movie(run_dir, args.out, every=max(args.every, 1), fps=args.fps, fmt=args.format, dpi=args.dpi,

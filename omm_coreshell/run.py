@@ -106,6 +106,12 @@ def _write_status(out: Path, status: str, step: int, message: str = "") -> None:
     os.replace(tmp, out / "status.json")
 
 
+def not_a_run_folder(out: str | Path, needs=("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd")) -> str:
+    """Why ``out`` cannot be read as a run folder ("" if it can): the files it lacks."""
+    missing = [f for f in needs if not (Path(out) / f).exists()]
+    return f"{out} is not a run folder (missing {', '.join(missing)})" if missing else ""
+
+
 def read_status(out: str | Path) -> dict:
     """The run folder's status.json, or {"status": "absent"}."""
     path = Path(out) / "status.json"
