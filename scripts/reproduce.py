@@ -239,13 +239,14 @@ class PointSpec:
     tables: dict
 
 
-def points(name: str, size: str, platform: str | None = None) -> list[PointSpec]:
+def points(name: str, size: str, platform: str | None = None, extra: dict | None = None) -> list[PointSpec]:
     """The scenes of experiment ``name`` at ``size``: TABLE's scene and point changes over STUDY,
-    with the size's report, frame and checkpoint intervals, and ``run.platform`` if given."""
+    then ``extra`` (dotted changes for every point: a less-scaled check, ``--set``), with the
+    size's report, frame and checkpoint intervals, and ``run.platform`` if given."""
     entry = TABLE[name][size]
     out = []
-    for label, extra in entry["points"]:
-        changes = {**entry["scene"], **extra}
+    for label, more in entry["points"]:
+        changes = {**entry["scene"], **more, **(extra or {})}
         if platform:
             changes["run.platform"] = platform
         tables = scene_tables(changes)
@@ -275,6 +276,7 @@ class Context:
     client: object = None
     scheduler: str | None = None
     platform: str | None = None
+    extra: dict | None = None
     pictures: bool = True
     log: object = print
 
@@ -291,7 +293,7 @@ class Context:
 def run_points(name: str, ctx: Context) -> list[tuple[PointSpec, Path]]:
     """Run (or skip, or resume) the points of an experiment in the shared sweep folder; link them
     under OUT/<name>/points/.  Returns (spec, point folder) per point; raises if any failed."""
-    specs = points(name, ctx.size, ctx.platform)
+    specs = points(name, ctx.size, ctx.platform, ctx.extra)
     base = copy.deepcopy(STUDY)
     data = {"base": base, "points": [_flat_point(p.changes) for p in specs]}
     sweep = sweep_from_dict(data)
@@ -661,12 +663,12 @@ assert set(ORDER) == set(EXPERIMENTS) == set(TABLE)
 
 def run_experiment(name: str, size: str = "scaled", out: str | Path | None = None, *, client=None,
                    scheduler: str | None = None, platform: str | None = None, publish: str | Path | None = None,
-                   pictures: bool = True, log=print) -> dict:
+                   pictures: bool = True, extra: dict | None = None, log=print) -> dict:
     """Run, analyse and draw one experiment; returns {"name", "size", "files", ...}."""
     if name not in EXPERIMENTS:
         raise KeyError(f"unknown experiment {name!r}; known: {', '.join(ORDER)}")
     ctx = Context(size, Path(out or f"runs/reproduce/{size}"), client=client, scheduler=scheduler,
-                  platform=platform, pictures=pictures, log=log)
+                  platform=platform, extra=extra, pictures=pictures, log=log)
     t0 = _time.time()
     result = EXPERIMENTS[name](ctx)
     result["wall_s"] = _time.time() - t0
@@ -701,13 +703,37 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--publish", help="copy each figure and table here (e.g. docs/results)")
     p.add_argument("--scheduler", help="a Dask scheduler address or file (default: a local cluster, one run at a time)")
     p.add_argument("--platform", help="override run.platform of every scene (e.g. CUDA)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a dotted scene change for every point, after the size's (repeatable): a less-scaled "
+                        "check, e.g. --set shell.L0=40 --set walls.target=0.85 (use another --out)")
     p.add_argument("--no-pictures", action="store_true", help="no shell pictures in the response experiments")
     p.add_argument("--dry-run", action="store_true", help="print the scenes and their cost; run nothing")
     return p
 
 
+def parse_set(items) -> dict:
+    """['shell.L0=40', 'shell.plasticity=softening'] -> {'shell.L0': 40.0, 'shell.plasticity': 'softening'}
+    (numbers as float, whole numbers under run.* as int, true/false as bool)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        if value.lower() in ("true", "false"):
+            out[key] = value.lower() == "true"
+            continue
+        try:
+            num = float(value)
+        except ValueError:
+            out[key] = value
+            continue
+        out[key] = int(num) if key.startswith("run.") and num.is_integer() else num
+    return out
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    extra = parse_set(args.set)
     names = ORDER if args.experiment in ("all", "list") else [args.experiment]
     if any(n not in EXPERIMENTS for n in names):
         print(f"unknown experiment {args.experiment!r}; known: {', '.join(ORDER)}, all, list", file=sys.stderr)
@@ -716,10 +742,10 @@ def main(argv=None) -> int:
         for n in names:
             sizes = SIZES if args.experiment == "list" else (args.size,)
             for size in sizes:
-                c = cost(points(n, size, args.platform))
+                c = cost(points(n, size, args.platform, extra))
                 print(f"{n:16s} {size:7s} {len(c['points'])} point(s), {c['bead_steps']:.3g} bead-steps")
                 if args.dry_run:
-                    for r, spec in zip(c["points"], points(n, size, args.platform)):
+                    for r, spec in zip(c["points"], points(n, size, args.platform, extra)):
                         print(f"    {r['label']:14s} {r['n_beads']:6d} beads {r['n_steps']:>11,d} steps  "
                               f"{json.dumps(spec.changes)}")
         return 0
@@ -730,7 +756,8 @@ def main(argv=None) -> int:
             print(f"[{_time.strftime('%H:%M:%S')}] {n} ({args.size}) ...", flush=True)
             try:
                 r = run_experiment(n, args.size, args.out, client=client, scheduler=args.scheduler,
-                                   platform=args.platform, publish=args.publish, pictures=not args.no_pictures)
+                                   platform=args.platform, publish=args.publish, pictures=not args.no_pictures,
+                                   extra=extra)
             except Exception as exc:  # noqa: BLE001 - with 'all', one failure must not stop the others
                 if len(names) == 1:
                     raise

@@ -251,3 +251,14 @@ def test_releases(name, out, client):
         e = report["E_total"].to_numpy()
         assert row["e_min"] < 1 and e[-1] < e[0]
         assert row["tau"] > 0 and report["t_release"].iloc[-1] == pytest.approx(rp.TABLE[name]["tiny"]["release"]["time"])
+
+
+def test_set_applies_to_every_point():
+    """--set KEY=VALUE: parsed with types, applied after the size's changes to every point."""
+    extra = rp.parse_set(["shell.L0=40", "shell.plasticity=softening", "run.report_interval=100",
+                          "shell.excluded_volume=false"])
+    assert extra == {"shell.L0": 40.0, "shell.plasticity": "softening", "run.report_interval": 100,
+                     "shell.excluded_volume": False}
+    for p in rp.points("modemap_thick", "scaled", extra={"shell.L0": 40.0}):
+        s = scene_from_dict(p.tables)
+        assert s.shell.L0 == 40.0 and s.shell.t == 2.3 and s.shell.R0 == 20.0
