@@ -16,6 +16,8 @@ def _parser() -> argparse.ArgumentParser:
         prog="omm-coreshell",
         description="Simulate a thin cylindrical shell compressed over a rigid core, in OpenMM. "
                     "All quantities are in reduced Lennard-Jones units (sigma, epsilon, m, tau).")
+    from . import __version__
+    p.add_argument("--version", action="version", version=f"omm-coreshell {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a scene into a run folder",
