@@ -560,7 +560,7 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
     if groups:
         variables = [v for v in dict.fromkeys(table["variable"]) if v != "base"]
         fig, axes = plt.subplots(1, max(1, len(variables)), figsize=(3.6 * max(1, len(variables)), 3.6),
-                                 sharey=True, constrained_layout=True, squeeze=False)
+                                 constrained_layout=True, squeeze=False)
         for ax, var in zip(axes[0], variables):
             for label, v, x, F, tr in curves:
                 if v in (var, "base"):
@@ -593,7 +593,9 @@ def _mark_jumps(ax, transitions: pd.DataFrame, L0: float, color) -> None:
     if not len(transitions):
         return
     j = transitions[transitions["kind"] == "jump_F"]
-    ax.plot((1 - j["L_over_L0"]) * L0, j["before"], "o", mfc="none", mec=color, ms=4, mew=0.8)
+    before = pd.to_numeric(j["before"], errors="coerce")  # the column also holds mode names
+    ax.plot((1 - j["L_over_L0"].to_numpy(float)) * L0, before.to_numpy(float), "o", mfc="none", mec=color,
+            ms=4, mew=0.8)
 
 
 @experiment
