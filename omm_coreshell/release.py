@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 import openmm
-from openmm import app
+from openmm import app, unit
 
 from .build import BuiltSystem, build_system
 from .dynamics import get_platform, kelvin, make_integrator
@@ -343,7 +343,7 @@ class ReleaseRun(Run):
         (out / "scene.toml").write_text(dump_scene(scene))
         (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
         with open(out / "topology.pdb", "w") as fh:
-            app.PDBFile.writeFile(built.topology, st.positions, fh, keepIds=True)
+            app.PDBFile.writeFile(built.topology, st.positions * unit.nanometer, fh, keepIds=True)
         _write_release_toml(out, {
             "source": st.source, "kind": st.kind, "frame": st.frame, "step": st.step, "time": st.time,
             "L_over_L0": st.L_over_L0, "requested": st.requested, "duration": self.duration,

@@ -23,7 +23,7 @@ import time as _time
 from pathlib import Path
 
 import openmm
-from openmm import app
+from openmm import app, unit
 
 from .build import BuiltSystem, build_system
 from .dynamics import WallDriver, get_platform, kelvin, make_integrator
@@ -184,7 +184,7 @@ class Run:
         (out / "scene.toml").write_text(dump_scene(scene))
         (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
         with open(out / "topology.pdb", "w") as fh:
-            app.PDBFile.writeFile(built.topology, built.positions, fh, keepIds=True)
+            app.PDBFile.writeFile(built.topology, built.positions * unit.nanometer, fh, keepIds=True)
         sim.context.setPositions(built.positions)
         if scene.dynamics.temperature > 0:
             sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)

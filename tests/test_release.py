@@ -159,6 +159,8 @@ def test_release_from_the_nearest_frame(compressed, tmp_path):
     assert first.step == 2 * interval and first.time == pytest.approx(2 * interval * scene.dynamics.dt)
     # velocities drawn at T* = 0.001 (130 beads: a sampling spread of ~10%)
     assert first.temperature == pytest.approx(scene.dynamics.temperature, rel=0.4)
+    # the release folder's topology.pdb is the shell at the release, in sigma (PDB keeps 1e-4 nm)
+    assert np.abs(md.load(str(out / "topology.pdb")).xyz[0] - start.positions).max() < 1e-3
 
 
 @pytest.mark.parametrize("at", [0.7, 1.05])

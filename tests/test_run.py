@@ -41,6 +41,9 @@ def test_report_columns_and_trajectory_round_trip(tmp_path):
     assert np.allclose(parts, rep.E_potential) and np.allclose(rep.E_potential + rep.E_kinetic, rep.E_total)
     traj = md.load(out / "trajectory.dcd", top=out / "topology.pdb")
     assert traj.n_atoms == scene.shell.n_beads and traj.n_frames == 5
+    # topology.pdb holds the built shell in sigma (= nm, mdtraj's unit), as the DCD does
+    pdb = md.load(out / "topology.pdb")
+    assert np.abs(pdb.xyz[0] - build_system(scene).positions).max() < 1e-3
     assert traj.topology.n_bonds == len(build_system(scene).lattice.bonds)
     assert json.loads((out / "status.json").read_text())["status"] == "finished"
     # the shell's length in the report is the end rings' distance in the last frame
