@@ -111,26 +111,16 @@ def _run(args) -> int:
     return guarded("omm-coreshell run", args.out, f"omm-coreshell run --out {args.out} --resume", action)
 
 
-def _release_main(args) -> int:
-    from .release import main as release_main
-    return release_main(args)
-
-
-def _analyze_main(args) -> int:
-    from .analyze import main as analyze_main
-    return analyze_main(args)
-
-
-def _movie_main(args) -> int:
-    from .movie import main as movie_main
-    return movie_main(args)
+#: subcommand -> the module whose ``main(args)`` runs it ("run" is this module's).
+_MODULES = {"sweep": "sweep", "collect": "collect", "modemap": "modemap", "release": "release",
+            "analyze": "analyze", "movie": "movie"}
 
 
 def main(args: argparse.Namespace) -> int:
-    from . import collect as _collect, modemap as _modemap, sweep as _sweep
-    return {"run": _run, "sweep": _sweep.main, "collect": _collect.main,
-            "modemap": _modemap.main, "release": _release_main, "analyze": _analyze_main,
-            "movie": _movie_main}[args.command](args)
+    if args.command == "run":
+        return _run(args)
+    import importlib
+    return importlib.import_module(f".{_MODULES[args.command]}", __package__).main(args)
 
 
 def entry_point() -> None:

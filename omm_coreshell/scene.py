@@ -410,16 +410,21 @@ def _check_derived(scene: Scene, derived: Mapping[str, Any]) -> None:
                              "the [derived] table is written by runs and must not be edited")
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Read a TOML scene file into a validated Scene."""
+def read_toml(path: str | Path) -> dict:
+    """The tables of a TOML scene file, unvalidated; SceneError naming the file if it is absent or not TOML."""
     path = Path(path)
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read a TOML scene file into a validated Scene."""
+    data = read_toml(path)
     try:
         return scene_from_dict(data)
     except SceneError as exc:

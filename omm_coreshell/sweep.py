@@ -58,7 +58,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 # _SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
-from .scene import _SECTIONS, Scene, SceneError, dump_scene, replace, scene_from_dict, scene_to_dict
+from .scene import _SECTIONS, Scene, SceneError, dump_scene, read_toml, replace, scene_from_dict, scene_to_dict
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -215,12 +215,9 @@ def sweep_from_dict(data: Mapping[str, Any], root: str | Path = ".", text: str =
     if "base" in head:
         base_path = Path(root) / head["base"]
         try:
-            with open(base_path, "rb") as fh:
-                base = tomllib.load(fh)
-        except FileNotFoundError:
-            raise SweepError(f"sweep.base: no such scene file {base_path}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise SweepError(f"sweep.base: {base_path} is not valid TOML: {exc}") from None
+            base = read_toml(base_path)
+        except SceneError as exc:
+            raise SweepError(f"sweep.base: {exc}") from None
         base.pop("derived", None)  # a run's scene.toml may serve as a base
     base = _merge(base, data.get("base", {}))
     base.pop("derived", None)
