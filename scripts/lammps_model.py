@@ -113,8 +113,10 @@ def write_model(built, folder: str | Path, positions: np.ndarray | None = None,
     n = len(x)
     r_types, bond_type = _types(built.rest_lengths)
     t_types, angle_type = _types(built.rest_angles)
-    span = np.ptp(x, axis=0).max() + 4 * sh.R0 + 10.0
-    lo, hi = x.min(axis=0) - span / 2, x.max(axis=0) + span / 2
+    # Room for the shell to bulge and move: 3 R0 + 5 beyond its extent along each axis (a box padded by
+    # the longest extent in every direction makes too many neighbour bins for LAMMPS on a long shell).
+    pad = 3 * sh.R0 + 5.0
+    lo, hi = x.min(axis=0) - pad, x.max(axis=0) + pad
     if wall_z is None and built.wall_z0 is not None:
         wall_z = built.wall_z0
     if wall_z is not None:
