@@ -51,6 +51,11 @@ from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -58,7 +63,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from omm_coreshell.scene import scene_from_dict  # noqa: E402
+from omm_coreshell.scene import SceneError, scene_from_dict  # noqa: E402
 from omm_coreshell.sweep import GAP, point_status, run_sweep, sweep_from_dict  # noqa: E402
 
 SIZES = ("tiny", "scaled", "full")
@@ -714,22 +719,19 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def parse_set(items) -> dict:
-    """['shell.L0=40', 'shell.plasticity=softening'] -> {'shell.L0': 40.0, 'shell.plasticity': 'softening'}
-    (numbers as float, whole numbers under run.* as int, true/false as bool)."""
+    """['shell.L0=40', 'shell.plasticity=softening', 'dynamics.seed=2'] ->
+    {'shell.L0': 40, 'shell.plasticity': 'softening', 'dynamics.seed': 2}: each value read as a TOML
+    value (as a scene file would give it: 40 and 2 integers, 0.5 a float, true a bool), a bare word
+    as a string; the scene checks the types."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
-        if value.lower() in ("true", "false"):
-            out[key] = value.lower() == "true"
-            continue
         try:
-            num = float(value)
-        except ValueError:
+            out[key] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
             out[key] = value
-            continue
-        out[key] = int(num) if key.startswith("run.") and num.is_integer() else num
     return out
 
 
@@ -739,6 +741,13 @@ def main(argv=None) -> int:
     names = ORDER if args.experiment in ("all", "list") else [args.experiment]
     if any(n not in EXPERIMENTS for n in names):
         print(f"unknown experiment {args.experiment!r}; known: {', '.join(ORDER)}, all, list", file=sys.stderr)
+        return 2
+    try:  # every scene of every size asked for, checked before anything runs
+        for n in names:
+            for size in (SIZES if args.experiment == "list" else (args.size,)):
+                points(n, size, args.platform, extra)
+    except SceneError as exc:
+        print(f"{n} ({size}): {exc}" + (" (after --set)" if extra else ""), file=sys.stderr)
         return 2
     if args.experiment == "list" or args.dry_run:
         for n in names:

@@ -256,9 +256,19 @@ def test_releases(name, out, client):
 def test_set_applies_to_every_point():
     """--set KEY=VALUE: parsed with types, applied after the size's changes to every point."""
     extra = rp.parse_set(["shell.L0=40", "shell.plasticity=softening", "run.report_interval=100",
-                          "shell.excluded_volume=false"])
+                          "shell.excluded_volume=false", "dynamics.seed=2", "walls.v=-0.1"])
     assert extra == {"shell.L0": 40.0, "shell.plasticity": "softening", "run.report_interval": 100,
-                     "shell.excluded_volume": False}
+                     "shell.excluded_volume": False, "dynamics.seed": 2, "walls.v": -0.1}
+    # an integer key stays an integer (it was once read as 2.0 and refused by the scene)
+    assert type(extra["dynamics.seed"]) is int
+    (seeded,) = rp.points("response_thin", "scaled", extra={"dynamics.seed": extra["dynamics.seed"]})
+    assert scene_from_dict(seeded.tables).dynamics.seed == 2
+
+
+def test_bad_set_is_refused_before_running(capsys):
+    """A --set the scene refuses ends the command with 2 and names the key, before anything runs."""
+    assert rp.main(["response_thin", "--size", "scaled", "--set", "dynamics.seed=2.5", "--out", "/nonexistent"]) == 2
+    assert "dynamics.seed: expected an integer, got 2.5" in capsys.readouterr().err
     for p in rp.points("modemap_thick", "scaled", extra={"shell.L0": 40.0}):
         s = scene_from_dict(p.tables)
         assert s.shell.L0 == 40.0 and s.shell.t == 2.3 and s.shell.R0 == 20.0
