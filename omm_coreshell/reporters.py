@@ -233,11 +233,13 @@ class Checkpointer(_Reporter):
 
     The checkpoint holds positions, velocities, time, step count, every context
     parameter (the wall position included) and the thermostat's random state,
-    so a resumed run continues exactly on the same platform."""
+    so a resumed run continues exactly on the same platform.  ``on_save(step)``, if given, is
+    called after each checkpoint is on disk (the runner records it in status.json)."""
 
-    def __init__(self, path: str | Path, interval: int):
+    def __init__(self, path: str | Path, interval: int, on_save=None):
         super().__init__(interval)
         self.path = Path(path)
+        self.on_save = on_save
 
     def describeNextReport(self, simulation):
         return {"steps": self._steps(simulation), "periodic": False, "include": []}
@@ -253,6 +255,8 @@ class Checkpointer(_Reporter):
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, self.path)
+        if self.on_save is not None:
+            self.on_save(context.getStepCount())
 
 
 class ProgressBar(_Reporter):

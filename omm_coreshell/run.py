@@ -9,6 +9,7 @@ A run folder holds
 - ``trajectory.dcd``  one frame per trajectory interval (positions in sigma)
 - ``checkpoint.chk``  the last checkpoint (OpenMM binary, platform specific)
 - ``status.json``     "running", "finished", "interrupted" or "failed", with the step and a message
+                      (while running: the step of the last checkpoint, where a resume starts)
 
 A run killed at any moment and started again with ``resume=True`` reloads the
 checkpoint, drops the rows and frames written after it, and goes on: its
@@ -224,7 +225,7 @@ class Run:
             append_dcd = False
         r = scene.run
         self.report = self._report(append=self.resume)
-        self.checkpointer = Checkpointer(out / "checkpoint.chk", r.checkpoint_interval)
+        self.checkpointer = Checkpointer(out / "checkpoint.chk", r.checkpoint_interval, on_save=self._checkpointed)
         self.bar = ProgressBar(self.total_steps, r.report_interval, sim.currentStep, self.progress, self._postfix)
         # Order matters: the report and frames read the state the last chunk ran with; the wall
         # then moves for the next chunk, and the checkpoint holds the moved wall.
@@ -244,6 +245,10 @@ class Run:
             if self.report_at_start:
                 self._report_now()
             self.checkpointer.save(sim.context)
+
+    def _checkpointed(self, step: int) -> None:
+        """status.json while running: the step a resume would start from."""
+        _write_status(self.out, "running", step, f"last checkpoint at step {step} of {self.total_steps}")
 
     def _report_now(self) -> None:
         self.report.report(self.simulation, self.simulation.context.getState(

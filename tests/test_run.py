@@ -98,10 +98,13 @@ def test_stopped_process_resumes(tmp_path, sig):
     _, err = proc.communicate(timeout=60)
     rows_at_stop = len(report.read_text().splitlines()) - 1
     assert 0 < rows_at_stop < 150, "the stop must land mid-run"
+    status = json.loads((tmp_path / "stopped" / "status.json").read_text())
     if sig == signal.SIGINT:
         assert proc.returncode == 130 and "--resume" in err
-        status = json.loads((tmp_path / "stopped" / "status.json").read_text())
         assert status["status"] == "interrupted" and 0 < status["step"] < 3000
+    else:  # killed: status.json still says running, at the last periodic checkpoint
+        assert status["status"] == "running" and status["step"] % 200 == 0
+        assert 200 <= status["step"] <= 20 * rows_at_stop
     done = subprocess.run(cli[:4] + ["--out", str(tmp_path / "stopped"), "--resume", "--quiet"],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
