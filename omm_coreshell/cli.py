@@ -11,7 +11,8 @@ import sys
 __all__ = ["parse_args", "main", "entry_point"]
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; ``command`` is the subcommand whose own options are added (its module imported)."""
     p = argparse.ArgumentParser(
         prog="omm-coreshell",
         description="Simulate a thin cylindrical shell compressed over a rigid core, in OpenMM. "
@@ -36,39 +37,20 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true", help="replace a run that --out already holds")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    from . import collect as _collect, modemap as _modemap, sweep as _sweep
-    _sweep.add_arguments(sub.add_parser(
-        "sweep", help="run every point of a sweep file on Dask (resumable)",
-        description="Run the points of SWEEP (a base scene and axes) into one run folder each under --out, "
-                    "on a local Dask cluster or an existing one; a second call skips finished points and "
-                    "resumes the others. See docs/sweeps.md."))
-    _collect.add_arguments(sub.add_parser(
-        "collect", help="tabulate a sweep folder into summary.parquet and summary.csv",
-        description="One row per point and analysed frame: the point's parameters, L/L0, modes, "
-                    "n_sagging, energies and the wall force."))
-    _modemap.add_arguments(sub.add_parser(
-        "modemap", help="draw the mode map of a sweep folder (PNG and SVG)",
-        description="Mode bands against two columns of the summary, coexisting modes split."))
-    from . import release as _release
-    _release.add_arguments(sub.add_parser(
-        "release", help="remove the compressing wall at a chosen L/L0 and follow the shell (recoil, relaxation)",
-        description="Release the compression run in SOURCE (a run folder) at --at L/L0 from its nearest saved "
-                    "state, or run SOURCE (a scene file with a [release] table) and release it; follow it "
-                    "for --time tau into --out, then fit the relaxation and draw release.png. See docs/release.md."))
-    from . import analyze as _analyze, movie as _movie
-    _analyze.add_arguments(sub.add_parser(
-        "analyze", help="read a run folder's modes, transitions and response; draw it",
-        description="Classify the modes of every trajectory frame (smooth, groove, spiral, ladder, diamond, "
-                    "wrinkle, sagging), find transitions in E_tot, F and E_b/E_s, and write modes.csv, "
-                    "transitions.csv, response.png and pictures/ into DIR. See docs/analysis.md."))
-    _movie.add_arguments(sub.add_parser(
-        "movie", help="render a run folder's compression as a GIF (or MP4 where ffmpeg exists)",
-        description="One frame per trajectory frame: the shell in 3D, its unrolled map and the force curve."))
+    # The other subcommands' options live in their modules; only the one being run is imported, so
+    # that `--help` and `run` do not pay for pandas, matplotlib and scipy.
+    import importlib
+    for name, (module, help_, description) in _SUBCOMMANDS.items():
+        sp = sub.add_parser(name, help=help_, description=description)
+        if name == command:
+            importlib.import_module(f".{module}", __package__).add_arguments(sp)
     return p
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    return _parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    return _parser(command).parse_args(argv)
 
 
 def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
@@ -111,16 +93,36 @@ def _run(args) -> int:
     return guarded("omm-coreshell run", args.out, f"omm-coreshell run --out {args.out} --resume", action)
 
 
-#: subcommand -> the module whose ``main(args)`` runs it ("run" is this module's).
-_MODULES = {"sweep": "sweep", "collect": "collect", "modemap": "modemap", "release": "release",
-            "analyze": "analyze", "movie": "movie"}
+#: subcommand -> (the module whose ``add_arguments(parser)`` and ``main(args)`` serve it, help,
+#: description); "run" is this module's.
+_SUBCOMMANDS = {
+    "sweep": ("sweep", "run every point of a sweep file on Dask (resumable)",
+              "Run the points of SWEEP (a base scene and axes) into one run folder each under --out, on a "
+              "local Dask cluster or an existing one; a second call skips finished points and resumes the "
+              "others. See docs/sweeps.md."),
+    "collect": ("collect", "tabulate a sweep folder into summary.parquet and summary.csv",
+                "One row per point and analysed frame: the point's parameters, L/L0, modes, n_sagging, "
+                "energies and the wall force."),
+    "modemap": ("modemap", "draw the mode map of a sweep folder (PNG and SVG)",
+                "Mode bands against two columns of the summary, coexisting modes split."),
+    "release": ("release", "remove the compressing wall at a chosen L/L0 and follow the shell (recoil, relaxation)",
+                "Release the compression run in SOURCE (a run folder) at --at L/L0 from its nearest saved "
+                "state, or run SOURCE (a scene file with a [release] table) and release it; follow it for "
+                "--time tau into --out, then fit the relaxation and draw release.png. See docs/release.md."),
+    "analyze": ("analyze", "read a run folder's modes, transitions and response; draw it",
+                "Classify the modes of every trajectory frame (smooth, groove, spiral, ladder, diamond, "
+                "wrinkle, sagging), find transitions in E_tot, F and E_b/E_s, and write modes.csv, "
+                "transitions.csv, response.png and pictures/ into DIR. See docs/analysis.md."),
+    "movie": ("movie", "render a run folder's compression as a GIF (or MP4 where ffmpeg exists)",
+              "One frame per trajectory frame: the shell in 3D, its unrolled map and the force curve."),
+}
 
 
 def main(args: argparse.Namespace) -> int:
     if args.command == "run":
         return _run(args)
     import importlib
-    return importlib.import_module(f".{_MODULES[args.command]}", __package__).main(args)
+    return importlib.import_module(f".{_SUBCOMMANDS[args.command][0]}", __package__).main(args)
 
 
 def entry_point() -> None:

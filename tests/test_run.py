@@ -159,6 +159,24 @@ def test_cli_help_and_errors(tmp_path):
     assert res.returncode == 2 and "must be one of" in res.stderr
 
 
+def test_cli_imports_only_the_subcommand_it_runs():
+    """`--help` lists every subcommand, each subcommand parses its own options, and parsing `run`
+    imports none of the analysis stack (pandas, matplotlib, scipy), which other subcommands need."""
+    code = ("import sys; from omm_coreshell import cli; a = cli.parse_args(['run', 's.toml', '--out', 'o']); "
+            "print(a.command, a.scene, [m for m in ('pandas', 'matplotlib', 'scipy') if m in sys.modules])")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.split() == ["run", "s.toml", "[]"]
+    helptext = subprocess.run([sys.executable, "-m", "omm_coreshell.cli", "--help"], capture_output=True,
+                              text=True, check=True).stdout
+    from omm_coreshell import cli
+    for name in ["run", *cli._SUBCOMMANDS]:
+        assert name in helptext
+    assert cli.parse_args(["analyze", "DIR", "--every", "3"]).every == 3
+    assert cli.parse_args(["sweep", "s.toml", "--out", "o"]).command == "sweep"
+    with pytest.raises(SystemExit):
+        cli.parse_args(["analyze"])           # its required DIR is known only once its module is read
+
+
 def test_unavailable_platform_is_a_clear_error():
     with pytest.raises(RuntimeError, match="not available here; available: Reference"):
         get_platform("HIP")
