@@ -742,23 +742,22 @@ def main(argv=None) -> int:
     if any(n not in EXPERIMENTS for n in names):
         print(f"unknown experiment {args.experiment!r}; known: {', '.join(ORDER)}, all, list", file=sys.stderr)
         return 2
-    try:  # every scene of every size asked for, checked before anything runs
+    specs = {}  # every scene of every size asked for, checked before anything runs
+    try:
         for n in names:
             for size in (SIZES if args.experiment == "list" else (args.size,)):
-                points(n, size, args.platform, extra)
+                specs[n, size] = points(n, size, args.platform, extra)
     except SceneError as exc:
         print(f"{n} ({size}): {exc}" + (" (after --set)" if extra else ""), file=sys.stderr)
         return 2
     if args.experiment == "list" or args.dry_run:
-        for n in names:
-            sizes = SIZES if args.experiment == "list" else (args.size,)
-            for size in sizes:
-                c = cost(points(n, size, args.platform, extra))
-                print(f"{n:16s} {size:7s} {len(c['points'])} point(s), {c['bead_steps']:.3g} bead-steps")
-                if args.dry_run:
-                    for r, spec in zip(c["points"], points(n, size, args.platform, extra)):
-                        print(f"    {r['label']:14s} {r['n_beads']:6d} beads {r['n_steps']:>11,d} steps  "
-                              f"{json.dumps(spec.changes)}")
+        for (n, size), spec_list in specs.items():
+            c = cost(spec_list)
+            print(f"{n:16s} {size:7s} {len(c['points'])} point(s), {c['bead_steps']:.3g} bead-steps")
+            if args.dry_run:
+                for r, spec in zip(c["points"], spec_list):
+                    print(f"    {r['label']:14s} {r['n_beads']:6d} beads {r['n_steps']:>11,d} steps  "
+                          f"{json.dumps(spec.changes)}")
         return 0
     failed = []
     with (nullcontext() if args.scheduler else local_client()) as client:

@@ -263,12 +263,12 @@ def test_set_applies_to_every_point():
     assert type(extra["dynamics.seed"]) is int
     (seeded,) = rp.points("response_thin", "scaled", extra={"dynamics.seed": extra["dynamics.seed"]})
     assert scene_from_dict(seeded.tables).dynamics.seed == 2
+    for p in rp.points("modemap_thick", "scaled", extra={"shell.L0": 40.0}):
+        s = scene_from_dict(p.tables)
+        assert s.shell.L0 == 40.0 and s.shell.t == 2.3 and s.shell.R0 == 20.0
 
 
 def test_bad_set_is_refused_before_running(capsys):
     """A --set the scene refuses ends the command with 2 and names the key, before anything runs."""
     assert rp.main(["response_thin", "--size", "scaled", "--set", "dynamics.seed=2.5", "--out", "/nonexistent"]) == 2
     assert "dynamics.seed: expected an integer, got 2.5" in capsys.readouterr().err
-    for p in rp.points("modemap_thick", "scaled", extra={"shell.L0": 40.0}):
-        s = scene_from_dict(p.tables)
-        assert s.shell.L0 == 40.0 and s.shell.t == 2.3 and s.shell.R0 == 20.0
