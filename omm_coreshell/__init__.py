@@ -1,15 +1,21 @@
 """omm_coreshell: a thin cylindrical shell compressed over a rigid core, in OpenMM.
 
-Modules: ``scene`` (validated parameters from TOML), ``lattice`` (the
-triangular lattice on a cylinder, numpy), ``build`` (the OpenMM System),
-``dynamics`` (platform, integrator, moving wall), ``reporters`` (report.csv,
-checkpoints, progress), ``run`` (the runner and its run folder), ``cli``.
+The package in layers, each importing only those above it in this list:
+
+- ``model``: the scene (``load_scene``), the lattice, the OpenMM System (``build_system``);
+- ``run``: platforms, the integrator, reporters, the run folder, the runner (``run_scene``), releases;
+- ``analysis``: shapes, modes, per-bead energies, response curves, relaxation, pictures;
+- ``sweep``: sweeps on Dask, their tables and mode maps;
+- ``study``: the study's experiments at a size; ``validation``: the model in LAMMPS;
+- ``cli``: the ``omm-coreshell`` command line, a thin layer over the above.
+
+This module is the front door: the names most scripts need.
 """
-from .build import GROUPS, BuiltSystem, build_system
-from .dynamics import WallDriver, get_platform, make_context, make_integrator
-from .lattice import ShellLattice
-from .reporters import COLUMNS, Checkpointer, ProgressBar, ReportCSV, SimulationBlowup
-from .run import Run, RunFolderError, run_scene
-from .scene import Scene, SceneError, dump_scene, load_scene, replace, scene_from_dict
+from .model.forces import GROUPS, BuiltSystem, build_system
+from .model.lattice import ShellLattice
+from .model.scene import Scene, SceneError, dump_scene, load_scene, replace, scene_from_dict
+from .run.platform import WallDriver, get_platform, make_context, make_integrator
+from .run.reporters import COLUMNS, Checkpointer, ProgressBar, ReportCSV, SimulationBlowup
+from .run.runner import Run, RunFolderError, run_scene
 
 __version__ = "0.1.0"

@@ -30,7 +30,7 @@ def child(n: int, steps: int, platform: str, threads: int | None) -> dict:
     sys.path.insert(0, str(HERE))
     from bench_throughput import shell_scene
     from omm_coreshell import build_system
-    from omm_coreshell.dynamics import kelvin, make_integrator
+    from omm_coreshell.run.platform import kelvin, make_integrator
 
     scene = shell_scene(n)
     t = time.perf_counter()

@@ -11,7 +11,7 @@ median and the best steps/s, bead-steps/s, the CPU seconds the process used per 
 sensitive to other users' load than wall-clock), and the ratio to LAMMPS at the same number of
 threads (median to median, and best to best: the best of a few repeats is the least disturbed).
 
-OpenMM variants: ``custom`` is the package's build (omm_coreshell.build); ``compiled`` replaces
+OpenMM variants: ``custom`` is the package's build (omm_coreshell.model.forces); ``compiled`` replaces
 its bonded and external Custom forces with the prototype of scripts/compiled_force.py; ``+driver``
 runs through openmm.app.Simulation with the WallDriver moving the wall every 10 steps, as a Run
 does.
@@ -34,10 +34,9 @@ import numpy as np
 import openmm
 from openmm import app
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import lammps_model  # noqa: E402
-from omm_coreshell import build_system, scene_from_dict  # noqa: E402
-from omm_coreshell.dynamics import WallDriver, available_platforms, kelvin, make_integrator  # noqa: E402
+from omm_coreshell import build_system, scene_from_dict
+from omm_coreshell.run.platform import WallDriver, available_platforms, kelvin, make_integrator
+from omm_coreshell.validation import lammps_model
 
 N_PER_RING = 63  # R0 = 10
 

@@ -17,7 +17,7 @@ Cost: wall-clock and CPU seconds per 0.01 of L/L0.  Error, on bins of width 0.00
 (E_b/E_s - ref) / mean(ref); F is the moving wall's force.  NVE drift: from the reference run's
 last state (deformed, in contact), VerletIntegrator for 1 tau at the knob's dt and platform,
 walls at rest: the slope of E_total(t) per bead, epsilon/tau, and the RMS fluctuation of
-E_total per bead.  Modes: omm_coreshell.modes.detect_modes at every report; the sequence is the
+E_total per bead.  Modes: omm_coreshell.analysis.modes.detect_modes at every report; the sequence is the
 order in which each mode first appears (held for 3 reports), compared with the reference's.
 
 ``--stability`` also scans the largest stable time step against ks and kb, and ``--angles``
@@ -48,7 +48,7 @@ import openmm  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 from omm_coreshell import build_system, make_context, replace, scene_from_dict  # noqa: E402
-from omm_coreshell.dynamics import WallDriver, available_platforms, kelvin  # noqa: E402
+from omm_coreshell.run.platform import WallDriver, available_platforms, kelvin  # noqa: E402
 
 BASE = {
     "shell": {"R0": 4.0, "L0": 12.0, "ks": 2e5, "t": 0.23, "plasticity": "softening", "excluded_volume": True},
@@ -127,9 +127,9 @@ def compress(scene, platform="CPU", precision=None, ev_late=False, reach=1.4) ->
 
 
 def _modes(x, built) -> str:
-    """The modes of one frame, ';'-separated (omm_coreshell.modes), or '?' if the detector fails."""
+    """The modes of one frame, ';'-separated (omm_coreshell.analysis.modes), or '?' if the detector fails."""
     try:
-        from omm_coreshell.modes import detect_modes
+        from omm_coreshell.analysis.modes import detect_modes
         c = built.scene.core
         return detect_modes(x, built.lattice, built.scene.shell.R0, c.R_in if c else None).label()
     except Exception:  # the detector is another module's; a failure must not stop the benchmark

@@ -11,8 +11,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 from omm_coreshell import build_system, replace, scene_from_dict  # noqa: E402
-from omm_coreshell.dynamics import make_integrator  # noqa: E402
-from test_forces import BASE, deformed  # noqa: E402
+from omm_coreshell.run.platform import make_integrator  # noqa: E402
+from shells import BASE, deformed  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("g++") is None, reason="g++ is needed to build the prototype")
 
@@ -33,7 +33,7 @@ def test_compiled_terms_match_custom_forces(compiled_force, platform, plasticity
     built = build_system(replace(scene_from_dict(BASE), **{"shell.plasticity": plasticity}))
     x = deformed(built)
     # triples bent past atan(1/4) = 14.04 degrees take the atan2 branch, the rest the series: both are here
-    from omm_coreshell.lattice import angles_of
+    from omm_coreshell.model.lattice import angles_of
     dev = np.abs(angles_of(x, built.lattice.angles) - built.rest_angles)
     assert (dev > np.deg2rad(14.1)).sum() > 5 and (dev < np.deg2rad(14.0)).sum() > 5
     wall_z = (x[:, 2].min() - 0.3, x[:, 2].max() + 0.3)

@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .lattice import angles_of, distances_of
-from .scene import WCA_RANGE
+from ..model.lattice import angles_of, distances_of
+from ..model.scene import WCA_RANGE
 
 __all__ = ["bead_energies", "region_energies", "wall_position", "bend_energy_of"]
 

@@ -82,7 +82,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .lattice import ShellLattice
+from ..model.lattice import ShellLattice
 from .shape import lattice_coordinates, material_axial, reference_azimuth
 
 __all__ = ["MODES", "ModeCriteria", "FrameModes", "detect_modes", "find_folds", "window_spectrum"]

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .analyze import frame_count, iter_frames
-from .build import lattice_of
+from .pipeline import frame_count, iter_frames
+from ..model.forces import lattice_of
 from .modes import detect_modes
 from .plot import new_figure, plot_shell_3d, plot_unrolled
-from .scene import load_scene
+from ..model.scene import load_scene
 from .shape import lattice_coordinates
 
 __all__ = ["make_movie", "ffmpeg_available"]
@@ -100,35 +100,3 @@ def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 
             bar.update(1)
     bar.close()
     return out
-
-
-def add_arguments(p) -> None:
-    """The ``omm-coreshell movie`` arguments."""
-    p.add_argument("run_dir", metavar="DIR", help="a run folder")
-    p.add_argument("--out", help="file to write (default DIR/compression.gif or .mp4)")
-    p.add_argument("--format", choices=("auto", "gif", "mp4"), default="auto",
-                   help="gif (Pillow, always there), mp4 (needs ffmpeg), auto: mp4 if ffmpeg exists (default)")
-    p.add_argument("--every", type=int, default=1, help="use every n-th trajectory frame (default 1)")
-    p.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
-    p.add_argument("--dpi", type=int, default=80, help="resolution (default 80)")
-    p.add_argument("--no-modes", action="store_true", help="do not classify frames for the titles")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def main(args) -> int:
-    """``omm-coreshell movie DIR``."""
-    import sys
-    run_dir = Path(args.run_dir)
-    from .run import not_a_run_folder
-    problem = not_a_run_folder(run_dir)
-    if problem:
-        print(f"omm-coreshell movie: {problem}", file=sys.stderr)
-        return 2
-    try:
-        out = make_movie(run_dir, args.out, every=max(args.every, 1), fps=args.fps, fmt=args.format, dpi=args.dpi,
-                         progress=not args.quiet, label_modes=not args.no_modes)
-    except RuntimeError as exc:
-        print(f"omm-coreshell movie: {exc}", file=sys.stderr)
-        return 2
-    print(f"wrote {out}")
-    return 0

@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .build import build_system
+from ..model.forces import build_system
 from .energy_map import bead_energies, region_energies, wall_position
 from .modes import MODES, ModeCriteria, detect_modes
 from .response import find_transitions, response_curves
-from .scene import load_scene
+from ..model.scene import load_scene
 
 __all__ = ["analyze_run", "iter_frames", "frame_count", "mode_columns", "MAX_PICTURES"]
 
@@ -197,41 +197,3 @@ def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pic
                              center=(0.0, 0.0) if R_in is not None else "centroid", regions=fm.regions)
             fig.savefig(pic_dir / f"shell_{step:09d}.png", dpi=100)
     return modes_df
-
-
-def add_arguments(p) -> None:
-    """The ``omm-coreshell analyze`` arguments."""
-    p.add_argument("run_dir", metavar="DIR", help="a run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd)")
-    p.add_argument("--every", type=int, default=1, help="analyse every n-th trajectory frame (default 1)")
-    p.add_argument("--at", type=float, nargs="*", default=(), metavar="L_OVER_L0",
-                   help="also picture the frames nearest these L/L0")
-    p.add_argument("--no-pictures", action="store_true", help="do not write pictures/")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def main(args) -> int:
-    """``omm-coreshell analyze DIR``: write modes.csv, transitions.csv, response.png, pictures/."""
-    import sys
-    from .scene import SceneError
-    run_dir = Path(args.run_dir)
-    from .run import not_a_run_folder
-    problem = not_a_run_folder(run_dir)
-    if problem:
-        print(f"omm-coreshell analyze: {problem}", file=sys.stderr)
-        return 2
-    if args.every < 1:
-        print("omm-coreshell analyze: --every must be >= 1", file=sys.stderr)
-        return 2
-    try:
-        df = analyze_run(run_dir, every=args.every, progress=not args.quiet, pictures=not args.no_pictures,
-                         picture_at=args.at)
-    except SceneError as exc:
-        print(f"omm-coreshell analyze: {exc}", file=sys.stderr)
-        return 2
-    tr = pd.read_csv(run_dir / "transitions.csv")
-    print(f"{len(df)} frames analysed; modes seen: "
-          f"{', '.join(sorted({m for s in df['modes'].fillna('') for m in s.split(';') if m})) or 'none'}; "
-          f"{len(tr)} transitions")
-    print(f"wrote {run_dir / 'modes.csv'}, {run_dir / 'transitions.csv'}, {run_dir / 'response.png'}"
-          + ("" if args.no_pictures else f", {run_dir / 'pictures'}/"))
-    return 0

@@ -196,9 +196,9 @@ def sagging_counts(release_dir: str | Path, stride: int = 1):
         return None
     import mdtraj as md
 
-    from .build import lattice_of
-    from .release import read_release
-    from .scene import load_scene
+    from ..model.forces import lattice_of
+    from ..run.release import read_release
+    from ..model.scene import load_scene
     release_dir = Path(release_dir)
     scene = load_scene(release_dir / "scene.toml")
     lattice = lattice_of(scene)
@@ -304,7 +304,7 @@ def analyze_release(release_dir: str | Path, *, r2_min: float = 0.9, modes: bool
     ``sagging`` ((steps, counts) or None) and ``notes`` (list of str)."""
     import pandas as pd
 
-    from .release import read_release
+    from ..run.release import read_release
     release_dir = Path(release_dir)
     df = pd.read_csv(release_dir / "report.csv")
     meta = read_release(release_dir)
@@ -325,7 +325,7 @@ def analyze_release(release_dir: str | Path, *, r2_min: float = 0.9, modes: bool
         if sag is None and not notes:
             notes.append("omm_coreshell.modes is not importable: untying read from the energy steps only")
         elif sag is not None:
-            from .scene import load_scene
+            from ..model.scene import load_scene
             dt = load_scene(release_dir / "scene.toml").dynamics.dt
             untyings = (untying_frames(*sag) - int(meta["step"])) * dt
     if len(steps["t"]) and fit.fits:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lattice import ShellLattice
+from ..model.lattice import ShellLattice
 
 __all__ = ["ShellShape", "lattice_coordinates", "grid", "material_axial", "reference_azimuth",
            "ring_means", "lattice_triangles"]

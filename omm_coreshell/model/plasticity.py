@@ -42,7 +42,7 @@ import numpy as np
 import openmm
 
 from .lattice import angles_of
-from .reporters import Checkpointer
+from ..run.reporters import Checkpointer
 
 __all__ = ["PERMANENT_SET_INTERVAL", "REST_ANGLES_FILE", "permanent_set", "PermanentSetUpdater",
            "PlasticCheckpointer", "save_rest_angles", "load_rest_angles", "attach_to_run", "bend_force"]

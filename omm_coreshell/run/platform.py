@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import openmm
 
-from .scene import Scene
+from ..model.scene import Scene
 
 __all__ = ["KB", "kelvin", "get_platform", "make_integrator", "WallDriver", "make_context"]
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import openmm
 
-from .build import BuiltSystem
+from ..model.forces import BuiltSystem
 
 __all__ = ["Sample", "sample", "COLUMNS", "ReportCSV", "Checkpointer", "ProgressBar", "SimulationBlowup",
            "EnergyBudget", "ENERGY_TERMS"]

@@ -26,10 +26,10 @@ from pathlib import Path
 import openmm
 from openmm import app, unit
 
-from .build import BuiltSystem, build_system
-from .dynamics import WallDriver, get_platform, kelvin, make_integrator
+from ..model.forces import BuiltSystem, build_system
+from .platform import WallDriver, get_platform, kelvin, make_integrator
 from .reporters import Checkpointer, ProgressBar, ReportCSV, SimulationBlowup
-from .scene import Scene, dump_scene, load_scene, scene_to_dict
+from ..model.scene import Scene, dump_scene, load_scene, scene_to_dict
 
 __all__ = ["Run", "RunFolderError", "run_scene", "truncate_report", "truncate_dcd", "dcd_layout", "read_status",
            "RUN_FILES"]
@@ -165,7 +165,7 @@ class Run:
         if scene is None:
             raise ValueError("a scene is required unless resuming")
         if platform is not None and platform != scene.run.platform:
-            from .scene import replace
+            from ..model.scene import replace
             scene = replace(scene, **{"run.platform": platform, "run.precision": None, "run.threads": None})
         self.scene = scene
         self.resume = resume
@@ -238,7 +238,7 @@ class Run:
             sim.reporters.append(self.driver)
         # plasticity "permanent_set" (plasticity.py): the rest-angle updater, and a checkpointer
         # that keeps the set rest angles in checkpoint.rest_angles.npz. No-op otherwise.
-        from .plasticity import attach_to_run
+        from ..model.plasticity import attach_to_run
         attach_to_run(self)
         sim.reporters += [self.checkpointer, self.bar]
         if not self.resume:

@@ -1,9 +1,9 @@
 """Reproduce the study's experiments (MODEL.md) at three sizes: tiny, scaled and full.
 
-    python scripts/reproduce.py EXPERIMENT [--size tiny|scaled|full] [--out DIR] [--publish DIR]
-    python scripts/reproduce.py all --size scaled
-    python scripts/reproduce.py list                     # experiments, sizes and their cost
-    python scripts/reproduce.py EXPERIMENT --dry-run     # the scenes of a size, nothing run
+    omm-coreshell reproduce EXPERIMENT [--size tiny|scaled|full] [--out DIR] [--publish DIR]
+    omm-coreshell reproduce all --size scaled
+    omm-coreshell reproduce list                     # experiments, sizes and their cost
+    omm-coreshell reproduce EXPERIMENT --dry-run     # the scenes of a size, nothing run
 
 Experiments (MODEL.md, "Experiments the study runs"):
 
@@ -25,7 +25,7 @@ physical should be read from it).  The scaling choices and their measured cost a
 docs/results.md.
 
 **Runs are shared.**  Every point of every experiment of one size is a point of one sweep
-folder, ``OUT/runs/<hash>`` (omm_coreshell.sweep, named by the hash of the resolved scene), so a
+folder, ``OUT/runs/<hash>`` (omm_coreshell.sweep.execute, named by the hash of the resolved scene), so a
 scene that two experiments need (the elastic reference of ``force_plastic`` is a point of
 ``force_curves``; a release starts from a compression of the force curves) is run once, and a
 second call skips finished points and resumes unfinished ones.  Points run on Dask
@@ -39,22 +39,15 @@ Each experiment writes into ``OUT/<experiment>/`` its figure ``<experiment>.png`
 """
 from __future__ import annotations
 
-import argparse
 import copy
 import json
 import math
 import os
 import shutil
-import sys
 import time as _time
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 import matplotlib
 
@@ -63,8 +56,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from omm_coreshell.scene import SceneError, scene_from_dict  # noqa: E402
-from omm_coreshell.sweep import GAP, point_status, run_sweep, sweep_from_dict  # noqa: E402
+from ..model.scene import scene_from_dict  # noqa: E402
+from ..sweep.execute import GAP, run_sweep, sweep_from_dict  # noqa: E402
 
 SIZES = ("tiny", "scaled", "full")
 
@@ -331,7 +324,7 @@ def _flat_point(changes: dict) -> dict:
 def analyse_point(folder: Path, pictures: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """(report, modes, transitions) of a point folder; analyze_run is called only when modes.csv
     is older than the trajectory or the report (or pictures are wanted and missing)."""
-    from omm_coreshell.analyze import analyze_run
+    from ..analysis.pipeline import analyze_run
     modes_csv, tr_csv = folder / "modes.csv", folder / "transitions.csv"
     inputs = [folder / "trajectory.dcd", folder / "report.csv"]
     fresh = (modes_csv.exists() and tr_csv.exists()
@@ -435,8 +428,8 @@ def experiment(fn):
 
 
 def _mode_map(name: str, ctx: Context, y: str, log_y: bool = False, title: str = "") -> dict:
-    from omm_coreshell.collect import collect
-    from omm_coreshell.modemap import plot_modemap
+    from ..sweep.collect import collect
+    from ..sweep.modemap import plot_modemap
     runs = run_points(name, ctx)
     folder = ctx.folder(name)
     rows = []
@@ -485,9 +478,9 @@ def hardness(ctx: Context) -> dict:
 
 
 def _response(name: str, ctx: Context) -> dict:
-    from omm_coreshell.plot import plot_response
-    from omm_coreshell.response import response_curves
-    from omm_coreshell.scene import load_scene
+    from ..analysis.plot import plot_response
+    from ..analysis.response import response_curves
+    from ..model.scene import load_scene
     (spec, d), = run_points(name, ctx)
     report, modes, tr = analyse_point(d, pictures=ctx.pictures)
     scene = load_scene(d / "scene.toml")
@@ -542,7 +535,7 @@ def response_thick(ctx: Context) -> dict:
 
 
 def _force(name: str, ctx: Context, groups: bool) -> dict:
-    from omm_coreshell.scene import load_scene
+    from ..model.scene import load_scene
     runs = run_points(name, ctx)
     rows, curves, onsets = [], [], []
     for spec, d in runs:
@@ -616,10 +609,10 @@ def force_plastic(ctx: Context) -> dict:
 
 
 def _release(name: str, ctx: Context) -> dict:
-    from omm_coreshell.relax import analyze_release, energy_ratio, plot_recoil, plot_relaxation
-    from omm_coreshell.release import release_run
-    from omm_coreshell.run import read_status
-    from omm_coreshell.scene import load_scene
+    from ..analysis.relaxation import analyze_release, energy_ratio, plot_recoil, plot_relaxation
+    from ..run.release import release_run
+    from ..run.runner import read_status
+    from ..model.scene import load_scene
     entry = TABLE[name][ctx.size]["release"]
     runs = run_points(name, ctx)
     s = SAMPLING[ctx.size]
@@ -699,87 +692,3 @@ def local_client():
     finally:
         client.close()
         cluster.close()
-
-
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("experiment", help=f"one of {', '.join(ORDER)}; 'all' (cheapest first); or 'list'")
-    p.add_argument("--size", choices=SIZES, default="scaled")
-    p.add_argument("--out", help="output root (default runs/reproduce/SIZE)")
-    p.add_argument("--publish", help="copy each figure and table here (e.g. docs/results)")
-    p.add_argument("--scheduler", help="a Dask scheduler address or file (default: a local cluster, one run at a time)")
-    p.add_argument("--platform", help="override run.platform of every scene (e.g. CUDA)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="a dotted scene change for every point, after the size's (repeatable): a less-scaled "
-                        "check, e.g. --set shell.L0=40 --set walls.target=0.85 (use another --out)")
-    p.add_argument("--no-pictures", action="store_true", help="no shell pictures in the response experiments")
-    p.add_argument("--dry-run", action="store_true", help="print the scenes and their cost; run nothing")
-    return p
-
-
-def parse_set(items) -> dict:
-    """['shell.L0=40', 'shell.plasticity=softening', 'dynamics.seed=2'] ->
-    {'shell.L0': 40, 'shell.plasticity': 'softening', 'dynamics.seed': 2}: each value read as a TOML
-    value (as a scene file would give it: 40 and 2 integers, 0.5 a float, true a bool), a bare word
-    as a string; the scene checks the types."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
-        try:
-            out[key] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key] = value
-    return out
-
-
-def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
-    extra = parse_set(args.set)
-    names = ORDER if args.experiment in ("all", "list") else [args.experiment]
-    if any(n not in EXPERIMENTS for n in names):
-        print(f"unknown experiment {args.experiment!r}; known: {', '.join(ORDER)}, all, list", file=sys.stderr)
-        return 2
-    specs = {}  # every scene of every size asked for, checked before anything runs
-    try:
-        for n in names:
-            for size in (SIZES if args.experiment == "list" else (args.size,)):
-                specs[n, size] = points(n, size, args.platform, extra)
-    except SceneError as exc:
-        print(f"{n} ({size}): {exc}" + (" (after --set)" if extra else ""), file=sys.stderr)
-        return 2
-    if args.experiment == "list" or args.dry_run:
-        for (n, size), spec_list in specs.items():
-            c = cost(spec_list)
-            print(f"{n:16s} {size:7s} {len(c['points'])} point(s), {c['bead_steps']:.3g} bead-steps")
-            if args.dry_run:
-                for r, spec in zip(c["points"], spec_list):
-                    print(f"    {r['label']:14s} {r['n_beads']:6d} beads {r['n_steps']:>11,d} steps  "
-                          f"{json.dumps(spec.changes)}")
-        return 0
-    failed = []
-    with (nullcontext() if args.scheduler else local_client()) as client:
-        for n in names:
-            t0 = _time.time()
-            print(f"[{_time.strftime('%H:%M:%S')}] {n} ({args.size}) ...", flush=True)
-            try:
-                r = run_experiment(n, args.size, args.out, client=client, scheduler=args.scheduler,
-                                   platform=args.platform, publish=args.publish, pictures=not args.no_pictures,
-                                   extra=extra)
-            except Exception as exc:  # noqa: BLE001 - with 'all', one failure must not stop the others
-                if len(names) == 1:
-                    raise
-                failed.append(n)
-                print(f"[{_time.strftime('%H:%M:%S')}] {n} FAILED: {type(exc).__name__}: {exc}", flush=True)
-                continue
-            print(f"[{_time.strftime('%H:%M:%S')}] {n}: {_time.time() - t0:.0f} s; wrote "
-                  + ", ".join(str(f) for f in r["files"]), flush=True)
-    if failed:
-        print(f"failed: {', '.join(failed)}", file=sys.stderr)
-    return 1 if failed else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import warnings
 from pathlib import Path
 from typing import Callable
@@ -37,7 +36,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from .sweep import GAP, POINT_FILE, point_error, point_status
+from .execute import GAP, POINT_FILE, point_error, point_status
 
 __all__ = ["collect", "point_table", "point_parameters", "PARAM_COLUMNS", "MODE_COLUMNS", "SUMMARY_FILES"]
 
@@ -57,7 +56,7 @@ def point_parameters(folder: str | Path) -> dict:
     """The parameters of one point folder: the friendly columns of :data:`PARAM_COLUMNS`,
     ``L0_built`` and ``n_beads``, and every swept key of point.json not among them (by its
     dotted name).  Read from scene.toml when the point has one, else from point.json's values."""
-    from .scene import load_scene
+    from ..model.scene import load_scene
     folder = Path(folder)
     info = json.loads((folder / POINT_FILE).read_text())
     params = dict(info.get("params", {}))
@@ -99,7 +98,7 @@ def _analysis_function(analysis, reanalyse: bool = False) -> Callable | None:
     if not analysis:
         return None
     try:
-        from .analyze import analyze_run  # imported only when collecting with modes
+        from ..analysis.pipeline import analyze_run  # imported only when collecting with modes
     except ImportError:
         return None
 
@@ -213,39 +212,3 @@ def _param_order(tables) -> list[str]:
             if "." in c and c not in names:
                 names.append(c)
     return names
-
-
-# ---------------------------------------------------------------------------------------------
-# Command line
-
-def add_arguments(p) -> None:
-    """The options of ``omm-coreshell collect``."""
-    p.add_argument("dir", help="sweep folder (what omm-coreshell sweep --out wrote)")
-    p.add_argument("--no-modes", action="store_true",
-                   help="skip the mode analysis: rows are report.csv's, modes empty")
-    p.add_argument("--reanalyse", action="store_true",
-                   help="analyse every point again, even where its modes.csv is up to date")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="analyse the points on this Dask cluster (address or scheduler file)")
-    p.add_argument("--workers", type=int,
-                   help="analyse the points on a LocalCluster of this many processes (default: here, one by one)")
-
-
-def main(args) -> int:
-    from contextlib import nullcontext
-    from .sweep import dask_client
-    try:
-        parallel = args.scheduler or (args.workers or 1) > 1
-        with (dask_client(args.scheduler, args.workers) if parallel else nullcontext()) as client:
-            df = collect(args.dir, analysis=not args.no_modes, reanalyse=args.reanalyse, client=client)
-    except FileNotFoundError as exc:
-        print(f"omm-coreshell collect: {exc}", file=sys.stderr)
-        return 2
-    except (OSError, TimeoutError) as exc:
-        print(f"omm-coreshell collect: cannot reach the Dask cluster: {exc}", file=sys.stderr)
-        return 2
-    n_points = df["point"].nunique()
-    failed = df.loc[df["status"] == "failed", "point"].nunique()
-    print(f"{len(df)} rows from {n_points} points ({failed} failed): "
-          f"{Path(args.dir) / 'summary.parquet'}, {Path(args.dir) / 'summary.csv'}")
-    return 0

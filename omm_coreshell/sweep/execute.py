@@ -55,10 +55,10 @@ import traceback
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Mapping
 
 # _SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
-from .scene import _SECTIONS, Scene, SceneError, dump_scene, read_toml, replace, scene_from_dict, scene_to_dict
+from ..model.scene import _SECTIONS, Scene, SceneError, dump_scene, read_toml, replace, scene_from_dict, scene_to_dict
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -282,7 +282,7 @@ def cpu_cores() -> int:
 def point_status(folder: str | Path) -> str:
     """"absent", "running", "interrupted", "finished" or "failed" for a point folder:
     the run's status.json, except that an error.txt beside an unfinished run means failed."""
-    from .run import read_status
+    from ..run.runner import read_status
     folder = Path(folder)
     status = read_status(folder)["status"] if folder.is_dir() else "absent"
     if status != "finished" and (folder / ERROR_FILE).exists():
@@ -292,7 +292,7 @@ def point_status(folder: str | Path) -> str:
 
 def point_error(folder: str | Path) -> str:
     """The first line of a failed point's error (error.txt, else status.json's message)."""
-    from .run import read_status
+    from ..run.runner import read_status
     folder = Path(folder)
     if (folder / ERROR_FILE).exists():
         return (folder / ERROR_FILE).read_text().split("\n", 1)[0]
@@ -364,7 +364,7 @@ def run_point(folder: str, tables: dict, threads: int | None = None, host_slots:
     to error.txt and the result.
 
     Returns {"name", "status" ("finished" | "failed" | "skipped"), "error", "threads"}."""
-    from .run import Run
+    from ..run.runner import Run
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     result = {"name": folder.name, "status": "finished", "error": "", "threads": None}
@@ -575,52 +575,3 @@ def _run_pending(client, out, pending, threads, slots, retry_failed, results, n_
         raise
     finally:
         bar.close()
-
-
-# ---------------------------------------------------------------------------------------------
-# Command line
-
-def add_arguments(p) -> None:
-    """The options of ``omm-coreshell sweep``."""
-    p.add_argument("sweep", help="sweep file (TOML): a base scene and the axes to vary")
-    p.add_argument("--out", required=True, help="sweep folder: one run folder per point (created if absent)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on an existing Dask cluster: the scheduler's address (tcp://host:8786) or its "
-                        "scheduler file (default: a LocalCluster on this machine)")
-    p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core, at "
-                                               "most one per point to run)")
-    p.add_argument("--threads-per-run", type=int,
-                   help="OpenMM CPU threads of each run (default: cores // concurrent runs on the host)")
-    p.add_argument("--skip-failed", action="store_true", help="leave points that failed before alone "
-                                                              "(default: retry them)")
-    p.add_argument("--dry-run", action="store_true", help="list the points, their folders and status; run nothing")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def main(args) -> int:
-    """``omm-coreshell sweep``: 0 when every point finished, 1 when some failed, 2 on a bad sweep file."""
-    try:
-        sweep = load_sweep(args.sweep)
-    except SweepError as exc:
-        print(f"omm-coreshell sweep: {exc}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    if args.dry_run:
-        for p in sweep.points:
-            status = "invalid" if p.scene is None else point_status(out / p.name)
-            print(f"{p.name}  {status:11s}  {json.dumps(p.params)}" + (f"  {p.error}" if p.error else ""))
-        return 0
-    try:
-        results = run_sweep(sweep, out, scheduler=args.scheduler, n_workers=args.workers,
-                            threads_per_run=args.threads_per_run, retry_failed=not args.skip_failed,
-                            progress=not args.quiet)
-    except KeyboardInterrupt:
-        print("\nomm-coreshell sweep: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
-    except (OSError, TimeoutError) as exc:  # e.g. no scheduler at --scheduler
-        print(f"omm-coreshell sweep: cannot reach the Dask cluster: {exc}", file=sys.stderr)
-        return 2
-    n_failed = sum(r["status"] == "failed" for r in results)
-    print(f"{len(results) - n_failed} of {len(results)} points finished in {out}; "
-          f"tabulate them with: omm-coreshell collect {out}")
-    return 1 if n_failed else 0

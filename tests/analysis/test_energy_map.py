@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from omm_coreshell import build_system, make_context, scene_from_dict
-from omm_coreshell.energy_map import bead_energies, region_energies, wall_position
+from omm_coreshell.analysis.energy_map import bead_energies, region_energies, wall_position
 
 BASE = {
     "shell": {"R0": 4.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "excluded_volume": True},

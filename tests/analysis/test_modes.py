@@ -8,8 +8,8 @@ coordinate (three times the thermal roughness seen at T* = 0.01).
 import numpy as np
 import pytest
 
-from omm_coreshell.lattice import ShellLattice
-from omm_coreshell.modes import MODES, ModeCriteria, detect_modes, find_folds
+from omm_coreshell.model.lattice import ShellLattice
+from omm_coreshell.analysis.modes import MODES, ModeCriteria, detect_modes, find_folds
 
 R0 = 6.0
 LAT = ShellLattice(n_per_ring=38, n_rings=47, R0=R0)

@@ -15,9 +15,9 @@ import pandas as pd
 import pytest
 
 from omm_coreshell import Run, build_system, scene_from_dict
-from omm_coreshell.analyze import analyze_run, iter_frames, mode_columns
-from omm_coreshell.modes import detect_modes
-from omm_coreshell.shape import lattice_coordinates
+from omm_coreshell.analysis.pipeline import analyze_run, iter_frames, mode_columns
+from omm_coreshell.analysis.modes import detect_modes
+from omm_coreshell.analysis.shape import lattice_coordinates
 
 SCENE = {
     "shell": {"R0": 4.0, "L0": 20.0, "t": 0.23},
@@ -123,7 +123,7 @@ def test_every_other_frame(run):
 
 
 def test_cli_analyze_and_movie(run, tmp_path):
-    from omm_coreshell.cli import main, parse_args
+    from omm_coreshell.cli.main import main, parse_args
     out, scene, modes = run
     assert main(parse_args(["analyze", str(out), "--every", "3", "--no-pictures", "--quiet"])) == 0
     assert len(pd.read_csv(out / "modes.csv")) == len(modes[::3])

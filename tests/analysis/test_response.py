@@ -3,7 +3,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell.response import (find_transitions, noise_sigma, reference_value, response_curves,
+from omm_coreshell.analysis.response import (find_transitions, noise_sigma, reference_value, response_curves,
                                     smooth_derivative, youngs_modulus)
 
 X = np.linspace(1.0, 0.8, 801)   # L/L0 in report order (compression)

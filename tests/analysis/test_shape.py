@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from omm_coreshell.lattice import ShellLattice
-from omm_coreshell.shape import grid, lattice_coordinates, lattice_triangles, material_axial, ring_means
+from omm_coreshell.model.lattice import ShellLattice
+from omm_coreshell.analysis.shape import grid, lattice_coordinates, lattice_triangles, material_axial, ring_means
 
 LAT = ShellLattice(n_per_ring=25, n_rings=12, R0=4.0)
 

@@ -5,25 +5,9 @@ import openmm
 import pytest
 
 import reference as ref
+from shells import BASE, deformed
 from omm_coreshell import build_system, make_context, scene_from_dict
-from omm_coreshell.build import GROUPS
-
-BASE = {
-    "shell": {"R0": 4.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "plasticity": "softening", "excluded_volume": True},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.01, "target": 0.9},
-    "dynamics": {"temperature": 0.0},
-}
-
-
-def deformed(built, seed=0, squeeze=0.6, noise=0.12):
-    """Axially squeezed (non-bonded beads within the WCA range), noisy, bent configuration."""
-    rng = np.random.default_rng(seed)
-    x = built.positions.copy()
-    x[:, 2] *= squeeze
-    x[:, :2] *= (1 + 0.05 * np.sin(x[:, 2]))[:, None]
-    return x + rng.normal(scale=noise, size=x.shape)
-
+from omm_coreshell.model.forces import GROUPS
 
 def context_for(built, platform, x):
     name, precision = platform

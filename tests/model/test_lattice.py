@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from omm_coreshell import build_system, make_context, scene_from_dict
-from omm_coreshell.lattice import RING, ShellLattice, angles_of, distances_of
+from omm_coreshell.model.lattice import RING, ShellLattice, angles_of, distances_of
 
 
 @pytest.fixture(scope="module", params=[(3.0, 8.0), (5.5, 12.0)], ids=["R3", "R5.5"])

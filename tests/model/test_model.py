@@ -6,7 +6,7 @@ import pytest
 
 import reference as ref
 from omm_coreshell import build_system, make_context, scene_from_dict
-from omm_coreshell.build import bending_expression
+from omm_coreshell.model.forces import bending_expression
 
 
 def one_angle_energy(plasticity, theta, theta0=np.pi * 0.8, kb=100.0, yield_deg=10.0):

@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 
 from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
-from omm_coreshell.lattice import angles_of
-from omm_coreshell.plasticity import (REST_ANGLES_FILE, PermanentSetUpdater, bend_force, load_rest_angles,
+from omm_coreshell.model.lattice import angles_of
+from omm_coreshell.model.plasticity import (REST_ANGLES_FILE, PermanentSetUpdater, bend_force, load_rest_angles,
                                       permanent_set, save_rest_angles)
-from omm_coreshell.release import build_release_system
+from omm_coreshell.run.release import build_release_system
 
 YIELD = np.deg2rad(10.0)
 

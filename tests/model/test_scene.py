@@ -6,7 +6,7 @@ import pytest
 
 from omm_coreshell import SceneError, dump_scene, load_scene, replace, scene_from_dict
 
-SYSTEMS = sorted(Path(__file__).resolve().parents[1].joinpath("systems").glob("*.toml"))
+SYSTEMS = sorted(Path(__file__).resolve().parents[2].joinpath("systems").glob("*.toml"))
 GOOD = {"shell": {"R0": 10.0, "L0": 100.0, "t": 0.23}, "core": {"R_in": 9.0}, "walls": {"v": -1e-4, "target": 0.5}}
 
 
@@ -116,6 +116,6 @@ def test_shipped_scenes_load(path):
 
 
 def test_docs_list_every_key_as_the_code_has_it():
-    from omm_coreshell.scene import reference_markdown
-    docs = Path(__file__).resolve().parents[1] / "docs" / "scenes.md"
-    assert docs.read_text() == reference_markdown(), "regenerate: python -m omm_coreshell.scene > docs/scenes.md"
+    from omm_coreshell.model.scene import reference_markdown
+    docs = Path(__file__).resolve().parents[2] / "docs" / "scenes.md"
+    assert docs.read_text() == reference_markdown(), "regenerate: python -m omm_coreshell.model.scene > docs/scenes.md"

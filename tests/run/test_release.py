@@ -9,12 +9,12 @@ import pandas as pd
 import pytest
 
 from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
-from omm_coreshell.cli import main, parse_args
-from omm_coreshell.plasticity import REST_ANGLES_FILE, load_rest_angles
-from omm_coreshell.relax import energy_steps, fit_relaxation, relaxation_model, untying_frames
-from omm_coreshell.release import (ReleaseError, ReleaseRun, build_release_system, find_start,
+from omm_coreshell.cli.main import main, parse_args
+from omm_coreshell.model.plasticity import REST_ANGLES_FILE, load_rest_angles
+from omm_coreshell.analysis.relaxation import energy_steps, fit_relaxation, relaxation_model, untying_frames
+from omm_coreshell.run.release import (ReleaseError, ReleaseRun, build_release_system, find_start,
                                    load_release_scene, read_release, release_run, release_scene)
-from omm_coreshell.scene import SceneError
+from omm_coreshell.model.scene import SceneError
 
 # 130 beads with a core; buckles between L/L0 = 0.9 and 0.85; ~1 s to compress on the CPU platform.
 SMALL = {
@@ -137,7 +137,7 @@ def test_released_shell_recoils_and_no_wall_force_remains(compressed, tmp_path):
     assert abs(fz - fz_fixed) < 1e-6 * abs(f_moving)
     assert read_release(out)["kind"] == "checkpoint"
     # the analysis: the (reversible) softening shell releases nearly all its energy, exponentially
-    from omm_coreshell.relax import analyze_release
+    from omm_coreshell.analysis.relaxation import analyze_release
     result = analyze_release(out, modes=False)
     fit = result["fit"]
     assert fit.fits and fit.e_min < 0.1 and 0 < fit.tau < 2.0
@@ -247,11 +247,11 @@ time = 0.2
 
 def test_demo_release_scene_is_valid():
     from pathlib import Path
-    scene, table = load_release_scene(Path(__file__).parent.parent / "systems" / "release_demo.toml")
+    scene, table = load_release_scene(Path(__file__).resolve().parents[2] / "systems" / "release_demo.toml")
     assert 0 < table["at"] < 1 and table["time"] > 0 and scene.walls.target == table["at"]
     # a plain run reads the same file as a compression, ignoring [release]
     from omm_coreshell import load_scene
-    plain = load_scene(Path(__file__).parent.parent / "systems" / "release_demo.toml")
+    plain = load_scene(Path(__file__).resolve().parents[2] / "systems" / "release_demo.toml")
     assert plain.shell == scene.shell and plain.walls.v == scene.walls.v
 
 

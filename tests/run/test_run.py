@@ -16,7 +16,7 @@ from openmm import app
 
 from omm_coreshell import (ReportCSV, Run, RunFolderError, SimulationBlowup, WallDriver, build_system,
                            dump_scene, get_platform, make_integrator, replace, scene_from_dict)
-from omm_coreshell.reporters import COLUMNS
+from omm_coreshell.run.reporters import COLUMNS
 
 SMALL = {"shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"}, "core": {"R_in": 3.0},
          "walls": {"v": -0.05, "target": 0.97},
@@ -84,7 +84,7 @@ def test_stopped_process_resumes(tmp_path, sig):
     scene = small(**{"run.steps": 3000, "run.report_interval": 20, "run.checkpoint_interval": 200})
     path = tmp_path / "scene.toml"
     path.write_text(dump_scene(scene))
-    cli = [sys.executable, "-m", "omm_coreshell.cli", "run", str(path), "--quiet"]
+    cli = [sys.executable, "-m", "omm_coreshell.cli.main", "run", str(path), "--quiet"]
     subprocess.run(cli + ["--out", str(tmp_path / "straight")], check=True, capture_output=True)
     proc = subprocess.Popen(cli + ["--out", str(tmp_path / "stopped")], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
@@ -144,7 +144,7 @@ def test_blowup_names_time_term_and_cause(tmp_path):
 
 
 def test_cli_help_and_errors(tmp_path):
-    cli = [sys.executable, "-m", "omm_coreshell.cli"]
+    cli = [sys.executable, "-m", "omm_coreshell.cli.main"]
     helptext = subprocess.run(cli + ["run", "--help"], capture_output=True, text=True).stdout
     for option in ("--out", "--steps", "--platform", "--resume", "--overwrite"):
         assert option in helptext
@@ -162,14 +162,15 @@ def test_cli_help_and_errors(tmp_path):
 def test_cli_imports_only_the_subcommand_it_runs():
     """`--help` lists every subcommand, each subcommand parses its own options, and parsing `run`
     imports none of the analysis stack (pandas, matplotlib, scipy), which other subcommands need."""
-    code = ("import sys; from omm_coreshell import cli; a = cli.parse_args(['run', 's.toml', '--out', 'o']); "
-            "print(a.command, a.scene, [m for m in ('pandas', 'matplotlib', 'scipy') if m in sys.modules])")
+    code = ("import sys; from omm_coreshell.cli import main as cli; "
+            "a = cli.parse_args(['run', 's.toml', '--out', 'o']); print(a.command, a.scene, [m for m in ('pandas', 'matplotlib', 'scipy') if m in sys.modules])")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.split() == ["run", "s.toml", "[]"]
-    helptext = subprocess.run([sys.executable, "-m", "omm_coreshell.cli", "--help"], capture_output=True,
+    helptext = subprocess.run([sys.executable, "-m", "omm_coreshell.cli.main", "--help"], capture_output=True,
                               text=True, check=True).stdout
-    from omm_coreshell import cli
-    for name in ["run", *cli._SUBCOMMANDS]:
+    from omm_coreshell.cli import main as cli
+    assert "run" in cli.SUBCOMMANDS
+    for name in cli.SUBCOMMANDS:
         assert name in helptext
     assert cli.parse_args(["analyze", "DIR", "--every", "3"]).every == 3
     assert cli.parse_args(["sweep", "s.toml", "--out", "o"]).command == "sweep"
@@ -228,7 +229,7 @@ def test_energy_budget_tells_heat_from_a_blowup():
     energy that rises by more than the wall's work and the thermostat's allowance is, and so is a
     non-finite term, named."""
     import math
-    from omm_coreshell.reporters import EnergyBudget, Sample
+    from omm_coreshell.run.reporters import EnergyBudget, Sample
     built = build_system(small())
     n = built.lattice.n_beads
 

@@ -1,11 +1,10 @@
-"""scripts/reproduce.py: every experiment end to end at the tiny size, its tables checked against
+"""omm_coreshell.study.experiments (omm-coreshell reproduce): every experiment end to end at the tiny size, its tables checked against
 the run folders they come from, and the scaled and full scenes checked against MODEL.md.
 
 The tiny runs share one sweep folder and one Dask worker (module fixtures), as the script's
 ``all`` does, so a scene two experiments need runs once; the whole module takes about a minute
 on 2 cores.
 """
-import importlib.util
 import json
 import math
 import sys
@@ -16,20 +15,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell.scene import load_scene, scene_from_dict, scene_to_dict
+from omm_coreshell.model.scene import load_scene, scene_from_dict, scene_to_dict
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _load_script():
-    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["reproduce"] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-rp = _load_script()
+from omm_coreshell.cli import reproduce as cli_reproduce
+from omm_coreshell.cli.main import main as _main, parse_args
+from omm_coreshell.study import experiments as rp
 
 
 # ---------------------------------------------------------------------------------------------
@@ -255,7 +245,7 @@ def test_releases(name, out, client):
 
 def test_set_applies_to_every_point():
     """--set KEY=VALUE: parsed with types, applied after the size's changes to every point."""
-    extra = rp.parse_set(["shell.L0=40", "shell.plasticity=softening", "run.report_interval=100",
+    extra = cli_reproduce.parse_set(["shell.L0=40", "shell.plasticity=softening", "run.report_interval=100",
                           "shell.excluded_volume=false", "dynamics.seed=2", "walls.v=-0.1"])
     assert extra == {"shell.L0": 40.0, "shell.plasticity": "softening", "run.report_interval": 100,
                      "shell.excluded_volume": False, "dynamics.seed": 2, "walls.v": -0.1}
@@ -270,5 +260,7 @@ def test_set_applies_to_every_point():
 
 def test_bad_set_is_refused_before_running(capsys):
     """A --set the scene refuses ends the command with 2 and names the key, before anything runs."""
-    assert rp.main(["response_thin", "--size", "scaled", "--set", "dynamics.seed=2.5", "--out", "/nonexistent"]) == 2
+    args = parse_args(["reproduce", "response_thin", "--size", "scaled", "--set", "dynamics.seed=2.5",
+                       "--out", "/nonexistent"])
+    assert _main(args) == 2
     assert "dynamics.seed: expected an integer, got 2.5" in capsys.readouterr().err

@@ -23,12 +23,12 @@ import pandas as pd
 import pytest
 
 from omm_coreshell import load_scene, replace
-from omm_coreshell.collect import collect
-from omm_coreshell.modemap import MODE_COLORS, MODE_ORDER, UNANALYSED, Cell, band_edges, mode_cells, plot_modemap
-from omm_coreshell.sweep import (GAP, SweepError, cpu_cores, load_sweep, point_tables, run_sweep,
+from omm_coreshell.sweep.collect import collect
+from omm_coreshell.sweep.modemap import MODE_COLORS, MODE_ORDER, UNANALYSED, Cell, band_edges, mode_cells, plot_modemap
+from omm_coreshell.sweep.execute import (GAP, SweepError, cpu_cores, load_sweep, point_tables, run_sweep,
                                  scene_hash, sweep_from_dict)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 STEPS, REPORT = 3000, 100
 
@@ -271,7 +271,7 @@ def test_bad_point_fails_alone(baseline, client, tmp_path):
 
 
 def _statuses(out: Path) -> dict:
-    from omm_coreshell.sweep import point_status
+    from omm_coreshell.sweep.execute import point_status
     return {p.name: point_status(p) for p in out.iterdir() if p.is_dir()}
 
 
@@ -327,7 +327,7 @@ def test_killed_sweep_resumes(baseline, client, grid_file, tmp_path):
 
 def test_external_scheduler_gives_the_same_summary(baseline, grid_file, tmp_path):
     from distributed import Client
-    from omm_coreshell import cli
+    from omm_coreshell.cli import main as cli
     _, _, base_summary = baseline
     sched_file = tmp_path / "scheduler.json"
     common = dict(start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
@@ -427,7 +427,7 @@ def test_mode_cells_split_coexisting_modes():
 
 
 def test_mode_order_is_the_analysis_order():
-    modes = pytest.importorskip("omm_coreshell.modes")
+    modes = pytest.importorskip("omm_coreshell.analysis.modes")
     assert MODE_ORDER == tuple(modes.MODES)
 
 
@@ -453,7 +453,7 @@ def test_plot_modemap_draws_cells_and_legend():
 
 
 def test_modemap_command_writes_png_and_svg(baseline, tmp_path):
-    from omm_coreshell import cli
+    from omm_coreshell.cli import main as cli
     out, _, _ = baseline
     work = tmp_path / "map"
     shutil.copytree(out, work)
@@ -465,7 +465,7 @@ def test_modemap_command_writes_png_and_svg(baseline, tmp_path):
 
 
 def test_dry_run_lists_points_and_status(baseline, grid_file, tmp_path, capsys):
-    from omm_coreshell import cli
+    from omm_coreshell.cli import main as cli
     out, results, _ = baseline
     assert cli.main(cli.parse_args(["sweep", str(grid_file), "--out", str(out), "--dry-run"])) == 0
     lines = capsys.readouterr().out.splitlines()

@@ -1,4 +1,4 @@
-"""OpenMM against LAMMPS on the same model (scripts/lammps_model.py): every energy term, the forces
+"""OpenMM against LAMMPS on the same model (omm_coreshell.validation.lammps_model): every energy term, the forces
 and the wall forces at one deformed configuration that reaches every term.  Skips cleanly when
 the ``lammps`` package cannot be started here."""
 import sys
@@ -7,11 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import lammps_model  # noqa: E402
+from omm_coreshell.validation import lammps_model  # noqa: E402
 from omm_coreshell import build_system, make_context, replace, scene_from_dict  # noqa: E402
-from omm_coreshell.build import GROUPS  # noqa: E402
-from test_forces import BASE, deformed  # noqa: E402
+from omm_coreshell.model.forces import GROUPS  # noqa: E402
+from shells import BASE, deformed  # noqa: E402
 
 pytestmark = pytest.mark.skipif(lammps_model.lammps_available() is not None,
                                 reason=f"LAMMPS unavailable: {lammps_model.lammps_available()}")

@@ -1,6 +1,6 @@
 """The shell model of omm_coreshell written for LAMMPS, and a driver for the ``lammps`` Python package.
 
-The same energies as ``omm_coreshell.build`` (reduced LJ units, ``units lj``):
+The same energies as ``omm_coreshell.model.forces`` (reduced LJ units, ``units lj``):
 
 - stretching: ``bond_style harmonic``, one bond type per distinct rest length,
   ``E = K (r - r0)^2`` with ``K = ks/2``.
@@ -24,7 +24,7 @@ The same energies as ``omm_coreshell.build`` (reduced LJ units, ``units lj``):
 ``libmpich.so.12``.  :func:`lammps_env` makes a symlink in a cache folder and
 returns an environment whose ``LD_LIBRARY_PATH`` holds it; since the loader
 reads that variable only at start-up, LAMMPS always runs in a child process
-(:func:`run_lammps`, which runs this file with ``--worker``).  LAMMPS is an
+(:func:`run_lammps`, which runs this module with ``--worker``).  LAMMPS is an
 optional extra, never a dependency of the package.
 """
 from __future__ import annotations
@@ -45,7 +45,10 @@ WCA_RANGE = 2.0 ** (1.0 / 6.0)
 MPICH = Path("/usr/lib/x86_64-linux-gnu/libmpich.so.12")
 CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "omm_coreshell" / "mpi"
 
-#: Energy terms reported by the worker, named as omm_coreshell.build.GROUPS.
+#: The module a LAMMPS worker process runs (``python -m WORKER_MODULE --worker JOB``).
+WORKER_MODULE = "omm_coreshell.validation.lammps_model"
+
+#: Energy terms reported by the worker, named as omm_coreshell.model.forces.GROUPS.
 TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving")
 
 
@@ -200,7 +203,8 @@ def run_lammps(job: dict, steps: int = 0, threads: int = 1, energies: bool = Tru
         env = lammps_env()
         env["OMP_NUM_THREADS"] = str(threads)
         env.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # spinning OpenMP threads lose badly on a shared machine
-        p = subprocess.run([sys.executable, __file__, "--worker", str(path)], env=env, capture_output=True,
+        p = subprocess.run([sys.executable, "-m", WORKER_MODULE, "--worker", str(path)], env=env,
+                           capture_output=True,
                            text=True, timeout=timeout)
         if p.returncode != 0:
             raise RuntimeError("LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:]))
@@ -246,4 +250,4 @@ if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "--worker":
         _worker(sys.argv[2])
     else:
-        sys.exit("usage: lammps_model.py --worker JOB.json (run_lammps() calls this in a child process)")
+        sys.exit(f"usage: python -m {WORKER_MODULE} --worker JOB.json (run_lammps() calls this in a child process)")

@@ -1,0 +1,1 @@
+"""Independent checks of the model: the same shell in LAMMPS (``lammps``)."""
