@@ -1,0 +1,421 @@
+#include "ShellForce.h"
+#include "ShellForceImpl.h"
+#include "openmm/OpenMMException.h"
+#include "openmm/Platform.h"
+#include <algorithm>
+#include <cmath>
+#include <thread>
+
+using namespace OpenMM;
+using namespace std;
+
+namespace OmmCoreShell {
+
+// ---------------------------------------------------------------------------------------------
+// ShellForce
+
+const vector<string>& ShellForce::kindNames() {
+    static const vector<string> names = {"stretch", "bend", "core", "wall_fixed", "wall_moving"};
+    return names;
+}
+
+const vector<string>& ShellForce::plasticityNames() {
+    static const vector<string> names = {"none", "softening", "permanent_set", "torque_halved"};
+    return names;
+}
+
+static int indexOf(const vector<string>& names, const string& name, const char* what) {
+    for (size_t i = 0; i < names.size(); i++)
+        if (names[i] == name)
+            return (int) i;
+    string known;
+    for (auto& n : names)
+        known += (known.empty() ? "" : ", ") + n;
+    throw OpenMMException("ShellForce: unknown " + string(what) + " '" + name + "' (known: " + known + ")");
+}
+
+ShellForce::ShellForce(const string& kindName, const string& plasticityName) : numThreads(0) {
+    kind = indexOf(kindNames(), kindName, "kind");
+    plasticity = indexOf(plasticityNames(), plasticityName, "plasticity");
+    if (kind != Bend && plasticity != None)
+        throw OpenMMException("ShellForce: plasticity applies to the bend kind only");
+    switch (kind) {
+    case Stretch: paramNames = {"shell_ks"}; break;
+    case Bend:
+        paramNames = {"shell_kb"};
+        if (plasticity != None)
+            paramNames.push_back("shell_yield");
+        break;
+    case Core: paramNames = {"core_radius", "core_eps", "core_sigma"}; break;
+    case WallFixed: paramNames = {"wall_fixed_z", "wall_eps", "wall_sigma"}; break;
+    default: paramNames = {"wall_moving_z", "wall_eps", "wall_sigma"};
+    }
+    paramDefaults.assign(paramNames.size(), 0.0);
+}
+
+const string& ShellForce::getKind() const { return kindNames()[kind]; }
+
+const string& ShellForce::getPlasticity() const { return plasticityNames()[plasticity]; }
+
+int ShellForce::getParticlesPerTerm() const { return kind == Stretch ? 2 : kind == Bend ? 3 : 1; }
+
+int ShellForce::addTerm(const vector<int>& p, double restValue) {
+    if ((int) p.size() != getParticlesPerTerm())
+        throw OpenMMException("ShellForce::addTerm: a " + getKind() + " term has " +
+                              to_string(getParticlesPerTerm()) + " particles, got " + to_string(p.size()));
+    particles.insert(particles.end(), p.begin(), p.end());
+    rest.push_back(restValue);
+    return (int) rest.size() - 1;
+}
+
+void ShellForce::addTerms(const vector<int>& p, const vector<double>& restValues) {
+    if (p.size() != restValues.size() * getParticlesPerTerm())
+        throw OpenMMException("ShellForce::addTerms: " + to_string(restValues.size()) + " " + getKind() +
+                              " terms need " + to_string(restValues.size() * getParticlesPerTerm()) +
+                              " particles, got " + to_string(p.size()));
+    particles.insert(particles.end(), p.begin(), p.end());
+    rest.insert(rest.end(), restValues.begin(), restValues.end());
+}
+
+static void checkIndex(int index, int n, const char* what) {
+    if (index < 0 || index >= n)
+        throw OpenMMException(string("ShellForce: ") + what + " index " + to_string(index) + " out of range [0, " +
+                              to_string(n) + ")");
+}
+
+vector<int> ShellForce::getTermParticles(int index) const {
+    checkIndex(index, getNumTerms(), "term");
+    int per = getParticlesPerTerm();
+    return vector<int>(particles.begin() + per * index, particles.begin() + per * (index + 1));
+}
+
+double ShellForce::getRestValue(int index) const {
+    checkIndex(index, getNumTerms(), "term");
+    return rest[index];
+}
+
+void ShellForce::setRestValue(int index, double value) {
+    checkIndex(index, getNumTerms(), "term");
+    rest[index] = value;
+}
+
+void ShellForce::setRestValues(const vector<double>& values) {
+    if (values.size() != rest.size())
+        throw OpenMMException("ShellForce::setRestValues: expected " + to_string(rest.size()) + " values, got " +
+                              to_string(values.size()));
+    rest = values;
+}
+
+const string& ShellForce::getGlobalParameterName(int index) const {
+    checkIndex(index, getNumGlobalParameters(), "global parameter");
+    return paramNames[index];
+}
+
+double ShellForce::getGlobalParameterDefaultValue(int index) const {
+    checkIndex(index, getNumGlobalParameters(), "global parameter");
+    return paramDefaults[index];
+}
+
+void ShellForce::setGlobalParameterDefaultValue(int index, double value) {
+    checkIndex(index, getNumGlobalParameters(), "global parameter");
+    paramDefaults[index] = value;
+}
+
+void ShellForce::setParameterDefault(const string& name, double value) {
+    for (size_t i = 0; i < paramNames.size(); i++)
+        if (paramNames[i] == name) {
+            paramDefaults[i] = value;
+            return;
+        }
+    throw OpenMMException("ShellForce: a " + getKind() + " force has no global parameter '" + name + "'");
+}
+
+void ShellForce::setNumThreads(int n) {
+    if (n < 0)
+        throw OpenMMException("ShellForce::setNumThreads: the thread count must be >= 0");
+    numThreads = n;
+}
+
+void ShellForce::updateParametersInContext(Context& context) {
+    dynamic_cast<ShellForceImpl&>(getImplInContext(context)).updateParametersInContext(getContextImpl(context));
+}
+
+ForceImpl* ShellForce::createImpl() const { return new ShellForceImpl(*this); }
+
+// ---------------------------------------------------------------------------------------------
+// ShellForceImpl
+
+namespace {
+
+const double WCA_RANGE = std::pow(2.0, 1.0 / 6.0);  // the same double as the package's 2.0 ** (1/6)
+// Below this many terms a force is evaluated on the calling thread.
+const int MIN_PARALLEL_TERMS = 2048;
+
+inline double wca(double d, double eps, double sigma, double& dEdd) {
+    double inv = sigma / d, s2 = inv * inv, s6 = s2 * s2 * s2;
+    dEdd = -24.0 * eps * s6 * (2.0 * s6 - 1.0) / d;
+    return eps * (4.0 * s6 * (s6 - 1.0) + 1.0);
+}
+
+// atan(t) for |t| <= 1/4: sum over k = 0..14 of (-1)^k t^(2k+1) / (2k+1); the first term left out is
+// below 1e-18 |t|.
+inline double smallAtan(double t) {
+    static const double c[15] = {1.0, -1.0 / 3, 1.0 / 5, -1.0 / 7, 1.0 / 9, -1.0 / 11, 1.0 / 13, -1.0 / 15,
+                                 1.0 / 17, -1.0 / 19, 1.0 / 21, -1.0 / 23, 1.0 / 25, -1.0 / 27, 1.0 / 29};
+    const double t2 = t * t;
+    double p = c[14];
+    for (int k = 13; k >= 0; k--)
+        p = c[k] + t2 * p;
+    return t * p;
+}
+
+template <int PLASTICITY>
+inline double bendEnergy(double d, double kb, double dy, double& dEdd) {
+    double e = 0.5 * d * d, de = d;
+    const double sign = d > 0 ? 1.0 : -1.0, beyond = std::fabs(d) - dy;
+    if (PLASTICITY == ShellForce::Softening) {
+        if (beyond > 0) {
+            e -= 0.25 * beyond * beyond;
+            de -= 0.5 * beyond * sign;
+        }
+    } else if (PLASTICITY == ShellForce::PermanentSet) {
+        if (beyond > 0) {
+            e -= 0.5 * beyond * beyond;
+            de -= beyond * sign;
+        }
+    } else if (PLASTICITY == ShellForce::TorqueHalved) {
+        if (beyond >= 0) {  // step(|d| - dy), as the Custom expression
+            e = 0.25 * (d * d + dy * dy);
+            de = 0.5 * d;
+        }
+    }
+    dEdd = kb * de;
+    return kb * e;
+}
+
+template <int PLASTICITY>
+double bendRange(const Vec3* x, Vec3* f, int begin, int end, const int* a, const double* cos0, const double* sin0,
+                 double kb, double dy) {
+    double energy = 0;
+    for (int i = begin; i < end; i++) {
+        const int ia = a[3 * i], ib = a[3 * i + 1], ic = a[3 * i + 2];
+        const Vec3 u = x[ia] - x[ib], w = x[ic] - x[ib];
+        const double uu = u.dot(u), ww = w.dot(w), uw = u.dot(w);
+        const Vec3 c = u.cross(w);
+        const double cn = std::sqrt(c.dot(c));
+        // theta = atan2(|u x w|, u.w); d = theta - theta0 = atan2 of the pair rotated by -theta0 (both
+        // scaled by |u||w|), which keeps d exact near straight angles and needs no atan2 call when small.
+        const double sy = cn * cos0[i] - uw * sin0[i], sx = uw * cos0[i] + cn * sin0[i];
+        const double d = (sx > 0 && std::fabs(sy) <= 0.25 * sx) ? smallAtan(sy / sx) : std::atan2(sy, sx);
+        double de;
+        energy += bendEnergy<PLASTICITY>(d, kb, dy, de);
+        if (cn > 0) {
+            // -dtheta/dx_a = (c x u) / (|u|^2 |c|), -dtheta/dx_c = (w x c) / (|w|^2 |c|): exact down to
+            // |c| = 0, where the direction of the torque is undefined and the force is left at 0.
+            const Vec3 fa = c.cross(u) * (de / (uu * cn));
+            const Vec3 fc = w.cross(c) * (de / (ww * cn));
+            f[ia] += fa;
+            f[ic] += fc;
+            f[ib] -= fa + fc;
+        }
+    }
+    return energy;
+}
+
+} // namespace
+
+ShellForceImpl::ShellForceImpl(const ShellForce& owner)
+    : CustomCPPForceImpl(owner), owner(owner), kind(owner.getKindIndex()), plasticity(owner.getPlasticityIndex()),
+      per(owner.getParticlesPerTerm()) {}
+
+void ShellForceImpl::initialize(ContextImpl& context) {
+    CustomCPPForceImpl::initialize(context);
+    numParticles = context.getSystem().getNumParticles();
+    atoms = owner.getParticles();
+    for (int p : atoms)
+        if (p < 0 || p >= numParticles)
+            throw OpenMMException("ShellForce '" + owner.getName() + "': particle index " + to_string(p) +
+                                  " out of range [0, " + to_string(numParticles) + ")");
+    names.clear();
+    for (int i = 0; i < owner.getNumGlobalParameters(); i++)
+        names.push_back(owner.getGlobalParameterName(i));
+    copyRestValues();
+}
+
+void ShellForceImpl::copyRestValues() {
+    rest = owner.getRestValues();
+    cos0.resize(rest.size());
+    sin0.resize(rest.size());
+    if (kind == ShellForce::Bend)
+        for (size_t i = 0; i < rest.size(); i++) {
+            cos0[i] = std::cos(rest[i]);
+            sin0[i] = std::sin(rest[i]);
+        }
+}
+
+map<string, double> ShellForceImpl::getDefaultParameters() {
+    map<string, double> out;
+    for (int i = 0; i < owner.getNumGlobalParameters(); i++)
+        out[owner.getGlobalParameterName(i)] = owner.getGlobalParameterDefaultValue(i);
+    return out;
+}
+
+vector<pair<int, int>> ShellForceImpl::getBondedParticles() const {
+    vector<pair<int, int>> out;
+    if (kind == ShellForce::Stretch) {
+        const vector<int>& p = owner.getParticles();
+        for (size_t i = 0; i + 1 < p.size(); i += 2)
+            out.emplace_back(p[i], p[i + 1]);
+    }
+    return out;
+}
+
+void ShellForceImpl::updateParametersInContext(ContextImpl& context) {
+    if (owner.getParticles() != atoms)
+        throw OpenMMException("ShellForce::updateParametersInContext: the terms or their particles changed; "
+                              "only rest values can be updated");
+    copyRestValues();
+    context.systemChanged();
+}
+
+void ShellForceImpl::setUpThreads(ContextImpl& context) {
+    int n;
+    const Platform& platform = context.getPlatform();
+    if (platform.getName() == "CPU")
+        n = std::stoi(platform.getPropertyValue(context.getOwner(), "Threads"));
+    else if (owner.getNumThreads() > 0)
+        n = owner.getNumThreads();
+    else if (platform.getName() == "Reference")
+        n = 1;
+    else
+        n = std::max(1u, std::thread::hardware_concurrency());
+    const int nTerms = (int) rest.size();
+    if (nTerms < MIN_PARALLEL_TERMS)
+        n = 1;
+    threads = std::max(1, n);
+    pool.reset();
+    buffers.clear();
+    if (threads == 1)
+        return;
+    pool.reset(new ThreadPool(threads));
+    termBegin.resize(threads + 1);
+    partBegin.resize(threads + 1);
+    for (int t = 0; t <= threads; t++) {
+        termBegin[t] = (int) ((long long) nTerms * t / threads);
+        partBegin[t] = (int) ((long long) numParticles * t / threads);
+    }
+    lo.assign(threads, numParticles);
+    hi.assign(threads, -1);
+    for (int t = 0; t < threads; t++)
+        for (int k = per * termBegin[t]; k < per * termBegin[t + 1]; k++) {
+            lo[t] = std::min(lo[t], atoms[k]);
+            hi[t] = std::max(hi[t], atoms[k]);
+        }
+    buffers.assign(threads, vector<Vec3>(numParticles));
+    threadEnergy.assign(threads, 0.0);
+}
+
+double ShellForceImpl::evaluate(const Vec3* x, Vec3* f, int begin, int end, const double* p) const {
+    const int* a = atoms.data();
+    double energy = 0;
+    switch (kind) {
+    case ShellForce::Stretch: {
+        const double ks = p[0];
+        const double* r0 = rest.data();
+        for (int i = begin; i < end; i++) {
+            const int i0 = a[2 * i], i1 = a[2 * i + 1];
+            const Vec3 d = x[i1] - x[i0];
+            const double r = std::sqrt(d.dot(d)), dr = r - r0[i];
+            energy += 0.5 * ks * dr * dr;
+            const Vec3 g = d * (ks * dr / r);
+            f[i0] += g;
+            f[i1] -= g;
+        }
+        break;
+    }
+    case ShellForce::Bend: {
+        const double kb = p[0], dy = plasticity == ShellForce::None ? 0.0 : p[1];
+        const double *c0 = cos0.data(), *s0 = sin0.data();
+        switch (plasticity) {
+        case ShellForce::None: energy = bendRange<ShellForce::None>(x, f, begin, end, a, c0, s0, kb, dy); break;
+        case ShellForce::Softening:
+            energy = bendRange<ShellForce::Softening>(x, f, begin, end, a, c0, s0, kb, dy);
+            break;
+        case ShellForce::PermanentSet:
+            energy = bendRange<ShellForce::PermanentSet>(x, f, begin, end, a, c0, s0, kb, dy);
+            break;
+        default: energy = bendRange<ShellForce::TorqueHalved>(x, f, begin, end, a, c0, s0, kb, dy);
+        }
+        break;
+    }
+    case ShellForce::Core: {
+        const double R = p[0], eps = p[1], sigma = p[2], range = WCA_RANGE * sigma, reach = R + range;
+        for (int i = begin; i < end; i++) {
+            const int k = a[i];
+            const double rho2 = x[k][0] * x[k][0] + x[k][1] * x[k][1];
+            if (rho2 > reach * reach)
+                continue;
+            const double rho = std::sqrt(rho2), d = rho - R;
+            if (d > range)
+                continue;
+            double dEdd;
+            energy += wca(d, eps, sigma, dEdd);
+            f[k][0] -= dEdd * x[k][0] / rho;
+            f[k][1] -= dEdd * x[k][1] / rho;
+        }
+        break;
+    }
+    default: {  // walls
+        const double zw = p[0], eps = p[1], sigma = p[2], range = WCA_RANGE * sigma;
+        const double sign = kind == ShellForce::WallFixed ? 1.0 : -1.0;
+        for (int i = begin; i < end; i++) {
+            const int k = a[i];
+            const double d = sign * (x[k][2] - zw);
+            if (d > range)
+                continue;
+            double dEdd;
+            energy += wca(d, eps, sigma, dEdd);
+            f[k][2] -= sign * dEdd;
+        }
+    }
+    }
+    return energy;
+}
+
+double ShellForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {
+    if (threads == 0)
+        setUpThreads(context);
+    double p[3] = {0, 0, 0};
+    for (size_t i = 0; i < names.size(); i++)
+        p[i] = context.getParameter(names[i]);
+    const Vec3* x = positions.data();
+    Vec3* f = forces.data();
+    const int nTerms = (int) rest.size();
+    if (threads == 1) {
+        std::fill(forces.begin(), forces.end(), Vec3());  // the kernel adds this array to the total: store it
+        return evaluate(x, f, 0, nTerms, p);
+    }
+    pool->execute([&](ThreadPool& pool, int t) {
+        Vec3* b = buffers[t].data();
+        for (int k = lo[t]; k <= hi[t]; k++)
+            b[k] = Vec3();
+        threadEnergy[t] = evaluate(x, b, termBegin[t], termBegin[t + 1], p);
+        pool.syncThreads();
+        for (int k = partBegin[t]; k < partBegin[t + 1]; k++) {
+            Vec3 s;
+            for (int u = 0; u < threads; u++)
+                if (k >= lo[u] && k <= hi[u])
+                    s += buffers[u][k];
+            f[k] = s;
+        }
+    });
+    pool->waitForThreads();
+    pool->resumeThreads();
+    pool->waitForThreads();
+    double energy = 0;
+    for (int t = 0; t < threads; t++)
+        energy += threadEnergy[t];
+    return energy;
+}
+
+} // namespace OmmCoreShell

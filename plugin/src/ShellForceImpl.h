@@ -1,0 +1,51 @@
+#ifndef OMM_CORESHELL_SHELLFORCEIMPL_H_
+#define OMM_CORESHELL_SHELLFORCEIMPL_H_
+
+#include "ShellForce.h"
+#include "openmm/Vec3.h"
+#include "openmm/internal/ContextImpl.h"
+#include "openmm/internal/CustomCPPForceImpl.h"
+#include "openmm/internal/ThreadPool.h"
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace OmmCoreShell {
+
+class ShellForceImpl : public OpenMM::CustomCPPForceImpl {
+public:
+    explicit ShellForceImpl(const ShellForce& owner);
+    void initialize(OpenMM::ContextImpl& context) override;
+    const ShellForce& getOwner() const override { return owner; }
+    std::map<std::string, double> getDefaultParameters() override;
+    std::vector<std::pair<int, int>> getBondedParticles() const override;
+    void updateParametersInContext(OpenMM::ContextImpl& context);
+    double computeForce(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
+                        std::vector<OpenMM::Vec3>& forces) override;
+
+private:
+    void copyRestValues();
+    void setUpThreads(OpenMM::ContextImpl& context);
+    // Adds the forces of terms [begin, end) into f; returns their energy.
+    double evaluate(const OpenMM::Vec3* x, OpenMM::Vec3* f, int begin, int end, const double* p) const;
+
+    const ShellForce& owner;
+    int kind, plasticity, per, numParticles = 0;
+    std::vector<int> atoms;          // per particles per term, contiguous
+    std::vector<double> rest;        // r0 or theta0
+    std::vector<double> cos0, sin0;  // of each theta0 (bend)
+    std::vector<std::string> names;  // global parameters read at each evaluation
+    // Threads: term chunk [termBegin[t], termBegin[t+1]) adds into buffer t over particles [lo[t], hi[t]];
+    // particle chunk [partBegin[t], partBegin[t+1]) is reduced by thread t.
+    int threads = 0;
+    std::unique_ptr<OpenMM::ThreadPool> pool;
+    std::vector<int> termBegin, partBegin, lo, hi;
+    std::vector<std::vector<OpenMM::Vec3>> buffers;
+    std::vector<double> threadEnergy;
+};
+
+} // namespace OmmCoreShell
+
+#endif

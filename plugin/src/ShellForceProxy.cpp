@@ -1,0 +1,86 @@
+// XML serialization of ShellForce, registered when the library is loaded.
+#include "ShellForce.h"
+#include "openmm/OpenMMException.h"
+#include "openmm/serialization/SerializationNode.h"
+#include "openmm/serialization/SerializationProxy.h"
+#include <typeinfo>
+
+using namespace OpenMM;
+using namespace std;
+
+namespace OmmCoreShell {
+
+class ShellForceProxy : public SerializationProxy {
+public:
+    ShellForceProxy() : SerializationProxy("OmmCoreShellForce") {}
+
+    void serialize(const void* object, SerializationNode& node) const override {
+        const ShellForce& force = *reinterpret_cast<const ShellForce*>(object);
+        node.setIntProperty("version", 1);
+        node.setStringProperty("kind", force.getKind());
+        node.setStringProperty("plasticity", force.getPlasticity());
+        node.setIntProperty("forceGroup", force.getForceGroup());
+        node.setStringProperty("name", force.getName());
+        node.setIntProperty("threads", force.getNumThreads());
+        SerializationNode& params = node.createChildNode("GlobalParameters");
+        for (int i = 0; i < force.getNumGlobalParameters(); i++)
+            params.createChildNode("Parameter")
+                .setStringProperty("name", force.getGlobalParameterName(i))
+                .setDoubleProperty("default", force.getGlobalParameterDefaultValue(i));
+        SerializationNode& terms = node.createChildNode("Terms");
+        const int per = force.getParticlesPerTerm();
+        static const char* keys[3] = {"p1", "p2", "p3"};
+        const vector<int>& p = force.getParticles();
+        const vector<double>& r = force.getRestValues();
+        for (int i = 0; i < force.getNumTerms(); i++) {
+            SerializationNode& term = terms.createChildNode("Term");
+            for (int k = 0; k < per; k++)
+                term.setIntProperty(keys[k], p[per * i + k]);
+            term.setDoubleProperty("rest", r[i]);
+        }
+    }
+
+    void* deserialize(const SerializationNode& node) const override {
+        if (node.getIntProperty("version") != 1)
+            throw OpenMMException("OmmCoreShellForce: unsupported version " + to_string(node.getIntProperty("version")));
+        ShellForce* force = new ShellForce(node.getStringProperty("kind"), node.getStringProperty("plasticity"));
+        try {
+            force->setForceGroup(node.getIntProperty("forceGroup", 0));
+            force->setName(node.getStringProperty("name", force->getName()));
+            force->setNumThreads(node.getIntProperty("threads", 0));
+            for (const SerializationNode& p : node.getChildNode("GlobalParameters").getChildren())
+                force->setParameterDefault(p.getStringProperty("name"), p.getDoubleProperty("default"));
+            const int per = force->getParticlesPerTerm();
+            static const char* keys[3] = {"p1", "p2", "p3"};
+            const vector<SerializationNode>& terms = node.getChildNode("Terms").getChildren();
+            vector<int> particles;
+            vector<double> rest;
+            particles.reserve(per * terms.size());
+            rest.reserve(terms.size());
+            for (const SerializationNode& term : terms) {
+                for (int k = 0; k < per; k++)
+                    particles.push_back(term.getIntProperty(keys[k]));
+                rest.push_back(term.getDoubleProperty("rest"));
+            }
+            force->addTerms(particles, rest);
+        } catch (...) {
+            delete force;
+            throw;
+        }
+        return force;
+    }
+};
+
+} // namespace OmmCoreShell
+
+extern "C" __attribute__((visibility("default"))) void registerOmmCoreShellSerializationProxies() {
+    static bool done = false;
+    if (!done) {
+        SerializationProxy::registerProxy(typeid(OmmCoreShell::ShellForce), new OmmCoreShell::ShellForceProxy());
+        done = true;
+    }
+}
+
+// Register on load, so that XmlSerializer.deserialize works once the library (or the Python module
+// linked to it) is loaded.
+__attribute__((constructor)) static void registerOnLoad() { registerOmmCoreShellSerializationProxies(); }
