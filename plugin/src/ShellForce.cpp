@@ -157,16 +157,13 @@ inline double wca(double d, double eps, double sigma, double& dEdd) {
     return eps * (4.0 * s6 * (s6 - 1.0) + 1.0);
 }
 
-// atan(t) for |t| <= 1/4: sum over k = 0..14 of (-1)^k t^(2k+1) / (2k+1); the first term left out is
-// below 1e-18 |t|.
+// atan(t) for |t| <= 1/8: sum over k = 0..8 of (-1)^k t^(2k+1) / (2k+1), evaluated by Estrin's scheme
+// in t^2 (a short dependency chain); the first term left out, t^19/19, is below 1e-18 |t|.
 inline double smallAtan(double t) {
-    static const double c[15] = {1.0, -1.0 / 3, 1.0 / 5, -1.0 / 7, 1.0 / 9, -1.0 / 11, 1.0 / 13, -1.0 / 15,
-                                 1.0 / 17, -1.0 / 19, 1.0 / 21, -1.0 / 23, 1.0 / 25, -1.0 / 27, 1.0 / 29};
-    const double t2 = t * t;
-    double p = c[14];
-    for (int k = 13; k >= 0; k--)
-        p = c[k] + t2 * p;
-    return t * p;
+    const double z = t * t, z2 = z * z, z4 = z2 * z2, z8 = z4 * z4;
+    const double p01 = 1.0 - z / 3, p23 = 1.0 / 5 - z / 7, p45 = 1.0 / 9 - z / 11, p67 = 1.0 / 13 - z / 15;
+    const double q0 = p01 + z2 * p23, q1 = p45 + z2 * p67;
+    return t * ((q0 + z4 * q1) + z8 * (1.0 / 17));
 }
 
 template <int PLASTICITY>
@@ -204,16 +201,17 @@ double bendRange(const Vec3* x, Vec3* f, int begin, int end, const int* a, const
         const Vec3 c = u.cross(w);
         const double cn = std::sqrt(c.dot(c));
         // theta = atan2(|u x w|, u.w); d = theta - theta0 = atan2 of the pair rotated by -theta0 (both
-        // scaled by |u||w|), which keeps d exact near straight angles and needs no atan2 call when small.
+        // scaled by |u||w|), which keeps d exact near straight angles and needs no atan2 call below 7 degrees.
         const double sy = cn * cos0[i] - uw * sin0[i], sx = uw * cos0[i] + cn * sin0[i];
-        const double d = (sx > 0 && std::fabs(sy) <= 0.25 * sx) ? smallAtan(sy / sx) : std::atan2(sy, sx);
+        const double d = (sx > 0 && std::fabs(sy) <= 0.125 * sx) ? smallAtan(sy / sx) : std::atan2(sy, sx);
         double de;
         energy += bendEnergy<PLASTICITY>(d, kb, dy, de);
         if (cn > 0) {
             // -dtheta/dx_a = (c x u) / (|u|^2 |c|), -dtheta/dx_c = (w x c) / (|w|^2 |c|): exact down to
             // |c| = 0, where the direction of the torque is undefined and the force is left at 0.
-            const Vec3 fa = c.cross(u) * (de / (uu * cn));
-            const Vec3 fc = w.cross(c) * (de / (ww * cn));
+            const double g = de / (uu * ww * cn);
+            const Vec3 fa = c.cross(u) * (g * ww);
+            const Vec3 fc = w.cross(c) * (g * uu);
             f[ia] += fa;
             f[ic] += fc;
             f[ib] -= fa + fc;
