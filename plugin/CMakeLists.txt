@@ -44,7 +44,7 @@ endif()
 if(NOT OPENMM_DIR)
     execute_process(
         COMMAND "${Python_EXECUTABLE}" -c
-            "import openmm, pathlib; print(pathlib.Path(openmm.__file__).resolve().parents[1] / 'OpenMM.libs')"
+            "import openmm, pathlib, sys; p = pathlib.Path(openmm.__file__).resolve().parents[1] / 'OpenMM.libs'; print(p if p.is_dir() else sys.prefix)"
         OUTPUT_VARIABLE OPENMM_DIR OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _rc ERROR_QUIET)
     if(NOT _rc EQUAL 0)
         shellforce_skip("openmm cannot be imported by ${Python_EXECUTABLE}")
@@ -88,10 +88,12 @@ if(SHELLFORCE_NATIVE)
     target_compile_options(ShellForce PRIVATE -march=native)
 endif()
 # Installed beside the Python module in site-packages/omm_coreshell/model/; the wheel's libOpenMM.so
-# is in site-packages/OpenMM.libs/lib.
+# is in site-packages/OpenMM.libs/lib (and is loaded anyway by `import openmm`, which
+# omm_coreshell.model.plugin does first).  The build environment's path is not recorded: pip
+# removes it after the build.
 set_target_properties(ShellForce PROPERTIES
     BUILD_RPATH "${OPENMM_DIR}/lib"
-    INSTALL_RPATH "$ORIGIN/../../OpenMM.libs/lib;${OPENMM_DIR}/lib")
+    INSTALL_RPATH "$ORIGIN/../../OpenMM.libs/lib")
 
 # The SWIG module.
 set(_wrap "${CMAKE_CURRENT_BINARY_DIR}/shellforcePYTHON_wrap.cxx")
@@ -109,7 +111,7 @@ target_compile_definitions(_shellforce PRIVATE "SHELLFORCE_OPENMM_VERSION=\"${OP
 target_compile_options(_shellforce PRIVATE -O2 -Wno-unused-function)
 set_target_properties(_shellforce PROPERTIES
     BUILD_RPATH "${CMAKE_CURRENT_BINARY_DIR};${OPENMM_DIR}/lib"
-    INSTALL_RPATH "$ORIGIN;$ORIGIN/../../OpenMM.libs/lib;${OPENMM_DIR}/lib")
+    INSTALL_RPATH "$ORIGIN;$ORIGIN/../../OpenMM.libs/lib")
 
 # The version compiled against, readable without loading the extension.
 file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/shellforce_build.py"
