@@ -14,8 +14,15 @@ This module is the front door: the names most scripts need.
 from .model.forces import GROUPS, BuiltSystem, build_system
 from .model.lattice import ShellLattice
 from .model.scene import Scene, SceneError, dump_scene, load_scene, replace, scene_from_dict
-from .run.platform import WallDriver, get_platform, make_context, make_integrator
-from .run.reporters import COLUMNS, Checkpointer, ProgressBar, ReportCSV, SimulationBlowup
-from .run.runner import Run, RunFolderError, run_scene
+from .run.folder import RunFolderError, read_status
+from .run.platform import get_platform, make_context, make_integrator
+from .run.reporters import (COLUMNS, CheckpointReporter, CSVReporter, PermanentSetReporter, ProgressReporter,
+                            SimulationBlowup, WallReporter)
+from .run.runner import Run, run_scene
+
+__all__ = ["GROUPS", "BuiltSystem", "build_system", "ShellLattice", "Scene", "SceneError", "dump_scene", "load_scene",
+           "replace", "scene_from_dict", "RunFolderError", "read_status", "get_platform", "make_context",
+           "make_integrator", "COLUMNS", "CheckpointReporter", "CSVReporter", "PermanentSetReporter", "ProgressReporter",
+           "SimulationBlowup", "WallReporter", "Run", "run_scene", "__version__"]
 
 __version__ = "0.1.0"

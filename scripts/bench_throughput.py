@@ -13,7 +13,7 @@ threads (median to median, and best to best: the best of a few repeats is the le
 
 OpenMM variants: ``custom`` is the package's build (omm_coreshell.model.forces); ``compiled`` replaces
 its bonded and external Custom forces with the prototype of scripts/compiled_force.py; ``+driver``
-runs through openmm.app.Simulation with the WallDriver moving the wall every 10 steps, as a Run
+runs through openmm.app.Simulation with the WallReporter moving the wall every 10 steps, as a Run
 does.
 
     python scripts/bench_throughput.py                       # 1e3 and 7.3e3 beads, a few minutes
@@ -25,7 +25,6 @@ import argparse
 import csv
 import os
 import resource
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -34,8 +33,8 @@ import numpy as np
 import openmm
 from openmm import app
 
-from omm_coreshell import build_system, scene_from_dict
-from omm_coreshell.run.platform import WallDriver, available_platforms, kelvin, make_integrator
+from omm_coreshell import WallReporter, build_system, scene_from_dict
+from omm_coreshell.run.platform import available_platforms, kelvin, make_integrator
 from omm_coreshell.validation import lammps_model
 
 N_PER_RING = 63  # R0 = 10
@@ -96,7 +95,7 @@ def time_openmm(built, system, platform, props, steps, driver=False) -> tuple[fl
     ctx.setPositions(built.positions)
     ctx.setVelocitiesToTemperature(kelvin(built.scene.dynamics.temperature), 1)
     if driver:
-        WallDriver.for_scene(built).attach(sim)
+        WallReporter.for_scene(built).attach(sim)
         advance = sim.step
     else:
         advance = ctx.getIntegrator().step
@@ -217,7 +216,7 @@ def main(argv=None):
     ap.add_argument("--platforms", default="CPU,OpenCL,CUDA,HIP", help="OpenMM platforms to time (add Reference)")
     ap.add_argument("--precisions", default="single,mixed")
     ap.add_argument("--no-compiled", dest="compiled", action="store_false", help="skip the compiled-force prototype")
-    ap.add_argument("--no-driver", dest="driver", action="store_false", help="skip the Simulation+WallDriver timing")
+    ap.add_argument("--no-driver", dest="driver", action="store_false", help="skip the Simulation+WallReporter timing")
     ap.add_argument("--no-lammps", dest="lammps", action="store_false",
                     help="time OpenMM only (no agreement check, no ratio): e.g. on a GPU machine without lammps")
     ap.add_argument("--breakdown", action="store_true", help="also time each force alone (CPU, 1 thread)")

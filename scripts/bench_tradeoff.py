@@ -47,8 +47,8 @@ import numpy as np  # noqa: E402
 import openmm  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
-from omm_coreshell import build_system, make_context, replace, scene_from_dict  # noqa: E402
-from omm_coreshell.run.platform import WallDriver, available_platforms, kelvin  # noqa: E402
+from omm_coreshell import WallReporter, build_system, make_context, replace, scene_from_dict  # noqa: E402
+from omm_coreshell.run.platform import available_platforms  # noqa: E402
 
 BASE = {
     "shell": {"R0": 4.0, "L0": 12.0, "ks": 2e5, "t": 0.23, "plasticity": "softening", "excluded_volume": True},
@@ -82,7 +82,7 @@ def compress(scene, platform="CPU", precision=None, ev_late=False, reach=1.4) ->
     dyn_built = build_system(replace(scene, **{"shell.excluded_volume": False})) if ev_late else built
     ctx = make_context(dyn_built, platform, precision)
     dt, L0 = scene.dynamics.dt, scene.shell.length
-    driver = WallDriver.for_scene(built)
+    driver = WallReporter.for_scene(built)
     interval = scene.walls.update_interval
     report = max(interval, int(round(0.0005 * L0 / (abs(scene.walls.v) * dt) / interval)) * interval)
     bonds = {tuple(sorted(p)) for p in built.lattice.bonds.tolist()}

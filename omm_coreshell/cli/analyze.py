@@ -23,7 +23,7 @@ def main(args) -> int:
     """``omm-coreshell analyze DIR``: write modes.csv, transitions.csv, response.png, pictures/."""
     from ..model.scene import SceneError
     run_dir = Path(args.run_dir)
-    from ..run.runner import not_a_run_folder
+    from ..run.folder import not_a_run_folder
     problem = not_a_run_folder(run_dir)
     if problem:
         print(f"omm-coreshell analyze: {problem}", file=sys.stderr)

@@ -11,7 +11,7 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     codes: 2 bad input (a scene, a run folder, a platform), 3 a blow-up (the last good checkpoint
     kept in ``out``), 130 Ctrl-C (``resume`` is the command that continues)."""
     from ..run.reporters import SimulationBlowup
-    from ..run.runner import RunFolderError
+    from ..run.folder import RunFolderError
     from ..model.scene import SceneError
     try:
         action()

@@ -23,7 +23,7 @@ def add_arguments(p) -> None:
 def main(args) -> int:
     """``omm-coreshell movie DIR``."""
     run_dir = Path(args.run_dir)
-    from ..run.runner import not_a_run_folder
+    from ..run.folder import not_a_run_folder
     problem = not_a_run_folder(run_dir)
     if problem:
         print(f"omm-coreshell movie: {problem}", file=sys.stderr)

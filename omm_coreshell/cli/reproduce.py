@@ -6,12 +6,7 @@ import sys
 import time as _time
 from contextlib import nullcontext
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-from ..model.scene import SceneError
+from ..model.scene import SceneError, TOMLDecodeError, parse_toml
 from ..study.experiments import EXPERIMENTS, ORDER, SIZES, cost, local_client, points, run_experiment
 
 
@@ -41,8 +36,8 @@ def parse_set(items) -> dict:
         if not sep or not key:
             raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
         try:
-            out[key] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
+            out[key] = parse_toml(f"v = {value}")["v"]
+        except TOMLDecodeError:
             out[key] = value
     return out
 

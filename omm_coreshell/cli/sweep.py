@@ -5,7 +5,8 @@ import json
 import sys
 from pathlib import Path
 
-from ..sweep.execute import SweepError, load_sweep, point_status, run_sweep
+from ..sweep.execute import point_status, run_sweep
+from ..sweep.spec import SweepError, load_sweep
 
 
 def add_arguments(p) -> None:

@@ -27,6 +27,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+#: The one TOML reader of the package (tomllib, or tomli before Python 3.11).
+parse_toml = tomllib.loads
+TOMLDecodeError = tomllib.TOMLDecodeError
+
 __all__ = [
     "SceneError", "ShellParams", "CoreParams", "WallParams",
     "DynamicsParams", "RunParams", "Scene", "load_scene", "scene_from_dict",
@@ -285,7 +289,7 @@ class RunParams(_Section):
                    "mixed on CPU); remove the key or choose CUDA, OpenCL or HIP")
 
 
-_SECTIONS = {
+SECTIONS = {
     "shell": ShellParams, "core": CoreParams, "walls": WallParams,
     "dynamics": DynamicsParams, "run": RunParams, "release": ReleaseParams,
 }
@@ -332,6 +336,11 @@ class Scene:
         travel = (self.walls.target - 1.0) * self.shell.length
         return int(math.ceil(travel / (self.walls.v * self.dynamics.dt) - 1e-9))
 
+    def L_over_L0(self, time: float) -> float:
+        """L/L0 at ``time`` (tau) of a compression from t = 0: L = L0 + v t (1 without walls)."""
+        v = 0.0 if self.walls is None else self.walls.v
+        return 1.0 + v * time / self.shell.length
+
     def derived(self) -> dict[str, Any]:
         """Quantities that follow from the parameters, as written in [derived]."""
         s = self.shell
@@ -371,14 +380,14 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     """Validate a mapping of tables into a Scene; raise SceneError naming the bad key."""
     if not isinstance(data, Mapping):
         raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
-    unknown = set(data) - set(_SECTIONS) - {"derived"}
+    unknown = set(data) - set(SECTIONS) - {"derived"}
     if unknown:
         raise SceneError(f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "
-                         f"known: {', '.join(list(_SECTIONS))}")
+                         f"known: {', '.join(list(SECTIONS))}")
     if "shell" not in data:
         raise SceneError("shell: the [shell] table is required")
     parts = {}
-    for name, cls in _SECTIONS.items():
+    for name, cls in SECTIONS.items():
         if name not in data:
             continue
         table = data[name]
@@ -434,7 +443,7 @@ def load_scene(path: str | Path) -> Scene:
 def scene_to_dict(scene: Scene, *, resolved: bool = False) -> dict[str, dict[str, Any]]:
     """The scene as plain tables.  With ``resolved``, add the [derived] table."""
     out: dict[str, dict[str, Any]] = {}
-    for name in _SECTIONS:
+    for name in SECTIONS:
         part = getattr(scene, name)
         if part is None:
             continue
@@ -444,7 +453,7 @@ def scene_to_dict(scene: Scene, *, resolved: bool = False) -> dict[str, dict[str
     return out
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -461,13 +470,13 @@ def dump_scene(scene: Scene) -> str:
     lines = ["# Resolved by omm_coreshell: every default filled in. Reduced LJ units.",
              "# [derived] is computed from the rest and checked when read back.", ""]
     for name, table in scene_to_dict(scene, resolved=True).items():
-        cls = _SECTIONS.get(name)
+        cls = SECTIONS.get(name)
         lines.append(f"[{name}]")
         docs = {f.name: f.metadata for f in fields(cls)} if cls else {}
         for key, value in table.items():
             meta = docs.get(key, {})
             comment = f"  # {meta['doc']}" + (f" [{meta['unit']}]" if meta.get("unit") else "") if meta else ""
-            lines.append(f"{key} = {_toml_value(value)}{comment}")
+            lines.append(f"{key} = {toml_value(value)}{comment}")
         lines.append("")
     return "\n".join(lines)
 
@@ -478,12 +487,12 @@ def reference_markdown() -> str:
            "Generated from `omm_coreshell/scene.py` by `python -m omm_coreshell.scene > docs/scenes.md`;",
            "a test checks that it matches the code. Reduced Lennard-Jones units throughout.",
            "`[core]` and `[walls]` are optional: a scene without them has no force for them."]
-    for name, cls in _SECTIONS.items():
+    for name, cls in SECTIONS.items():
         out += ["", f"## [{name}]", "", (cls.__doc__ or "").strip().splitlines()[0], "",
                 "| key | default | unit | meaning |", "|---|---|---|---|"]
         for f in fields(cls):
             default = "required" if f.default is dataclasses.MISSING else (
-                "none" if f.default is None else _toml_value(f.default))
+                "none" if f.default is None else toml_value(f.default))
             doc = f.metadata["doc"].replace("|", "\\|")
             out.append(f"| `{f.name}` | {default} | {f.metadata.get('unit', '')} | {doc} |")
     return "\n".join(out) + "\n"

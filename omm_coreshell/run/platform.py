@@ -1,4 +1,4 @@
-"""Dynamics: units, the platform by name, the integrator and the moving wall.
+"""Platforms and dynamics: units, the platform by name, the integrator, a Context.
 
 Units: sigma = 1 nm, epsilon = 1 kJ/mol, m = 1 amu, so tau = 1 ps exactly and
 a reduced temperature T* is T*/KB kelvin.
@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import openmm
 
-from ..model.scene import Scene
+from ..model.scene import Scene, replace
 
-__all__ = ["KB", "kelvin", "get_platform", "make_integrator", "WallDriver", "make_context"]
+__all__ = ["KB", "kelvin", "available_platforms", "get_platform", "on_platform", "make_integrator",
+           "make_context"]
 
 #: Boltzmann's constant in kJ/(mol K): a reduced temperature T* is T*/KB kelvin.
 KB = 0.00831446261815324
@@ -45,6 +46,14 @@ def get_platform(name: str, precision: str | None = None, threads: int | None = 
     return platform, props
 
 
+def on_platform(scene: Scene, platform: str | None) -> Scene:
+    """``scene`` to run on ``platform`` (its precision and threads reset to the platform's defaults);
+    ``scene`` itself when ``platform`` is None or already the scene's."""
+    if platform is None or platform == scene.run.platform:
+        return scene
+    return replace(scene, **{"run.platform": platform, "run.precision": None, "run.threads": None})
+
+
 def make_integrator(scene: Scene) -> openmm.Integrator:
     """LangevinMiddleIntegrator at the scene's temperature, friction and time step."""
     d = scene.dynamics
@@ -66,48 +75,3 @@ def make_context(built, platform: str | None = None, precision: str | None = Non
     if d.temperature > 0:
         context.setVelocitiesToTemperature(kelvin(d.temperature), d.seed)
     return context
-
-
-class WallDriver:
-    """Moves the wall at constant velocity, as an OpenMM reporter.
-
-    Every ``interval`` steps it sets ``wall_moving_z`` to its exact value at the
-    middle of the next chunk, z(t) = z0 + v (t - t0); within a chunk the wall
-    stands still.  The largest error of the wall position is |v| dt interval / 2
-    (2.5e-7 sigma at the study's v = -1e-4, dt = 5e-4 and the default 10
-    steps).  With openmm.app.Simulation, call ``attach(simulation)``: it sets
-    the first chunk's position and appends the driver to the reporters.
-    """
-
-    def __init__(self, z0: float, v: float, interval: int, t0: float = 0.0):
-        self.z0, self.v, self.interval, self.t0 = z0, v, interval, t0
-
-    @classmethod
-    def for_scene(cls, built) -> "WallDriver":
-        w = built.scene.walls
-        return cls(built.wall_z0[1], w.v, w.update_interval)
-
-    def attach(self, simulation) -> "WallDriver":
-        self.apply(simulation.context, simulation.integrator.getStepSize(),
-                   simulation.context.getState().getTime())
-        simulation.reporters.append(self)
-        return self
-
-    def position(self, time: float) -> float:
-        return self.z0 + self.v * (time - self.t0)
-
-    def describeNextReport(self, simulation):
-        steps = self.interval - simulation.currentStep % self.interval
-        return {"steps": steps, "periodic": False, "include": []}
-
-    def report(self, simulation, state):
-        self.apply(simulation.context, simulation.integrator.getStepSize(), state.getTime())
-
-    def apply(self, context: openmm.Context, dt, time) -> None:
-        dt = _ps(dt)
-        context.setParameter("wall_moving_z", self.position(_ps(time) + 0.5 * self.interval * dt))
-
-
-def _ps(value) -> float:
-    """A time as a float in ps (= tau), whether it carries OpenMM units or not."""
-    return value.value_in_unit(openmm.unit.picosecond) if hasattr(value, "value_in_unit") else float(value)

@@ -42,28 +42,23 @@ its end (whether or not a report step).
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import openmm
-from openmm import app, unit
 
 from ..model.forces import BuiltSystem, build_system
-from .platform import get_platform, kelvin, make_integrator
-from .reporters import COLUMNS, ReportCSV
-from .runner import RUN_FILES, Run, RunFolderError, dcd_layout
-from ..model.scene import Scene, SceneError, _toml_value, dump_scene, load_scene, replace
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ..model.scene import Scene, SceneError, load_scene, parse_toml, replace, toml_value
+from .folder import (REST_ANGLES_FILE, RUN_FILES, RunFolderError, comparable_scene, dcd_layout, load_rest_angles,
+                     read_status, write_description)
+from .platform import get_platform, kelvin, make_integrator, on_platform
+from .reporters import COLUMNS, CSVReporter
+from .runner import Run
 
 __all__ = ["ReleaseError", "ReleaseStart", "ReleaseRun", "build_release_system", "reached_range",
            "find_start", "release_run", "release_scene", "load_release_scene", "RELEASE_COLUMNS",
-           "RELEASE_FILE", "read_release", "add_arguments", "main"]
+           "RELEASE_FILE", "read_release"]
 
 RELEASE_FILE = "release.toml"
 #: How far outside the reached L/L0 range a request may lie and still count as reached.
@@ -122,7 +117,7 @@ class ReleaseStart:
 
 
 def _L_over_L0(scene: Scene, step: int) -> float:
-    return 1.0 + scene.walls.v * step * scene.dynamics.dt / scene.shell.length
+    return scene.L_over_L0(step * scene.dynamics.dt)
 
 
 def _dcd_frames(path: Path) -> tuple[int, int, int]:
@@ -221,7 +216,6 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
     if kind == "checkpoint":
         step, time, x, v = ck_state
         if permanent:
-            from ..model.plasticity import REST_ANGLES_FILE, load_rest_angles
             rest = load_rest_angles(run_dir / REST_ANGLES_FILE, step)
     else:
         import mdtraj as md
@@ -265,14 +259,13 @@ def _write_release_toml(out: Path, table: dict) -> None:
             value = int(value)
         if isinstance(value, (np.floating,)):
             value = float(value)
-        lines.append(f"{key} = {_toml_value(value)}")
+        lines.append(f"{key} = {toml_value(value)}")
     (out / RELEASE_FILE).write_text("\n".join(lines) + "\n")
 
 
 def read_release(out: str | Path) -> dict:
     """The [release] table of a release folder's release.toml."""
-    with open(Path(out) / RELEASE_FILE, "rb") as fh:
-        return tomllib.load(fh)["release"]
+    return parse_toml((Path(out) / RELEASE_FILE).read_text())["release"]
 
 
 class ReleaseRun(Run):
@@ -322,16 +315,11 @@ class ReleaseRun(Run):
             changes["run.report_interval"] = int(report_interval)
         if trajectory_interval is not None:
             changes["run.trajectory_interval"] = int(trajectory_interval)
-        if platform is not None and platform != scene.run.platform:
-            changes.update({"run.platform": platform, "run.precision": None, "run.threads": None})
-        self.scene = replace(scene, **changes)
-        self.start, self.resume, self.progress = start, resume, progress
-        self.first_step = self.release_step
-        self.total_steps = self.final_step = self.release_step + n_steps
+        self.start = start
+        self._setup(on_platform(replace(scene, **changes), platform), resume, progress,
+                    first_step=self.release_step, total_steps=self.release_step + n_steps)
+        self.final_step = self.total_steps
         self.initial_rest_angles = None if start is None else start.rest_angles
-        self.built = None
-        self.simulation = None
-        self.plastic = None
 
     def _build(self) -> BuiltSystem:
         built = build_release_system(self.scene)
@@ -340,10 +328,7 @@ class ReleaseRun(Run):
 
     def _fresh(self, sim) -> None:
         scene, out, built, st = self.scene, self.out, self.built, self.start
-        (out / "scene.toml").write_text(dump_scene(scene))
-        (out / "system.xml").write_text(openmm.XmlSerializer.serialize(built.system))
-        with open(out / "topology.pdb", "w") as fh:
-            app.PDBFile.writeFile(built.topology, st.positions * unit.nanometer, fh, keepIds=True)
+        write_description(out, scene, built.system, built.topology, st.positions)
         _write_release_toml(out, {
             "source": st.source, "kind": st.kind, "frame": st.frame, "step": st.step, "time": st.time,
             "L_over_L0": st.L_over_L0, "requested": st.requested, "duration": self.duration,
@@ -358,8 +343,8 @@ class ReleaseRun(Run):
         elif scene.dynamics.temperature > 0:
             sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
 
-    def _report(self, append: bool) -> ReportCSV:
-        return ReportCSV(self.out / "report.csv", self.built, self.scene.run.report_interval, append=append,
+    def _report(self, append: bool) -> CSVReporter:
+        return CSVReporter(self.out / "report.csv", self.built, self.scene.run.report_interval, append=append,
                          columns=RELEASE_COLUMNS, velocities=True)
 
     def _postfix(self, state) -> str:
@@ -394,18 +379,15 @@ def release_scene(path, out, *, at: float | None = None, time: float | None = No
     table's; kwargs go to :class:`ReleaseRun`.  A finished compression of the same scene already in
     OUT/compression is reused (``overwrite`` then replaces the release only; delete the folder to
     compress again).  Returns (release folder, start)."""
-    from .runner import Run
     scene, table = load_release_scene(path)
     if at is not None:
         scene = replace(scene, **{"walls.target": float(at)})
     time = table["time"] if time is None else time
-    from .runner import _comparable, read_status
     out = Path(out)
     comp = out / "compression"
-    wanted = scene if platform in (None, scene.run.platform) else replace(
-        scene, **{"run.platform": platform, "run.precision": None, "run.threads": None})
+    wanted = on_platform(scene, platform)
     reuse = (read_status(comp)["status"] == "finished"
-             and _comparable(load_scene(comp / "scene.toml")) == _comparable(wanted))
+             and comparable_scene(load_scene(comp / "scene.toml")) == comparable_scene(wanted))
     if not reuse:
         Run(scene, comp, overwrite=overwrite, platform=platform, progress=progress).run()
     start = find_start(comp, scene.walls.target, prefer="checkpoint")

@@ -1,10 +1,13 @@
 """Reporters in OpenMM's protocol (``describeNextReport`` / ``report``).
 
-- :class:`ReportCSV` writes ``report.csv``: one row per report, its columns
+- :class:`CSVReporter` writes ``report.csv``: one row per report, its columns
   driven by the single list :data:`COLUMNS` of (name, unit, getter).
-- :class:`Checkpointer` writes an OpenMM checkpoint atomically (temp file,
+- :class:`CheckpointReporter` writes an OpenMM checkpoint atomically (temp file,
   then rename), so a run killed at any moment keeps its last good one.
-- :class:`ProgressBar` shows steps, L/L0 and the time left.
+- :class:`ProgressReporter` shows steps, L/L0 and the time left.
+- :class:`WallReporter` moves the wall at constant velocity (``wall_moving_z``).
+- :class:`PermanentSetReporter` moves the rest angles of a ``permanent_set`` shell
+  (model/plasticity.py has the rule).
 
 Each works with ``openmm.app.Simulation`` as well as with the package's runner,
 has ``close()`` and is a context manager.  DCD trajectories use OpenMM's own
@@ -24,9 +27,12 @@ import numpy as np
 import openmm
 
 from ..model.forces import BuiltSystem
+from ..model.lattice import angles_of
+from ..model.plasticity import PERMANENT_SET_INTERVAL, bend_force, permanent_set
+from .folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
 
-__all__ = ["Sample", "sample", "COLUMNS", "ReportCSV", "Checkpointer", "ProgressBar", "SimulationBlowup",
-           "EnergyBudget", "ENERGY_TERMS"]
+__all__ = ["Sample", "sample", "COLUMNS", "CSVReporter", "CheckpointReporter", "ProgressReporter", "WallReporter",
+           "PermanentSetReporter", "SimulationBlowup", "EnergyBudget", "ENERGY_TERMS"]
 
 #: report.csv energy column -> force group name(s) it sums.
 ENERGY_TERMS = {
@@ -183,7 +189,7 @@ class _Reporter:
         self.close()
 
 
-class ReportCSV(_Reporter):
+class CSVReporter(_Reporter):
     """report.csv: a header line, then one row of ``columns`` (default :data:`COLUMNS`) per report.
 
     With ``append`` an existing file is continued (no new header).  Each row is checked by an
@@ -227,19 +233,23 @@ def _fmt(value) -> str:
     return str(value) if isinstance(value, (int, np.integer)) else repr(float(value))
 
 
-class Checkpointer(_Reporter):
+class CheckpointReporter(_Reporter):
     """Writes ``context.createCheckpoint()`` to ``path`` every ``interval`` steps,
     atomically: a run killed mid-write keeps the previous checkpoint whole.
 
     The checkpoint holds positions, velocities, time, step count, every context
     parameter (the wall position included) and the thermostat's random state,
     so a resumed run continues exactly on the same platform.  ``on_save(step)``, if given, is
-    called after each checkpoint is on disk (the runner records it in status.json)."""
+    called after each checkpoint is on disk (the runner records it in status.json).  Each of
+    ``companions`` (state the checkpoint lacks, such as the permanent set's rest angles) has
+    ``save_beside(checkpoint_path, step)``, called before the checkpoint is written, so that a
+    checkpoint on disk always has its companions."""
 
-    def __init__(self, path: str | Path, interval: int, on_save=None):
+    def __init__(self, path: str | Path, interval: int, on_save=None, companions=()):
         super().__init__(interval)
         self.path = Path(path)
         self.on_save = on_save
+        self.companions = list(companions)
 
     def describeNextReport(self, simulation):
         return {"steps": self._steps(simulation), "periodic": False, "include": []}
@@ -248,6 +258,9 @@ class Checkpointer(_Reporter):
         self.save(simulation.context)
 
     def save(self, context: openmm.Context) -> None:
+        step = context.getStepCount()
+        for companion in self.companions:
+            companion.save_beside(self.path, step)
         data = context.createCheckpoint()
         tmp = self.path.with_name(self.path.name + ".tmp")
         with open(tmp, "wb") as fh:
@@ -256,10 +269,10 @@ class Checkpointer(_Reporter):
             os.fsync(fh.fileno())
         os.replace(tmp, self.path)
         if self.on_save is not None:
-            self.on_save(context.getStepCount())
+            self.on_save(step)
 
 
-class ProgressBar(_Reporter):
+class ProgressReporter(_Reporter):
     """A tqdm progress bar over steps, with ``postfix(state) -> str`` beside it (L/L0, say)."""
 
     def __init__(self, total_steps: int, interval: int, start_step: int = 0, enabled: bool = True,
@@ -283,3 +296,120 @@ class ProgressBar(_Reporter):
 
     def close(self):
         self._bar.close()
+
+
+class WallReporter:
+    """Moves the wall at constant velocity: an OpenMM reporter.
+
+    Every ``interval`` steps it sets ``wall_moving_z`` to its exact value at the
+    middle of the next chunk, z(t) = z0 + v (t - t0); within a chunk the wall
+    stands still.  The largest error of the wall position is |v| dt interval / 2
+    (2.5e-7 sigma at the study's v = -1e-4, dt = 5e-4 and the default 10
+    steps).  With openmm.app.Simulation, call ``attach(simulation)``: it sets
+    the first chunk's position and appends the driver to the reporters.
+    """
+
+    def __init__(self, z0: float, v: float, interval: int, t0: float = 0.0):
+        self.z0, self.v, self.interval, self.t0 = z0, v, interval, t0
+
+    @classmethod
+    def for_scene(cls, built) -> "WallReporter":
+        w = built.scene.walls
+        return cls(built.wall_z0[1], w.v, w.update_interval)
+
+    def attach(self, simulation) -> "WallReporter":
+        self.apply(simulation.context, simulation.integrator.getStepSize(),
+                   simulation.context.getState().getTime())
+        simulation.reporters.append(self)
+        return self
+
+    def position(self, time: float) -> float:
+        return self.z0 + self.v * (time - self.t0)
+
+    def describeNextReport(self, simulation):
+        steps = self.interval - simulation.currentStep % self.interval
+        return {"steps": steps, "periodic": False, "include": []}
+
+    def report(self, simulation, state):
+        self.apply(simulation.context, simulation.integrator.getStepSize(), state.getTime())
+
+    def apply(self, context: openmm.Context, dt, time) -> None:
+        dt = _ps(dt)
+        context.setParameter("wall_moving_z", self.position(_ps(time) + 0.5 * self.interval * dt))
+
+
+def _ps(value) -> float:
+    """A time as a float in ps (= tau), whether it carries OpenMM units or not."""
+    return value.value_in_unit(openmm.unit.picosecond) if hasattr(value, "value_in_unit") else float(value)
+
+
+class PermanentSetReporter:
+    """Moves the rest angles of a permanent_set shell; an OpenMM reporter.
+
+    Parameters
+    ----------
+    built : BuiltSystem whose scene has ``shell.plasticity = "permanent_set"``
+    interval : steps between updates
+    theta0 : starting rest angles, shape=(n_angles,) radians (default: the built ones)
+
+    Attributes: ``theta0`` (the rest angles the Context holds), ``n_updates``
+    (updates that changed something), ``n_set`` (angle updates in all)."""
+
+    def __init__(self, built, interval: int = PERMANENT_SET_INTERVAL, theta0: np.ndarray | None = None):
+        shell = built.scene.shell
+        if shell.plasticity != "permanent_set":
+            raise ValueError(f"shell.plasticity is {shell.plasticity!r}, not 'permanent_set'")
+        self.interval = int(interval)
+        self.triples = built.lattice.angles
+        self.yield_angle = float(np.deg2rad(shell.yield_angle))
+        _, self.force = bend_force(built.system)
+        self.theta0 = np.array(built.rest_angles if theta0 is None else theta0, dtype=float)
+        self.n_updates = 0
+        self.n_set = 0
+
+    # OpenMM's reporter protocol
+    def describeNextReport(self, simulation):
+        steps = self.interval - simulation.currentStep % self.interval
+        return {"steps": steps, "periodic": False, "include": ["positions"]}
+
+    def report(self, simulation, state):
+        self.update(simulation.context, state.getPositions(asNumpy=True)._value)
+
+    def update(self, context: openmm.Context, positions: np.ndarray) -> int:
+        """Apply the set at ``positions`` (shape=(n_beads, 3), sigma); return how many angles moved."""
+        theta = angles_of(np.asarray(positions, dtype=float), self.triples)
+        new = permanent_set(theta, self.theta0, self.yield_angle)
+        changed = np.flatnonzero(new != self.theta0)
+        if changed.size:
+            self._push(context, new, changed)
+            self.n_updates += 1
+            self.n_set += int(changed.size)
+        return int(changed.size)
+
+    def set_rest_angles(self, context: openmm.Context | None, theta0: np.ndarray) -> None:
+        """Replace every rest angle (shape=(n_angles,), radians), in the force and in ``context``."""
+        theta0 = np.asarray(theta0, dtype=float)
+        if theta0.shape != self.theta0.shape:
+            raise ValueError(f"expected {self.theta0.shape[0]} rest angles, got shape {theta0.shape}")
+        self._push(context, theta0, np.arange(theta0.size))
+
+    def _push(self, context, new: np.ndarray, changed: np.ndarray) -> None:
+        for i in changed.tolist():
+            a, b, c = self.triples[i].tolist()
+            self.force.setAngleParameters(i, a, b, c, [float(new[i])])
+        if context is not None:
+            self.force.updateParametersInContext(context)
+        self.theta0 = new.copy()
+
+    def close(self) -> None:
+        pass
+
+    # A companion of the CheckpointReporter: the set rest angles are not part of an OpenMM checkpoint
+    def save_beside(self, checkpoint: Path, step: int) -> None:
+        """Write the rest angles of ``step`` beside ``checkpoint`` (before the checkpoint itself)."""
+        save_rest_angles(Path(checkpoint).with_name(REST_ANGLES_FILE), step, self.theta0)
+
+    def load_beside(self, checkpoint: Path, context: openmm.Context) -> None:
+        """Load the rest angles of the step ``context`` was restored to from beside ``checkpoint``."""
+        rest = load_rest_angles(Path(checkpoint).with_name(REST_ANGLES_FILE), context.getStepCount())
+        self.set_rest_angles(context, rest)

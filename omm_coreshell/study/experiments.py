@@ -57,7 +57,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ..model.scene import scene_from_dict  # noqa: E402
-from ..sweep.execute import GAP, run_sweep, sweep_from_dict  # noqa: E402
+from ..sweep.execute import run_sweep  # noqa: E402
+from ..sweep.spec import GAP, sweep_from_dict  # noqa: E402
 
 SIZES = ("tiny", "scaled", "full")
 
@@ -611,7 +612,7 @@ def force_plastic(ctx: Context) -> dict:
 def _release(name: str, ctx: Context) -> dict:
     from ..analysis.relaxation import analyze_release, energy_ratio, plot_recoil, plot_relaxation
     from ..run.release import release_run
-    from ..run.runner import read_status
+    from ..run.folder import read_status
     from ..model.scene import load_scene
     entry = TABLE[name][ctx.size]["release"]
     runs = run_points(name, ctx)

@@ -36,7 +36,8 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from .execute import GAP, POINT_FILE, point_error, point_status
+from .execute import point_error, point_status
+from .spec import GAP, POINT_FILE
 
 __all__ = ["collect", "point_table", "point_parameters", "PARAM_COLUMNS", "MODE_COLUMNS", "SUMMARY_FILES"]
 

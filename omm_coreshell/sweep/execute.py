@@ -1,38 +1,4 @@
-"""Parameter sweeps: many run folders from one sweep file, run on Dask.
-
-A sweep file (TOML) names a base scene and the axes to vary::
-
-    [sweep]
-    base = "../demo.toml"      # a scene file, relative to this file (optional)
-
-    [base.run]                 # tables merged over the base file (or the whole
-    steps = 20000              # base scene, inline, when there is no base file)
-
-    [axes]                     # a grid: every combination of the values
-    gap = [1.0, 2.0, 4.0]      # derived axis: core.R_in = shell.R0 - gap
-    "shell.t" = [0.23, 2.3]    # any dotted scene key
-
-    [[points]]                 # explicit points, run as well as the grid
-    gap = 3.0
-    "dynamics.seed" = 2
-
-An axis is any dotted key of a scene (``core.R_in``, ``shell.t``,
-``shell.ks``, ``walls.v``, ``shell.L0``, ``shell.plasticity``,
-``dynamics.temperature``, ``dynamics.seed``, ...) or ``gap``, which sets
-``core.R_in = shell.R0 - gap`` (after the other keys of the point, so a point
-may vary R0 and gap together).  Unquoted dotted keys (``shell.t = [...]``)
-work too.  A key that is no scene key fails the whole sweep at once; a bad
-*value* (one that makes an invalid scene) fails its point alone.
-
-Each point is a run folder ``DIR/<hash>`` named by :func:`scene_hash`, the
-first 12 hex digits of the SHA-256 of the point's resolved scene (the content
-of :func:`~omm_coreshell.scene.dump_scene`, read back and written canonically;
-comments, ``[derived]`` and ``run.threads`` left out).  The same point is never
-run twice, a changed point never takes an old folder.  Beside the run files
-(see :mod:`omm_coreshell.run`) a point folder holds ``point.json`` (its axis
-values) and, if it failed, ``error.txt`` (the error's first line, then the
-traceback).  A point whose values make no valid scene gets a folder
-``invalid-<hash>`` holding only those two files.
+"""Running a sweep's points (``spec``) on Dask, each into its own run folder.
 
 Points run with dask.distributed (:func:`run_sweep`): by default on a
 LocalCluster in this process, one run per worker and ``run.threads`` set so
@@ -44,228 +10,21 @@ skips finished points, resumes unfinished ones from their checkpoints
 """
 from __future__ import annotations
 
-import copy
-import dataclasses
-import hashlib
-import itertools
 import json
 import os
-import sys
 import traceback
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
-# _SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
-from ..model.scene import _SECTIONS, Scene, SceneError, dump_scene, read_toml, replace, scene_from_dict, scene_to_dict
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-__all__ = ["SweepError", "Sweep", "Point", "load_sweep", "sweep_from_dict", "scene_hash", "canonical_scene",
-           "point_status", "run_point", "run_sweep", "dask_client", "cpu_cores", "GAP", "POINT_FILE", "ERROR_FILE"]
-
-#: The derived axis: core.R_in = shell.R0 - gap.
-GAP = "gap"
-POINT_FILE = "point.json"
-ERROR_FILE = "error.txt"
-LOCK_FILE = ".lock"
-#: Scene keys that do not change what a point computes and so stay out of its hash.
-UNHASHED = (("run", "threads"),)
+# SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
+from ..model.scene import (replace,
+                           scene_from_dict, scene_to_dict)
 
 
-class SweepError(ValueError):
-    """A sweep file is malformed: an unknown key, an axis that is not a list, no base scene."""
+from .spec import ERROR_FILE, LOCK_FILE, POINT_FILE, Point, Sweep, load_sweep
 
-
-# ---------------------------------------------------------------------------------------------
-# The sweep file
-
-@dataclass(frozen=True)
-class Point:
-    """One point of a sweep.
-
-    params: the point's axis values as given (dotted key or ``gap`` -> value);
-    scene: the resolved Scene, or None when the values make no valid scene;
-    name: the run folder's name (:func:`scene_hash`, or ``invalid-<hash>``);
-    error: the SceneError's message when ``scene`` is None; tables: the scene's tables
-    before validation (:func:`point_tables`)."""
-    params: dict
-    scene: Scene | None
-    name: str
-    error: str | None = None
-    tables: dict | None = None
-
-
-@dataclass(frozen=True)
-class Sweep:
-    """A parsed sweep file: the base scene as tables, the grid axes, the explicit
-    points, and every point resolved (grid first, in file order, then the list)."""
-    base: dict
-    axes: dict
-    extra_points: list
-    points: list = field(default_factory=list)
-    text: str = ""
-    path: Path | None = None
-
-
-def _flatten(table: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """{"shell": {"t": x}, "gap": y} -> {"shell.t": x, "gap": y} (unquoted dotted TOML keys)."""
-    out = {}
-    for key, value in table.items():
-        if isinstance(value, Mapping):
-            for sub, v in _flatten(value, where).items():
-                out[f"{key}.{sub}"] = v
-        else:
-            out[key] = value
-    return out
-
-
-def _check_key(key: str, where: str) -> None:
-    if key == GAP:
-        return
-    section, _, name = key.partition(".")
-    if section not in _SECTIONS or not name:
-        raise SweepError(f"{where}.{key}: not a scene key; an axis is 'gap' or a dotted key "
-                         f"'<table>.<key>' with <table> one of {', '.join(_SECTIONS)}")
-    known = {f.name for f in dataclasses.fields(_SECTIONS[section])}
-    if name not in known:
-        raise SweepError(f"{where}.{key}: unknown key; the [{section}] keys are {', '.join(sorted(known))}")
-
-
-def _merge(base: dict, over: Mapping[str, Any]) -> dict:
-    out = copy.deepcopy(base)
-    for section, table in over.items():
-        if not isinstance(table, Mapping):
-            raise SweepError(f"base.{section}: expected a table, got {table!r}")
-        out.setdefault(section, {}).update(copy.deepcopy(dict(table)))
-        if section == "shell":  # t and kb exclude each other: the table given wins
-            if "t" in table and "kb" not in table:
-                out["shell"].pop("kb", None)
-            elif "kb" in table and "t" not in table:
-                out["shell"].pop("t", None)
-    return out
-
-
-def point_tables(base: Mapping[str, Any], params: Mapping[str, Any]) -> dict:
-    """The scene tables of a point: ``base`` with the dotted keys of ``params`` set,
-    then ``core.R_in = shell.R0 - gap`` if ``params`` has ``gap``.  Setting
-    ``shell.t`` removes ``shell.kb`` and the other way round."""
-    d = copy.deepcopy(dict(base))
-    for key, value in params.items():
-        if key == GAP:
-            continue
-        section, name = key.split(".", 1)
-        d.setdefault(section, {})[name] = value
-        if section == "shell" and name in ("t", "kb"):
-            d["shell"].pop("kb" if name == "t" else "t", None)
-    if GAP in params:
-        gap = params[GAP]
-        r0 = d.get("shell", {}).get("R0")
-        if isinstance(gap, bool) or not isinstance(gap, (int, float)):
-            raise SceneError(f"gap: expected a number, got {gap!r}")
-        if isinstance(r0, bool) or not isinstance(r0, (int, float)):
-            raise SceneError("gap: needs a numeric shell.R0 to set core.R_in = shell.R0 - gap")
-        d.setdefault("core", {})["R_in"] = float(r0) - float(gap)
-    return d
-
-
-def canonical_scene(scene: Scene) -> str:
-    """The content of ``dump_scene(scene)`` as canonical JSON (sorted keys, no comments),
-    without ``[derived]`` (it follows from the rest) and the keys of :data:`UNHASHED`."""
-    data = tomllib.loads(dump_scene(scene))
-    data.pop("derived", None)
-    for section, key in UNHASHED:
-        data.get(section, {}).pop(key, None)
-    return json.dumps(data, sort_keys=True, separators=(",", ":"))
-
-
-def scene_hash(scene: Scene, n: int = 12) -> str:
-    """First ``n`` hex digits of SHA-256(:func:`canonical_scene`): a point's folder name."""
-    return hashlib.sha256(canonical_scene(scene).encode()).hexdigest()[:n]
-
-
-def _resolve(base: dict, params: dict) -> Point:
-    tables = None
-    try:
-        tables = point_tables(base, params)
-        scene = scene_from_dict(tables)
-    except SceneError as exc:
-        raw = json.dumps({"base": base, "params": params}, sort_keys=True, default=repr)
-        name = "invalid-" + hashlib.sha256(raw.encode()).hexdigest()[:12]
-        return Point(params=params, scene=None, name=name, error=f"SceneError: {exc}", tables=tables)
-    return Point(params=params, scene=scene, name=scene_hash(scene), tables=tables)
-
-
-def sweep_from_dict(data: Mapping[str, Any], root: str | Path = ".", text: str = "",
-                    path: Path | None = None) -> Sweep:
-    """Parse the tables of a sweep file; ``root`` is where a relative ``sweep.base`` is found."""
-    unknown = set(data) - {"sweep", "base", "axes", "points"}
-    if unknown:
-        raise SweepError(f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "
-                         "a sweep file has [sweep], [base], [axes] and [[points]]")
-    head = data.get("sweep", {})
-    bad = set(head) - {"base", "description"}
-    if bad:
-        raise SweepError(f"sweep.{sorted(bad)[0]}: unknown key; the [sweep] keys are base, description")
-    base: dict = {}
-    if "base" in head:
-        base_path = Path(root) / head["base"]
-        try:
-            base = read_toml(base_path)
-        except SceneError as exc:
-            raise SweepError(f"sweep.base: {exc}") from None
-        base.pop("derived", None)  # a run's scene.toml may serve as a base
-    base = _merge(base, data.get("base", {}))
-    base.pop("derived", None)
-    if "shell" not in base:
-        raise SweepError("base: no [shell] table; give sweep.base = 'scene.toml' or an inline [base.shell]")
-
-    axes = _flatten(data.get("axes", {}), "axes")
-    for key, values in axes.items():
-        _check_key(key, "axes")
-        if not isinstance(values, list) or not values:
-            raise SweepError(f"axes.{key}: expected a non-empty list of values, got {values!r}")
-    extra = []
-    raw_points = data.get("points", [])
-    if not isinstance(raw_points, list):
-        raise SweepError("points: expected an array of tables ([[points]])")
-    for i, p in enumerate(raw_points):
-        if not isinstance(p, Mapping):
-            raise SweepError(f"points[{i}]: expected a table, got {p!r}")
-        flat = _flatten(p, f"points[{i}]")
-        for key in flat:
-            _check_key(key, f"points[{i}]")
-        extra.append(flat)
-
-    grid = []
-    if axes:
-        keys = list(axes)
-        grid = [dict(zip(keys, combo)) for combo in itertools.product(*(axes[k] for k in keys))]
-    if not grid and not extra:
-        grid = [{}]  # no axes: the base scene is the one point
-    points = [_resolve(base, p) for p in grid + extra]
-    return Sweep(base=base, axes=axes, extra_points=extra, points=points, text=text, path=path)
-
-
-def load_sweep(path: str | Path) -> Sweep:
-    """Read a sweep file (TOML); see the module docstring for its tables."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such sweep file") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not valid TOML: {exc}") from None
-    try:
-        return sweep_from_dict(data, root=path.parent, text=text, path=path)
-    except SweepError as exc:
-        raise SweepError(f"{path}: {exc}") from None
+__all__ = ["point_status", "point_error", "run_point", "run_sweep", "dask_client", "cpu_cores"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -282,7 +41,7 @@ def cpu_cores() -> int:
 def point_status(folder: str | Path) -> str:
     """"absent", "running", "interrupted", "finished" or "failed" for a point folder:
     the run's status.json, except that an error.txt beside an unfinished run means failed."""
-    from ..run.runner import read_status
+    from ..run.folder import read_status
     folder = Path(folder)
     status = read_status(folder)["status"] if folder.is_dir() else "absent"
     if status != "finished" and (folder / ERROR_FILE).exists():
@@ -292,7 +51,7 @@ def point_status(folder: str | Path) -> str:
 
 def point_error(folder: str | Path) -> str:
     """The first line of a failed point's error (error.txt, else status.json's message)."""
-    from ..run.runner import read_status
+    from ..run.folder import read_status
     folder = Path(folder)
     if (folder / ERROR_FILE).exists():
         return (folder / ERROR_FILE).read_text().split("\n", 1)[0]

@@ -1,7 +1,6 @@
 """Every force term against an independent numpy computation and a central
 finite difference of the energy, on every platform present."""
 import numpy as np
-import openmm
 import pytest
 
 import reference as ref

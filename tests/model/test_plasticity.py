@@ -8,8 +8,9 @@ import pytest
 
 from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
 from omm_coreshell.model.lattice import angles_of
-from omm_coreshell.model.plasticity import (REST_ANGLES_FILE, PermanentSetUpdater, bend_force, load_rest_angles,
-                                      permanent_set, save_rest_angles)
+from omm_coreshell.model.plasticity import bend_force, permanent_set
+from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
+from omm_coreshell.run.reporters import PermanentSetReporter
 from omm_coreshell.run.release import build_release_system
 
 YIELD = np.deg2rad(10.0)
@@ -77,7 +78,7 @@ def test_energy_and_force_continuity_across_an_update(name):
     f_before = st.getForces(asNumpy=True)._value
     assert (np.abs(d) > YIELD).sum() > 50
 
-    updater = PermanentSetUpdater(built)
+    updater = PermanentSetReporter(built)
     moved = updater.update(ctx, x)
     assert moved == (np.abs(d) > YIELD).sum()
     st = ctx.getState(getEnergy=True, getForces=True, groups={g})

@@ -1,16 +1,14 @@
 """Release experiments: the relaxation fit on synthetic data, energy steps, a real release that
 recoils with no wall force left, the choice of the start state, and clear errors."""
-import math
 
 import mdtraj as md
 import numpy as np
-import openmm
 import pandas as pd
 import pytest
 
 from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
 from omm_coreshell.cli.main import main, parse_args
-from omm_coreshell.model.plasticity import REST_ANGLES_FILE, load_rest_angles
+from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles
 from omm_coreshell.analysis.relaxation import energy_steps, fit_relaxation, relaxation_model, untying_frames
 from omm_coreshell.run.release import (ReleaseError, ReleaseRun, build_release_system, find_start,
                                    load_release_scene, read_release, release_run, release_scene)

@@ -1,12 +1,10 @@
 """The runner and its run folder: resume after a kill, no silent overwrite, blow-up
 reports, trajectory round trip, the CLI, and OpenMM's own Simulation with our reporters."""
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import mdtraj as md
 import numpy as np
@@ -14,7 +12,7 @@ import pandas as pd
 import pytest
 from openmm import app
 
-from omm_coreshell import (ReportCSV, Run, RunFolderError, SimulationBlowup, WallDriver, build_system,
+from omm_coreshell import (CSVReporter, Run, RunFolderError, SimulationBlowup, WallReporter, build_system,
                            dump_scene, get_platform, make_integrator, replace, scene_from_dict)
 from omm_coreshell.run.reporters import COLUMNS
 
@@ -190,8 +188,8 @@ def test_openmm_simulation_with_package_reporters(tmp_path):
     platform, props = get_platform("CPU")
     sim = app.Simulation(built.topology, built.system, make_integrator(scene), platform, props)
     sim.context.setPositions(built.positions)
-    WallDriver.for_scene(built).attach(sim)
-    with ReportCSV(tmp_path / "report.csv", built, 100) as rep:
+    WallReporter.for_scene(built).attach(sim)
+    with CSVReporter(tmp_path / "report.csv", built, 100) as rep:
         sim.reporters.append(rep)
         sim.step(400)
         e_before = rep.last["E_bend"]

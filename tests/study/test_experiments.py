@@ -7,8 +7,6 @@ on 2 cores.
 """
 import json
 import math
-import sys
-from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np

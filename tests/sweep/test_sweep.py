@@ -25,8 +25,8 @@ import pytest
 from omm_coreshell import load_scene, replace
 from omm_coreshell.sweep.collect import collect
 from omm_coreshell.sweep.modemap import MODE_COLORS, MODE_ORDER, UNANALYSED, Cell, band_edges, mode_cells, plot_modemap
-from omm_coreshell.sweep.execute import (GAP, SweepError, cpu_cores, load_sweep, point_tables, run_sweep,
-                                 scene_hash, sweep_from_dict)
+from omm_coreshell.sweep.execute import cpu_cores, run_sweep
+from omm_coreshell.sweep.spec import GAP, SweepError, load_sweep, point_tables, scene_hash, sweep_from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent

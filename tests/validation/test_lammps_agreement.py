@@ -1,15 +1,12 @@
 """OpenMM against LAMMPS on the same model (omm_coreshell.validation.lammps_model): every energy term, the forces
 and the wall forces at one deformed configuration that reaches every term.  Skips cleanly when
 the ``lammps`` package cannot be started here."""
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from omm_coreshell.validation import lammps_model  # noqa: E402
 from omm_coreshell import build_system, make_context, replace, scene_from_dict  # noqa: E402
-from omm_coreshell.model.forces import GROUPS  # noqa: E402
 from shells import BASE, deformed  # noqa: E402
 
 pytestmark = pytest.mark.skipif(lammps_model.lammps_available() is not None,

@@ -1,0 +1,176 @@
+"""The run folder on disk: what it holds, its status, and cutting it back to a checkpoint.
+
+A run folder holds
+
+- ``scene.toml``      the scene as resolved (every default, and [derived])
+- ``system.xml``      OpenMM's XmlSerializer of the System
+- ``topology.pdb``    the built shell, bonds as CONECT records
+- ``report.csv``      one row per report (reporters.COLUMNS)
+- ``trajectory.dcd``  one frame per trajectory interval (positions in sigma)
+- ``checkpoint.chk``  the last checkpoint (OpenMM binary, platform specific)
+- ``status.json``     "running", "finished", "interrupted" or "failed", with the step and a message
+                      (while running: the step of the last checkpoint, where a resume starts)
+- ``checkpoint.rest_angles.npz``  with ``plasticity = "permanent_set"``: the set rest angles of the
+                      last two checkpoints (:func:`save_rest_angles`)
+
+Nothing here runs dynamics; the runner (``runner``) and the reporters write these files.
+"""
+from __future__ import annotations
+
+import json
+import os
+import struct
+import time as _time
+from pathlib import Path
+
+import numpy as np
+import openmm
+from openmm import app, unit
+
+from ..model.scene import Scene, dump_scene, scene_to_dict
+
+__all__ = ["RUN_FILES", "REST_ANGLES_FILE", "RunFolderError", "truncate_report", "dcd_layout", "truncate_dcd",
+           "write_status", "read_status", "not_a_run_folder", "comparable_scene", "write_description",
+           "save_rest_angles", "load_rest_angles"]
+
+RUN_FILES = ("scene.toml", "system.xml", "topology.pdb", "report.csv", "trajectory.dcd", "checkpoint.chk",
+             "status.json")
+#: File beside checkpoint.chk that holds the set rest angles of a permanent_set run.
+REST_ANGLES_FILE = "checkpoint.rest_angles.npz"
+
+
+class RunFolderError(RuntimeError):
+    """The output folder cannot be used as asked (holds a run, or has none to resume)."""
+
+
+def write_description(out: Path, scene: Scene, system: openmm.System, topology: app.Topology,
+                      positions: np.ndarray) -> None:
+    """Write the files that describe a run: scene.toml, system.xml and topology.pdb (at ``positions``,
+    shape=(n_beads, 3), sigma)."""
+    (out / "scene.toml").write_text(dump_scene(scene))
+    (out / "system.xml").write_text(openmm.XmlSerializer.serialize(system))
+    with open(out / "topology.pdb", "w") as fh:
+        app.PDBFile.writeFile(topology, positions * unit.nanometer, fh, keepIds=True)
+
+
+def truncate_report(path: Path, last_step: int) -> int:
+    """Keep the header and the rows of report.csv with step <= last_step; return the rows kept."""
+    if not path.exists():
+        return 0
+    lines = path.read_text().splitlines(keepends=True)
+    if not lines:
+        path.unlink()
+        return 0
+    kept = [lines[0]]
+    for line in lines[1:]:
+        if not line.endswith("\n"):  # a row cut by the kill
+            break
+        if int(line.split(",", 1)[0]) <= last_step:
+            kept.append(line)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(kept))
+    os.replace(tmp, path)
+    return len(kept) - 1
+
+
+def dcd_layout(path: Path) -> dict | None:
+    """The layout of an OpenMM DCD file: n_frames (whole frames on disk), first_step, interval,
+    header and frame (bytes).  None if the file is absent or shorter than a header."""
+    if not path.exists() or path.stat().st_size < 104:
+        return None
+    with open(path, "rb") as fh:
+        head = fh.read(104)
+        first_step, interval = struct.unpack("<2i", head[12:20])
+        box = struct.unpack("<i", head[48:52])[0]
+        fh.seek(92)
+        comments = struct.unpack("<i", fh.read(4))[0]
+        fh.seek(104 + comments)
+        n_atoms = struct.unpack("<i", fh.read(4))[0]
+    header = 104 + comments + 8
+    frame = 3 * (4 * n_atoms + 8) + (56 if box else 0)
+    return {"n_frames": max(0, (path.stat().st_size - header) // frame), "first_step": first_step,
+            "interval": max(interval, 1), "header": header, "frame": frame}
+
+
+def truncate_dcd(path: Path, n_frames: int) -> int:
+    """Cut an OpenMM DCD file to its first n_frames frames, fixing the header.
+
+    Returns the frames kept (fewer if the file holds fewer)."""
+    layout = dcd_layout(path)
+    if layout is None:
+        if path.exists():
+            path.write_bytes(b"")
+        return 0
+    keep = min(layout["n_frames"], n_frames)
+    with open(path, "r+b") as fh:
+        fh.truncate(layout["header"] + keep * layout["frame"])
+        fh.seek(8)
+        fh.write(struct.pack("<i", keep))
+        fh.seek(20)
+        fh.write(struct.pack("<i", layout["first_step"] + max(keep - 1, 0) * layout["interval"]))
+    return keep
+
+
+def write_status(out: Path, status: str, step: int, message: str = "") -> None:
+    tmp = out / "status.json.tmp"
+    tmp.write_text(json.dumps({"status": status, "step": step, "message": message,
+                               "time": _time.strftime("%Y-%m-%dT%H:%M:%S")}, indent=1))
+    os.replace(tmp, out / "status.json")
+
+
+def not_a_run_folder(out: str | Path, needs=("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd")) -> str:
+    """Why ``out`` cannot be read as a run folder ("" if it can): the files it lacks."""
+    missing = [f for f in needs if not (Path(out) / f).exists()]
+    return f"{out} is not a run folder (missing {', '.join(missing)})" if missing else ""
+
+
+def read_status(out: str | Path) -> dict:
+    """The run folder's status.json, or {"status": "absent"}."""
+    path = Path(out) / "status.json"
+    return json.loads(path.read_text()) if path.exists() else {"status": "absent", "step": 0, "message": ""}
+
+
+def comparable_scene(scene: Scene) -> dict:
+    """The scene as a dict, less what may change between a run and its resume (run.steps)."""
+    d = scene_to_dict(scene)
+    d.get("run", {}).pop("steps", None)
+    return d
+
+
+def save_rest_angles(path: str | Path, step: int, theta0: np.ndarray) -> None:
+    """Write (step, theta0) as the current pair of ``path``, keeping the current one as previous.
+
+    The file is an npz with ``steps`` shape=(2,) and ``theta0`` shape=(2, n_angles), radians;
+    it is written to a temporary file, then renamed."""
+    path = Path(path)
+    steps = [int(step), int(step)]
+    arrays = [np.asarray(theta0, dtype=float)] * 2
+    if path.exists():
+        try:
+            with np.load(path) as old:
+                steps[1], arrays[1] = int(old["steps"][0]), old["theta0"][0]
+        except (OSError, ValueError, KeyError):
+            pass
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, steps=np.array(steps), theta0=np.stack(arrays))
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def load_rest_angles(path: str | Path, step: int) -> np.ndarray:
+    """The rest angles stored in ``path`` for ``step`` (shape=(n_angles,), radians).
+
+    Raises FileNotFoundError or ValueError (naming the steps it holds) if it has none for that step."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no stored rest angles; a permanent_set run keeps its set "
+                                "rest angles there beside checkpoint.chk")
+    with np.load(path) as data:
+        steps = [int(s) for s in data["steps"]]
+        for k, s in enumerate(steps):
+            if s == int(step):
+                return np.array(data["theta0"][k])
+    raise ValueError(f"{path}: holds rest angles for steps {sorted(set(steps))}, none for the "
+                     f"checkpoint's step {step}")
