@@ -11,18 +11,54 @@ The package in layers, each importing only those above it in this list:
 
 This module is the front door: the names most scripts need.
 """
+
+from importlib import metadata as _metadata
+
 from .model.forces import GROUPS, BuiltSystem, build_system
 from .model.lattice import ShellLattice
 from .model.scene import Scene, SceneError, dump_scene, load_scene, replace, scene_from_dict
 from .run.folder import RunFolderError, read_status
 from .run.platform import get_platform, make_context, make_integrator
-from .run.reporters import (COLUMNS, CheckpointReporter, CSVReporter, PermanentSetReporter, ProgressReporter,
-                            SimulationBlowup, WallReporter)
+from .run.reporters import (
+    COLUMNS,
+    CheckpointReporter,
+    CSVReporter,
+    PermanentSetReporter,
+    ProgressReporter,
+    SimulationBlowup,
+    WallReporter,
+)
 from .run.runner import Run, run_scene
 
-__all__ = ["GROUPS", "BuiltSystem", "build_system", "ShellLattice", "Scene", "SceneError", "dump_scene", "load_scene",
-           "replace", "scene_from_dict", "RunFolderError", "read_status", "get_platform", "make_context",
-           "make_integrator", "COLUMNS", "CheckpointReporter", "CSVReporter", "PermanentSetReporter", "ProgressReporter",
-           "SimulationBlowup", "WallReporter", "Run", "run_scene", "__version__"]
+__all__ = [
+    "GROUPS",
+    "BuiltSystem",
+    "build_system",
+    "ShellLattice",
+    "Scene",
+    "SceneError",
+    "dump_scene",
+    "load_scene",
+    "replace",
+    "scene_from_dict",
+    "RunFolderError",
+    "read_status",
+    "get_platform",
+    "make_context",
+    "make_integrator",
+    "COLUMNS",
+    "CheckpointReporter",
+    "CSVReporter",
+    "PermanentSetReporter",
+    "ProgressReporter",
+    "SimulationBlowup",
+    "WallReporter",
+    "Run",
+    "run_scene",
+    "__version__",
+]
 
-__version__ = "0.1.0"
+try:  # the version lives in pyproject.toml alone
+    __version__ = _metadata.version("omm_coreshell")
+except _metadata.PackageNotFoundError:  # pragma: no cover - a source tree that was never installed
+    __version__ = "0+unknown"

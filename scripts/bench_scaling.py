@@ -9,6 +9,7 @@ per bead-step; linear scaling means that column stays flat.
     python scripts/bench_scaling.py                          # 1e3, 1e4, 1e5 beads (a few minutes)
     python scripts/bench_scaling.py --sizes 1000,10000,100000,300000,1000000 --steps 20
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,6 +30,7 @@ def child(n: int, steps: int, platform: str, threads: int | None) -> dict:
 
     sys.path.insert(0, str(HERE))
     from bench_throughput import shell_scene
+
     from omm_coreshell import build_system
     from omm_coreshell.run.platform import kelvin, make_integrator
 
@@ -39,7 +41,9 @@ def child(n: int, steps: int, platform: str, threads: int | None) -> dict:
     rss_build = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     props = {"Threads": str(threads)} if threads and platform == "CPU" else {}
     t = time.perf_counter()
-    ctx = openmm.Context(built.system, make_integrator(scene), openmm.Platform.getPlatformByName(platform), props)
+    ctx = openmm.Context(
+        built.system, make_integrator(scene), openmm.Platform.getPlatformByName(platform), props
+    )
     ctx.setPositions(built.positions)
     ctx.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), 1)
     ctx.getState(getEnergy=True)
@@ -52,11 +56,18 @@ def child(n: int, steps: int, platform: str, threads: int | None) -> dict:
     ctx.getState(getPositions=True)
     step_s = (time.perf_counter() - t) / steps
     nb = built.lattice.n_beads
-    return {"n_beads": nb, "build_s": build_s, "build_us_per_bead": build_s / nb * 1e6, "context_s": context_s,
-            "s_per_step": step_s, "ns_per_bead_step": step_s / nb * 1e9, "steps_per_s": 1 / step_s,
-            "rss_after_build_MB": rss_build,
-            "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "peak_bytes_per_bead": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / nb}
+    return {
+        "n_beads": nb,
+        "build_s": build_s,
+        "build_us_per_bead": build_s / nb * 1e6,
+        "context_s": context_s,
+        "s_per_step": step_s,
+        "ns_per_bead_step": step_s / nb * 1e9,
+        "steps_per_s": 1 / step_s,
+        "rss_after_build_MB": rss_build,
+        "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "peak_bytes_per_bead": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / nb,
+    }
 
 
 def main(argv=None):
@@ -72,12 +83,29 @@ def main(argv=None):
         print(json.dumps(child(args.child, args.steps, args.platform, args.threads)))
         return
     rows = []
-    cols = ["n_beads", "build_s", "build_us_per_bead", "context_s", "steps_per_s", "ns_per_bead_step", "peak_rss_MB",
-            "peak_bytes_per_bead"]
+    cols = [
+        "n_beads",
+        "build_s",
+        "build_us_per_bead",
+        "context_s",
+        "steps_per_s",
+        "ns_per_bead_step",
+        "peak_rss_MB",
+        "peak_bytes_per_bead",
+    ]
     print(" ".join(f"{c:>18s}" for c in cols), flush=True)
     for n in [int(float(s)) for s in args.sizes.split(",")]:
         steps = max(5, min(args.steps, int(args.steps * 1e4 / n) if n > 1e4 else args.steps))
-        cmd = [sys.executable, __file__, "--child", str(n), "--steps", str(steps), "--platform", args.platform]
+        cmd = [
+            sys.executable,
+            __file__,
+            "--child",
+            str(n),
+            "--steps",
+            str(steps),
+            "--platform",
+            args.platform,
+        ]
         if args.threads:
             cmd += ["--threads", str(args.threads)]
         p = subprocess.run(cmd, capture_output=True, text=True)
@@ -90,8 +118,10 @@ def main(argv=None):
     if len(rows) >= 2:
         a, b = rows[0], rows[-1]
         ratio = b["ns_per_bead_step"] / a["ns_per_bead_step"]
-        print(f"cost per bead-step from {a['n_beads']} to {b['n_beads']} beads changes by x{ratio:.2f}; "
-              f"builder time per bead by x{b['build_us_per_bead'] / a['build_us_per_bead']:.2f}")
+        print(
+            f"cost per bead-step from {a['n_beads']} to {b['n_beads']} beads changes by x{ratio:.2f}; "
+            f"builder time per bead by x{b['build_us_per_bead'] / a['build_us_per_bead']:.2f}"
+        )
     out = Path(args.csv)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w", newline="") as fh:

@@ -19,6 +19,7 @@ does.
     python scripts/bench_throughput.py                       # 1e3 and 7.3e3 beads, a few minutes
     python scripts/bench_throughput.py --sizes 1000,10000,100000 --steps 200   # the full range
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,8 +47,14 @@ def shell_scene(n_beads: int, **shell) -> object:
     L0 = (rings - 1) * np.sqrt(3) / 2
     sh = {"R0": 10.0, "L0": L0, "ks": 2e5, "t": 0.23, "plasticity": "softening", "excluded_volume": True}
     sh.update(shell)
-    return scene_from_dict({"shell": sh, "core": {"R_in": 9.0}, "walls": {"v": -1e-4, "target": 0.5},
-                            "dynamics": {"temperature": 0.01, "friction": 1.0, "dt": 5e-4}})
+    return scene_from_dict(
+        {
+            "shell": sh,
+            "core": {"R_in": 9.0},
+            "walls": {"v": -1e-4, "target": 0.5},
+            "dynamics": {"temperature": 0.01, "friction": 1.0, "dt": 5e-4},
+        }
+    )
 
 
 def deformed(built, seed=0):
@@ -60,12 +67,15 @@ def deformed(built, seed=0):
 
 
 def check_agreement(built, folder) -> dict:
-    """Energies per term, OpenMM Reference against LAMMPS, at a deformed configuration; raise if they differ."""
+    """Energies per term, OpenMM Reference against LAMMPS, at a deformed configuration;
+    raise if they differ."""
     x = deformed(built)
     wall_z = (float(x[:, 2].min() - 0.3), float(x[:, 2].max() + 0.3))
     job = lammps_model.write_model(built, folder, positions=x, wall_z=wall_z)
     lmp = lammps_model.run_lammps(job)["energies"]
-    ctx = openmm.Context(built.system, openmm.VerletIntegrator(1e-4), openmm.Platform.getPlatformByName("Reference"))
+    ctx = openmm.Context(
+        built.system, openmm.VerletIntegrator(1e-4), openmm.Platform.getPlatformByName("Reference")
+    )
     ctx.setPositions(x)
     ctx.setParameter("wall_fixed_z", wall_z[0])
     ctx.setParameter("wall_moving_z", wall_z[1])
@@ -75,7 +85,9 @@ def check_agreement(built, folder) -> dict:
         rel = abs(lmp[name] - e) / max(abs(e), 1e-12)
         out[name] = (e, lmp[name], rel)
         if not rel < 1e-7:
-            raise SystemExit(f"OpenMM and LAMMPS disagree on {name}: {e!r} against {lmp[name]!r} (relative {rel:.2e})")
+            raise SystemExit(
+                f"OpenMM and LAMMPS disagree on {name}: {e!r} against {lmp[name]!r} (relative {rel:.2e})"
+            )
     return out
 
 
@@ -112,6 +124,7 @@ def time_openmm(built, system, platform, props, steps, driver=False) -> tuple[fl
 def _alone(built, names):
     """A System with the beads of ``built`` and copies of its forces called ``names``."""
     import copy
+
     s = openmm.System()
     for i in range(built.system.getNumParticles()):
         s.addParticle(built.system.getParticleMass(i))
@@ -134,9 +147,14 @@ def _alternatives(built) -> dict:
     rc = 2 ** (1 / 6)
     w = lambda d, s, e: f"step({rc * s!r} - ({d}))*{e!r}*(4*(({s!r}/({d}))^6)*((({s!r}/({d}))^6) - 1) + 1)"  # noqa: E731
     merged = openmm.CustomExternalForce(
-        " + ".join([w(f"sqrt(x*x + y*y) - {sc.core.R_in!r}", sc.core.sigma, sc.core.epsilon),
-                    w("z - wall_fixed_z", sc.walls.sigma, sc.walls.epsilon),
-                    w("wall_moving_z - z", sc.walls.sigma, sc.walls.epsilon)]))
+        " + ".join(
+            [
+                w(f"sqrt(x*x + y*y) - {sc.core.R_in!r}", sc.core.sigma, sc.core.epsilon),
+                w("z - wall_fixed_z", sc.walls.sigma, sc.walls.epsilon),
+                w("wall_moving_z - z", sc.walls.sigma, sc.walls.epsilon),
+            ]
+        )
+    )
     merged.addGlobalParameter("wall_fixed_z", built.wall_z0[0])
     merged.addGlobalParameter("wall_moving_z", built.wall_z0[1])
     for i in range(built.lattice.n_beads):
@@ -157,6 +175,7 @@ def breakdown(built, steps, repeats, compiled=True) -> list[dict]:
         cases[name] = s
     if compiled:
         import compiled_force
+
         for name in ("stretch", "bend", "core"):
             cases[f"compiled {name}"] = compiled_force.compiled_system(built, terms=(name,))
             for i in reversed(range(cases[f"compiled {name}"].getNumForces())):
@@ -169,8 +188,10 @@ def breakdown(built, steps, repeats, compiled=True) -> list[dict]:
             times[k].append(time_openmm(built, s, "CPU", {"Threads": "1"}, steps)[1] * 1e3)
     base = float(np.median(times["integrator only"]))
     rows = []
-    print(f"\nwhere the time goes ({built.lattice.n_beads} beads, CPU platform, 1 thread, CPU ms per step, median of "
-          f"{repeats}):")
+    print(
+        f"\nwhere the time goes ({built.lattice.n_beads} beads, CPU platform, 1 thread, CPU ms per step, "
+        f"median of {repeats}):"
+    )
     for k, v in times.items():
         med = float(np.median(v))
         extra = med - base if k != "integrator only" else med
@@ -194,7 +215,9 @@ def configurations(args) -> list[dict]:
     for gpu in ("CUDA", "OpenCL", "HIP"):
         if gpu in plats and gpu in args.platforms:
             for p in args.precisions:
-                out.append({"engine": "openmm", "variant": "custom", "platform": gpu, "precision": p, "threads": 0})
+                out.append(
+                    {"engine": "openmm", "variant": "custom", "platform": gpu, "precision": p, "threads": 0}
+                )
     if "Reference" in args.platforms:
         out.append({"engine": "openmm", "variant": "custom", "platform": "Reference", "threads": 1})
     return out
@@ -212,15 +235,29 @@ def main(argv=None):
     ap.add_argument("--sizes", default="1000,7308", help="bead counts, comma separated (default %(default)s)")
     ap.add_argument("--steps", type=int, default=400, help="steps per timing (default %(default)s)")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--threads", default="1,2", help="CPU threads for OpenMM CPU and LAMMPS (default %(default)s)")
-    ap.add_argument("--platforms", default="CPU,OpenCL,CUDA,HIP", help="OpenMM platforms to time (add Reference)")
+    ap.add_argument(
+        "--threads", default="1,2", help="CPU threads for OpenMM CPU and LAMMPS (default %(default)s)"
+    )
+    ap.add_argument(
+        "--platforms", default="CPU,OpenCL,CUDA,HIP", help="OpenMM platforms to time (add Reference)"
+    )
     ap.add_argument("--precisions", default="single,mixed")
-    ap.add_argument("--no-compiled", dest="compiled", action="store_false", help="skip the compiled-force prototype")
-    ap.add_argument("--no-driver", dest="driver", action="store_false", help="skip the Simulation+WallReporter timing")
-    ap.add_argument("--no-lammps", dest="lammps", action="store_false",
-                    help="time OpenMM only (no agreement check, no ratio): e.g. on a GPU machine without lammps")
+    ap.add_argument(
+        "--no-compiled", dest="compiled", action="store_false", help="skip the compiled-force prototype"
+    )
+    ap.add_argument(
+        "--no-driver", dest="driver", action="store_false", help="skip the Simulation+WallReporter timing"
+    )
+    ap.add_argument(
+        "--no-lammps",
+        dest="lammps",
+        action="store_false",
+        help="time OpenMM only (no agreement check, no ratio): e.g. on a GPU machine without lammps",
+    )
     ap.add_argument("--breakdown", action="store_true", help="also time each force alone (CPU, 1 thread)")
-    ap.add_argument("--breakdown-only", action="store_true", help="only the breakdown (no LAMMPS, no platforms)")
+    ap.add_argument(
+        "--breakdown-only", action="store_true", help="only the breakdown (no LAMMPS, no platforms)"
+    )
     ap.add_argument("--csv", default="out/bench_throughput.csv")
     args = ap.parse_args(argv)
     if args.breakdown_only:
@@ -239,8 +276,11 @@ def main(argv=None):
         with tempfile.TemporaryDirectory() as tmp:
             if args.lammps:
                 agree = check_agreement(built, Path(tmp) / "check")
-                print(f"\n{nb} beads (R0 = 10, L0 = {built.scene.shell.length:.1f}): OpenMM and LAMMPS agree on "
-                      "every term: " + ", ".join(f"{k} {v[2]:.0e}" for k, v in agree.items()), flush=True)
+                print(
+                    f"\n{nb} beads (R0 = 10, L0 = {built.scene.shell.length:.1f}): OpenMM and LAMMPS "
+                    "agree on every term: " + ", ".join(f"{k} {v[2]:.0e}" for k, v in agree.items()),
+                    flush=True,
+                )
                 job = lammps_model.write_model(built, Path(tmp) / "run")
             else:
                 print(f"\n{nb} beads (R0 = 10, L0 = {built.scene.shell.length:.1f}), OpenMM only", flush=True)
@@ -252,7 +292,9 @@ def main(argv=None):
             for rep in range(args.repeats):
                 for c in cfgs:
                     if c["engine"] == "lammps":
-                        r = lammps_model.run_lammps(job, steps=args.steps, threads=c["threads"], energies=False)
+                        r = lammps_model.run_lammps(
+                            job, steps=args.steps, threads=c["threads"], energies=False
+                        )
                         results[label(c)].append((r["steps_per_s"][0], r["cpu_s_per_step"][0]))
                     else:
                         props = {}
@@ -261,12 +303,22 @@ def main(argv=None):
                         if c.get("precision"):
                             props["Precision"] = c["precision"]
                         steps = args.steps if c["platform"] != "Reference" else max(20, args.steps // 10)
-                        results[label(c)].append(time_openmm(built, systems[c["variant"]], c["platform"], props, steps,
-                                                             driver="driver" in c["variant"]))
+                        results[label(c)].append(
+                            time_openmm(
+                                built,
+                                systems[c["variant"]],
+                                c["platform"],
+                                props,
+                                steps,
+                                driver="driver" in c["variant"],
+                            )
+                        )
         lmp = {c["threads"]: [r[0] for r in results[label(c)]] for c in cfgs if c["engine"] == "lammps"}
         if cfgs:
-            print(f"{'configuration':34s} {'steps/s':>8s} {'best':>7s} {'bead-steps/s':>12s} {'CPU ms/step':>11s} "
-                  f"{'vs LAMMPS':>9s} {'best/best':>9s}  repeats")
+            print(
+                f"{'configuration':34s} {'steps/s':>8s} {'best':>7s} {'bead-steps/s':>12s} "
+                f"{'CPU ms/step':>11s} {'vs LAMMPS':>9s} {'best/best':>9s}  repeats"
+            )
         for c in cfgs:
             v = results[label(c)]
             sps, best = float(np.median([r[0] for r in v])), float(max(r[0] for r in v))
@@ -274,12 +326,26 @@ def main(argv=None):
             th = (c["threads"] if c["threads"] in lmp else max(lmp)) if lmp else None
             ratio = sps / np.median(lmp[th]) if lmp else float("nan")
             ratio_best = best / max(lmp[th]) if lmp else float("nan")
-            print(f"{label(c):34s} {sps:8.0f} {best:7.0f} {sps * nb:12.3g} {cpu:11.3f} {ratio:9.2f} {ratio_best:9.2f}  "
-                  + " ".join(f"{r[0]:.0f}" for r in v), flush=True)
-            rows.append({"n_beads": nb, "configuration": label(c), "steps_per_s": sps, "best_steps_per_s": best,
-                         "bead_steps_per_s": sps * nb, "cpu_ms_per_step": cpu, "ratio_to_lammps": ratio,
-                         "best_ratio_to_lammps": ratio_best, "lammps_threads_compared": th if th else "",
-                         "repeats": " ".join(f"{r[0]:.1f}" for r in v)})
+            print(
+                f"{label(c):34s} {sps:8.0f} {best:7.0f} {sps * nb:12.3g} {cpu:11.3f} {ratio:9.2f} "
+                f"{ratio_best:9.2f}  "
+                + " ".join(f"{r[0]:.0f}" for r in v),
+                flush=True,
+            )
+            rows.append(
+                {
+                    "n_beads": nb,
+                    "configuration": label(c),
+                    "steps_per_s": sps,
+                    "best_steps_per_s": best,
+                    "bead_steps_per_s": sps * nb,
+                    "cpu_ms_per_step": cpu,
+                    "ratio_to_lammps": ratio,
+                    "best_ratio_to_lammps": ratio_best,
+                    "lammps_threads_compared": th if th else "",
+                    "repeats": " ".join(f"{r[0]:.1f}" for r in v),
+                }
+            )
         if args.breakdown:
             bd = breakdown(built, args.steps, args.repeats, args.compiled)
             bpath = Path(args.csv).with_name(Path(args.csv).stem + f"_breakdown_{nb}.csv")

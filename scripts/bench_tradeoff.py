@@ -29,6 +29,7 @@ Writes ``out/tradeoff/tradeoff.csv``, ``tradeoff.png`` (cost against error), ``s
     python scripts/bench_tradeoff.py                       # knobs, stability, angles
     python scripts/bench_tradeoff.py --knobs dt,rate --no-stability --no-angles
 """
+
 from __future__ import annotations
 
 import argparse
@@ -51,7 +52,14 @@ from omm_coreshell import WallReporter, build_system, make_context, replace, sce
 from omm_coreshell.run.platform import available_platforms  # noqa: E402
 
 BASE = {
-    "shell": {"R0": 4.0, "L0": 12.0, "ks": 2e5, "t": 0.23, "plasticity": "softening", "excluded_volume": True},
+    "shell": {
+        "R0": 4.0,
+        "L0": 12.0,
+        "ks": 2e5,
+        "t": 0.23,
+        "plasticity": "softening",
+        "excluded_volume": True,
+    },
     "core": {"R_in": 3.0},
     "walls": {"v": -0.1, "target": 0.85},
     "dynamics": {"temperature": 0.01, "friction": 1.0, "dt": 5e-4, "seed": 1},
@@ -103,7 +111,9 @@ def compress(scene, platform="CPU", precision=None, ev_late=False, reach=1.4) ->
             continue
         st = ctx.getState(getForces=True, groups={g["wall_moving"]})
         fz = st.getForces(asNumpy=True)._value[:, 2].sum()
-        rows.append((1 + scene.walls.v * step * dt / L0, -fz, _energy(ctx, g["stretch"]), _energy(ctx, g["bend"])))
+        rows.append(
+            (1 + scene.walls.v * step * dt / L0, -fz, _energy(ctx, g["stretch"]), _energy(ctx, g["bend"]))
+        )
         x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
         labels.append(_modes(x, built))
         if ev_late and switched_at is None:
@@ -121,15 +131,28 @@ def compress(scene, platform="CPU", precision=None, ev_late=False, reach=1.4) ->
     final = ctx.getState(getPositions=True, getVelocities=True, getParameters=True)
     travel = 100 * (1 - scene.walls.target)
     arr = np.array(rows) if rows else np.full((1, 4), np.nan)
-    return {"blew_up": blew_up, "modes": mode_sequence(arr[:, 0], labels) if rows else "", "L": arr[:, 0], "F": arr[:, 1], "Es": arr[:, 2], "Eb": arr[:, 3], "wall_s_per_pct": wall / travel,
-            "cpu_s_per_pct": cpu / travel, "steps": n_steps, "n_beads": built.lattice.n_beads,
-            "switched_at": switched_at, "final": final, "built": built}
+    return {
+        "blew_up": blew_up,
+        "modes": mode_sequence(arr[:, 0], labels) if rows else "",
+        "L": arr[:, 0],
+        "F": arr[:, 1],
+        "Es": arr[:, 2],
+        "Eb": arr[:, 3],
+        "wall_s_per_pct": wall / travel,
+        "cpu_s_per_pct": cpu / travel,
+        "steps": n_steps,
+        "n_beads": built.lattice.n_beads,
+        "switched_at": switched_at,
+        "final": final,
+        "built": built,
+    }
 
 
 def _modes(x, built) -> str:
     """The modes of one frame, ';'-separated (omm_coreshell.analysis.modes), or '?' if the detector fails."""
     try:
         from omm_coreshell.analysis.modes import detect_modes
+
         c = built.scene.core
         return detect_modes(x, built.lattice, built.scene.shell.R0, c.R_in if c else None).label()
     except Exception:  # the detector is another module's; a failure must not stop the benchmark
@@ -166,14 +189,17 @@ def binned(L, y, edges):
 
 
 def errors(run, ref, target) -> dict:
-    """F_err = RMS(F - F_ref)/max|F_ref|, EbEs_err = RMS(ratio - ratio_ref)/mean(ratio_ref), on common bins."""
+    """F_err = RMS(F - F_ref)/max|F_ref|, EbEs_err = RMS(ratio - ratio_ref)/mean(ratio_ref),
+    on common bins."""
     edges = np.arange(target, 0.99 + 1e-9, BIN)
     f, fr = binned(run["L"], run["F"], edges), binned(ref["L"], ref["F"], edges)
     r = binned(run["L"], run["Eb"] / np.maximum(run["Es"], 1e-12), edges)
     rr = binned(ref["L"], ref["Eb"] / np.maximum(ref["Es"], 1e-12), edges)
     ok = np.isfinite(f) & np.isfinite(fr) & np.isfinite(r) & np.isfinite(rr)
-    return {"F_err": float(np.sqrt(np.mean((f[ok] - fr[ok]) ** 2)) / np.abs(fr[ok]).max()),
-            "EbEs_err": float(np.sqrt(np.mean((r[ok] - rr[ok]) ** 2)) / np.abs(rr[ok]).mean())}
+    return {
+        "F_err": float(np.sqrt(np.mean((f[ok] - fr[ok]) ** 2)) / np.abs(fr[ok]).max()),
+        "EbEs_err": float(np.sqrt(np.mean((r[ok] - rr[ok]) ** 2)) / np.abs(rr[ok]).mean()),
+    }
 
 
 def nve_drift(ref_run, scene, platform, precision, duration=1.0) -> dict:
@@ -208,18 +234,27 @@ def nve_drift(ref_run, scene, platform, precision, duration=1.0) -> dict:
 def knob_scenes(base, knobs, platforms) -> list[tuple[str, str, object, str, str | None, bool]]:
     """(knob, value, scene, platform, precision, ev_late) for every knob setting."""
     # a second seed: the run-to-run scatter of the thermostat, the floor of every error below
-    out = [("base", "base", base, "CPU", None, False),
-           ("seed", "seed 2", replace(base, **{"dynamics.seed": 2}), "CPU", None, False)]
+    out = [
+        ("base", "base", base, "CPU", None, False),
+        ("seed", "seed 2", replace(base, **{"dynamics.seed": 2}), "CPU", None, False),
+    ]
     if "dt" in knobs:
-        out += [("dt", f"{dt:g}", replace(base, **{"dynamics.dt": dt}), "CPU", None, False) for dt in (2.5e-4, 1e-3, 2e-3)]
+        out += [
+            ("dt", f"{dt:g}", replace(base, **{"dynamics.dt": dt}), "CPU", None, False)
+            for dt in (2.5e-4, 1e-3, 2e-3)
+        ]
     if "rate" in knobs:
         v = base.walls.v
-        out += [("rate", f"{f * v:g}", replace(base, **{"walls.v": f * v}), "CPU", None, False) for f in (2, 4)]
+        out += [
+            ("rate", f"{f * v:g}", replace(base, **{"walls.v": f * v}), "CPU", None, False) for f in (2, 4)
+        ]
     if "platform" in knobs:
         out.append(("platform", "Reference-double", base, "Reference", None, False))
         for gpu in ("CUDA", "OpenCL", "HIP"):
             if gpu in platforms:
-                out += [("platform", f"{gpu}-{p}", base, gpu, p, False) for p in ("single", "mixed", "double")]
+                out += [
+                    ("platform", f"{gpu}-{p}", base, gpu, p, False) for p in ("single", "mixed", "double")
+                ]
     if "a0" in knobs:
         out += [("a0", f"{a:g}", replace(base, **{"shell.a0": a}), "CPU", None, False) for a in (0.8, 1.25)]
     if "ev_late" in knobs:
@@ -228,15 +263,21 @@ def knob_scenes(base, knobs, platforms) -> list[tuple[str, str, object, str, str
 
 
 def plot(rows, ax=None):
-    """Cost (wall-clock s per 0.01 of L/L0) against the F error, one marker per knob setting; returns the Axes."""
+    """Cost (wall-clock s per 0.01 of L/L0) against the F error, one marker per knob setting;
+    returns the Axes."""
     if ax is None:
         _, ax = plt.subplots(figsize=(6.5, 4.5))
     for knob in dict.fromkeys(r["knob"] for r in rows):
         sel = [r for r in rows if r["knob"] == knob and np.isfinite(r["F_err"]) and r["F_err"] > 0]
         ax.scatter([r["F_err"] for r in sel], [r["wall_s_per_pct"] for r in sel], label=knob)
         for r in sel:
-            ax.annotate(r["value"], (r["F_err"], r["wall_s_per_pct"]), fontsize=7, xytext=(3, 3),
-                        textcoords="offset points")
+            ax.annotate(
+                r["value"],
+                (r["F_err"], r["wall_s_per_pct"]),
+                fontsize=7,
+                xytext=(3, 3),
+                textcoords="offset points",
+            )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("error of F(L/L0): RMS / max|F_ref|")
@@ -247,14 +288,20 @@ def plot(rows, ax=None):
 
 # --------------------------------------------------------------------------- stability limits
 
+
 def largest_stable_dt(ks, kb, dts, steps=2000, platform="CPU") -> float:
     """The largest dt of ``dts`` (ascending) below the first unstable one: Langevin at T* = 0.01 on a small
     shell (R0 = 4, L0 = 8) started undeformed with thermal velocities; unstable if an energy is not finite
     or the kinetic temperature exceeds 10 T* at any of 10 checks over ``steps`` steps."""
     best = math.nan
     for dt in dts:
-        scene = scene_from_dict({"shell": {"R0": 4.0, "L0": 8.0, "ks": ks, "kb": kb, "excluded_volume": True},
-                                 "dynamics": {"temperature": 0.01, "dt": dt}, "run": {"steps": steps}})
+        scene = scene_from_dict(
+            {
+                "shell": {"R0": 4.0, "L0": 8.0, "ks": ks, "kb": kb, "excluded_volume": True},
+                "dynamics": {"temperature": 0.01, "dt": dt},
+                "run": {"steps": steps},
+            }
+        )
         built = build_system(scene)
         ctx = make_context(built, platform)
         ok = True
@@ -282,17 +329,22 @@ def stability(out: Path) -> list[dict]:
         # the fastest lattice mode: a bead between stiff springs, omega ~ sqrt(12 ks / m) (reporters._cause)
         omega = math.sqrt(12 * ks)
         rows.append({"ks": ks, "kb": kb, "largest_stable_dt": dt, "verlet_limit_2_over_omega": 2 / omega})
-        print(f"  ks {ks:8.0e}  kb {kb:8.0e}  largest stable dt {dt:.2e}   2/sqrt(12 ks) = {2 / omega:.2e}", flush=True)
+        print(
+            f"  ks {ks:8.0e}  kb {kb:8.0e}  largest stable dt {dt:.2e}   2/sqrt(12 ks) = {2 / omega:.2e}",
+            flush=True,
+        )
     _write(out / "stability.csv", rows)
     return rows
 
 
 def straight_angles(out: Path, platforms) -> list[dict]:
-    """Theta recovered from E = kb (theta - pi)^2 / 2 on a 3-bead line bent by delta, per platform and precision;
+    """Theta recovered from E = kb (theta - pi)^2 / 2 on a 3-bead line bent by delta, per platform and
+    precision;
     and the force on the end bead against the exact kb delta / a."""
     deltas = np.logspace(-6, -1, 11)
-    configs = [("Reference", None), ("CPU", None)] + [(g, p) for g in ("CUDA", "OpenCL") if g in platforms
-                                                        for p in ("single", "mixed", "double")]
+    configs = [("Reference", None), ("CPU", None)] + [
+        (g, p) for g in ("CUDA", "OpenCL") if g in platforms for p in ("single", "mixed", "double")
+    ]
     rows = []
     kb = 1e3
     for name, prec in configs:
@@ -305,8 +357,11 @@ def straight_angles(out: Path, platforms) -> list[dict]:
             f.addAngle(0, 1, 2, [])
             s.addForce(f)
             props = {"Precision": prec} if prec else {}
-            ctx = openmm.Context(s, openmm.VerletIntegrator(1e-4), openmm.Platform.getPlatformByName(name), props)
-            # a line along x, far from the origin (x ~ 10 sigma, as on a shell): the middle bead is off the line by h
+            ctx = openmm.Context(
+                s, openmm.VerletIntegrator(1e-4), openmm.Platform.getPlatformByName(name), props
+            )
+            # a line along x, far from the origin (x ~ 10 sigma, as on a shell): the middle bead is off
+            # the line by h
             h = math.tan(d / 2)
             ctx.setPositions([[10.0, 5.0, 3.0], [11.0, 5.0 + h, 3.0], [12.0, 5.0, 3.0]])
             st = ctx.getState(getEnergy=True, getForces=True)
@@ -314,14 +369,26 @@ def straight_angles(out: Path, platforms) -> list[dict]:
             theta_err = abs(math.sqrt(max(2 * e / kb, 0.0)) - d)
             fy = st.getForces(asNumpy=True)._value[0, 1]
             exact = kb * d * math.cos(d / 2) / math.hypot(1.0, h)  # |dE/dtheta| / a on the end bead
-            rows.append({"platform": name if prec is None else f"{name}-{prec}", "delta": d,
-                         "theta_abs_error": theta_err, "force_rel_error": abs(abs(fy) - exact) / exact})
+            rows.append(
+                {
+                    "platform": name if prec is None else f"{name}-{prec}",
+                    "delta": d,
+                    "theta_abs_error": theta_err,
+                    "force_rel_error": abs(abs(fy) - exact) / exact,
+                }
+            )
             del ctx
     _write(out / "angles.csv", rows)
     for cfg in dict.fromkeys(r["platform"] for r in rows):
         sel = [r for r in rows if r["platform"] == cfg]
-        print(f"  {cfg:16s} " + "  ".join(f"d={r['delta']:.0e}: dtheta {r['theta_abs_error']:.1e} dF {r['force_rel_error']:.0e}"
-                                          for r in sel[::3]), flush=True)
+        print(
+            f"  {cfg:16s} "
+            + "  ".join(
+                f"d={r['delta']:.0e}: dtheta {r['theta_abs_error']:.1e} dF {r['force_rel_error']:.0e}"
+                for r in sel[::3]
+            ),
+            flush=True,
+        )
     return rows
 
 
@@ -346,46 +413,98 @@ def main(argv=None):
     out = Path(args.out)
     platforms = available_platforms()
     base = scene_from_dict(BASE)
-    base = replace(base, **{"walls.target": args.target, "shell.L0": args.L0, "shell.R0": args.R0,
-                            "core.R_in": args.R0 - 1.0})
+    base = replace(
+        base,
+        **{"walls.target": args.target, "shell.L0": args.L0, "shell.R0": args.R0, "core.R_in": args.R0 - 1.0},
+    )
     rows = []
     if args.knobs:
         ref_scene = replace(base, **{"dynamics.dt": 2.5e-4, "walls.v": base.walls.v / 2})
         print(f"reference: dt 2.5e-4, v {ref_scene.walls.v:g}, {ref_scene.n_steps} steps", flush=True)
         ref = compress(ref_scene)
-        print(f"  {ref['n_beads']} beads, {ref['wall_s_per_pct']:.2f} s per 0.01 of L/L0; modes {ref['modes']}", flush=True)
+        print(
+            f"  {ref['n_beads']} beads, {ref['wall_s_per_pct']:.2f} s per 0.01 of L/L0; modes {ref['modes']}",
+            flush=True,
+        )
         for knob, value, scene, plat, prec, late in knob_scenes(base, args.knobs.split(","), platforms):
             run = compress(scene, plat, prec, ev_late=late)
             if run["blew_up"]:
                 print(f"  {knob:9s} {value:17s} unstable: {run['blew_up']}", flush=True)
-                rows.append({"knob": knob, "value": value, "platform": plat + (f"-{prec}" if prec else ""),
-                             "dt": scene.dynamics.dt, "v": scene.walls.v, "a0": scene.shell.a0,
-                             "n_beads": run["n_beads"], "steps": run["steps"], "wall_s_per_pct": math.inf,
-                             "cpu_s_per_pct": math.inf, "F_err": math.inf, "EbEs_err": math.inf,
-                             "nve_drift_per_bead": math.inf, "nve_rms_per_bead": math.inf,
-                             "ev_switched_at_L_over_L0": f"unstable at {run['blew_up']}", "modes": "",
-                             "same_mode_order": False})
+                rows.append(
+                    {
+                        "knob": knob,
+                        "value": value,
+                        "platform": plat + (f"-{prec}" if prec else ""),
+                        "dt": scene.dynamics.dt,
+                        "v": scene.walls.v,
+                        "a0": scene.shell.a0,
+                        "n_beads": run["n_beads"],
+                        "steps": run["steps"],
+                        "wall_s_per_pct": math.inf,
+                        "cpu_s_per_pct": math.inf,
+                        "F_err": math.inf,
+                        "EbEs_err": math.inf,
+                        "nve_drift_per_bead": math.inf,
+                        "nve_rms_per_bead": math.inf,
+                        "ev_switched_at_L_over_L0": f"unstable at {run['blew_up']}",
+                        "modes": "",
+                        "same_mode_order": False,
+                    }
+                )
                 continue
             err = errors(run, ref, scene.walls.target)
-            drift = nve_drift(ref, scene, plat, prec) if knob in ("base", "dt", "platform") else {"drift": math.nan,
-                                                                                                   "rms": math.nan}
-            row = {"knob": knob, "value": value, "platform": plat + (f"-{prec}" if prec else ""),
-                   "dt": scene.dynamics.dt, "v": scene.walls.v, "a0": scene.shell.a0, "n_beads": run["n_beads"],
-                   "steps": run["steps"], "wall_s_per_pct": run["wall_s_per_pct"], "cpu_s_per_pct": run["cpu_s_per_pct"],
-                   **err, "nve_drift_per_bead": drift["drift"], "nve_rms_per_bead": drift["rms"],
-                   "ev_switched_at_L_over_L0": run["switched_at"] if late else "",
-                   "modes": run["modes"], "same_mode_order": same_order(run["modes"], ref["modes"])}
+            drift = (
+                nve_drift(ref, scene, plat, prec)
+                if knob in ("base", "dt", "platform")
+                else {"drift": math.nan, "rms": math.nan}
+            )
+            row = {
+                "knob": knob,
+                "value": value,
+                "platform": plat + (f"-{prec}" if prec else ""),
+                "dt": scene.dynamics.dt,
+                "v": scene.walls.v,
+                "a0": scene.shell.a0,
+                "n_beads": run["n_beads"],
+                "steps": run["steps"],
+                "wall_s_per_pct": run["wall_s_per_pct"],
+                "cpu_s_per_pct": run["cpu_s_per_pct"],
+                **err,
+                "nve_drift_per_bead": drift["drift"],
+                "nve_rms_per_bead": drift["rms"],
+                "ev_switched_at_L_over_L0": run["switched_at"] if late else "",
+                "modes": run["modes"],
+                "same_mode_order": same_order(run["modes"], ref["modes"]),
+            }
             rows.append(row)
-            print(f"  {knob:9s} {value:17s} {row['wall_s_per_pct']:7.2f} s/%  F_err {err['F_err']:.3f}  "
-                  f"EbEs_err {err['EbEs_err']:.3f}  NVE drift {drift['drift']:.2e}  rms {drift['rms']:.2e}"
-                  + (f"  (WCA on at L/L0 = {run['switched_at']:.3f})" if late and run["switched_at"] else "")
-                  + f"  modes {run['modes']} ({'same order' if row['same_mode_order'] else 'DIFFERENT order'})",
-                  flush=True)
-        rows.append({"knob": "reference", "value": "reference", "platform": "CPU", "dt": ref_scene.dynamics.dt,
-                     "v": ref_scene.walls.v, "a0": ref_scene.shell.a0, "n_beads": ref["n_beads"], "steps": ref["steps"],
-                     "wall_s_per_pct": ref["wall_s_per_pct"], "cpu_s_per_pct": ref["cpu_s_per_pct"], "F_err": 0.0,
-                     "EbEs_err": 0.0, "nve_drift_per_bead": math.nan, "nve_rms_per_bead": math.nan,
-                     "ev_switched_at_L_over_L0": "", "modes": ref["modes"], "same_mode_order": True})
+            print(
+                f"  {knob:9s} {value:17s} {row['wall_s_per_pct']:7.2f} s/%  F_err {err['F_err']:.3f}  "
+                f"EbEs_err {err['EbEs_err']:.3f}  NVE drift {drift['drift']:.2e}  rms {drift['rms']:.2e}"
+                + (f"  (WCA on at L/L0 = {run['switched_at']:.3f})" if late and run["switched_at"] else "")
+                + f"  modes {run['modes']} ({'same order' if row['same_mode_order'] else 'DIFFERENT order'})",
+                flush=True,
+            )
+        rows.append(
+            {
+                "knob": "reference",
+                "value": "reference",
+                "platform": "CPU",
+                "dt": ref_scene.dynamics.dt,
+                "v": ref_scene.walls.v,
+                "a0": ref_scene.shell.a0,
+                "n_beads": ref["n_beads"],
+                "steps": ref["steps"],
+                "wall_s_per_pct": ref["wall_s_per_pct"],
+                "cpu_s_per_pct": ref["cpu_s_per_pct"],
+                "F_err": 0.0,
+                "EbEs_err": 0.0,
+                "nve_drift_per_bead": math.nan,
+                "nve_rms_per_bead": math.nan,
+                "ev_switched_at_L_over_L0": "",
+                "modes": ref["modes"],
+                "same_mode_order": True,
+            }
+        )
         _write(out / "tradeoff.csv", rows)
         ax = plot(rows[:-1])
         ax.figure.tight_layout()

@@ -9,6 +9,7 @@ first use with g++ against the headers and libraries that the openmm pip wheel s
 A System holding these forces cannot be serialised (no XML proxy): this measures what a
 compiled force would give, before anything changes the package's shape.
 """
+
 from __future__ import annotations
 
 import copy
@@ -33,8 +34,21 @@ def build_library(force: bool = False) -> Path:
     lib = CACHE / "libshellforce.so"
     if force or not lib.exists() or lib.stat().st_mtime < src.stat().st_mtime:
         lib.parent.mkdir(parents=True, exist_ok=True)
-        cmd = ["g++", "-O3", "-march=native", "-std=c++17", "-shared", "-fPIC", str(src), "-o", str(lib),
-               f"-I{OMM / 'include'}", f"-L{OMM / 'lib'}", "-lOpenMM", f"-Wl,-rpath,{OMM / 'lib'}"]
+        cmd = [
+            "g++",
+            "-O3",
+            "-march=native",
+            "-std=c++17",
+            "-shared",
+            "-fPIC",
+            str(src),
+            "-o",
+            str(lib),
+            f"-I{OMM / 'include'}",
+            f"-L{OMM / 'lib'}",
+            "-lOpenMM",
+            f"-Wl,-rpath,{OMM / 'lib'}",
+        ]
         subprocess.run(cmd, check=True)
     return lib
 
@@ -47,9 +61,19 @@ def _lib():
     if _LIB is None:
         _LIB = ctypes.CDLL(str(build_library()))
         _LIB.shell_add_term.restype = ctypes.c_int
-        _LIB.shell_add_term.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
-                                        ctypes.c_int, ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int,
-                                        ctypes.c_char_p]
+        _LIB.shell_add_term.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_int,
+            ctypes.c_char_p,
+            ctypes.c_void_p,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_char_p,
+        ]
     return _LIB
 
 
@@ -58,8 +82,19 @@ def _add(system, kind, atoms, rest, params, soft, group, label):
     rest = np.ascontiguousarray(rest, dtype=np.float64)
     names = b"".join(k.encode() + b"\0" for k, _ in params)
     values = np.array([v for _, v in params], dtype=np.float64)
-    _lib().shell_add_term(int(system.this), kind, len(rest), atoms.ctypes.data, rest.ctypes.data, len(params),
-                          names, values.ctypes.data, int(soft), group, label.encode())
+    _lib().shell_add_term(
+        int(system.this),
+        kind,
+        len(rest),
+        atoms.ctypes.data,
+        rest.ctypes.data,
+        len(params),
+        names,
+        values.ctypes.data,
+        int(soft),
+        group,
+        label.encode(),
+    )
 
 
 def compiled_system(built, terms=("stretch", "bend", "core", "wall_fixed", "wall_moving")) -> openmm.System:
@@ -81,15 +116,33 @@ def compiled_system(built, terms=("stretch", "bend", "core", "wall_fixed", "wall
             _add(system, 0, lat.bonds.ravel(), built.rest_lengths, [("shell_ks", sh.ks)], False, g, term)
         elif term == "bend":
             soft = sh.plasticity == "softening"
-            params = [("shell_kb", sh.bending_stiffness)] + ([("shell_yield", math.radians(sh.yield_angle))] if soft else [])
+            params = [("shell_kb", sh.bending_stiffness)] + (
+                [("shell_yield", math.radians(sh.yield_angle))] if soft else []
+            )
             _add(system, 1, lat.angles.ravel(), built.rest_angles, params, soft, g, term)
         elif term == "core":
             c = scene.core
-            _add(system, 2, everyone, np.zeros(lat.n_beads),
-                 [("core_radius", c.R_in), ("core_eps", c.epsilon), ("core_sigma", c.sigma)], False, g, term)
+            _add(
+                system,
+                2,
+                everyone,
+                np.zeros(lat.n_beads),
+                [("core_radius", c.R_in), ("core_eps", c.epsilon), ("core_sigma", c.sigma)],
+                False,
+                g,
+                term,
+            )
         else:
             w = scene.walls
             z0 = built.wall_z0[0 if term == "wall_fixed" else 1]
-            _add(system, KINDS[term], everyone, np.zeros(lat.n_beads),
-                 [(f"{term}_z", z0), ("wall_eps", w.epsilon), ("wall_sigma", w.sigma)], False, g, term)
+            _add(
+                system,
+                KINDS[term],
+                everyone,
+                np.zeros(lat.n_beads),
+                [(f"{term}_z", z0), ("wall_eps", w.epsilon), ("wall_sigma", w.sigma)],
+                False,
+                g,
+                term,
+            )
     return system

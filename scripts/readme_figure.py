@@ -4,6 +4,7 @@
 
 RUN_DIR is a finished run of systems/demo.toml (the README's first command makes runs/demo).
 """
+
 import argparse
 from pathlib import Path
 
@@ -28,8 +29,9 @@ def main(argv=None):
     traj = md.load(run / "trajectory.dcd", top=run / "topology.pdb")
     dt_frame = scene.run.trajectory_interval * scene.dynamics.dt
     L_over_L0 = 1 + scene.walls.v * dt_frame * np.arange(1, traj.n_frames + 1) / scene.shell.length
-    fig, axes = plt.subplots(1, len(args.at), figsize=(3.2 * len(args.at), 4.2), sharey=True,
-                             constrained_layout=True)
+    fig, axes = plt.subplots(
+        1, len(args.at), figsize=(3.2 * len(args.at), 4.2), sharey=True, constrained_layout=True
+    )
     for ax, at in zip(axes, args.at):
         k = int(np.argmin(np.abs(L_over_L0 - at)))
         x = traj.xyz[k]

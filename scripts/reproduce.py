@@ -2,6 +2,7 @@
 
 The same as ``omm-coreshell reproduce``; the experiments live in omm_coreshell.study.experiments.
 """
+
 import sys
 
 from omm_coreshell.cli.main import main, parse_args

@@ -1,4 +1,5 @@
 """Shared fixtures: the platforms to test on, and the --runslow switch."""
+
 import openmm
 import pytest
 

@@ -3,6 +3,7 @@
 Written from the formulas, not from the package's expressions: angles by
 arccos of the normalised dot product, walls and core by their distances.
 """
+
 import numpy as np
 
 WCA = 2.0 ** (1.0 / 6.0)
@@ -13,7 +14,7 @@ def wca(d, eps, sigma):
     out = np.zeros_like(d)
     m = d < WCA * sigma
     sr6 = (sigma / d[m]) ** 6
-    out[m] = 4 * eps * (sr6 ** 2 - sr6) + eps
+    out[m] = 4 * eps * (sr6**2 - sr6) + eps
     return out
 
 
@@ -31,11 +32,11 @@ def angle(x, triples):
 
 def bend_energy(x, triples, theta0, kb, plasticity="none", yield_rad=np.deg2rad(10)):
     d = np.abs(angle(x, triples) - theta0)
-    e = 0.5 * kb * d ** 2
+    e = 0.5 * kb * d**2
     if plasticity == "softening":
         beyond = d > yield_rad
         u = d[beyond] - yield_rad
-        e[beyond] = kb * yield_rad ** 2 / 2 + kb * yield_rad * u + (kb / 2) * u ** 2 / 2
+        e[beyond] = kb * yield_rad**2 / 2 + kb * yield_rad * u + (kb / 2) * u**2 / 2
     return e
 
 
@@ -43,7 +44,7 @@ def wca_pair_energy(x, bonds, eps, sigma):
     n = len(x)
     excluded = set(map(tuple, np.sort(bonds, axis=1).tolist()))
     diff = x[:, None, :] - x[None, :, :]
-    r = np.sqrt((diff ** 2).sum(-1))
+    r = np.sqrt((diff**2).sum(-1))
     iu, ju = np.triu_indices(n, 1)
     close = r[iu, ju] < WCA * sigma
     total = 0.0

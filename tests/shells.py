@@ -1,8 +1,16 @@
 """Shared test shells: a small scene that reaches every term, and a deformed configuration of it."""
+
 import numpy as np
 
 BASE = {
-    "shell": {"R0": 4.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "plasticity": "softening", "excluded_volume": True},
+    "shell": {
+        "R0": 4.0,
+        "L0": 8.0,
+        "ks": 2e3,
+        "kb": 50.0,
+        "plasticity": "softening",
+        "excluded_volume": True,
+    },
     "core": {"R_in": 3.0},
     "walls": {"v": -0.01, "target": 0.9},
     "dynamics": {"temperature": 0.0},

@@ -1,6 +1,7 @@
 """The compiled-force prototype (scripts/compiled_force.py) against the package's Custom forces:
 every term's energy and forces at a deformed configuration, on Reference and CPU.  Skips when
 g++ cannot build it here."""
+
 import shutil
 import sys
 from pathlib import Path
@@ -10,9 +11,10 @@ import openmm
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+from shells import BASE, deformed  # noqa: E402
+
 from omm_coreshell import build_system, replace, scene_from_dict  # noqa: E402
 from omm_coreshell.run.platform import make_integrator  # noqa: E402
-from shells import BASE, deformed  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("g++") is None, reason="g++ is needed to build the prototype")
 
@@ -20,6 +22,7 @@ pytestmark = pytest.mark.skipif(shutil.which("g++") is None, reason="g++ is need
 @pytest.fixture(scope="module")
 def compiled_force():
     import compiled_force
+
     try:
         compiled_force.build_library()
     except Exception as exc:  # a wheel without headers, a compiler that fails
@@ -34,12 +37,15 @@ def test_compiled_terms_match_custom_forces(compiled_force, platform, plasticity
     x = deformed(built)
     # triples bent past atan(1/4) = 14.04 degrees take the atan2 branch, the rest the series: both are here
     from omm_coreshell.model.lattice import angles_of
+
     dev = np.abs(angles_of(x, built.lattice.angles) - built.rest_angles)
     assert (dev > np.deg2rad(14.1)).sum() > 5 and (dev < np.deg2rad(14.0)).sum() > 5
     wall_z = (x[:, 2].min() - 0.3, x[:, 2].max() + 0.3)
     ctxs = []
     for system in (built.system, compiled_force.compiled_system(built)):
-        ctx = openmm.Context(system, make_integrator(built.scene), openmm.Platform.getPlatformByName(platform))
+        ctx = openmm.Context(
+            system, make_integrator(built.scene), openmm.Platform.getPlatformByName(platform)
+        )
         ctx.setPositions(x)
         ctx.setParameter("wall_fixed_z", wall_z[0])
         ctx.setParameter("wall_moving_z", wall_z[1])

@@ -16,6 +16,7 @@ The same formulas as the forces of build.py (reduced units, theta in radians):
 So ``bead_energies(x, built)[term].sum()`` is the energy of that term's force
 group.  The moving wall's position changes during a run: pass it.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -35,11 +36,16 @@ def _wca(d: np.ndarray, eps: float, sigma: float) -> np.ndarray:
     return out
 
 
-def bend_energy_of(theta: np.ndarray, theta0: np.ndarray, kb: float, plasticity: str = "none",
-                   yield_rad: float = np.deg2rad(10.0)) -> np.ndarray:
+def bend_energy_of(
+    theta: np.ndarray,
+    theta0: np.ndarray,
+    kb: float,
+    plasticity: str = "none",
+    yield_rad: float = np.deg2rad(10.0),
+) -> np.ndarray:
     """Bending energy of each angle (epsilon), shape of theta."""
     d = theta - theta0
-    e = 0.5 * d ** 2
+    e = 0.5 * d**2
     if plasticity == "softening":
         e = e - 0.25 * np.maximum(0.0, np.abs(d) - yield_rad) ** 2
     elif plasticity == "permanent_set":
@@ -58,8 +64,9 @@ def wall_position(built, step: int) -> float:
     return built.wall_z0[1] + w.v * d.dt * (max(step, ui) - 0.5 * ui)
 
 
-def bead_energies(positions: np.ndarray, built, wall_moving_z: float | None = None,
-                  rest_angles: np.ndarray | None = None) -> dict:
+def bead_energies(
+    positions: np.ndarray, built, wall_moving_z: float | None = None, rest_angles: np.ndarray | None = None
+) -> dict:
     """Energy of each term given to beads.
 
     positions: shape=(n_beads, 3), sigma; built: BuiltSystem; wall_moving_z:
@@ -80,19 +87,26 @@ def bead_energies(positions: np.ndarray, built, wall_moving_z: float | None = No
 
     tri = lat.angles
     theta0 = built.rest_angles if rest_angles is None else rest_angles
-    ea = bend_energy_of(angles_of(x, tri), theta0, s.bending_stiffness, s.plasticity,
-                        np.deg2rad(s.yield_angle))
+    ea = bend_energy_of(
+        angles_of(x, tri), theta0, s.bending_stiffness, s.plasticity, np.deg2rad(s.yield_angle)
+    )
     out["bend"] = np.bincount(tri[:, 1], ea, n)
 
     if "wca" in built.groups:
         cut = WCA_RANGE * s.wca_sigma
         pairs = cKDTree(x).query_pairs(cut, output_type="ndarray")
         if len(pairs):
-            key = lambda p: np.minimum(p[:, 0], p[:, 1]) * n + np.maximum(p[:, 0], p[:, 1])
+
+            def key(p):
+                return np.minimum(p[:, 0], p[:, 1]) * n + np.maximum(p[:, 0], p[:, 1])
+
             pairs = pairs[~np.isin(key(pairs), key(bonds))]
         e = _wca(distances_of(x, pairs), s.wca_epsilon, s.wca_sigma) if len(pairs) else np.zeros(0)
-        out["wca"] = 0.5 * (np.bincount(pairs[:, 0], e, n) + np.bincount(pairs[:, 1], e, n)) if len(pairs) \
+        out["wca"] = (
+            0.5 * (np.bincount(pairs[:, 0], e, n) + np.bincount(pairs[:, 1], e, n))
+            if len(pairs)
             else np.zeros(n)
+        )
 
     if sc.core is not None:
         out["core"] = _wca(np.hypot(x[:, 0], x[:, 1]) - sc.core.R_in, sc.core.epsilon, sc.core.sigma)

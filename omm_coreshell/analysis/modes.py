@@ -76,6 +76,7 @@ the ends), whose envelope ``sqrt(2) std_i(f_ji)`` (3-ring mean) is at least
 windows' extent; a sagging's is its fold(s), a groove's its dip.  ``fraction``
 is the share of rings in the region.  Modes may coexist: the result is a set.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -94,17 +95,18 @@ MODES = ("smooth", "groove", "spiral", "ladder", "diamond", "wrinkle", "sagging"
 @dataclass(frozen=True)
 class ModeCriteria:
     """The thresholds of the classification (see the module docstring for why)."""
-    a_min: float = 0.1              # sigma, long-wave amplitude (sqrt(2) rms)
-    a_wrinkle: float = 0.05         # sigma, short-wave amplitude (sqrt(2) rms)
-    noise_factor: float = 6.0       # times the median spectral amplitude
-    lambda_wrinkle: float = 5.0     # sigma, short waves are below this wavelength
-    handed_ratio: float = 0.35      # weaker/stronger handedness: diamond above, spiral below
+
+    a_min: float = 0.1  # sigma, long-wave amplitude (sqrt(2) rms)
+    a_wrinkle: float = 0.05  # sigma, short-wave amplitude (sqrt(2) rms)
+    noise_factor: float = 6.0  # times the median spectral amplitude
+    lambda_wrinkle: float = 5.0  # sigma, short waves are below this wavelength
+    handed_ratio: float = 0.35  # weaker/stronger handedness: diamond above, spiral below
     ring_concentration: float = 0.4  # fraction of axisymmetric spectral power in the peak
-    groove_depth: float = 0.15      # sigma
-    end_zone: float = 8.0           # sigma of reference length from an end ring
-    sag_step: float = 0.05          # reversed ring-mean step, in units of h
+    groove_depth: float = 0.15  # sigma
+    end_zone: float = 8.0  # sigma of reference length from an end ring
+    sag_step: float = 0.05  # reversed ring-mean step, in units of h
     envelope_fraction: float = 0.3  # rings of a long-wave mode: envelope >= this times its largest
-    window: int | None = None       # rings per window (default max(12, round(pi R0 / h)))
+    window: int | None = None  # rings per window (default max(12, round(pi R0 / h)))
 
 
 @dataclass
@@ -120,6 +122,7 @@ class FrameModes:
     windows: per-window diagnostics (list of dicts); fraction: mode -> fraction of the
     rings in its region.
     """
+
     modes: frozenset
     n_sagging: int
     regions: dict
@@ -138,6 +141,7 @@ class FrameModes:
 # ---------------------------------------------------------------------------
 # Folds
 # ---------------------------------------------------------------------------
+
 
 def find_folds(zbar: np.ndarray, h: float, sag_step: float = 0.05) -> list[tuple[int, int]]:
     """Reversed runs of the ring-mean height.
@@ -166,6 +170,7 @@ def find_folds(zbar: np.ndarray, h: float, sag_step: float = 0.05) -> list[tuple
 # ---------------------------------------------------------------------------
 # Spectra
 # ---------------------------------------------------------------------------
+
 
 def _phase(lattice: ShellLattice) -> np.ndarray:
     """exp(-i m phi_ref), shape=(M, N, n_m) for m = 0 .. N//2 - 1 (cached per lattice)."""
@@ -196,7 +201,8 @@ def window_spectrum(f: np.ndarray, phase: np.ndarray, h: float, pad: int = 2):
 
 
 def _profile_spectrum(p: np.ndarray, h: float, pad: int = 2):
-    """Amplitude spectrum of a ring profile (shape=(W,)), linear trend removed: (k, A, concentration-ready power)."""
+    """Amplitude spectrum of a ring profile (shape=(W,)), linear trend removed:
+    (k, A, concentration-ready power)."""
     W = len(p)
     j = np.arange(W)
     p = p - np.polyval(np.polyfit(j, p, 1), j)
@@ -210,11 +216,14 @@ def _combinations(peaks, order: int = 6):
     """Integer combinations sum a_i p_i of peaks (k, m), with their order 0 < sum |a_i| <= order:
     a set of (k, m, order)."""
     import itertools
+
     out = set()
     for coef in itertools.product(range(-order, order + 1), repeat=len(peaks)):
         n = sum(map(abs, coef))
         if 0 < n <= order:
-            out.add((sum(c * p[0] for c, p in zip(coef, peaks)), sum(c * p[1] for c, p in zip(coef, peaks)), n))
+            out.add(
+                (sum(c * p[0] for c, p in zip(coef, peaks)), sum(c * p[1] for c, p in zip(coef, peaks)), n)
+            )
     return out
 
 
@@ -222,10 +231,11 @@ def _combinations(peaks, order: int = 6):
 # The classifier
 # ---------------------------------------------------------------------------
 
+
 def _kappa(W: int, pad: int = 2) -> float:
     """Sum over bins of A^2 for a unit sinusoid: npad sum(hann^2) / (sum hann)^2 (Parseval)."""
     win = np.hanning(W + 2)[1:-1]
-    return pad * W * float((win ** 2).sum()) / float(win.sum()) ** 2
+    return pad * W * float((win**2).sum()) / float(win.sum()) ** 2
 
 
 def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
@@ -258,7 +268,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
         pk, pm = peak(first)
         lam_cut = min(lam_cut, 0.5 * 2 * np.pi / np.hypot(pk, pm / R0))
     long_band = handed & (lam >= lam_cut)
-    plus_band = long_band & (k[:, None] < 0)     # handedness "+" (dphi/ds > 0) sits at k < 0
+    plus_band = long_band & (k[:, None] < 0)  # handedness "+" (dphi/ds > 0) sits at k < 0
     minus_band = long_band & (k[:, None] > 0)
     out = {"floor": floor, "lambda_cut": float(lam_cut)}
 
@@ -278,7 +288,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     sig0 = A0 >= crit.noise_factor * floor
     band0 = sig0 & (np.abs(k0) >= kmin) & (lam0 >= lam_cut)
     i0 = int(np.argmax(np.where(band0, A0, 0.0)))
-    power = A0 ** 2
+    power = A0**2
     near = np.abs(np.abs(k0) - abs(k0[i0])) <= 4 * abs(k0[1] - k0[0])
     conc = float(power[near].sum() / power.sum()) if power.sum() > 0 else 0.0
     a_rings = float(np.sqrt((A0[band0] ** 2).sum() / (2 * kappa)))
@@ -287,7 +297,9 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
 
     # wrinkles: short waves, without the harmonics and combination tones of the long-wave peaks
     short = sig & (lam < lam_cut) & (m[None, :] >= 1)
-    peaks = [(pk, pm) for amp, pk, pm in ((ap, kp, mp), (am, km, mm)) if amp > 0 and amp >= crit.handed_ratio * hi]
+    peaks = [
+        (pk, pm) for amp, pk, pm in ((ap, kp, mp), (am, km, mm)) if amp > 0 and amp >= crit.handed_ratio * hi
+    ]
     if a_rings > 0:
         peaks.append((float(k0[i0]), 0))
     excl = np.zeros_like(short)
@@ -303,7 +315,9 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     short0 = sig0 & (k0 != 0) & (lam0 < lam_cut)
     c0 = combos[combos[:, 1] == 0]
     if len(c0):
-        short0 &= ~(np.abs(np.abs(k0)[:, None] - np.abs(c0[None, :, 0])) <= (4 + 0.5 * c0[None, :, 2]) * dk).any(axis=1)
+        short0 &= ~(
+            np.abs(np.abs(k0)[:, None] - np.abs(c0[None, :, 0])) <= (4 + 0.5 * c0[None, :, 2]) * dk
+        ).any(axis=1)
     aw0 = float(np.sqrt((A0[short0] ** 2).sum() / (2 * kappa)))
     if aw0 > aw:
         kw, mw = float(k0[short0][np.argmax(A0[short0])]), 0
@@ -314,8 +328,13 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     return out
 
 
-def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: float | None = None,
-                 criteria: ModeCriteria | None = None) -> FrameModes:
+def detect_modes(
+    positions: np.ndarray,
+    lattice: ShellLattice,
+    R0: float,
+    R_in: float | None = None,
+    criteria: ModeCriteria | None = None,
+) -> FrameModes:
     """Classify one frame.
 
     positions: shape=(n_beads, 3), sigma; lattice: the shell's ShellLattice; R0:
@@ -341,10 +360,10 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
     fold_mask = np.zeros(lattice.n_beads, bool)
     for ja, jb in folds_idx:
         lo_j, hi_j = max(ja - 1, 0), min(jb + 1, M - 1)
-        zl, zh = float(zbar[lo_j:hi_j + 1].min()), float(zbar[lo_j:hi_j + 1].max())
+        zl, zh = float(zbar[lo_j : hi_j + 1].min()), float(zbar[lo_j : hi_j + 1].max())
         folds.append((zl, zh))
         inside = (zbar >= zl - 0.5) & (zbar <= zh + 0.5)
-        inside[max(ja - 2, 0):min(jb + 3, M)] = True
+        inside[max(ja - 2, 0) : min(jb + 3, M)] = True
         folded |= inside
         bz = z.reshape(-1)
         fold_mask |= (bz >= zl) & (bz <= zh)
@@ -381,8 +400,13 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         info = _analyse_window(res[rings], rbar[rings], phase[rings], h, R0, crit)
         core_lo = rings[0] if j0 == starts[0] else rings[0] + len(rings) // 4
         core_hi = rings[-1] if j0 == starts[-1] else rings[0] + (3 * len(rings)) // 4
-        info.update(j_lo=int(rings[0]), j_hi=int(rings[-1]), z_lo=float(zbar[core_lo:core_hi + 1].min()),
-                    z_hi=float(zbar[core_lo:core_hi + 1].max()), core=(int(core_lo), int(core_hi)))
+        info.update(
+            j_lo=int(rings[0]),
+            j_hi=int(rings[-1]),
+            z_lo=float(zbar[core_lo : core_hi + 1].min()),
+            z_hi=float(zbar[core_lo : core_hi + 1].max()),
+            core=(int(core_lo), int(core_hi)),
+        )
         windows.append(info)
         if info["diamond"]:
             found.setdefault("diamond", []).append((info, float(np.hypot(info["A_plus"], info["A_minus"]))))
@@ -404,7 +428,7 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         amplitude[mode] = float(a)
         ring_in = np.zeros(M, bool)
         for i, _ in hits:
-            ring_in[i["core"][0]:i["core"][1] + 1] = True
+            ring_in[i["core"][0] : i["core"][1] + 1] = True
         if mode in ("spiral", "diamond", "ladder"):
             # narrow the windows to the rings whose envelope reaches envelope_fraction of the
             # largest in them (the windows are half a circumference long, patterns may be shorter)
@@ -416,13 +440,20 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         masks[mode] = ring_in[ring_of_bead]
         if mode in ("spiral", "ladder"):
             plus = best["A_plus"] >= best["A_minus"]
-            wavenumbers[mode] = {"k": best["k_plus" if plus else "k_minus"],
-                                 "m": best["m_plus" if plus else "m_minus"], "hand": "+" if plus else "-"}
+            wavenumbers[mode] = {
+                "k": best["k_plus" if plus else "k_minus"],
+                "m": best["m_plus" if plus else "m_minus"],
+                "hand": "+" if plus else "-",
+            }
             if mode == "ladder":
                 wavenumbers[mode]["k_rungs"] = best["k_rings"]
         elif mode == "diamond":
-            wavenumbers[mode] = {"k_plus": best["k_plus"], "m_plus": best["m_plus"],
-                                 "k_minus": best["k_minus"], "m_minus": best["m_minus"]}
+            wavenumbers[mode] = {
+                "k_plus": best["k_plus"],
+                "m_plus": best["m_plus"],
+                "k_minus": best["k_minus"],
+                "m_minus": best["m_minus"],
+            }
         elif mode == "wrinkle":
             wavenumbers[mode] = {"k": best["k_wrinkle"], "m": best["m_wrinkle"]}
         elif mode == "groove":
@@ -451,9 +482,9 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
                 b = j
                 while b < M - 1 and sig[b + 1] and zone[b + 1]:
                     b += 1
-                zl, zh = float(zbar[a:b + 1].min()), float(zbar[a:b + 1].max())
+                zl, zh = float(zbar[a : b + 1].min()), float(zbar[a : b + 1].max())
                 ring_in = np.zeros(M, bool)
-                ring_in[a:b + 1] = True
+                ring_in[a : b + 1] = True
                 if "groove" in modes:
                     zl, zh = min(zl, regions["groove"][0]), max(zh, regions["groove"][1])
                     masks["groove"] = masks["groove"] | ring_in[ring_of_bead]
@@ -471,5 +502,14 @@ def detect_modes(positions: np.ndarray, lattice: ShellLattice, R0: float, R_in: 
         amplitude["smooth"] = float(np.sqrt(2.0) * res.std())
         masks["smooth"] = np.ones(lattice.n_beads, bool)
         fraction["smooth"] = 1.0
-    return FrameModes(modes=frozenset(modes), n_sagging=len(folds), regions=regions, amplitude=amplitude,
-                      wavenumbers=wavenumbers, folds=folds, masks=masks, windows=windows, fraction=fraction)
+    return FrameModes(
+        modes=frozenset(modes),
+        n_sagging=len(folds),
+        regions=regions,
+        amplitude=amplitude,
+        wavenumbers=wavenumbers,
+        folds=folds,
+        masks=masks,
+        windows=windows,
+        fraction=fraction,
+    )

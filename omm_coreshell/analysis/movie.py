@@ -8,6 +8,7 @@ written one at a time, so memory stays flat.  The colour scale (radial
 displacement, sigma) is fixed for the whole movie from the last frame, so
 colours compare across frames.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -16,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .pipeline import frame_count, iter_frames
 from ..model.forces import lattice_of
-from .modes import detect_modes
-from .plot import new_figure, plot_shell_3d, plot_unrolled
 from ..model.scene import load_scene
+from .modes import detect_modes
+from .pipeline import frame_count, iter_frames
+from .plot import new_figure, plot_shell_3d, plot_unrolled
 from .shape import lattice_coordinates
 
 __all__ = ["make_movie", "ffmpeg_available"]
@@ -30,8 +31,16 @@ def ffmpeg_available() -> bool:
     return shutil.which("ffmpeg") is not None
 
 
-def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 1, fps: int = 8,
-               fmt: str = "auto", dpi: int = 80, progress: bool = False, label_modes: bool = True) -> Path:
+def make_movie(
+    run_dir: str | Path,
+    out: str | Path | None = None,
+    every: int = 1,
+    fps: int = 8,
+    fmt: str = "auto",
+    dpi: int = 80,
+    progress: bool = False,
+    label_modes: bool = True,
+) -> Path:
     """Render the run's trajectory to ``out`` (default ``DIR/compression.gif`` or ``.mp4``).
 
     fmt: "gif", "mp4" or "auto" (mp4 where ffmpeg exists, else gif); every: use every
@@ -39,6 +48,7 @@ def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 
     modes in the title.  Returns the path written."""
     from matplotlib.animation import FFMpegWriter, PillowWriter
     from tqdm.auto import tqdm
+
     run_dir = Path(run_dir)
     if fmt == "auto":
         fmt = "mp4" if ffmpeg_available() else "gif"
@@ -62,8 +72,9 @@ def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 
 
     writer = PillowWriter(fps=fps) if fmt == "gif" else FFMpegWriter(fps=fps)
     fig = new_figure(figsize=(12, 4.6))
-    gs = fig.add_gridspec(1, 3, width_ratios=(0.8, 1.2, 1.0), wspace=0.4, left=0.0, right=0.97, bottom=0.13,
-                          top=0.88)
+    gs = fig.add_gridspec(
+        1, 3, width_ratios=(0.8, 1.2, 1.0), wspace=0.4, left=0.0, right=0.97, bottom=0.13, top=0.88
+    )
     x_all = report["L_over_L0"].to_numpy(float)
     F_all = report["F_wall"].to_numpy(float)
     lo_z = -1.0
@@ -72,8 +83,9 @@ def make_movie(run_dir: str | Path, out: str | Path | None = None, every: int = 
     with writer.saving(fig, str(out), dpi):
         for k, step, pos in iter_frames(run_dir, every):
             fig.clf()
-            gs = fig.add_gridspec(1, 3, width_ratios=(0.8, 1.2, 1.0), wspace=0.4, left=0.0, right=0.97,
-                                  bottom=0.13, top=0.88)
+            gs = fig.add_gridspec(
+                1, 3, width_ratios=(0.8, 1.2, 1.0), wspace=0.4, left=0.0, right=0.97, bottom=0.13, top=0.88
+            )
             ax3 = fig.add_subplot(gs[0], projection="3d")
             plot_shell_3d(pos, lat, ax=ax3, vmax=vmax, center=center)
             ax3.set_zlim(lo_z, hi_z)

@@ -26,6 +26,7 @@ The trajectory is read with ``mdtraj.iterload`` in chunks, so memory stays
 flat and time is linear in its length; only the frames to be pictured are
 kept.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -34,10 +35,10 @@ import numpy as np
 import pandas as pd
 
 from ..model.forces import build_system
+from ..model.scene import load_scene
 from .energy_map import bead_energies, region_energies, wall_position
 from .modes import MODES, ModeCriteria, detect_modes
 from .response import find_transitions, response_curves
-from ..model.scene import load_scene
 
 __all__ = ["analyze_run", "iter_frames", "frame_count", "mode_columns", "MAX_PICTURES"]
 
@@ -48,6 +49,7 @@ MAX_PICTURES = 24
 def frame_count(dcd: str | Path) -> int:
     """Frames in a DCD file (from its header, without reading the frames)."""
     from mdtraj.formats import DCDTrajectoryFile
+
     with DCDTrajectoryFile(str(dcd)) as fh:
         return len(fh)
 
@@ -56,6 +58,7 @@ def iter_frames(run_dir: str | Path, every: int = 1, chunk: int = 50):
     """Yield (frame index, step, positions shape=(n_beads, 3) sigma) through the run's trajectory
     with mdtraj.iterload, every ``every``-th frame."""
     import mdtraj as md
+
     run_dir = Path(run_dir)
     scene = load_scene(run_dir / "scene.toml")
     top = md.load_topology(str(run_dir / "topology.pdb"))
@@ -79,14 +82,22 @@ def _label(fm) -> str:
     return lab.replace("sagging", f"sagging x{fm.n_sagging}") if fm.n_sagging > 1 else lab
 
 
-def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pictures: bool = True,
-                picture_at=(), criteria: ModeCriteria | None = None, chunk: int = 50) -> pd.DataFrame:
+def analyze_run(
+    run_dir: str | Path,
+    every: int = 1,
+    progress: bool = False,
+    pictures: bool = True,
+    picture_at=(),
+    criteria: ModeCriteria | None = None,
+    chunk: int = 50,
+) -> pd.DataFrame:
     """Analyse a run folder (see the module docstring); returns modes.csv as a DataFrame.
 
     every: analyse every n-th frame; progress: a tqdm bar over frames; pictures:
     write pictures/ (transitions and ``picture_at``, a list of L/L0 values, plus the
     first and last analysed frames); criteria: the mode thresholds."""
     from tqdm.auto import tqdm
+
     run_dir = Path(run_dir)
     scene = load_scene(run_dir / "scene.toml")
     built = build_system(scene)
@@ -100,11 +111,21 @@ def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pic
     # transitions of the curves first: they say which frames to keep for pictures
     x = curves["L_over_L0"].to_numpy(float)
     curve_tr = []
-    for name, col, kinds in (("E_tot", report["E_total"], ("jump",)), ("F", report["F_wall"], ("jump",)),
-                             ("Eb_Es", curves["Eb_Es"], ("kink",))):
+    for name, col, kinds in (
+        ("E_tot", report["E_total"], ("jump",)),
+        ("F", report["F_wall"], ("jump",)),
+        ("Eb_Es", curves["Eb_Es"], ("kink",)),
+    ):
         for t in find_transitions(x, col.to_numpy(float), name, kinds):
-            curve_tr.append({"L_over_L0": t.x, "kind": f"{t.kind}_{name}", "before": t.before, "after": t.after,
-                             "step": int(report["step"].iloc[t.index])})
+            curve_tr.append(
+                {
+                    "L_over_L0": t.x,
+                    "kind": f"{t.kind}_{name}",
+                    "before": t.before,
+                    "after": t.after,
+                    "step": int(report["step"].iloc[t.index]),
+                }
+            )
 
     interval = scene.run.trajectory_interval
     n_frames = frame_count(run_dir / "trajectory.dcd")
@@ -139,20 +160,38 @@ def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pic
         zm = wall_position(built, step) if scene.walls is not None else None
         e = bead_energies(pos, built, wall_moving_z=zm)
         whole = region_energies(e, np.ones(lat.n_beads, bool))
-        row = {"step": step, "L_over_L0": l_over_l0(step), "modes": fm.label(), "n_sagging": fm.n_sagging,
-               "Eb_Es": whole["Eb_Es"]}
+        row = {
+            "step": step,
+            "L_over_L0": l_over_l0(step),
+            "modes": fm.label(),
+            "n_sagging": fm.n_sagging,
+            "Eb_Es": whole["Eb_Es"],
+        }
         for m in MODES:
             if m in fm.modes:
                 lo, hi = fm.regions[m]
                 reg = region_energies(e, fm.masks[m]) if m in fm.masks else {"Eb_Es": np.nan}
-                row.update({f"{m}_z_lo": lo, f"{m}_z_hi": hi, f"{m}_fraction": fm.fraction.get(m, np.nan),
-                            f"{m}_amplitude": fm.amplitude.get(m, np.nan),
-                            f"{m}_Eb_Es": reg["Eb_Es"]})
+                row.update(
+                    {
+                        f"{m}_z_lo": lo,
+                        f"{m}_z_hi": hi,
+                        f"{m}_fraction": fm.fraction.get(m, np.nan),
+                        f"{m}_amplitude": fm.amplitude.get(m, np.nan),
+                        f"{m}_Eb_Es": reg["Eb_Es"],
+                    }
+                )
         rows.append(row)
         label = _label(fm)
         if prev is not None and label != prev[1]:
-            mode_tr.append({"L_over_L0": row["L_over_L0"], "kind": "modes", "before": prev[1], "after": label,
-                            "step": step})
+            mode_tr.append(
+                {
+                    "L_over_L0": row["L_over_L0"],
+                    "kind": "modes",
+                    "before": prev[1],
+                    "after": label,
+                    "step": step,
+                }
+            )
             want.add(k)
         if pictures and k in want and len(kept) < MAX_PICTURES:
             kept[k] = (step, row["L_over_L0"], pos, fm)
@@ -182,9 +221,12 @@ def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pic
     tr.to_csv(run_dir / "transitions.csv", index=False)
 
     from .plot import plot_response, plot_shell
-    title = (f"R0 = {R0:g}, L0 = {L0:.4g}, t = {sh.thickness:.3g}"
-             + (f", R_in = {R_in:g}" if R_in is not None else "")
-             + (f", v = {scene.walls.v:g}" if scene.walls is not None else ""))
+
+    title = (
+        f"R0 = {R0:g}, L0 = {L0:.4g}, t = {sh.thickness:.3g}"
+        + (f", R_in = {R_in:g}" if R_in is not None else "")
+        + (f", v = {scene.walls.v:g}" if scene.walls is not None else "")
+    )
     fig = plot_response(curves, tr, modes_df, title=title)
     fig.savefig(run_dir / "response.png", dpi=120)
     if pictures and kept:
@@ -193,7 +235,12 @@ def analyze_run(run_dir: str | Path, every: int = 1, progress: bool = False, pic
         for old in pic_dir.glob("shell_*.png"):
             old.unlink()
         for k, (step, xl, pos, fm) in sorted(kept.items()):
-            fig = plot_shell(pos, lat, title=f"step {step}, L/L0 = {xl:.4f}: {_label(fm).replace(';', ' + ')}",
-                             center=(0.0, 0.0) if R_in is not None else "centroid", regions=fm.regions)
+            fig = plot_shell(
+                pos,
+                lat,
+                title=f"step {step}, L/L0 = {xl:.4f}: {_label(fm).replace(';', ' + ')}",
+                center=(0.0, 0.0) if R_in is not None else "centroid",
+                regions=fm.regions,
+            )
             fig.savefig(pic_dir / f"shell_{step:09d}.png", dpi=100)
     return modes_df

@@ -15,6 +15,7 @@ none calls ``plt.show()``.  New figures are bare ``matplotlib.figure.Figure``
 objects on an Agg canvas: pyplot and the session's backend are never touched,
 so importing this module in a notebook changes nothing there.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,15 +28,35 @@ from matplotlib.patches import Patch
 from .modes import MODES
 from .shape import lattice_coordinates, lattice_triangles
 
-__all__ = ["new_figure", "plot_response", "plot_curve", "mode_bands", "plot_shell", "plot_shell_3d", "plot_unrolled", "plot_meridian",
-           "MODE_COLORS"]
+__all__ = [
+    "new_figure",
+    "plot_response",
+    "plot_curve",
+    "mode_bands",
+    "plot_shell",
+    "plot_shell_3d",
+    "plot_unrolled",
+    "plot_meridian",
+    "MODE_COLORS",
+]
 
 #: One colour per mode (a set of modes takes the colour of its last member in MODES order).
-MODE_COLORS = {"smooth": "#dddddd", "groove": "#8dd3c7", "spiral": "#fdb462", "ladder": "#b3de69",
-               "diamond": "#80b1d3", "wrinkle": "#bebada", "sagging": "#fb8072"}
+MODE_COLORS = {
+    "smooth": "#dddddd",
+    "groove": "#8dd3c7",
+    "spiral": "#fdb462",
+    "ladder": "#b3de69",
+    "diamond": "#80b1d3",
+    "wrinkle": "#bebada",
+    "sagging": "#fb8072",
+}
 
-PANELS = [("Eb_Es", r"$E_b/E_s$"), ("E_tot_over_E0", r"$E_{tot}/E_0$"), ("F_over_F0", r"$F/F_0$"),
-          ("Y", r"$Y$ ($\epsilon/\sigma^3$)")]
+PANELS = [
+    ("Eb_Es", r"$E_b/E_s$"),
+    ("E_tot_over_E0", r"$E_{tot}/E_0$"),
+    ("F_over_F0", r"$F/F_0$"),
+    ("Y", r"$Y$ ($\epsilon/\sigma^3$)"),
+]
 
 
 def new_figure(**kwargs) -> Figure:
@@ -92,8 +113,13 @@ def plot_curve(curves: pd.DataFrame, column: str, ylabel: str, ax=None, transiti
     return ax
 
 
-def plot_response(curves: pd.DataFrame, transitions: pd.DataFrame | None = None, modes: pd.DataFrame | None = None,
-                  title: str = "", fig=None):
+def plot_response(
+    curves: pd.DataFrame,
+    transitions: pd.DataFrame | None = None,
+    modes: pd.DataFrame | None = None,
+    title: str = "",
+    fig=None,
+):
     """The four panels.  curves: response.response_curves output; transitions: transitions.csv;
     modes: modes.csv (for the bands).  Returns the Figure."""
     fig = fig or new_figure(figsize=(10, 7.2))
@@ -116,13 +142,29 @@ def plot_response(curves: pd.DataFrame, transitions: pd.DataFrame | None = None,
     for _, _, label in bands:
         if label not in seen:
             seen.append(label)
-    handles = [Patch(facecolor=_label_color(lb), alpha=0.5, hatch="//" if ";" in lb else None, edgecolor="0.6",
-                     label=lb.replace(";", " + ")) for lb in seen]
-    handles += [Line2D([], [], color="tab:red", lw=0.8, label="jump"),
-                Line2D([], [], color="tab:blue", ls="--", lw=0.8, label="kink"),
-                Line2D([], [], color="0.4", ls=":", lw=0.8, label="modes change")]
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.965), ncol=min(len(handles), 6),
-               frameon=False, fontsize=8)
+    handles = [
+        Patch(
+            facecolor=_label_color(lb),
+            alpha=0.5,
+            hatch="//" if ";" in lb else None,
+            edgecolor="0.6",
+            label=lb.replace(";", " + "),
+        )
+        for lb in seen
+    ]
+    handles += [
+        Line2D([], [], color="tab:red", lw=0.8, label="jump"),
+        Line2D([], [], color="tab:blue", ls="--", lw=0.8, label="kink"),
+        Line2D([], [], color="0.4", ls=":", lw=0.8, label="modes change"),
+    ]
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.965),
+        ncol=min(len(handles), 6),
+        frameon=False,
+        fontsize=8,
+    )
     if title:
         fig.suptitle(title, y=0.995, fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.925))
@@ -144,8 +186,9 @@ def plot_shell_3d(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     w = sh.w.reshape(-1)
     vmax = vmax or _w_limits(w)
     tri = lattice_triangles(lattice)
-    surf = ax.plot_trisurf(x[:, 0], x[:, 1], x[:, 2], triangles=tri, shade=False, linewidth=0,
-                           antialiased=False, cmap=cmap)
+    surf = ax.plot_trisurf(
+        x[:, 0], x[:, 1], x[:, 2], triangles=tri, shade=False, linewidth=0, antialiased=False, cmap=cmap
+    )
     surf.set_array(w[tri].mean(axis=1))
     surf.set_clim(-vmax, vmax)
     lo, hi = x.min(axis=0), x.max(axis=0)
@@ -160,8 +203,15 @@ def plot_shell_3d(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     return ax, surf
 
 
-def plot_unrolled(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu_r", center=(0.0, 0.0),
-                  regions: dict | None = None):
+def plot_unrolled(
+    positions: np.ndarray,
+    lattice,
+    ax=None,
+    vmax=None,
+    cmap="RdBu_r",
+    center=(0.0, 0.0),
+    regions: dict | None = None,
+):
     """The unrolled shell: azimuth (degrees) against z, coloured by w = r - R0 (sigma).
 
     regions: mode -> (z_lo, z_hi), drawn as brackets at the right edge.  Returns the Axes
@@ -185,7 +235,9 @@ def plot_unrolled(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu
     ax.set_ylabel(r"$z$ ($\sigma$)")
     for i, (mode, (lo, hi)) in enumerate(sorted((regions or {}).items())):
         xx = 366 + 10 * i
-        ax.plot([xx, xx], [lo, hi], color=MODE_COLORS.get(mode, "k"), lw=4, solid_capstyle="butt", clip_on=False)
+        ax.plot(
+            [xx, xx], [lo, hi], color=MODE_COLORS.get(mode, "k"), lw=4, solid_capstyle="butt", clip_on=False
+        )
         ax.text(xx, hi, mode, rotation=90, fontsize=7, va="bottom", ha="center", clip_on=False)
     return ax, m
 
@@ -206,15 +258,23 @@ def plot_meridian(positions: np.ndarray, lattice, ax=None, center=(0.0, 0.0)):
     return ax
 
 
-def plot_shell(positions: np.ndarray, lattice, title: str = "", fig=None, vmax=None, center=(0.0, 0.0),
-               regions: dict | None = None):
+def plot_shell(
+    positions: np.ndarray,
+    lattice,
+    title: str = "",
+    fig=None,
+    vmax=None,
+    center=(0.0, 0.0),
+    regions: dict | None = None,
+):
     """A 3D view beside the unrolled map and the meridian, one colour bar (w = r - R0 in sigma).
     Returns the Figure."""
     fig = fig or new_figure(figsize=(12, 5.0))
     w = lattice_coordinates(positions, lattice, center=center).w
     vmax = vmax or _w_limits(w)
-    gs = fig.add_gridspec(1, 4, width_ratios=(1.0, 1.4, 0.35, 0.04), wspace=0.3, left=0.0, right=0.94,
-                          bottom=0.11, top=0.9)
+    gs = fig.add_gridspec(
+        1, 4, width_ratios=(1.0, 1.4, 0.35, 0.04), wspace=0.3, left=0.0, right=0.94, bottom=0.11, top=0.9
+    )
     ax3 = fig.add_subplot(gs[0], projection="3d")
     plot_shell_3d(positions, lattice, ax=ax3, vmax=vmax, center=center)
     ax2 = fig.add_subplot(gs[1])

@@ -21,6 +21,7 @@ units: time in tau, energies in epsilon, speeds in sigma/tau.
   ``relax.csv`` (the fit and the recoil, one row), ``energy_steps.csv`` and
   ``release.png``.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,9 +31,20 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["recoil_peak", "energy_ratio", "energy_steps", "RelaxationFit", "fit_relaxation",
-           "relaxation_model", "sagging_counts", "untying_frames", "plot_recoil", "plot_relaxation",
-           "release_figure", "analyze_release"]
+__all__ = [
+    "recoil_peak",
+    "energy_ratio",
+    "energy_steps",
+    "RelaxationFit",
+    "fit_relaxation",
+    "relaxation_model",
+    "sagging_counts",
+    "untying_frames",
+    "plot_recoil",
+    "plot_relaxation",
+    "release_figure",
+    "analyze_release",
+]
 
 
 def recoil_peak(t: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -65,13 +77,20 @@ def _rolling_median(x: np.ndarray, half: int) -> np.ndarray:
     out = np.empty(n)
     for i in range(n):
         lo, hi = max(0, i - half), min(n, i + half + 1)
-        nb = np.concatenate([x[lo:i], x[i + 1:hi]])
+        nb = np.concatenate([x[lo:i], x[i + 1 : hi]])
         out[i] = np.median(nb) if nb.size else 0.0
     return out
 
 
-def energy_steps(t: np.ndarray, e: np.ndarray, *, smooth: np.ndarray | None = None, n_sigma: float = 6.0,
-                 min_drop: float = 0.02, half_window: int = 5) -> dict:
+def energy_steps(
+    t: np.ndarray,
+    e: np.ndarray,
+    *,
+    smooth: np.ndarray | None = None,
+    n_sigma: float = 6.0,
+    min_drop: float = 0.02,
+    half_window: int = 5,
+) -> dict:
     """Sudden drops of ``e`` (e.g. E_tot/E_0) against time.
 
     The smooth decay is taken out first: ``r = e - smooth`` when a smooth curve is given (the
@@ -80,7 +99,8 @@ def energy_steps(t: np.ndarray, e: np.ndarray, *, smooth: np.ndarray | None = No
     ``m_i - dr_i > max(n_sigma * s, min_drop * (max(e) - min(e)))``, where ``m_i`` is the median of
     the neighbouring differences (``half_window`` either side) and ``s_i`` the robust noise of the
     differences, ``1.4826 median(|dr - m|)`` over all of them or over the neighbours of i,
-    whichever is larger (a decay that the smooth curve misses locally is not a step).  Neighbouring flagged intervals merge into one step.
+    whichever is larger (a decay that the smooth curve misses locally is not a step).  Neighbouring
+    flagged intervals merge into one step.
     Without a smooth curve a fast, coarsely sampled decay can itself look like a step.
     t, e: shape=(n,).
 
@@ -104,9 +124,13 @@ def energy_steps(t: np.ndarray, e: np.ndarray, *, smooth: np.ndarray | None = No
     groups = np.split(flagged, np.flatnonzero(np.diff(flagged) > 1) + 1)
     index = np.array([g[0] for g in groups])
     last = np.array([g[-1] for g in groups])
-    excess_drop = np.array([-(de[a:b + 1] - m[a:b + 1]).sum() for a, b in zip(index, last)])
-    return {"index": index, "t": 0.5 * (t[index] + t[last + 1]), "drop": e[index] - e[last + 1],
-            "excess": excess_drop}
+    excess_drop = np.array([-(de[a : b + 1] - m[a : b + 1]).sum() for a, b in zip(index, last)])
+    return {
+        "index": index,
+        "t": 0.5 * (t[index] + t[last + 1]),
+        "drop": e[index] - e[last + 1],
+        "excess": excess_drop,
+    }
 
 
 @dataclass(frozen=True)
@@ -115,6 +139,7 @@ class RelaxationFit:
 
     fits: the model describes the data (R^2 >= r2_min and every parameter determined);
     message: why not, or caveats (tau beyond the data: E_min is an extrapolation)."""
+
     a: float
     tau: float
     e_min: float
@@ -127,11 +152,16 @@ class RelaxationFit:
     message: str
 
     def __str__(self) -> str:
-        text = (f"E_tot/E_0 = a exp(-t/tau) + E_min: a = {self.a:.4g} +- {self.a_err:.2g}, "
-                f"tau = {self.tau:.4g} +- {self.tau_err:.2g} tau, E_min = {self.e_min:.4g} +- "
-                f"{self.e_min_err:.2g}, R^2 = {self.r2:.4f} ({self.n} points)")
-        return text + ("" if self.fits and not self.message else
-                       (" -- DOES NOT FIT: " if not self.fits else " -- note: ") + self.message)
+        text = (
+            f"E_tot/E_0 = a exp(-t/tau) + E_min: a = {self.a:.4g} +- {self.a_err:.2g}, "
+            f"tau = {self.tau:.4g} +- {self.tau_err:.2g} tau, E_min = {self.e_min:.4g} +- "
+            f"{self.e_min_err:.2g}, R^2 = {self.r2:.4f} ({self.n} points)"
+        )
+        return text + (
+            ""
+            if self.fits and not self.message
+            else (" -- DOES NOT FIT: " if not self.fits else " -- note: ") + self.message
+        )
 
 
 def _nan_fit(n: int, reason: str) -> RelaxationFit:
@@ -145,6 +175,7 @@ def fit_relaxation(t: np.ndarray, y: np.ndarray, *, r2_min: float = 0.9) -> Rela
     Starting guess: E_min = mean of the last tenth, a = y[0] - E_min, tau = the time y first falls
     below E_min + a/e.  tau is bounded to be positive.  t, y: shape=(n,), n >= 4."""
     from scipy.optimize import curve_fit
+
     t, y = np.asarray(t, float), np.asarray(y, float)
     ok = np.isfinite(t) & np.isfinite(y)
     t, y = t[ok], y[ok]
@@ -163,26 +194,43 @@ def fit_relaxation(t: np.ndarray, y: np.ndarray, *, r2_min: float = 0.9) -> Rela
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            popt, pcov = curve_fit(relaxation_model, t, y, p0=[a0, tau0, e_min0],
-                                   bounds=([-np.inf, 1e-9 * span, -np.inf], [np.inf, 1e6 * span, np.inf]),
-                                   maxfev=20000)
+            popt, pcov = curve_fit(
+                relaxation_model,
+                t,
+                y,
+                p0=[a0, tau0, e_min0],
+                bounds=([-np.inf, 1e-9 * span, -np.inf], [np.inf, 1e6 * span, np.inf]),
+                maxfev=20000,
+            )
     except (RuntimeError, ValueError) as exc:
         return _nan_fit(n, f"the fit did not converge ({exc})")
     a, tau, e_min = (float(p) for p in popt)
     err = np.sqrt(np.diag(pcov)) if np.all(np.isfinite(pcov)) else np.full(3, np.inf)
     resid = y - relaxation_model(t, *popt)
     ss_tot = float(np.sum((y - y.mean()) ** 2))
-    r2 = 1.0 - float(np.sum(resid ** 2)) / ss_tot if ss_tot > 0 else math.nan
+    r2 = 1.0 - float(np.sum(resid**2)) / ss_tot if ss_tot > 0 else math.nan
     reasons, notes = [], []
     if not math.isfinite(r2) or r2 < r2_min:
         reasons.append(f"R^2 = {r2:.3g} is below {r2_min:g}: the data are not an exponential decay")
     if not np.all(np.isfinite(err)) or err[1] > abs(tau):
-        reasons.append("the parameters are not determined by the data (the covariance is infinite or "
-                       "the error of tau exceeds tau)")
+        reasons.append(
+            "the parameters are not determined by the data (the covariance is infinite or "
+            "the error of tau exceeds tau)"
+        )
     if not reasons and tau > span:
         notes.append(f"tau = {tau:.3g} exceeds the time followed ({span:.3g} tau): E_min is an extrapolation")
-    return RelaxationFit(a, tau, e_min, float(err[0]), float(err[1]), float(err[2]), r2, n,
-                         fits=not reasons, message="; ".join(reasons + notes))
+    return RelaxationFit(
+        a,
+        tau,
+        e_min,
+        float(err[0]),
+        float(err[1]),
+        float(err[2]),
+        r2,
+        n,
+        fits=not reasons,
+        message="; ".join(reasons + notes),
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -197,8 +245,9 @@ def sagging_counts(release_dir: str | Path, stride: int = 1):
     import mdtraj as md
 
     from ..model.forces import lattice_of
-    from ..run.release import read_release
     from ..model.scene import load_scene
+    from ..run.release import read_release
+
     release_dir = Path(release_dir)
     scene = load_scene(release_dir / "scene.toml")
     lattice = lattice_of(scene)
@@ -213,8 +262,9 @@ def sagging_counts(release_dir: str | Path, stride: int = 1):
     steps = [s0]
     counts = [detect_modes(x0, lattice, scene.shell.R0, R_in).n_sagging]
     k = 0
-    for chunk in md.iterload(str(release_dir / "trajectory.dcd"), top=str(release_dir / "topology.pdb"),
-                             chunk=100, stride=stride):
+    for chunk in md.iterload(
+        str(release_dir / "trajectory.dcd"), top=str(release_dir / "topology.pdb"), chunk=100, stride=stride
+    ):
         for j in range(chunk.n_frames):
             steps.append(first + k * interval * stride)
             counts.append(detect_modes(chunk.xyz[j].astype(float), lattice, scene.shell.R0, R_in).n_sagging)
@@ -233,6 +283,7 @@ def untying_frames(steps: np.ndarray, n_sagging: np.ndarray) -> np.ndarray:
 def _new_axes():
     # A bare Figure (Agg canvas when saved): no pyplot, so no backend is switched or window opened.
     from matplotlib.figure import Figure
+
     return Figure(figsize=(4.5, 3.4), constrained_layout=True).subplots()
 
 
@@ -256,18 +307,32 @@ def plot_recoil(t, v, ax=None):
     return ax
 
 
-def plot_relaxation(t, y, fit: RelaxationFit | None = None, steps: dict | None = None,
-                    untyings: np.ndarray | None = None, ax=None):
+def plot_relaxation(
+    t,
+    y,
+    fit: RelaxationFit | None = None,
+    steps: dict | None = None,
+    untyings: np.ndarray | None = None,
+    ax=None,
+):
     """E_tot/E_0 against time since the release, the fit and the steps (thin lines); returns the Axes."""
     if ax is None:
         ax = _new_axes()
     ax.plot(t, y, "o", ms=2.5, color="k", label=r"$E_{\rm tot}/E_0$")
     if fit is not None and math.isfinite(fit.tau):
         tt = np.linspace(np.min(t), np.max(t), 400)
-        label = (rf"$a e^{{-t/\tau}} + E_{{\min}}$: $\tau$ = {fit.tau:.3g}, $E_{{\min}}$ = {fit.e_min:.3g}, "
-                 rf"$R^2$ = {fit.r2:.3f}" + ("" if fit.fits else " (does not fit)"))
-        ax.plot(tt, relaxation_model(tt, fit.a, fit.tau, fit.e_min), "-", color="tab:red" if fit.fits else "0.5",
-                lw=1.2, label=label)
+        label = (
+            rf"$a e^{{-t/\tau}} + E_{{\min}}$: $\tau$ = {fit.tau:.3g}, $E_{{\min}}$ = {fit.e_min:.3g}, "
+            rf"$R^2$ = {fit.r2:.3f}" + ("" if fit.fits else " (does not fit)")
+        )
+        ax.plot(
+            tt,
+            relaxation_model(tt, fit.a, fit.tau, fit.e_min),
+            "-",
+            color="tab:red" if fit.fits else "0.5",
+            lw=1.2,
+            label=label,
+        )
     if steps is not None:
         for k, ts in enumerate(steps["t"]):
             ax.axvline(ts, color="tab:green", lw=0.7, label="energy step" if k == 0 else None)
@@ -284,6 +349,7 @@ def plot_relaxation(t, y, fit: RelaxationFit | None = None, steps: dict | None =
 def release_figure(df, fit, steps, untyings=None, path=None):
     """Two panels (recoil; relaxation) from a release's report (a DataFrame); saved to ``path``."""
     from matplotlib.figure import Figure
+
     fig = Figure(figsize=(9, 3.6), constrained_layout=True)
     a1, a2 = fig.subplots(1, 2)
     t = df["t_release"].to_numpy()
@@ -294,8 +360,9 @@ def release_figure(df, fit, steps, untyings=None, path=None):
     return fig
 
 
-def analyze_release(release_dir: str | Path, *, r2_min: float = 0.9, modes: bool = True,
-                    write: bool = True) -> dict:
+def analyze_release(
+    release_dir: str | Path, *, r2_min: float = 0.9, modes: bool = True, write: bool = True
+) -> dict:
     """Analyse a release folder: recoil peak, fit, energy steps and (if available) untyings.
 
     Writes relax.csv, energy_steps.csv and release.png beside the run when ``write``.
@@ -305,6 +372,7 @@ def analyze_release(release_dir: str | Path, *, r2_min: float = 0.9, modes: bool
     import pandas as pd
 
     from ..run.release import read_release
+
     release_dir = Path(release_dir)
     df = pd.read_csv(release_dir / "report.csv")
     meta = read_release(release_dir)
@@ -326,16 +394,29 @@ def analyze_release(release_dir: str | Path, *, r2_min: float = 0.9, modes: bool
             notes.append("omm_coreshell.modes is not importable: untying read from the energy steps only")
         elif sag is not None:
             from ..model.scene import load_scene
+
             dt = load_scene(release_dir / "scene.toml").dynamics.dt
             untyings = (untying_frames(*sag) - int(meta["step"])) * dt
     if len(steps["t"]) and fit.fits:
         notes.append(f"{len(steps['t'])} energy step(s): the single exponential averages over them")
-    result = {"fit": fit, "t_peak": t_p, "v_peak": v_p, "steps": steps, "untyings": untyings,
-              "sagging": sag, "notes": notes}
+    result = {
+        "fit": fit,
+        "t_peak": t_p,
+        "v_peak": v_p,
+        "steps": steps,
+        "untyings": untyings,
+        "sagging": sag,
+        "notes": notes,
+    }
     if write:
-        row = {"L_over_L0": meta["L_over_L0"], "t_peak": t_p, "v_peak": v_p, **asdict(fit),
-               "n_energy_steps": len(steps["t"]),
-               "n_untyings": -1 if untyings is None else len(untyings)}
+        row = {
+            "L_over_L0": meta["L_over_L0"],
+            "t_peak": t_p,
+            "v_peak": v_p,
+            **asdict(fit),
+            "n_energy_steps": len(steps["t"]),
+            "n_untyings": -1 if untyings is None else len(untyings),
+        }
         pd.DataFrame([row]).to_csv(release_dir / "relax.csv", index=False)
         pd.DataFrame(steps).to_csv(release_dir / "energy_steps.csv", index=False)
         release_figure(df, fit, steps, untyings, release_dir / "release.png")

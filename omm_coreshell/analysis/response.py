@@ -16,8 +16,8 @@ returns its slope: unbiased for a linear y, and its noise falls as
 ``width^(-3/2)``; it needs no even spacing.
 
 **Transitions.**  At each point i, three models are fitted by least squares
-to the ``w`` points on each side (default: the points within 0.01 in L/L0) (x relative to x_i): a quadratic (smooth, 3
-parameters), a hinge (continuous, its slope changing at x_i, 3 parameters)
+to the ``w`` points on each side (default: the points within 0.01 in L/L0) (x relative
+to x_i): a quadratic (smooth, 3 parameters), a hinge (continuous, its slope changing at x_i, 3 parameters)
 and a step (two independent lines, 4 parameters).  With sigma the noise of
 the curve (from the median absolute second difference, exact for white
 noise, insensitive to a few jumps):
@@ -37,6 +37,7 @@ noise, insensitive to a few jumps):
 The defaults apply jumps to E_tot and F and kinks to E_b/E_s, as the study
 reads them.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -44,8 +45,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-__all__ = ["smooth_derivative", "noise_sigma", "find_transitions", "Transition", "response_curves",
-           "youngs_modulus", "reference_value"]
+__all__ = [
+    "smooth_derivative",
+    "noise_sigma",
+    "find_transitions",
+    "Transition",
+    "response_curves",
+    "youngs_modulus",
+    "reference_value",
+]
 
 
 def smooth_derivative(x: np.ndarray, y: np.ndarray, width: float) -> np.ndarray:
@@ -106,6 +114,7 @@ def noise_sigma(y: np.ndarray, w: int = 0) -> float:
 class Transition:
     """One transition: index i, x (L/L0), kind ("jump" or "kink"), the quantity's name,
     the fitted values (jump) or slopes (kink) just before and after, and the score."""
+
     index: int
     x: float
     kind: str
@@ -123,13 +132,23 @@ def _batch_rss(X, y):
     return (r * r).sum(axis=1), coef[..., 0]
 
 
-def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("jump", "kink"),
-                     w: int | None = None, window: float = 0.01, jump_score: float = 25.0, kink_score: float = 25.0,
-                     jump_rel: float = 0.02, kink_rel: float = 0.3) -> list[Transition]:
+def find_transitions(
+    x: np.ndarray,
+    y: np.ndarray,
+    quantity: str = "y",
+    kinds=("jump", "kink"),
+    w: int | None = None,
+    window: float = 0.01,
+    jump_score: float = 25.0,
+    kink_score: float = 25.0,
+    jump_rel: float = 0.02,
+    kink_rel: float = 0.3,
+) -> list[Transition]:
     """Jumps and kinks of y(x) (see the module docstring).
 
     x, y: shape=(n,) in report order (x need not be evenly spaced); w: points on each
-    side (default: those within ``window`` of x, at least 8, at most n // 20).  Returns Transitions ordered along the curve."""
+    side (default: those within ``window`` of x, at least 8, at most n // 20).  Returns Transitions
+    ordered along the curve."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     idx = np.flatnonzero(ok)
@@ -152,7 +171,7 @@ def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("
     centres = np.arange(w, n - w)
     chunk = max(1, 4_000_000 // (2 * w * 4))  # batched least squares, in chunks of bounded memory
     for start in range(0, len(centres), chunk):
-        c = centres[start:start + chunk]
+        c = centres[start : start + chunk]
         rows = c[:, None] + np.arange(-w, w)[None, :]
         t = x[rows] - x[c][:, None]
         scale = np.abs(t).max(axis=1, keepdims=True)
@@ -165,8 +184,8 @@ def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("
         rq, _ = _batch_rss(np.stack([ones, t, t * t], axis=-1), ys)
         rh, ch = _batch_rss(np.stack([ones, tl, tr], axis=-1), ys)
         rs, cs = _batch_rss(np.stack([L_, tl, 1.0 - L_, tr], axis=-1), ys)
-        jump_s[c] = (np.minimum(rq, rh) - rs) / sigma ** 2
-        kink_s[c] = (rq - rh) / sigma ** 2
+        jump_s[c] = (np.minimum(rq, rh) - rs) / sigma**2
+        kink_s[c] = (rq - rh) / sigma**2
         cs[:, [1, 3]] /= scale
         ch[:, 1:] /= scale
         fit_step[c], fit_hinge[c] = cs, ch
@@ -174,7 +193,11 @@ def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("
     out = []
 
     def local_maxima(score, thr):
-        cand = [i for i in range(w, n - w) if score[i] >= thr and score[i] == score[max(0, i - w):i + w + 1].max()]
+        cand = [
+            i
+            for i in range(w, n - w)
+            if score[i] >= thr and score[i] == score[max(0, i - w) : i + w + 1].max()
+        ]
         return cand
 
     jumps = []
@@ -183,8 +206,17 @@ def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("
             before, after = fits[i][0], fits[i][1]
             if abs(after - before) >= jump_rel * rng:
                 jumps.append(i)
-                out.append(Transition(int(idx[i]), float(x[i]), "jump", quantity, float(before), float(after),
-                                      float(jump_s[i])))
+                out.append(
+                    Transition(
+                        int(idx[i]),
+                        float(x[i]),
+                        "jump",
+                        quantity,
+                        float(before),
+                        float(after),
+                        float(jump_s[i]),
+                    )
+                )
     if "kink" in kinds:
         mean_slope = rng / span if span > 0 else 0.0
         for i in local_maxima(kink_s, kink_score):
@@ -192,8 +224,17 @@ def find_transitions(x: np.ndarray, y: np.ndarray, quantity: str = "y", kinds=("
                 continue
             s_before, s_after = fits[i][2], fits[i][3]
             if abs(s_after - s_before) >= kink_rel * mean_slope:
-                out.append(Transition(int(idx[i]), float(x[i]), "kink", quantity, float(s_before), float(s_after),
-                                      float(kink_s[i])))
+                out.append(
+                    Transition(
+                        int(idx[i]),
+                        float(x[i]),
+                        "kink",
+                        quantity,
+                        float(s_before),
+                        float(s_after),
+                        float(kink_s[i]),
+                    )
+                )
     out.sort(key=lambda t: t.index)
     return out
 
@@ -218,8 +259,9 @@ def youngs_modulus(L: np.ndarray, F: np.ndarray, L0: float, R0: float, t: float,
     return -(L0 / (2 * np.pi * R0 * t)) * smooth_derivative(L, F, width)
 
 
-def response_curves(report: pd.DataFrame, L0: float, R0: float, t: float, width: float = 0.01,
-                    at: float = 0.99) -> pd.DataFrame:
+def response_curves(
+    report: pd.DataFrame, L0: float, R0: float, t: float, width: float = 0.01, at: float = 0.99
+) -> pd.DataFrame:
     """The study's four curves from report.csv's columns.
 
     width: the derivative window in L/L0.  Returns a DataFrame with columns
@@ -235,8 +277,15 @@ def response_curves(report: pd.DataFrame, L0: float, R0: float, t: float, width:
     near = np.abs(x - at) <= width / 2
     F0 = float(np.mean(F[near])) if near.sum() >= 3 else reference_value(x, F, at)
     Y = youngs_modulus(x * L0, F, L0, R0, t, width * L0)
-    out = pd.DataFrame({"step": report["step"].to_numpy(), "L_over_L0": x, "Eb_Es": eb_es,
-                        "E_tot_over_E0": e_tot / E0 if E0 else np.nan,
-                        "F_over_F0": F / F0 if F0 else np.nan, "Y": Y})
+    out = pd.DataFrame(
+        {
+            "step": report["step"].to_numpy(),
+            "L_over_L0": x,
+            "Eb_Es": eb_es,
+            "E_tot_over_E0": e_tot / E0 if E0 else np.nan,
+            "F_over_F0": F / F0 if F0 else np.nan,
+            "Y": Y,
+        }
+    )
     out.attrs.update(E_0=E0, F_0=F0, A=2 * np.pi * R0 * t)
     return out

@@ -22,6 +22,7 @@ Shapes: a single frame ``positions`` of shape (n_beads, 3) gives arrays of
 shape (M, N) (M = n_rings, N = n_per_ring); a stack of shape
 (n_frames, n_beads, 3) gives (n_frames, M, N).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,8 +31,15 @@ import numpy as np
 
 from ..model.lattice import ShellLattice
 
-__all__ = ["ShellShape", "lattice_coordinates", "grid", "material_axial", "reference_azimuth",
-           "ring_means", "lattice_triangles"]
+__all__ = [
+    "ShellShape",
+    "lattice_coordinates",
+    "grid",
+    "material_axial",
+    "reference_azimuth",
+    "ring_means",
+    "lattice_triangles",
+]
 
 
 def grid(values: np.ndarray, lattice: ShellLattice) -> np.ndarray:
@@ -57,6 +65,7 @@ class ShellShape:
     r, dphi, z: shape=(M, N) or (n_frames, M, N); r and z in sigma, dphi in radians.
     R0: the built mid-surface radius; center: the axis position (x, y) used.
     """
+
     r: np.ndarray
     dphi: np.ndarray
     z: np.ndarray
@@ -97,8 +106,13 @@ def lattice_coordinates(positions: np.ndarray, lattice: ShellLattice, center=(0.
     dy = x[..., 1] - c[..., 1]
     r = np.hypot(dx, dy)
     dphi = np.angle(np.exp(1j * (np.arctan2(dy, dx) - lattice.reference_angle)))
-    return ShellShape(r=grid(r, lattice), dphi=grid(dphi, lattice), z=grid(x[..., 2], lattice),
-                      lattice=lattice, center=center_out)
+    return ShellShape(
+        r=grid(r, lattice),
+        dphi=grid(dphi, lattice),
+        z=grid(x[..., 2], lattice),
+        lattice=lattice,
+        center=center_out,
+    )
 
 
 def ring_means(a: np.ndarray) -> np.ndarray:

@@ -1,4 +1,5 @@
 """``omm-coreshell analyze``."""
+
 from __future__ import annotations
 
 import sys
@@ -11,10 +12,18 @@ from ..analysis.pipeline import analyze_run
 
 def add_arguments(p) -> None:
     """The ``omm-coreshell analyze`` arguments."""
-    p.add_argument("run_dir", metavar="DIR", help="a run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd)")
+    p.add_argument(
+        "run_dir", metavar="DIR", help="a run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd)"
+    )
     p.add_argument("--every", type=int, default=1, help="analyse every n-th trajectory frame (default 1)")
-    p.add_argument("--at", type=float, nargs="*", default=(), metavar="L_OVER_L0",
-                   help="also picture the frames nearest these L/L0")
+    p.add_argument(
+        "--at",
+        type=float,
+        nargs="*",
+        default=(),
+        metavar="L_OVER_L0",
+        help="also picture the frames nearest these L/L0",
+    )
     p.add_argument("--no-pictures", action="store_true", help="do not write pictures/")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -22,8 +31,10 @@ def add_arguments(p) -> None:
 def main(args) -> int:
     """``omm-coreshell analyze DIR``: write modes.csv, transitions.csv, response.png, pictures/."""
     from ..model.scene import SceneError
+
     run_dir = Path(args.run_dir)
     from ..run.folder import not_a_run_folder
+
     problem = not_a_run_folder(run_dir)
     if problem:
         print(f"omm-coreshell analyze: {problem}", file=sys.stderr)
@@ -32,15 +43,24 @@ def main(args) -> int:
         print("omm-coreshell analyze: --every must be >= 1", file=sys.stderr)
         return 2
     try:
-        df = analyze_run(run_dir, every=args.every, progress=not args.quiet, pictures=not args.no_pictures,
-                         picture_at=args.at)
+        df = analyze_run(
+            run_dir,
+            every=args.every,
+            progress=not args.quiet,
+            pictures=not args.no_pictures,
+            picture_at=args.at,
+        )
     except SceneError as exc:
         print(f"omm-coreshell analyze: {exc}", file=sys.stderr)
         return 2
     tr = pd.read_csv(run_dir / "transitions.csv")
-    print(f"{len(df)} frames analysed; modes seen: "
-          f"{', '.join(sorted({m for s in df['modes'].fillna('') for m in s.split(';') if m})) or 'none'}; "
-          f"{len(tr)} transitions")
-    print(f"wrote {run_dir / 'modes.csv'}, {run_dir / 'transitions.csv'}, {run_dir / 'response.png'}"
-          + ("" if args.no_pictures else f", {run_dir / 'pictures'}/"))
+    print(
+        f"{len(df)} frames analysed; modes seen: "
+        f"{', '.join(sorted({m for s in df['modes'].fillna('') for m in s.split(';') if m})) or 'none'}; "
+        f"{len(tr)} transitions"
+    )
+    print(
+        f"wrote {run_dir / 'modes.csv'}, {run_dir / 'transitions.csv'}, {run_dir / 'response.png'}"
+        + ("" if args.no_pictures else f", {run_dir / 'pictures'}/")
+    )
     return 0

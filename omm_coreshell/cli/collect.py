@@ -1,4 +1,5 @@
 """``omm-coreshell collect``."""
+
 from __future__ import annotations
 
 import sys
@@ -10,22 +11,34 @@ from ..sweep.collect import collect
 def add_arguments(p) -> None:
     """The options of ``omm-coreshell collect``."""
     p.add_argument("dir", help="sweep folder (what omm-coreshell sweep --out wrote)")
-    p.add_argument("--no-modes", action="store_true",
-                   help="skip the mode analysis: rows are report.csv's, modes empty")
-    p.add_argument("--reanalyse", action="store_true",
-                   help="analyse every point again, even where its modes.csv is up to date")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="analyse the points on this Dask cluster (address or scheduler file)")
-    p.add_argument("--workers", type=int,
-                   help="analyse the points on a LocalCluster of this many processes (default: here, one by one)")
+    p.add_argument(
+        "--no-modes", action="store_true", help="skip the mode analysis: rows are report.csv's, modes empty"
+    )
+    p.add_argument(
+        "--reanalyse",
+        action="store_true",
+        help="analyse every point again, even where its modes.csv is up to date",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="analyse the points on this Dask cluster (address or scheduler file)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="analyse the points on a LocalCluster of this many processes (default: here, one by one)",
+    )
 
 
 def main(args) -> int:
     from contextlib import nullcontext
+
     from ..sweep.execute import dask_client
+
     try:
         parallel = args.scheduler or (args.workers or 1) > 1
-        with (dask_client(args.scheduler, args.workers) if parallel else nullcontext()) as client:
+        with dask_client(args.scheduler, args.workers) if parallel else nullcontext() as client:
             df = collect(args.dir, analysis=not args.no_modes, reanalyse=args.reanalyse, client=client)
     except FileNotFoundError as exc:
         print(f"omm-coreshell collect: {exc}", file=sys.stderr)
@@ -35,6 +48,8 @@ def main(args) -> int:
         return 2
     n_points = df["point"].nunique()
     failed = df.loc[df["status"] == "failed", "point"].nunique()
-    print(f"{len(df)} rows from {n_points} points ({failed} failed): "
-          f"{Path(args.dir) / 'summary.parquet'}, {Path(args.dir) / 'summary.csv'}")
+    print(
+        f"{len(df)} rows from {n_points} points ({failed} failed): "
+        f"{Path(args.dir) / 'summary.parquet'}, {Path(args.dir) / 'summary.csv'}"
+    )
     return 0

@@ -1,4 +1,5 @@
 """The error ladder of the command line: failures into messages and exit codes."""
+
 from __future__ import annotations
 
 import sys
@@ -10,9 +11,10 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     """Run ``action()`` for the subcommand ``name`` and turn its failures into messages and exit
     codes: 2 bad input (a scene, a run folder, a platform), 3 a blow-up (the last good checkpoint
     kept in ``out``), 130 Ctrl-C (``resume`` is the command that continues)."""
-    from ..run.reporters import SimulationBlowup
-    from ..run.folder import RunFolderError
     from ..model.scene import SceneError
+    from ..run.folder import RunFolderError
+    from ..run.reporters import SimulationBlowup
+
     try:
         action()
     except (SceneError, RunFolderError, *bad_input) as exc:

@@ -4,6 +4,7 @@ Each subcommand module has ``add_arguments(parser)`` and ``main(args) -> exit st
 module of the subcommand being run is imported, so that ``--help`` and ``run`` do not pay for
 pandas, matplotlib and scipy.  ``entry_point()`` is what ``[project.scripts]`` registers.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -14,41 +15,67 @@ __all__ = ["SUBCOMMANDS", "parse_args", "main", "entry_point"]
 
 #: subcommand -> (its module in omm_coreshell.cli, help, description)
 SUBCOMMANDS = {
-    "run": ("run", "run a scene into a run folder",
-            "Build the shell of SCENE and compress it (Langevin dynamics), writing report.csv, trajectory.dcd, "
-            "topology.pdb, system.xml, scene.toml, checkpoint.chk and status.json into --out."),
-    "sweep": ("sweep", "run every point of a sweep file on Dask (resumable)",
-              "Run the points of SWEEP (a base scene and axes) into one run folder each under --out, on a "
-              "local Dask cluster or an existing one; a second call skips finished points and resumes the "
-              "others. See docs/sweeps.md."),
-    "collect": ("collect", "tabulate a sweep folder into summary.parquet and summary.csv",
-                "One row per point and analysed frame: the point's parameters, L/L0, modes, n_sagging, "
-                "energies and the wall force."),
-    "modemap": ("modemap", "draw the mode map of a sweep folder (PNG and SVG)",
-                "Mode bands against two columns of the summary, coexisting modes split."),
-    "release": ("release", "remove the compressing wall at a chosen L/L0 and follow the shell (recoil, relaxation)",
-                "Release the compression run in SOURCE (a run folder) at --at L/L0 from its nearest saved "
-                "state, or run SOURCE (a scene file with a [release] table) and release it; follow it for "
-                "--time tau into --out, then fit the relaxation and draw release.png. See docs/release.md."),
-    "analyze": ("analyze", "read a run folder's modes, transitions and response; draw it",
-                "Classify the modes of every trajectory frame (smooth, groove, spiral, ladder, diamond, "
-                "wrinkle, sagging), find transitions in E_tot, F and E_b/E_s, and write modes.csv, "
-                "transitions.csv, response.png and pictures/ into DIR. See docs/analysis.md."),
-    "reproduce": ("reproduce", "run one of the study's experiments at a size and draw its figure",
-                  "Run EXPERIMENT (or 'all', or 'list') at --size tiny, scaled or full: its points as one "
-                  "sweep, then its figure and tables. See docs/results.md."),
-    "movie": ("movie", "render a run folder's compression as a GIF (or MP4 where ffmpeg exists)",
-              "One frame per trajectory frame: the shell in 3D, its unrolled map and the force curve."),
+    "run": (
+        "run",
+        "run a scene into a run folder",
+        "Build the shell of SCENE and compress it (Langevin dynamics), writing report.csv, trajectory.dcd, "
+        "topology.pdb, system.xml, scene.toml, checkpoint.chk and status.json into --out.",
+    ),
+    "sweep": (
+        "sweep",
+        "run every point of a sweep file on Dask (resumable)",
+        "Run the points of SWEEP (a base scene and axes) into one run folder each under --out, on a "
+        "local Dask cluster or an existing one; a second call skips finished points and resumes the "
+        "others. See docs/sweeps.md.",
+    ),
+    "collect": (
+        "collect",
+        "tabulate a sweep folder into summary.parquet and summary.csv",
+        "One row per point and analysed frame: the point's parameters, L/L0, modes, n_sagging, "
+        "energies and the wall force.",
+    ),
+    "modemap": (
+        "modemap",
+        "draw the mode map of a sweep folder (PNG and SVG)",
+        "Mode bands against two columns of the summary, coexisting modes split.",
+    ),
+    "release": (
+        "release",
+        "remove the compressing wall at a chosen L/L0 and follow the shell (recoil, relaxation)",
+        "Release the compression run in SOURCE (a run folder) at --at L/L0 from its nearest saved "
+        "state, or run SOURCE (a scene file with a [release] table) and release it; follow it for "
+        "--time tau into --out, then fit the relaxation and draw release.png. See docs/release.md.",
+    ),
+    "analyze": (
+        "analyze",
+        "read a run folder's modes, transitions and response; draw it",
+        "Classify the modes of every trajectory frame (smooth, groove, spiral, ladder, diamond, "
+        "wrinkle, sagging), find transitions in E_tot, F and E_b/E_s, and write modes.csv, "
+        "transitions.csv, response.png and pictures/ into DIR. See docs/analysis.md.",
+    ),
+    "reproduce": (
+        "reproduce",
+        "run one of the study's experiments at a size and draw its figure",
+        "Run EXPERIMENT (or 'all', or 'list') at --size tiny, scaled or full: its points as one "
+        "sweep, then its figure and tables. See docs/results.md.",
+    ),
+    "movie": (
+        "movie",
+        "render a run folder's compression as a GIF (or MP4 where ffmpeg exists)",
+        "One frame per trajectory frame: the shell in 3D, its unrolled map and the force curve.",
+    ),
 }
 
 
 def _parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser; ``command`` is the subcommand whose own options are added (its module imported)."""
     from .. import __version__
+
     p = argparse.ArgumentParser(
         prog="omm-coreshell",
         description="Simulate a thin cylindrical shell compressed over a rigid core, in OpenMM. "
-                    "All quantities are in reduced Lennard-Jones units (sigma, epsilon, m, tau).")
+        "All quantities are in reduced Lennard-Jones units (sigma, epsilon, m, tau).",
+    )
     p.add_argument("--version", action="version", version=f"omm-coreshell {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, help_, description) in SUBCOMMANDS.items():

@@ -1,4 +1,5 @@
 """``omm-coreshell modemap``."""
+
 from __future__ import annotations
 
 import sys
@@ -44,8 +45,12 @@ def add_arguments(p) -> None:
     p.add_argument("dir", help="sweep folder (its summary.parquet is read, made by collect if absent)")
     p.add_argument("--x", default="L_over_L0", help="column along x (default L_over_L0)")
     p.add_argument("--y", default="gap", help="column along y: one band per point (default gap)")
-    p.add_argument("--where", action="append", metavar="COLUMN=VALUE",
-                   help="keep only rows with this value (repeatable), e.g. --where t=0.23")
+    p.add_argument(
+        "--where",
+        action="append",
+        metavar="COLUMN=VALUE",
+        help="keep only rows with this value (repeatable), e.g. --where t=0.23",
+    )
     p.add_argument("--log-y", action="store_true", help="logarithmic y axis (e.g. for ks)")
     p.add_argument("--out", help="output path without suffix (default DIR/modemap_<y>); writes .png and .svg")
     p.add_argument("--title", help="figure title")
@@ -53,8 +58,10 @@ def add_arguments(p) -> None:
 
 def main(args) -> int:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     folder = Path(args.dir)
     path = folder / "summary.parquet"
     try:
@@ -64,13 +71,21 @@ def main(args) -> int:
             print("omm-coreshell modemap: no rows left to draw", file=sys.stderr)
             return 2
         if "modes" not in summary or summary["modes"].isna().all():
-            warnings.warn("no frame has modes (the mode analysis has not run); the map shows the frames only",
-                          stacklevel=1)
-        others = [c for c in ("t", "ks", "v", "R0", "L0", "plasticity", "temperature", "gap")
-                  if c in summary and c not in (args.x, args.y) and summary[c].nunique() > 1]
+            warnings.warn(
+                "no frame has modes (the mode analysis has not run); the map shows the frames only",
+                stacklevel=1,
+            )
+        others = [
+            c
+            for c in ("t", "ks", "v", "R0", "L0", "plasticity", "temperature", "gap")
+            if c in summary and c not in (args.x, args.y) and summary[c].nunique() > 1
+        ]
         if others:
-            print(f"omm-coreshell modemap: points differ also in {', '.join(others)}; they share bands "
-                  "(choose with --where)", file=sys.stderr)
+            print(
+                f"omm-coreshell modemap: points differ also in {', '.join(others)}; they share bands "
+                "(choose with --where)",
+                file=sys.stderr,
+            )
         fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
         plot_modemap(summary, args.x, args.y, ax=ax, log_y=args.log_y, title=args.title)
     except (FileNotFoundError, KeyError, ValueError) as exc:

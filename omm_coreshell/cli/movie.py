@@ -1,4 +1,5 @@
 """``omm-coreshell movie``."""
+
 from __future__ import annotations
 
 import sys
@@ -11,8 +12,12 @@ def add_arguments(p) -> None:
     """The ``omm-coreshell movie`` arguments."""
     p.add_argument("run_dir", metavar="DIR", help="a run folder")
     p.add_argument("--out", help="file to write (default DIR/compression.gif or .mp4)")
-    p.add_argument("--format", choices=("auto", "gif", "mp4"), default="auto",
-                   help="gif (Pillow, always there), mp4 (needs ffmpeg), auto: mp4 if ffmpeg exists (default)")
+    p.add_argument(
+        "--format",
+        choices=("auto", "gif", "mp4"),
+        default="auto",
+        help="gif (Pillow, always there), mp4 (needs ffmpeg), auto: mp4 if ffmpeg exists (default)",
+    )
     p.add_argument("--every", type=int, default=1, help="use every n-th trajectory frame (default 1)")
     p.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
     p.add_argument("--dpi", type=int, default=80, help="resolution (default 80)")
@@ -24,13 +29,22 @@ def main(args) -> int:
     """``omm-coreshell movie DIR``."""
     run_dir = Path(args.run_dir)
     from ..run.folder import not_a_run_folder
+
     problem = not_a_run_folder(run_dir)
     if problem:
         print(f"omm-coreshell movie: {problem}", file=sys.stderr)
         return 2
     try:
-        out = make_movie(run_dir, args.out, every=max(args.every, 1), fps=args.fps, fmt=args.format, dpi=args.dpi,
-                         progress=not args.quiet, label_modes=not args.no_modes)
+        out = make_movie(
+            run_dir,
+            args.out,
+            every=max(args.every, 1),
+            fps=args.fps,
+            fmt=args.format,
+            dpi=args.dpi,
+            progress=not args.quiet,
+            label_modes=not args.no_modes,
+        )
     except RuntimeError as exc:
         print(f"omm-coreshell movie: {exc}", file=sys.stderr)
         return 2

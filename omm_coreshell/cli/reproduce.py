@@ -1,4 +1,5 @@
 """``omm-coreshell reproduce EXPERIMENT``: the study's experiments at a size (omm_coreshell.study)."""
+
 from __future__ import annotations
 
 import json
@@ -16,11 +17,18 @@ def add_arguments(p) -> None:
     p.add_argument("--size", choices=SIZES, default="scaled")
     p.add_argument("--out", help="output root (default runs/reproduce/SIZE)")
     p.add_argument("--publish", help="copy each figure and table here (e.g. docs/results)")
-    p.add_argument("--scheduler", help="a Dask scheduler address or file (default: a local cluster, one run at a time)")
+    p.add_argument(
+        "--scheduler", help="a Dask scheduler address or file (default: a local cluster, one run at a time)"
+    )
     p.add_argument("--platform", help="override run.platform of every scene (e.g. CUDA)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="a dotted scene change for every point, after the size's (repeatable): a less-scaled "
-                        "check, e.g. --set shell.L0=40 --set walls.target=0.85 (use another --out)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a dotted scene change for every point, after the size's (repeatable): a less-scaled "
+        "check, e.g. --set shell.L0=40 --set walls.target=0.85 (use another --out)",
+    )
     p.add_argument("--no-pictures", action="store_true", help="no shell pictures in the response experiments")
     p.add_argument("--dry-run", action="store_true", help="print the scenes and their cost; run nothing")
 
@@ -47,12 +55,14 @@ def main(args) -> int:
     extra = parse_set(args.set)
     names = ORDER if args.experiment in ("all", "list") else [args.experiment]
     if any(n not in EXPERIMENTS for n in names):
-        print(f"unknown experiment {args.experiment!r}; known: {', '.join(ORDER)}, all, list", file=sys.stderr)
+        print(
+            f"unknown experiment {args.experiment!r}; known: {', '.join(ORDER)}, all, list", file=sys.stderr
+        )
         return 2
     specs = {}  # every scene of every size asked for, checked before anything runs
     try:
         for n in names:
-            for size in (SIZES if args.experiment == "list" else (args.size,)):
+            for size in SIZES if args.experiment == "list" else (args.size,):
                 specs[n, size] = points(n, size, args.platform, extra)
     except SceneError as exc:
         print(f"{n} ({size}): {exc}" + (" (after --set)" if extra else ""), file=sys.stderr)
@@ -63,28 +73,39 @@ def main(args) -> int:
             print(f"{n:16s} {size:7s} {len(c['points'])} point(s), {c['bead_steps']:.3g} bead-steps")
             if args.dry_run:
                 for r, spec in zip(c["points"], spec_list):
-                    print(f"    {r['label']:14s} {r['n_beads']:6d} beads {r['n_steps']:>11,d} steps  "
-                          f"{json.dumps(spec.changes)}")
+                    print(
+                        f"    {r['label']:14s} {r['n_beads']:6d} beads {r['n_steps']:>11,d} steps  "
+                        f"{json.dumps(spec.changes)}"
+                    )
         return 0
     failed = []
-    with (nullcontext() if args.scheduler else local_client()) as client:
+    with nullcontext() if args.scheduler else local_client() as client:
         for n in names:
             t0 = _time.time()
             print(f"[{_time.strftime('%H:%M:%S')}] {n} ({args.size}) ...", flush=True)
             try:
-                r = run_experiment(n, args.size, args.out, client=client, scheduler=args.scheduler,
-                                   platform=args.platform, publish=args.publish, pictures=not args.no_pictures,
-                                   extra=extra)
+                r = run_experiment(
+                    n,
+                    args.size,
+                    args.out,
+                    client=client,
+                    scheduler=args.scheduler,
+                    platform=args.platform,
+                    publish=args.publish,
+                    pictures=not args.no_pictures,
+                    extra=extra,
+                )
             except Exception as exc:  # noqa: BLE001 - with 'all', one failure must not stop the others
                 if len(names) == 1:
                     raise
                 failed.append(n)
                 print(f"[{_time.strftime('%H:%M:%S')}] {n} FAILED: {type(exc).__name__}: {exc}", flush=True)
                 continue
-            print(f"[{_time.strftime('%H:%M:%S')}] {n}: {_time.time() - t0:.0f} s; wrote "
-                  + ", ".join(str(f) for f in r["files"]), flush=True)
+            print(
+                f"[{_time.strftime('%H:%M:%S')}] {n}: {_time.time() - t0:.0f} s; wrote "
+                + ", ".join(str(f) for f in r["files"]),
+                flush=True,
+            )
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)
     return 1 if failed else 0
-
-

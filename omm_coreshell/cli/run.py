@@ -1,4 +1,5 @@
 """``omm-coreshell run SCENE --out DIR``."""
+
 from __future__ import annotations
 
 import sys
@@ -8,30 +9,46 @@ from .errors import guarded
 
 def add_arguments(r) -> None:
     """The ``omm-coreshell run`` arguments."""
-    r.add_argument("scene", nargs="?", help="scene file (TOML); optional with --resume, which then uses "
-                                            "the run folder's own scene.toml")
+    r.add_argument(
+        "scene",
+        nargs="?",
+        help="scene file (TOML); optional with --resume, which then uses the run folder's own scene.toml",
+    )
     r.add_argument("--out", required=True, help="run folder to write (created if absent)")
     r.add_argument("--steps", type=int, help="total number of steps of the run (default: until walls.target)")
-    r.add_argument("--platform", help="OpenMM platform by name: Reference, CPU, CUDA or OpenCL "
-                                      "(default: the scene's run.platform)")
-    r.add_argument("--resume", action="store_true",
-                   help="continue the run in --out from its last checkpoint; rows and frames written after "
-                        "the checkpoint are dropped and written again")
+    r.add_argument(
+        "--platform",
+        help="OpenMM platform by name: Reference, CPU, CUDA or OpenCL (default: the scene's run.platform)",
+    )
+    r.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its last checkpoint; rows and frames written after "
+        "the checkpoint are dropped and written again",
+    )
     r.add_argument("--overwrite", action="store_true", help="replace a run that --out already holds")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(args) -> int:
-    from ..run.runner import Run
     from ..model.scene import load_scene
+    from ..run.runner import Run
+
     if args.scene is None and not args.resume:
         print("omm-coreshell run: a SCENE is required unless --resume is given", file=sys.stderr)
         return 2
 
     def action():
         scene = load_scene(args.scene) if args.scene else None
-        out = Run(scene, args.out, resume=args.resume, overwrite=args.overwrite, steps=args.steps,
-                  platform=args.platform, progress=not args.quiet).run()
+        out = Run(
+            scene,
+            args.out,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            steps=args.steps,
+            platform=args.platform,
+            progress=not args.quiet,
+        ).run()
         print(f"finished: {out}")
 
     return guarded("omm-coreshell run", args.out, f"omm-coreshell run --out {args.out} --resume", action)

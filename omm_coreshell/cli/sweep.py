@@ -1,4 +1,5 @@
 """``omm-coreshell sweep``."""
+
 from __future__ import annotations
 
 import json
@@ -13,16 +14,30 @@ def add_arguments(p) -> None:
     """The options of ``omm-coreshell sweep``."""
     p.add_argument("sweep", help="sweep file (TOML): a base scene and the axes to vary")
     p.add_argument("--out", required=True, help="sweep folder: one run folder per point (created if absent)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on an existing Dask cluster: the scheduler's address (tcp://host:8786) or its "
-                        "scheduler file (default: a LocalCluster on this machine)")
-    p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core, at "
-                                               "most one per point to run)")
-    p.add_argument("--threads-per-run", type=int,
-                   help="OpenMM CPU threads of each run (default: cores // concurrent runs on the host)")
-    p.add_argument("--skip-failed", action="store_true", help="leave points that failed before alone "
-                                                              "(default: retry them)")
-    p.add_argument("--dry-run", action="store_true", help="list the points, their folders and status; run nothing")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster: the scheduler's address (tcp://host:8786) or its "
+        "scheduler file (default: a LocalCluster on this machine)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="LocalCluster worker processes (default: one per core, at most one per point to run)",
+    )
+    p.add_argument(
+        "--threads-per-run",
+        type=int,
+        help="OpenMM CPU threads of each run (default: cores // concurrent runs on the host)",
+    )
+    p.add_argument(
+        "--skip-failed",
+        action="store_true",
+        help="leave points that failed before alone (default: retry them)",
+    )
+    p.add_argument(
+        "--dry-run", action="store_true", help="list the points, their folders and status; run nothing"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -40,9 +55,15 @@ def main(args) -> int:
             print(f"{p.name}  {status:11s}  {json.dumps(p.params)}" + (f"  {p.error}" if p.error else ""))
         return 0
     try:
-        results = run_sweep(sweep, out, scheduler=args.scheduler, n_workers=args.workers,
-                            threads_per_run=args.threads_per_run, retry_failed=not args.skip_failed,
-                            progress=not args.quiet)
+        results = run_sweep(
+            sweep,
+            out,
+            scheduler=args.scheduler,
+            n_workers=args.workers,
+            threads_per_run=args.threads_per_run,
+            retry_failed=not args.skip_failed,
+            progress=not args.quiet,
+        )
     except KeyboardInterrupt:
         print("\nomm-coreshell sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
@@ -50,6 +71,8 @@ def main(args) -> int:
         print(f"omm-coreshell sweep: cannot reach the Dask cluster: {exc}", file=sys.stderr)
         return 2
     n_failed = sum(r["status"] == "failed" for r in results)
-    print(f"{len(results) - n_failed} of {len(results)} points finished in {out}; "
-          f"tabulate them with: omm-coreshell collect {out}")
+    print(
+        f"{len(results) - n_failed} of {len(results)} points finished in {out}; "
+        f"tabulate them with: omm-coreshell collect {out}"
+    )
     return 1 if n_failed else 0

@@ -20,6 +20,7 @@ Energies (reduced units, theta in radians):
 - core: the same WCA form on ``d = sqrt(x^2 + y^2) - R_in``.
 - end walls: the same WCA form on ``d = z - z_fixed`` and ``d = z_moving - z``.
 """
+
 from __future__ import annotations
 
 import gc
@@ -42,8 +43,10 @@ _RANGE = repr(WCA_RANGE)
 
 def wca_expression(distance: str, eps: str, sigma: str) -> str:
     """WCA energy on ``distance``, zero beyond 2^(1/6) sigma (the step keeps walls exact at their range)."""
-    return (f"step({_RANGE}*{sigma} - wca_d) * {eps} * (4*wca_s6*(wca_s6 - 1) + 1);"
-            f" wca_s6 = ({sigma}/wca_d)^6; wca_d = {distance}")
+    return (
+        f"step({_RANGE}*{sigma} - wca_d) * {eps} * (4*wca_s6*(wca_s6 - 1) + 1);"
+        f" wca_s6 = ({sigma}/wca_d)^6; wca_d = {distance}"
+    )
 
 
 def bending_expression(plasticity: str) -> str:
@@ -80,6 +83,7 @@ class BuiltSystem:
     rest_lengths : ndarray, shape=(n_bonds,)
     rest_angles : ndarray, shape=(n_angles,), radians
     """
+
     system: openmm.System
     topology: app.Topology
     positions: np.ndarray
@@ -161,7 +165,8 @@ def _build_system(scene: Scene) -> BuiltSystem:
     # Excluded volume between non-bonded beads
     if s.excluded_volume:
         wca = openmm.CustomNonbondedForce(
-            f"wca_eps*(4*wca_s6*(wca_s6 - 1) + 1); wca_s6 = ({s.wca_sigma!r}/r)^6")
+            f"wca_eps*(4*wca_s6*(wca_s6 - 1) + 1); wca_s6 = ({s.wca_sigma!r}/r)^6"
+        )
         wca.addGlobalParameter("wca_eps", s.wca_epsilon)
         wca.setNonbondedMethod(openmm.CustomNonbondedForce.CutoffNonPeriodic)
         wca.setCutoffDistance(WCA_RANGE * s.wca_sigma)
@@ -173,7 +178,9 @@ def _build_system(scene: Scene) -> BuiltSystem:
     # Rigid core
     if scene.core is not None:
         c = scene.core
-        core = openmm.CustomExternalForce(wca_expression("sqrt(x*x + y*y) - core_radius", "core_eps", "core_sigma"))
+        core = openmm.CustomExternalForce(
+            wca_expression("sqrt(x*x + y*y) - core_radius", "core_eps", "core_sigma")
+        )
         for name, value in (("core_radius", c.R_in), ("core_eps", c.epsilon), ("core_sigma", c.sigma)):
             core.addGlobalParameter(name, value)
         _add_all_particles(core, lattice.n_beads)
@@ -184,8 +191,10 @@ def _build_system(scene: Scene) -> BuiltSystem:
     if scene.walls is not None:
         w = scene.walls
         wall_z0 = (-w.range, lattice.length + w.range)
-        for name, distance, z0 in (("wall_fixed", "z - wall_fixed_z", wall_z0[0]),
-                                   ("wall_moving", "wall_moving_z - z", wall_z0[1])):
+        for name, distance, z0 in (
+            ("wall_fixed", "z - wall_fixed_z", wall_z0[0]),
+            ("wall_moving", "wall_moving_z - z", wall_z0[1]),
+        ):
             wall = openmm.CustomExternalForce(wca_expression(distance, "wall_eps", "wall_sigma"))
             wall.addGlobalParameter(f"{name}_z", z0)
             wall.addGlobalParameter("wall_eps", w.epsilon)
@@ -201,8 +210,17 @@ def _build_system(scene: Scene) -> BuiltSystem:
                 clamp.addParticle(i, [pos[i, 0], pos[i, 1]])
             _add(system, clamp, "clamp", groups)
 
-    return BuiltSystem(system=system, topology=_topology(lattice), positions=pos, lattice=lattice,
-                       scene=scene, groups=groups, wall_z0=wall_z0, rest_lengths=r0, rest_angles=theta0)
+    return BuiltSystem(
+        system=system,
+        topology=_topology(lattice),
+        positions=pos,
+        lattice=lattice,
+        scene=scene,
+        groups=groups,
+        wall_z0=wall_z0,
+        rest_lengths=r0,
+        rest_angles=theta0,
+    )
 
 
 def _add(system: openmm.System, force: openmm.Force, name: str, groups: dict) -> None:

@@ -9,6 +9,7 @@ The three lattice lines through a bead are the ring (family 0) and the two
 helices at +-60 degrees to it (families 1 and 2); a bending angle is every
 triple of consecutive beads on one line.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -40,6 +41,7 @@ def angles_of(positions: np.ndarray, triples: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class ShellLattice:
     """A cylinder of ``n_rings`` rings of ``n_per_ring`` beads, radius ``R0``, spacing ``a0``."""
+
     n_per_ring: int
     n_rings: int
     R0: float
@@ -97,7 +99,9 @@ class ShellLattice:
     def angle_family(self) -> np.ndarray:
         """Line family (RING, HELIX_PLUS, HELIX_MINUS) of each angle, shape=(n_angles,)."""
         n_in = self.n_per_ring * (self.n_rings - 2)
-        return np.concatenate([np.full(self.n_beads, RING), np.full(n_in, HELIX_PLUS), np.full(n_in, HELIX_MINUS)])
+        return np.concatenate(
+            [np.full(self.n_beads, RING), np.full(n_in, HELIX_PLUS), np.full(n_in, HELIX_MINUS)]
+        )
 
     @cached_property
     def angles(self) -> np.ndarray:

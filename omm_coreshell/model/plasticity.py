@@ -35,12 +35,11 @@ writes still resumes consistently.
 
 This module holds the rule only (numpy); it imports nothing from the run layer.
 """
-from __future__ import annotations
 
+from __future__ import annotations
 
 import numpy as np
 import openmm
-
 
 __all__ = ["PERMANENT_SET_INTERVAL", "permanent_set", "bend_force"]
 

@@ -13,6 +13,7 @@ derived quantities such as ``kb`` in a ``[derived]`` table), which
 Bad input fails at once with a :class:`SceneError` that names the key
 (``shell.t``) and the reason.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -32,9 +33,17 @@ parse_toml = tomllib.loads
 TOMLDecodeError = tomllib.TOMLDecodeError
 
 __all__ = [
-    "SceneError", "ShellParams", "CoreParams", "WallParams",
-    "DynamicsParams", "RunParams", "Scene", "load_scene", "scene_from_dict",
-    "dump_scene", "replace",
+    "SceneError",
+    "ShellParams",
+    "CoreParams",
+    "WallParams",
+    "DynamicsParams",
+    "RunParams",
+    "Scene",
+    "load_scene",
+    "scene_from_dict",
+    "dump_scene",
+    "replace",
 ]
 
 #: WCA cutoff in units of its sigma: 2**(1/6).
@@ -97,21 +106,30 @@ class ShellParams(_Section):
     Thickness enters only through ``kb/ks = 3 t^2 / 32`` (the study's mapping);
     give ``t`` or ``kb``, never both.
     """
+
     _name = "shell"
     R0: float = _param(doc="mid-surface radius", unit="sigma")
-    L0: float = _param(doc="requested initial length (the built length is the nearest whole number of rings)", unit="sigma")
+    L0: float = _param(
+        doc="requested initial length (the built length is the nearest whole number of rings)", unit="sigma"
+    )
     a0: float = _param(1.0, doc="mean bead spacing", unit="sigma")
     ks: float = _param(2e5, doc="stretching stiffness", unit="epsilon/sigma^2")
     t: float | None = _param(None, doc="thickness; kb = 3 t^2 ks / 32", unit="sigma")
     kb: float | None = _param(None, doc="bending stiffness (instead of t)", unit="epsilon/rad^2")
-    plasticity: str = _param("none", doc="'none', 'softening' (the study's: kb halved beyond the yield angle) "
-                             "or 'permanent_set' (history-dependent: the rest angle follows beyond yield; "
-                             "see plasticity.py)",
-                             kind=("none", "softening", "permanent_set"))
+    plasticity: str = _param(
+        "none",
+        doc="'none', 'softening' (the study's: kb halved beyond the yield angle) "
+        "or 'permanent_set' (history-dependent: the rest angle follows beyond yield; "
+        "see plasticity.py)",
+        kind=("none", "softening", "permanent_set"),
+    )
     yield_angle: float = _param(10.0, doc="yield angle |theta - theta0|", unit="degrees")
-    rest_angles: str = _param("geometric", doc="'geometric' (from the built lattice: zero energy undeformed) "
-                              "or 'study' (pi along the length, (2 pi R - 2)/(2 pi R) pi around the ring)",
-                              kind=("geometric", "study"))
+    rest_angles: str = _param(
+        "geometric",
+        doc="'geometric' (from the built lattice: zero energy undeformed) "
+        "or 'study' (pi along the length, (2 pi R - 2)/(2 pi R) pi around the ring)",
+        kind=("geometric", "study"),
+    )
     excluded_volume: bool = _param(True, doc="WCA repulsion between non-bonded beads", kind=bool)
     wca_epsilon: float = _param(1.0, doc="WCA energy scale between beads", unit="epsilon")
     wca_sigma: float = _param(1.0, doc="WCA length scale between beads (cutoff 2^(1/6) of it)", unit="sigma")
@@ -119,21 +137,33 @@ class ShellParams(_Section):
     def _validate(self):
         _check(self.R0 > 0, "shell.R0", f"must be positive, got {self.R0}")
         _check(self.a0 > 0, "shell.a0", f"must be positive, got {self.a0}")
-        _check(round(2 * math.pi * self.R0 / self.a0) >= 6, "shell.R0",
-               f"a ring of radius {self.R0} holds fewer than 6 beads of spacing a0 = {self.a0}")
+        _check(
+            round(2 * math.pi * self.R0 / self.a0) >= 6,
+            "shell.R0",
+            f"a ring of radius {self.R0} holds fewer than 6 beads of spacing a0 = {self.a0}",
+        )
         min_len = (MIN_RINGS - 1) * self.a0 * math.sqrt(3) / 2
-        _check(self.L0 >= min_len, "shell.L0",
-               f"must be at least {MIN_RINGS} rings long ({min_len:.3g} sigma), got {self.L0}")
+        _check(
+            self.L0 >= min_len,
+            "shell.L0",
+            f"must be at least {MIN_RINGS} rings long ({min_len:.3g} sigma), got {self.L0}",
+        )
         _check(self.ks > 0, "shell.ks", f"must be positive, got {self.ks}")
         if self.t is not None and self.kb is not None:
-            raise SceneError("shell.t, shell.kb: give the thickness t or the bending stiffness kb, never both")
+            raise SceneError(
+                "shell.t, shell.kb: give the thickness t or the bending stiffness kb, never both"
+            )
         if self.t is None and self.kb is None:
             object.__setattr__(self, "t", 0.23)
         if self.t is not None:
             _check(self.t > 0, "shell.t", f"must be positive, got {self.t}")
         else:
             _check(self.kb > 0, "shell.kb", f"must be positive, got {self.kb}")
-        _check(0 < self.yield_angle < 180, "shell.yield_angle", f"must lie in (0, 180) degrees, got {self.yield_angle}")
+        _check(
+            0 < self.yield_angle < 180,
+            "shell.yield_angle",
+            f"must lie in (0, 180) degrees, got {self.yield_angle}",
+        )
         _check(self.wca_epsilon > 0, "shell.wca_epsilon", f"must be positive, got {self.wca_epsilon}")
         _check(self.wca_sigma > 0, "shell.wca_sigma", f"must be positive, got {self.wca_sigma}")
 
@@ -141,7 +171,7 @@ class ShellParams(_Section):
     @property
     def bending_stiffness(self) -> float:
         """kb in epsilon/rad^2, from t when t is given."""
-        return self.kb if self.kb is not None else 3.0 * self.t ** 2 * self.ks / 32.0
+        return self.kb if self.kb is not None else 3.0 * self.t**2 * self.ks / 32.0
 
     @property
     def thickness(self) -> float:
@@ -178,6 +208,7 @@ class CoreParams(_Section):
     acts only for d < 2^(1/6) sigma, so an undeformed shell whose gap
     R0 - R_in exceeds that range feels no force.
     """
+
     _name = "core"
     R_in: float = _param(doc="core radius", unit="sigma")
     epsilon: float = _param(1.0, doc="core wall energy scale", unit="epsilon")
@@ -201,28 +232,51 @@ class WallParams(_Section):
     2^(1/6) sigma beyond its end ring, so the undeformed shell feels no force.
     L = (wall separation) - (initial offset) = L0 + v t.
     """
+
     _name = "walls"
     v: float = _param(-1e-4, doc="velocity of the moving wall (negative compresses)", unit="sigma/tau")
     target: float = _param(0.5, doc="stop when L/L0 reaches this", unit="")
     epsilon: float = _param(1.0, doc="wall energy scale", unit="epsilon")
     sigma: float = _param(0.5, doc="wall length scale (range 2^(1/6) sigma)", unit="sigma")
-    update_interval: int = _param(10, doc="steps between updates of the moving wall's position "
-                                  "(each chunk holds the wall at the chunk's mid-time)", kind=int)
-    ends: str = _param("free", doc="'free' (end rings slide radially on the walls) or 'clamped' "
-                       "(end rings held at their initial x, y)", kind=("free", "clamped"))
-    clamp_k: float = _param(1e6, doc="stiffness of the clamp of the end rings (ends = 'clamped'; as stiff as the lattice, whose fastest vibration it does not outpace)",
-                            unit="epsilon/sigma^2")
+    update_interval: int = _param(
+        10,
+        doc="steps between updates of the moving wall's position "
+        "(each chunk holds the wall at the chunk's mid-time)",
+        kind=int,
+    )
+    ends: str = _param(
+        "free",
+        doc="'free' (end rings slide radially on the walls) or 'clamped' "
+        "(end rings held at their initial x, y)",
+        kind=("free", "clamped"),
+    )
+    clamp_k: float = _param(
+        1e6,
+        doc="stiffness of the clamp of the end rings (ends = 'clamped'; as stiff as the lattice, "
+        "whose fastest vibration it does not outpace)",
+        unit="epsilon/sigma^2",
+    )
 
     def _validate(self):
         _check(self.epsilon > 0, "walls.epsilon", f"must be positive, got {self.epsilon}")
         _check(self.sigma > 0, "walls.sigma", f"must be positive, got {self.sigma}")
-        _check(self.update_interval >= 1, "walls.update_interval", f"must be >= 1, got {self.update_interval}")
+        _check(
+            self.update_interval >= 1, "walls.update_interval", f"must be >= 1, got {self.update_interval}"
+        )
         _check(self.clamp_k > 0, "walls.clamp_k", f"must be positive, got {self.clamp_k}")
         _check(self.target > 0, "walls.target", f"must be positive, got {self.target}")
         if self.v < 0:
-            _check(self.target < 1, "walls.target", f"a compression (v < 0) must stop below L/L0 = 1, got {self.target}")
+            _check(
+                self.target < 1,
+                "walls.target",
+                f"a compression (v < 0) must stop below L/L0 = 1, got {self.target}",
+            )
         elif self.v > 0:
-            _check(self.target > 1, "walls.target", f"an extension (v > 0) must stop above L/L0 = 1, got {self.target}")
+            _check(
+                self.target > 1,
+                "walls.target",
+                f"an extension (v > 0) must stop above L/L0 = 1, got {self.target}",
+            )
 
     @property
     def range(self) -> float:
@@ -233,6 +287,7 @@ class WallParams(_Section):
 class ReleaseParams(_Section):
     """A release (``omm-coreshell release SCENE``): compress to L/L0 = ``at``, remove the moving
     wall at once, follow the shell for ``time``.  A plain run ignores this table."""
+
     _name = "release"
     time: float = _param(doc="how long the shell is followed after the release", unit="tau")
     at: float | None = _param(None, doc="L/L0 at which the moving wall is removed (default: walls.target)")
@@ -246,6 +301,7 @@ class ReleaseParams(_Section):
 @dataclass(frozen=True)
 class DynamicsParams(_Section):
     """Langevin dynamics (OpenMM's LangevinMiddleIntegrator)."""
+
     _name = "dynamics"
     temperature: float = _param(0.01, doc="reduced temperature kB T / epsilon")
     friction: float = _param(1.0, doc="Langevin friction", unit="1/tau")
@@ -258,16 +314,18 @@ class DynamicsParams(_Section):
         _check(self.friction >= 0, "dynamics.friction", f"must be >= 0, got {self.friction}")
         _check(self.dt > 0, "dynamics.dt", f"must be positive, got {self.dt}")
         _check(self.mass > 0, "dynamics.mass", f"must be positive, got {self.mass}")
-        _check(0 <= self.seed < 2 ** 31, "dynamics.seed", f"must lie in [0, 2^31), got {self.seed}")
+        _check(0 <= self.seed < 2**31, "dynamics.seed", f"must lie in [0, 2^31), got {self.seed}")
 
 
 @dataclass(frozen=True)
 class RunParams(_Section):
     """Where and how to run, and how often to write."""
+
     _name = "run"
     platform: str = _param("CPU", doc="OpenMM platform by name", kind=PLATFORMS)
-    precision: str | None = _param(None, doc="'single', 'mixed' or 'double' (CUDA, OpenCL, HIP only)",
-                                   kind=("single", "mixed", "double"))
+    precision: str | None = _param(
+        None, doc="'single', 'mixed' or 'double' (CUDA, OpenCL, HIP only)", kind=("single", "mixed", "double")
+    )
     threads: int | None = _param(None, doc="CPU threads (CPU platform only; default: all cores)", kind=int)
     steps: int | None = _param(None, doc="number of steps (default: until walls.target)", kind=int)
     report_interval: int = _param(1000, doc="steps between rows of report.csv", kind=int)
@@ -282,16 +340,27 @@ class RunParams(_Section):
             _check(self.steps >= 0, "run.steps", f"must be >= 0, got {self.steps}")
         if self.threads is not None:
             _check(self.threads >= 1, "run.threads", f"must be >= 1, got {self.threads}")
-            _check(self.platform == "CPU", "run.threads", f"applies to the CPU platform only, not {self.platform}")
+            _check(
+                self.platform == "CPU",
+                "run.threads",
+                f"applies to the CPU platform only, not {self.platform}",
+            )
         if self.precision is not None:
-            _check(self.platform in ("CUDA", "OpenCL", "HIP"), "run.precision",
-                   f"the {self.platform} platform has no precision setting (it is double on Reference, "
-                   "mixed on CPU); remove the key or choose CUDA, OpenCL or HIP")
+            _check(
+                self.platform in ("CUDA", "OpenCL", "HIP"),
+                "run.precision",
+                f"the {self.platform} platform has no precision setting (it is double on Reference, "
+                "mixed on CPU); remove the key or choose CUDA, OpenCL or HIP",
+            )
 
 
 SECTIONS = {
-    "shell": ShellParams, "core": CoreParams, "walls": WallParams,
-    "dynamics": DynamicsParams, "run": RunParams, "release": ReleaseParams,
+    "shell": ShellParams,
+    "core": CoreParams,
+    "walls": WallParams,
+    "dynamics": DynamicsParams,
+    "run": RunParams,
+    "release": ReleaseParams,
 }
 
 
@@ -299,6 +368,7 @@ SECTIONS = {
 class Scene:
     """One simulation, every parameter validated.  ``core``, ``walls`` and ``release`` are
     None when the scene does not have them."""
+
     shell: ShellParams
     dynamics: DynamicsParams = field(default_factory=DynamicsParams)
     run: RunParams = field(default_factory=RunParams)
@@ -309,19 +379,27 @@ class Scene:
     def __post_init__(self):
         s = self.shell
         if self.release is not None:
-            _check(self.walls is not None and self.walls.v < 0, "release",
-                   "a release needs a compression: [walls] with v < 0")
+            _check(
+                self.walls is not None and self.walls.v < 0,
+                "release",
+                "a release needs a compression: [walls] with v < 0",
+            )
         if self.core is not None:
             gap = s.R0 - self.core.R_in
             _check(gap > 0, "core.R_in", f"must be smaller than shell.R0 = {s.R0}, got {self.core.R_in}")
-            _check(gap > self.core.range, "core.R_in",
-                   f"the shell starts in contact with the core: the gap R0 - R_in = {gap:.3g} must exceed "
-                   f"the core wall's range 2^(1/6) core.sigma = {self.core.range:.3g}")
+            _check(
+                gap > self.core.range,
+                "core.R_in",
+                f"the shell starts in contact with the core: the gap R0 - R_in = {gap:.3g} must exceed "
+                f"the core wall's range 2^(1/6) core.sigma = {self.core.range:.3g}",
+            )
         if self.run.steps is None:
             w = self.walls
             if w is None or w.v == 0:
-                raise SceneError("run.steps: a scene whose walls do not move (no [walls], or walls.v = 0) "
-                                 "must say how many steps to run")
+                raise SceneError(
+                    "run.steps: a scene whose walls do not move (no [walls], or walls.v = 0) "
+                    "must say how many steps to run"
+                )
             _check(self.n_steps >= 1, "walls.target", f"L/L0 = {w.target} is reached in less than one step")
 
     @property
@@ -345,9 +423,13 @@ class Scene:
         """Quantities that follow from the parameters, as written in [derived]."""
         s = self.shell
         return {
-            "kb": s.bending_stiffness, "t": s.thickness,
-            "n_per_ring": s.n_per_ring, "n_rings": s.n_rings, "n_beads": s.n_beads,
-            "length": s.length, "ring_spacing": s.ring_spacing,
+            "kb": s.bending_stiffness,
+            "t": s.thickness,
+            "n_per_ring": s.n_per_ring,
+            "n_rings": s.n_rings,
+            "n_beads": s.n_beads,
+            "length": s.length,
+            "ring_spacing": s.ring_spacing,
             "n_steps": self.n_steps,
             "temperature_kelvin": self.dynamics.temperature / 0.00831446261815324,
         }
@@ -382,8 +464,9 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
         raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
     unknown = set(data) - set(SECTIONS) - {"derived"}
     if unknown:
-        raise SceneError(f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "
-                         f"known: {', '.join(list(SECTIONS))}")
+        raise SceneError(
+            f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; known: {', '.join(list(SECTIONS))}"
+        )
     if "shell" not in data:
         raise SceneError("shell: the [shell] table is required")
     parts = {}
@@ -396,12 +479,15 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
         known = {f.name for f in fields(cls)}
         bad = set(table) - known
         if bad:
-            raise SceneError(f"{name}.{sorted(bad)[0]}: unknown key; the [{name}] keys are {', '.join(sorted(known))}")
+            raise SceneError(
+                f"{name}.{sorted(bad)[0]}: unknown key; the [{name}] keys are {', '.join(sorted(known))}"
+            )
         try:
             parts[name] = cls(**table)
         except TypeError as exc:  # a required key is missing
-            missing = [f.name for f in fields(cls)
-                       if f.default is dataclasses.MISSING and f.name not in table]
+            missing = [
+                f.name for f in fields(cls) if f.default is dataclasses.MISSING and f.name not in table
+            ]
             raise SceneError(f"{name}.{missing[0]}: required key is missing") from exc
     scene = Scene(**parts)
     if "derived" in data:
@@ -415,12 +501,14 @@ def _check_derived(scene: Scene, derived: Mapping[str, Any]) -> None:
         if key not in expected:
             raise SceneError(f"derived.{key}: unknown derived quantity")
         if not math.isclose(float(value), float(expected[key]), rel_tol=1e-9, abs_tol=1e-12):
-            raise SceneError(f"derived.{key}: the file says {value} but the parameters give {expected[key]}; "
-                             "the [derived] table is written by runs and must not be edited")
+            raise SceneError(
+                f"derived.{key}: the file says {value} but the parameters give {expected[key]}; "
+                "the [derived] table is written by runs and must not be edited"
+            )
 
 
 def read_toml(path: str | Path) -> dict:
-    """The tables of a TOML scene file, unvalidated; SceneError naming the file if it is absent or not TOML."""
+    """The tables of a TOML scene file, unvalidated; SceneError naming the file if absent or not TOML."""
     path = Path(path)
     try:
         with open(path, "rb") as fh:
@@ -467,15 +555,20 @@ def toml_value(value: Any) -> str:
 
 def dump_scene(scene: Scene) -> str:
     """The resolved scene as TOML text: every key, every default, and [derived]."""
-    lines = ["# Resolved by omm_coreshell: every default filled in. Reduced LJ units.",
-             "# [derived] is computed from the rest and checked when read back.", ""]
+    lines = [
+        "# Resolved by omm_coreshell: every default filled in. Reduced LJ units.",
+        "# [derived] is computed from the rest and checked when read back.",
+        "",
+    ]
     for name, table in scene_to_dict(scene, resolved=True).items():
         cls = SECTIONS.get(name)
         lines.append(f"[{name}]")
         docs = {f.name: f.metadata for f in fields(cls)} if cls else {}
         for key, value in table.items():
             meta = docs.get(key, {})
-            comment = f"  # {meta['doc']}" + (f" [{meta['unit']}]" if meta.get("unit") else "") if meta else ""
+            comment = (
+                f"  # {meta['doc']}" + (f" [{meta['unit']}]" if meta.get("unit") else "") if meta else ""
+            )
             lines.append(f"{key} = {toml_value(value)}{comment}")
         lines.append("")
     return "\n".join(lines)
@@ -483,16 +576,29 @@ def dump_scene(scene: Scene) -> str:
 
 def reference_markdown() -> str:
     """Every scene key with its default, unit and meaning, as Markdown (docs/scenes.md)."""
-    out = ["# Scene keys", "",
-           "Generated from `omm_coreshell/scene.py` by `python -m omm_coreshell.scene > docs/scenes.md`;",
-           "a test checks that it matches the code. Reduced Lennard-Jones units throughout.",
-           "`[core]` and `[walls]` are optional: a scene without them has no force for them."]
+    out = [
+        "# Scene keys",
+        "",
+        "Generated from `omm_coreshell/scene.py` by `python -m omm_coreshell.scene > docs/scenes.md`;",
+        "a test checks that it matches the code. Reduced Lennard-Jones units throughout.",
+        "`[core]` and `[walls]` are optional: a scene without them has no force for them.",
+    ]
     for name, cls in SECTIONS.items():
-        out += ["", f"## [{name}]", "", (cls.__doc__ or "").strip().splitlines()[0], "",
-                "| key | default | unit | meaning |", "|---|---|---|---|"]
+        out += [
+            "",
+            f"## [{name}]",
+            "",
+            (cls.__doc__ or "").strip().splitlines()[0],
+            "",
+            "| key | default | unit | meaning |",
+            "|---|---|---|---|",
+        ]
         for f in fields(cls):
-            default = "required" if f.default is dataclasses.MISSING else (
-                "none" if f.default is None else toml_value(f.default))
+            default = (
+                "required"
+                if f.default is dataclasses.MISSING
+                else ("none" if f.default is None else toml_value(f.default))
+            )
             doc = f.metadata["doc"].replace("|", "\\|")
             out.append(f"| `{f.name}` | {default} | {f.metadata.get('unit', '')} | {doc} |")
     return "\n".join(out) + "\n"

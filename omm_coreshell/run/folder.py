@@ -15,6 +15,7 @@ A run folder holds
 
 Nothing here runs dynamics; the runner (``runner``) and the reporters write these files.
 """
+
 from __future__ import annotations
 
 import json
@@ -29,12 +30,31 @@ from openmm import app, unit
 
 from ..model.scene import Scene, dump_scene, scene_to_dict
 
-__all__ = ["RUN_FILES", "REST_ANGLES_FILE", "RunFolderError", "truncate_report", "dcd_layout", "truncate_dcd",
-           "write_status", "read_status", "not_a_run_folder", "comparable_scene", "write_description",
-           "save_rest_angles", "load_rest_angles"]
+__all__ = [
+    "RUN_FILES",
+    "REST_ANGLES_FILE",
+    "RunFolderError",
+    "truncate_report",
+    "dcd_layout",
+    "truncate_dcd",
+    "write_status",
+    "read_status",
+    "not_a_run_folder",
+    "comparable_scene",
+    "write_description",
+    "save_rest_angles",
+    "load_rest_angles",
+]
 
-RUN_FILES = ("scene.toml", "system.xml", "topology.pdb", "report.csv", "trajectory.dcd", "checkpoint.chk",
-             "status.json")
+RUN_FILES = (
+    "scene.toml",
+    "system.xml",
+    "topology.pdb",
+    "report.csv",
+    "trajectory.dcd",
+    "checkpoint.chk",
+    "status.json",
+)
 #: File beside checkpoint.chk that holds the set rest angles of a permanent_set run.
 REST_ANGLES_FILE = "checkpoint.rest_angles.npz"
 
@@ -43,8 +63,9 @@ class RunFolderError(RuntimeError):
     """The output folder cannot be used as asked (holds a run, or has none to resume)."""
 
 
-def write_description(out: Path, scene: Scene, system: openmm.System, topology: app.Topology,
-                      positions: np.ndarray) -> None:
+def write_description(
+    out: Path, scene: Scene, system: openmm.System, topology: app.Topology, positions: np.ndarray
+) -> None:
     """Write the files that describe a run: scene.toml, system.xml and topology.pdb (at ``positions``,
     shape=(n_beads, 3), sigma)."""
     (out / "scene.toml").write_text(dump_scene(scene))
@@ -88,8 +109,13 @@ def dcd_layout(path: Path) -> dict | None:
         n_atoms = struct.unpack("<i", fh.read(4))[0]
     header = 104 + comments + 8
     frame = 3 * (4 * n_atoms + 8) + (56 if box else 0)
-    return {"n_frames": max(0, (path.stat().st_size - header) // frame), "first_step": first_step,
-            "interval": max(interval, 1), "header": header, "frame": frame}
+    return {
+        "n_frames": max(0, (path.stat().st_size - header) // frame),
+        "first_step": first_step,
+        "interval": max(interval, 1),
+        "header": header,
+        "frame": frame,
+    }
 
 
 def truncate_dcd(path: Path, n_frames: int) -> int:
@@ -113,12 +139,18 @@ def truncate_dcd(path: Path, n_frames: int) -> int:
 
 def write_status(out: Path, status: str, step: int, message: str = "") -> None:
     tmp = out / "status.json.tmp"
-    tmp.write_text(json.dumps({"status": status, "step": step, "message": message,
-                               "time": _time.strftime("%Y-%m-%dT%H:%M:%S")}, indent=1))
+    tmp.write_text(
+        json.dumps(
+            {"status": status, "step": step, "message": message, "time": _time.strftime("%Y-%m-%dT%H:%M:%S")},
+            indent=1,
+        )
+    )
     os.replace(tmp, out / "status.json")
 
 
-def not_a_run_folder(out: str | Path, needs=("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd")) -> str:
+def not_a_run_folder(
+    out: str | Path, needs=("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd")
+) -> str:
     """Why ``out`` cannot be read as a run folder ("" if it can): the files it lacks."""
     missing = [f for f in needs if not (Path(out) / f).exists()]
     return f"{out} is not a run folder (missing {', '.join(missing)})" if missing else ""
@@ -165,12 +197,15 @@ def load_rest_angles(path: str | Path, step: int) -> np.ndarray:
     Raises FileNotFoundError or ValueError (naming the steps it holds) if it has none for that step."""
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no stored rest angles; a permanent_set run keeps its set "
-                                "rest angles there beside checkpoint.chk")
+        raise FileNotFoundError(
+            f"{path}: no stored rest angles; a permanent_set run keeps its set "
+            "rest angles there beside checkpoint.chk"
+        )
     with np.load(path) as data:
         steps = [int(s) for s in data["steps"]]
         for k, s in enumerate(steps):
             if s == int(step):
                 return np.array(data["theta0"][k])
-    raise ValueError(f"{path}: holds rest angles for steps {sorted(set(steps))}, none for the "
-                     f"checkpoint's step {step}")
+    raise ValueError(
+        f"{path}: holds rest angles for steps {sorted(set(steps))}, none for the checkpoint's step {step}"
+    )

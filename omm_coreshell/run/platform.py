@@ -3,14 +3,22 @@
 Units: sigma = 1 nm, epsilon = 1 kJ/mol, m = 1 amu, so tau = 1 ps exactly and
 a reduced temperature T* is T*/KB kelvin.
 """
+
 from __future__ import annotations
 
 import openmm
 
 from ..model.scene import Scene, replace
 
-__all__ = ["KB", "kelvin", "available_platforms", "get_platform", "on_platform", "make_integrator",
-           "make_context"]
+__all__ = [
+    "KB",
+    "kelvin",
+    "available_platforms",
+    "get_platform",
+    "on_platform",
+    "make_integrator",
+    "make_context",
+]
 
 #: Boltzmann's constant in kJ/(mol K): a reduced temperature T* is T*/KB kelvin.
 KB = 0.00831446261815324
@@ -32,8 +40,10 @@ def get_platform(name: str, precision: str | None = None, threads: int | None = 
         platform = openmm.Platform.getPlatformByName(name)
     except Exception:
         failures = "; ".join(openmm.Platform.getPluginLoadFailures()) or "none"
-        raise RuntimeError(f"the OpenMM platform {name!r} is not available here; available: "
-                           f"{', '.join(available_platforms())} (plugin load failures: {failures})") from None
+        raise RuntimeError(
+            f"the OpenMM platform {name!r} is not available here; available: "
+            f"{', '.join(available_platforms())} (plugin load failures: {failures})"
+        ) from None
     props = {}
     if precision is not None:
         if name not in ("CUDA", "OpenCL", "HIP"):
@@ -62,13 +72,16 @@ def make_integrator(scene: Scene) -> openmm.Integrator:
     return integrator
 
 
-def make_context(built, platform: str | None = None, precision: str | None = None,
-                 threads: int | None = None) -> openmm.Context:
+def make_context(
+    built, platform: str | None = None, precision: str | None = None, threads: int | None = None
+) -> openmm.Context:
     """A Context for a BuiltSystem at its built positions (velocities at the scene's temperature)."""
     run = built.scene.run
-    plat, props = get_platform(platform or run.platform,
-                               precision if platform else run.precision,
-                               threads if platform else run.threads)
+    plat, props = get_platform(
+        platform or run.platform,
+        precision if platform else run.precision,
+        threads if platform else run.threads,
+    )
     context = openmm.Context(built.system, make_integrator(built.scene), plat, props)
     context.setPositions(built.positions)
     d = built.scene.dynamics

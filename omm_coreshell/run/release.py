@@ -39,6 +39,7 @@ a compression run (:data:`omm_coreshell.reporters.COLUMNS`; ``L`` and
 away from the fixed wall).  The first row is the state at the release, the last the state at
 its end (whether or not a report step).
 """
+
 from __future__ import annotations
 
 import math
@@ -50,15 +51,34 @@ import openmm
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, SceneError, load_scene, parse_toml, replace, toml_value
-from .folder import (REST_ANGLES_FILE, RUN_FILES, RunFolderError, comparable_scene, dcd_layout, load_rest_angles,
-                     read_status, write_description)
+from .folder import (
+    REST_ANGLES_FILE,
+    RUN_FILES,
+    RunFolderError,
+    comparable_scene,
+    dcd_layout,
+    load_rest_angles,
+    read_status,
+    write_description,
+)
 from .platform import get_platform, kelvin, make_integrator, on_platform
 from .reporters import COLUMNS, CSVReporter
 from .runner import Run
 
-__all__ = ["ReleaseError", "ReleaseStart", "ReleaseRun", "build_release_system", "reached_range",
-           "find_start", "release_run", "release_scene", "load_release_scene", "RELEASE_COLUMNS",
-           "RELEASE_FILE", "read_release"]
+__all__ = [
+    "ReleaseError",
+    "ReleaseStart",
+    "ReleaseRun",
+    "build_release_system",
+    "reached_range",
+    "find_start",
+    "release_run",
+    "release_scene",
+    "load_release_scene",
+    "RELEASE_COLUMNS",
+    "RELEASE_FILE",
+    "read_release",
+]
 
 RELEASE_FILE = "release.toml"
 #: How far outside the reached L/L0 range a request may lie and still count as reached.
@@ -95,6 +115,7 @@ class ReleaseStart:
     positions: shape=(n_beads, 3) sigma; velocities: shape=(n_beads, 3) sigma/tau, or None
     (drawn at the scene's temperature); rest_angles: shape=(n_angles,) radians for a
     permanent_set shell, else None; requested: the L/L0 asked for."""
+
     kind: str
     step: int
     time: float
@@ -109,10 +130,14 @@ class ReleaseStart:
 
     def describe(self) -> str:
         what = "the checkpoint" if self.kind == "checkpoint" else f"trajectory frame {self.frame}"
-        vel = "its velocities" if self.velocities is not None else "velocities drawn at the scene's temperature"
+        vel = (
+            "its velocities" if self.velocities is not None else "velocities drawn at the scene's temperature"
+        )
         asked = f" (asked for {self.requested:.6g})" if self.requested is not None else ""
-        text = (f"released from {what} of {self.source} at step {self.step}, t = {self.time:.6g} tau, "
-                f"L/L0 = {self.L_over_L0:.6g}{asked}, with {vel}")
+        text = (
+            f"released from {what} of {self.source} at step {self.step}, t = {self.time:.6g} tau, "
+            f"L/L0 = {self.L_over_L0:.6g}{asked}, with {vel}"
+        )
         return "; ".join([text, *self.notes])
 
 
@@ -152,8 +177,12 @@ def _checkpoint_state(run_dir: Path, scene: Scene):
     with open(run_dir / "checkpoint.chk", "rb") as fh:
         context.loadCheckpoint(fh.read())
     st = context.getState(getPositions=True, getVelocities=True)
-    return (context.getStepCount(), st.getTime()._value, st.getPositions(asNumpy=True)._value.copy(),
-            st.getVelocities(asNumpy=True)._value.copy())
+    return (
+        context.getStepCount(),
+        st.getTime()._value,
+        st.getPositions(asNumpy=True)._value.copy(),
+        st.getVelocities(asNumpy=True)._value.copy(),
+    )
 
 
 def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tuple[float, float, int]:
@@ -164,8 +193,14 @@ def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tu
     scene = load_scene(run_dir / "scene.toml")
     steps = _report_steps(run_dir / "report.csv")
     n, first, interval = _dcd_frames(run_dir / "trajectory.dcd")
-    last = max([0, *steps.tolist(), *([first + (n - 1) * interval] if n else []),
-                *([checkpoint_step] if checkpoint_step is not None else [])])
+    last = max(
+        [
+            0,
+            *steps.tolist(),
+            *([first + (n - 1) * interval] if n else []),
+            *([checkpoint_step] if checkpoint_step is not None else []),
+        ]
+    )
     ends = (1.0, _L_over_L0(scene, last))
     return min(ends), max(ends), last
 
@@ -192,26 +227,34 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
             ck_state = _checkpoint_state(run_dir, scene)
             candidates.append((abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None))
         except (openmm.OpenMMException, RuntimeError) as exc:
-            notes.append(f"the checkpoint could not be read on the {scene.run.platform} platform here "
-                         f"({str(exc).splitlines()[0]}), so frames only were considered")
+            notes.append(
+                f"the checkpoint could not be read on the {scene.run.platform} platform here "
+                f"({str(exc).splitlines()[0]}), so frames only were considered"
+            )
     lo, hi, last = reached_range(run_dir, None if ck_state is None else ck_state[0])
     if not (lo - AT_TOLERANCE <= at <= hi + AT_TOLERANCE):
-        raise ReleaseError(f"{run_dir}: the run never reached L/L0 = {at:g}: it went from L/L0 = 1 to "
-                           f"{_L_over_L0(scene, last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
-                           "or continue the run further (omm-coreshell run --resume --steps N)")
+        raise ReleaseError(
+            f"{run_dir}: the run never reached L/L0 = {at:g}: it went from L/L0 = 1 to "
+            f"{_L_over_L0(scene, last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
+            "or continue the run further (omm-coreshell run --resume --steps N)"
+        )
     n, first, interval = _dcd_frames(run_dir / "trajectory.dcd")
     if not permanent and prefer == "nearest":
         for k in range(n):
             step = first + k * interval
             candidates.append((abs(_L_over_L0(scene, step) - at), 1, "frame", step, k))
     if not candidates:
-        raise ReleaseError(f"{run_dir}: holds no readable checkpoint" + ("" if permanent else " and no frames"))
+        raise ReleaseError(
+            f"{run_dir}: holds no readable checkpoint" + ("" if permanent else " and no frames")
+        )
     _, _, kind, step, frame = min(candidates)
     L = _L_over_L0(scene, step)
     if permanent and abs(L - at) > 1e-3:
-        raise ReleaseError(f"{run_dir}: a permanent_set shell can be released only from its checkpoint (the "
-                           f"frames do not hold the set rest angles), which is at L/L0 = {L:.6g}, not {at:g}; "
-                           f"run the compression with walls.target = {at:g}")
+        raise ReleaseError(
+            f"{run_dir}: a permanent_set shell can be released only from its checkpoint (the "
+            f"frames do not hold the set rest angles), which is at L/L0 = {L:.6g}, not {at:g}; "
+            f"run the compression with walls.target = {at:g}"
+        )
     rest = None
     if kind == "checkpoint":
         step, time, x, v = ck_state
@@ -219,10 +262,22 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
             rest = load_rest_angles(run_dir / REST_ANGLES_FILE, step)
     else:
         import mdtraj as md
+
         traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=str(run_dir / "topology.pdb"))
         x, v, time = traj.xyz[0].astype(float), None, step * scene.dynamics.dt
-    return ReleaseStart(kind=kind, step=int(step), time=float(time), L_over_L0=L, positions=x, velocities=v,
-                        rest_angles=rest, frame=frame, requested=at, source=str(run_dir), notes=notes)
+    return ReleaseStart(
+        kind=kind,
+        step=int(step),
+        time=float(time),
+        L_over_L0=L,
+        positions=x,
+        velocities=v,
+        rest_angles=rest,
+        frame=frame,
+        requested=at,
+        source=str(run_dir),
+        notes=notes,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -238,9 +293,14 @@ def _top(b) -> np.ndarray:
 #: report.csv of a release: the compression columns (L and L_over_L0 frozen at the release), then
 #: t_release (tau), z_free (sigma), v_recoil (sigma/tau).
 RELEASE_COLUMNS = [
-    *[(name, unit, {"L": _release_L,
-                    "L_over_L0": lambda s, b: b.release_L / b.scene.shell.length}.get(name, get))
-      for name, unit, get in COLUMNS],
+    *[
+        (
+            name,
+            unit,
+            {"L": _release_L, "L_over_L0": lambda s, b: b.release_L / b.scene.shell.length}.get(name, get),
+        )
+        for name, unit, get in COLUMNS
+    ],
     ("t_release", "tau", lambda s, b: s.time - b.release_time),
     ("z_free", "sigma", lambda s, b: float(s.positions[_top(b), 2].mean())),
     ("v_recoil", "sigma/tau", lambda s, b: float(s.velocities[_top(b), 2].mean())),
@@ -281,19 +341,32 @@ class ReleaseRun(Run):
     resume, overwrite, platform, progress : as for :class:`omm_coreshell.run.Run`
     report_interval, trajectory_interval : override the scene's (a release often wants finer rows)
     """
+
     files = (*RUN_FILES, RELEASE_FILE)
     report_at_start = True
     report_at_end = True
 
-    def __init__(self, scene: Scene | None, start: ReleaseStart | None, out, time: float | None = None, *,
-                 resume: bool = False, overwrite: bool = False, platform: str | None = None,
-                 progress: bool = True, report_interval: int | None = None,
-                 trajectory_interval: int | None = None):
+    def __init__(
+        self,
+        scene: Scene | None,
+        start: ReleaseStart | None,
+        out,
+        time: float | None = None,
+        *,
+        resume: bool = False,
+        overwrite: bool = False,
+        platform: str | None = None,
+        progress: bool = True,
+        report_interval: int | None = None,
+        trajectory_interval: int | None = None,
+    ):
         self.out = Path(out)
         holds = (self.out / RELEASE_FILE).exists() or (self.out / "scene.toml").exists()
         if resume:
             if not (self.out / RELEASE_FILE).exists() or not (self.out / "checkpoint.chk").exists():
-                raise RunFolderError(f"{self.out}: holds no release to resume (no release.toml and checkpoint.chk)")
+                raise RunFolderError(
+                    f"{self.out}: holds no release to resume (no release.toml and checkpoint.chk)"
+                )
             meta = read_release(self.out)
             scene = load_scene(self.out / "scene.toml")
             self.release_step, self.release_time = int(meta["step"]), float(meta["time"])
@@ -316,8 +389,13 @@ class ReleaseRun(Run):
         if trajectory_interval is not None:
             changes["run.trajectory_interval"] = int(trajectory_interval)
         self.start = start
-        self._setup(on_platform(replace(scene, **changes), platform), resume, progress,
-                    first_step=self.release_step, total_steps=self.release_step + n_steps)
+        self._setup(
+            on_platform(replace(scene, **changes), platform),
+            resume,
+            progress,
+            first_step=self.release_step,
+            total_steps=self.release_step + n_steps,
+        )
         self.final_step = self.total_steps
         self.initial_rest_angles = None if start is None else start.rest_angles
 
@@ -329,12 +407,24 @@ class ReleaseRun(Run):
     def _fresh(self, sim) -> None:
         scene, out, built, st = self.scene, self.out, self.built, self.start
         write_description(out, scene, built.system, built.topology, st.positions)
-        _write_release_toml(out, {
-            "source": st.source, "kind": st.kind, "frame": st.frame, "step": st.step, "time": st.time,
-            "L_over_L0": st.L_over_L0, "requested": st.requested, "duration": self.duration,
-            "velocities": "from the checkpoint" if st.velocities is not None else "drawn at the temperature",
-            "wall": "moving wall removed from the System (force 'wall_moving')",
-            "description": st.describe()})
+        _write_release_toml(
+            out,
+            {
+                "source": st.source,
+                "kind": st.kind,
+                "frame": st.frame,
+                "step": st.step,
+                "time": st.time,
+                "L_over_L0": st.L_over_L0,
+                "requested": st.requested,
+                "duration": self.duration,
+                "velocities": "from the checkpoint"
+                if st.velocities is not None
+                else "drawn at the temperature",
+                "wall": "moving wall removed from the System (force 'wall_moving')",
+                "description": st.describe(),
+            },
+        )
         sim.context.setPositions(st.positions)
         sim.context.setTime(st.time)
         sim.currentStep = st.step
@@ -344,8 +434,14 @@ class ReleaseRun(Run):
             sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
 
     def _report(self, append: bool) -> CSVReporter:
-        return CSVReporter(self.out / "report.csv", self.built, self.scene.run.report_interval, append=append,
-                         columns=RELEASE_COLUMNS, velocities=True)
+        return CSVReporter(
+            self.out / "report.csv",
+            self.built,
+            self.scene.run.report_interval,
+            append=append,
+            columns=RELEASE_COLUMNS,
+            velocities=True,
+        )
 
     def _postfix(self, state) -> str:
         return f"t_release={state.getTime()._value - self.release_time:.4g}"
@@ -371,9 +467,17 @@ def load_release_scene(path: str | Path) -> tuple[Scene, dict]:
     return scene, {"at": at, "time": scene.release.time}
 
 
-def release_scene(path, out, *, at: float | None = None, time: float | None = None,
-                  overwrite: bool = False, platform: str | None = None,
-                  progress: bool = True, **kwargs) -> tuple[Path, ReleaseStart]:
+def release_scene(
+    path,
+    out,
+    *,
+    at: float | None = None,
+    time: float | None = None,
+    overwrite: bool = False,
+    platform: str | None = None,
+    progress: bool = True,
+    **kwargs,
+) -> tuple[Path, ReleaseStart]:
     """Compress the scene of ``path`` to its [release] ``at`` into OUT/compression, then release it
     from the final checkpoint for ``time`` tau into OUT/release.  ``at`` and ``time`` override the
     table's; kwargs go to :class:`ReleaseRun`.  A finished compression of the same scene already in
@@ -386,12 +490,21 @@ def release_scene(path, out, *, at: float | None = None, time: float | None = No
     out = Path(out)
     comp = out / "compression"
     wanted = on_platform(scene, platform)
-    reuse = (read_status(comp)["status"] == "finished"
-             and comparable_scene(load_scene(comp / "scene.toml")) == comparable_scene(wanted))
+    reuse = read_status(comp)["status"] == "finished" and comparable_scene(
+        load_scene(comp / "scene.toml")
+    ) == comparable_scene(wanted)
     if not reuse:
         Run(scene, comp, overwrite=overwrite, platform=platform, progress=progress).run()
     start = find_start(comp, scene.walls.target, prefer="checkpoint")
     if reuse:
         start.notes.append(f"the finished compression in {comp} was reused")
-    return ReleaseRun(load_scene(comp / "scene.toml"), start, out / "release", time, overwrite=overwrite,
-                      platform=platform, progress=progress, **kwargs).run(), start
+    return ReleaseRun(
+        load_scene(comp / "scene.toml"),
+        start,
+        out / "release",
+        time,
+        overwrite=overwrite,
+        platform=platform,
+        progress=progress,
+        **kwargs,
+    ).run(), start

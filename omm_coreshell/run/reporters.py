@@ -16,6 +16,7 @@ has ``close()`` and is a context manager.  DCD trajectories use OpenMM's own
 Energy components are read once per report, one ``getState`` per force group
 (each evaluates that group only), never every step.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,13 +32,28 @@ from ..model.lattice import angles_of
 from ..model.plasticity import PERMANENT_SET_INTERVAL, bend_force, permanent_set
 from .folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
 
-__all__ = ["Sample", "sample", "COLUMNS", "CSVReporter", "CheckpointReporter", "ProgressReporter", "WallReporter",
-           "PermanentSetReporter", "SimulationBlowup", "EnergyBudget", "ENERGY_TERMS"]
+__all__ = [
+    "Sample",
+    "sample",
+    "COLUMNS",
+    "CSVReporter",
+    "CheckpointReporter",
+    "ProgressReporter",
+    "WallReporter",
+    "PermanentSetReporter",
+    "SimulationBlowup",
+    "EnergyBudget",
+    "ENERGY_TERMS",
+]
 
 #: report.csv energy column -> force group name(s) it sums.
 ENERGY_TERMS = {
-    "E_stretch": ("stretch",), "E_bend": ("bend",), "E_wca": ("wca",), "E_core": ("core",),
-    "E_wall": ("wall_fixed", "wall_moving"), "E_clamp": ("clamp",),
+    "E_stretch": ("stretch",),
+    "E_bend": ("bend",),
+    "E_wca": ("wca",),
+    "E_core": ("core",),
+    "E_wall": ("wall_fixed", "wall_moving"),
+    "E_clamp": ("clamp",),
 }
 
 
@@ -56,6 +72,7 @@ class Sample:
     energies: force group name -> energy (epsilon); wall_fz: group name -> sum of
     the z forces that group puts on the beads (epsilon/sigma); positions:
     shape=(n_beads, 3) sigma; velocities: shape=(n_beads, 3) sigma/tau, when the state has them."""
+
     step: int
     time: float
     energies: dict
@@ -65,8 +82,9 @@ class Sample:
     velocities: np.ndarray | None = None
 
 
-def sample(context: openmm.Context, built: BuiltSystem, state: openmm.State, step: int,
-           velocities: bool = False) -> Sample:
+def sample(
+    context: openmm.Context, built: BuiltSystem, state: openmm.State, step: int, velocities: bool = False
+) -> Sample:
     """Read every energy component (one getState per group) and the walls' forces;
     ``state`` must hold positions and energy (and velocities, if asked for)."""
     energies, wall_fz = {}, {}
@@ -76,9 +94,15 @@ def sample(context: openmm.Context, built: BuiltSystem, state: openmm.State, ste
         energies[name] = st.getPotentialEnergy()._value
         if want_forces:
             wall_fz[name] = float(st.getForces(asNumpy=True)._value[:, 2].sum())
-    return Sample(step=step, time=state.getTime()._value, energies=energies, wall_fz=wall_fz,
-                  kinetic=state.getKineticEnergy()._value, positions=state.getPositions(asNumpy=True)._value,
-                  velocities=state.getVelocities(asNumpy=True)._value if velocities else None)
+    return Sample(
+        step=step,
+        time=state.getTime()._value,
+        energies=energies,
+        wall_fz=wall_fz,
+        kinetic=state.getKineticEnergy()._value,
+        positions=state.getPositions(asNumpy=True)._value,
+        velocities=state.getVelocities(asNumpy=True)._value if velocities else None,
+    )
 
 
 def _wall_L(s: Sample, b: BuiltSystem) -> float:
@@ -144,8 +168,9 @@ class EnergyBudget:
         e, L, F = row["E_total"], row["L"], row["F_wall"]
         if not math.isfinite(e) or not np.isfinite(s.positions).all():
             worst = max(s.energies, key=lambda g: abs(s.energies[g]))
-            raise SimulationBlowup(s.step, s.time, worst, "positions or energies are not finite; "
-                                   + _cause(worst, self.built))
+            raise SimulationBlowup(
+                s.step, s.time, worst, "positions or energies are not finite; " + _cause(worst, self.built)
+            )
         if self.reference is None:
             self.reference, self._last = e, (L, F)
             return
@@ -155,21 +180,29 @@ class EnergyBudget:
         budget = self.reference + max(self.work, 0.0) + 0.1 * abs(self.work) + self.allowance
         if e > budget:
             worst = max(s.energies, key=lambda g: abs(s.energies[g]))
-            raise SimulationBlowup(s.step, s.time, worst,
-                                   f"the total energy {e:.4g} exceeds what the first report's {self.reference:.4g}, "
-                                   f"the wall's work {self.work:.4g} and the thermostat allow ({budget:.4g}); "
-                                   + _cause(worst, self.built))
+            raise SimulationBlowup(
+                s.step,
+                s.time,
+                worst,
+                f"the total energy {e:.4g} exceeds what the first report's {self.reference:.4g}, "
+                f"the wall's work {self.work:.4g} and the thermostat allow ({budget:.4g}); "
+                + _cause(worst, self.built),
+            )
 
 
 def _cause(term: str, built: BuiltSystem) -> str:
     s, d = built.scene.shell, built.scene.dynamics
     if term in ("stretch", "bend"):
         period = 2 * math.pi / math.sqrt(12 * s.ks / d.mass)
-        return (f"the time step dt = {d.dt:g} tau is likely too large for ks = {s.ks:g}, kb = "
-                f"{s.bending_stiffness:g}: the fastest lattice vibration has a period of about {period:.3g} tau; "
-                "reduce dynamics.dt")
-    return ("overlap: beads were pushed into each other, the core or a wall (compression too fast, "
-            "or dt too large for the contact stiffness); reduce walls.v or dynamics.dt")
+        return (
+            f"the time step dt = {d.dt:g} tau is likely too large for ks = {s.ks:g}, kb = "
+            f"{s.bending_stiffness:g}: the fastest lattice vibration has a period of about {period:.3g} tau; "
+            "reduce dynamics.dt"
+        )
+    return (
+        "overlap: beads were pushed into each other, the core or a wall (compression too fast, "
+        "or dt too large for the contact stiffness); reduce walls.v or dynamics.dt"
+    )
 
 
 class _Reporter:
@@ -196,8 +229,15 @@ class CSVReporter(_Reporter):
     :class:`EnergyBudget` before it is written, and flushed.  ``velocities``: the columns read
     ``Sample.velocities``."""
 
-    def __init__(self, path: str | Path, built: BuiltSystem, interval: int, append: bool = False,
-                 columns: list | None = None, velocities: bool = False):
+    def __init__(
+        self,
+        path: str | Path,
+        built: BuiltSystem,
+        interval: int,
+        append: bool = False,
+        columns: list | None = None,
+        velocities: bool = False,
+    ):
         super().__init__(interval)
         self.built = built
         self.path = Path(path)
@@ -275,13 +315,21 @@ class CheckpointReporter(_Reporter):
 class ProgressReporter(_Reporter):
     """A tqdm progress bar over steps, with ``postfix(state) -> str`` beside it (L/L0, say)."""
 
-    def __init__(self, total_steps: int, interval: int, start_step: int = 0, enabled: bool = True,
-                 postfix=None):
+    def __init__(
+        self, total_steps: int, interval: int, start_step: int = 0, enabled: bool = True, postfix=None
+    ):
         super().__init__(interval)
         from tqdm.auto import tqdm
+
         self.postfix = postfix
-        self._bar = tqdm(total=total_steps, initial=start_step, unit="step", disable=not enabled,
-                         dynamic_ncols=True, smoothing=0.1)
+        self._bar = tqdm(
+            total=total_steps,
+            initial=start_step,
+            unit="step",
+            disable=not enabled,
+            dynamic_ncols=True,
+            smoothing=0.1,
+        )
         self._last = start_step
 
     def describeNextReport(self, simulation):
@@ -318,8 +366,9 @@ class WallReporter:
         return cls(built.wall_z0[1], w.v, w.update_interval)
 
     def attach(self, simulation) -> "WallReporter":
-        self.apply(simulation.context, simulation.integrator.getStepSize(),
-                   simulation.context.getState().getTime())
+        self.apply(
+            simulation.context, simulation.integrator.getStepSize(), simulation.context.getState().getTime()
+        )
         simulation.reporters.append(self)
         return self
 

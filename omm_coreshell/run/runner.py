@@ -7,6 +7,7 @@ its report and trajectory end up the same as an uninterrupted run's.
 The runner lists the reporters of a run (:meth:`Run.reporters`): the report, the trajectory, the
 moving wall, the permanent set where the scene has one, the checkpoint and the progress bar.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -16,11 +17,26 @@ from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, load_scene
-from .folder import (REST_ANGLES_FILE, RUN_FILES, RunFolderError, comparable_scene, dcd_layout, truncate_dcd, truncate_report,
-                     write_description, write_status)
+from .folder import (
+    REST_ANGLES_FILE,
+    RUN_FILES,
+    RunFolderError,
+    comparable_scene,
+    dcd_layout,
+    truncate_dcd,
+    truncate_report,
+    write_description,
+    write_status,
+)
 from .platform import get_platform, kelvin, make_integrator, on_platform
-from .reporters import (CheckpointReporter, CSVReporter, PermanentSetReporter, ProgressReporter, SimulationBlowup,
-                        WallReporter)
+from .reporters import (
+    CheckpointReporter,
+    CSVReporter,
+    PermanentSetReporter,
+    ProgressReporter,
+    SimulationBlowup,
+    WallReporter,
+)
 
 __all__ = ["Run", "run_scene"]
 
@@ -42,14 +58,24 @@ class Run:
     ``_build``, ``_fresh``, ``_report``, ``_postfix`` and :meth:`reporters`, and the class
     attributes below.
     """
+
     #: the files a fresh run replaces
     files = RUN_FILES
     #: write a row at the first step (before any dynamics) and at the last, if it is no report step
     report_at_start = False
     report_at_end = False
 
-    def __init__(self, scene: Scene | None, out: str | Path, *, resume: bool = False, overwrite: bool = False,
-                 steps: int | None = None, platform: str | None = None, progress: bool = True):
+    def __init__(
+        self,
+        scene: Scene | None,
+        out: str | Path,
+        *,
+        resume: bool = False,
+        overwrite: bool = False,
+        steps: int | None = None,
+        platform: str | None = None,
+        progress: bool = True,
+    ):
         self.out = Path(out)
         holds_run = (self.out / "scene.toml").exists()
         if resume:
@@ -57,16 +83,22 @@ class Run:
                 raise RunFolderError(f"{self.out}: holds no run to resume (no scene.toml and checkpoint.chk)")
             saved = load_scene(self.out / "scene.toml")
             if scene is not None and comparable_scene(scene) != comparable_scene(saved):
-                raise RunFolderError(f"{self.out}: the scene given differs from the one this run was started "
-                                     "with (scene.toml); resume without a scene or with the same one")
+                raise RunFolderError(
+                    f"{self.out}: the scene given differs from the one this run was started "
+                    "with (scene.toml); resume without a scene or with the same one"
+                )
             scene = saved
         elif holds_run and not overwrite:
-            raise RunFolderError(f"{self.out}: already holds a run (scene.toml); use resume to continue it "
-                                 "or overwrite to replace it")
+            raise RunFolderError(
+                f"{self.out}: already holds a run (scene.toml); use resume to continue it "
+                "or overwrite to replace it"
+            )
         if scene is None:
             raise ValueError("a scene is required unless resuming")
         scene = on_platform(scene, platform)
-        self._setup(scene, resume, progress, first_step=0, total_steps=steps if steps is not None else scene.n_steps)
+        self._setup(
+            scene, resume, progress, first_step=0, total_steps=steps if steps is not None else scene.n_steps
+        )
 
     def _setup(self, scene: Scene, resume: bool, progress: bool, first_step: int, total_steps: int) -> None:
         """The state every run starts with (a release's ``__init__`` calls this too)."""
@@ -127,10 +159,12 @@ class Run:
             append_dcd = False
         r = scene.run
         self.report = self._report(append=self.resume)
-        self.checkpointer = CheckpointReporter(out / "checkpoint.chk", r.checkpoint_interval,
-                                               on_save=self._checkpointed)
-        self.bar = ProgressReporter(self.total_steps, r.report_interval, sim.currentStep, self.progress,
-                                    self._postfix)
+        self.checkpointer = CheckpointReporter(
+            out / "checkpoint.chk", r.checkpoint_interval, on_save=self._checkpointed
+        )
+        self.bar = ProgressReporter(
+            self.total_steps, r.report_interval, sim.currentStep, self.progress, self._postfix
+        )
         sim.reporters = self.reporters(append_dcd)
         if not self.resume:
             if self.report_at_start:
@@ -145,8 +179,10 @@ class Run:
         (:class:`PermanentSetReporter`, a companion of the checkpoint: its rest angles are saved
         beside each checkpoint and loaded on resume), and the checkpoint holds the moved wall."""
         sim, built, scene, out = self.simulation, self.built, self.scene, self.out
-        listed = [self.report, app.DCDReporter(str(out / "trajectory.dcd"), scene.run.trajectory_interval,
-                                               append=append_dcd)]
+        listed = [
+            self.report,
+            app.DCDReporter(str(out / "trajectory.dcd"), scene.run.trajectory_interval, append=append_dcd),
+        ]
         if "wall_moving" in built.groups and scene.walls.v != 0:
             self.driver = WallReporter.for_scene(built)
             if sim.currentStep % self.driver.interval == 0:
@@ -169,8 +205,12 @@ class Run:
         write_status(self.out, "running", step, f"last checkpoint at step {step} of {self.total_steps}")
 
     def _report_now(self) -> None:
-        self.report.report(self.simulation, self.simulation.context.getState(
-            getPositions=True, getVelocities=self.report.velocities, getEnergy=True))
+        self.report.report(
+            self.simulation,
+            self.simulation.context.getState(
+                getPositions=True, getVelocities=self.report.velocities, getEnergy=True
+            ),
+        )
 
     def run(self) -> Path:
         """Run to the end; return the run folder.  Raises SimulationBlowup (with the last good
@@ -192,9 +232,13 @@ class Run:
             raise
         except openmm.OpenMMException as exc:
             step = sim.currentStep
-            blowup = SimulationBlowup(step, step * self.scene.dynamics.dt, "the integrator",
-                                      f"{str(exc).splitlines()[0]}; the time step dt = {self.scene.dynamics.dt:g} "
-                                      "is likely too large, or beads overlap")
+            blowup = SimulationBlowup(
+                step,
+                step * self.scene.dynamics.dt,
+                "the integrator",
+                f"{str(exc).splitlines()[0]}; the time step dt = {self.scene.dynamics.dt:g} "
+                "is likely too large, or beads overlap",
+            )
             write_status(self.out, "failed", step, str(blowup) + " (the last good checkpoint is kept)")
             raise blowup from exc
         finally:

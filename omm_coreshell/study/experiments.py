@@ -37,6 +37,7 @@ sweep folder.
 Each experiment writes into ``OUT/<experiment>/`` its figure ``<experiment>.png`` and its tables
 ``<experiment>*.csv``; ``--publish DIR`` copies them there (docs/results/).  Reduced LJ units.
 """
+
 from __future__ import annotations
 
 import copy
@@ -64,8 +65,17 @@ SIZES = ("tiny", "scaled", "full")
 
 #: The study's scene (MODEL.md): R0 = 20, L0 = 200, ks = 2e5, v = -1e-4, T* = 0.01.
 STUDY = {
-    "shell": {"R0": 20.0, "L0": 200.0, "a0": 1.0, "ks": 2e5, "t": 0.23, "plasticity": "none",
-              "yield_angle": 10.0, "rest_angles": "geometric", "excluded_volume": True},
+    "shell": {
+        "R0": 20.0,
+        "L0": 200.0,
+        "a0": 1.0,
+        "ks": 2e5,
+        "t": 0.23,
+        "plasticity": "none",
+        "yield_angle": 10.0,
+        "rest_angles": "geometric",
+        "excluded_volume": True,
+    },
     "core": {"R_in": 19.0},
     "walls": {"v": -1e-4, "target": 0.5},
     "dynamics": {"temperature": 0.01, "friction": 1.0, "dt": 5e-4, "mass": 1.0, "seed": 1},
@@ -75,12 +85,27 @@ STUDY = {
 #: Per size: spacings in L/L0 of report rows and trajectory frames, frames per checkpoint, and the
 #: release's report and frame spacings in tau.
 SAMPLING = {
-    "full": {"report_dx": 2.5e-5, "frame_dx": 5e-4, "frames_per_checkpoint": 20,
-             "release_report_dt": 0.5, "release_frame_dt": 5.0},
-    "scaled": {"report_dx": 5e-4, "frame_dx": 2.5e-3, "frames_per_checkpoint": 20,
-               "release_report_dt": 0.05, "release_frame_dt": 0.5},
-    "tiny": {"report_dx": 2e-3, "frame_dx": 1e-2, "frames_per_checkpoint": 5,
-             "release_report_dt": 0.02, "release_frame_dt": 0.2},
+    "full": {
+        "report_dx": 2.5e-5,
+        "frame_dx": 5e-4,
+        "frames_per_checkpoint": 20,
+        "release_report_dt": 0.5,
+        "release_frame_dt": 5.0,
+    },
+    "scaled": {
+        "report_dx": 5e-4,
+        "frame_dx": 2.5e-3,
+        "frames_per_checkpoint": 20,
+        "release_report_dt": 0.05,
+        "release_frame_dt": 0.5,
+    },
+    "tiny": {
+        "report_dx": 2e-3,
+        "frame_dx": 1e-2,
+        "frames_per_checkpoint": 5,
+        "release_report_dt": 0.02,
+        "release_frame_dt": 0.2,
+    },
 }
 
 # --- the scalings (docs/results.md says why and what each costs) --------------------------------
@@ -106,8 +131,10 @@ def _gaps(values):
 
 def _ks(values, dt_at_2e5):
     """ks points at fixed t; dt shrinks as 1/sqrt(ks) above 2e5 (the lattice's fastest period)."""
-    return [(f"ks = {k:g}", {"shell.ks": float(k), "dynamics.dt": dt_at_2e5 * min(1.0, math.sqrt(2e5 / k))})
-            for k in values]
+    return [
+        (f"ks = {k:g}", {"shell.ks": float(k), "dynamics.dt": dt_at_2e5 * min(1.0, math.sqrt(2e5 / k))})
+        for k in values
+    ]
 
 
 def _variations(base_label, *groups):
@@ -142,59 +169,108 @@ TABLE = {
     },
     "response_thick": {
         "full": {"scene": {"shell.L0": 300.0, "shell.t": 2.3, "core.R_in": 18.0}, "points": [("thick", {})]},
-        "scaled": {"scene": {"shell.t": 2.3, **_R20, "core.R_in": 18.0, **_SCALED_THICK},
-                   "points": [("thick", {})]},
+        "scaled": {
+            "scene": {"shell.t": 2.3, **_R20, "core.R_in": 18.0, **_SCALED_THICK},
+            "points": [("thick", {})],
+        },
         "tiny": {"scene": {**_TINY_THICK, "core.R_in": 2.0}, "points": [("thick", {})]},
     },
     "force_curves": {
-        "full": {"scene": {"core.R_in": 18.0}, "points": _variations(
-            "base", ("L0", [("L0 = 100", {"shell.L0": 100.0}), ("L0 = 300", {"shell.L0": 300.0})]),
-            ("R_in", [("R_in = 16", {"core.R_in": 16.0}), ("R_in = 12", {"core.R_in": 12.0})]),
-            ("v", [("v = -5e-5", {"walls.v": -5e-5}), ("v = -2e-4", {"walls.v": -2e-4})]),
-            ("t", [("t = 2.3", {"shell.t": 2.3})]))},
-        "scaled": {"scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN}, "points": _variations(
-            "base", ("L0", [("L0 = 30", {"shell.L0": 30.0})]),
-            ("R_in", [("R_in = 16", {"core.R_in": 16.0})]),
-            ("v", [("v = -0.025", {"walls.v": -0.025})]),  # half the scaled rate: the check of the rate
-            ("t", [("t = 2.3", {"shell.t": 2.3, "dynamics.dt": 5e-4})]))},
-        "tiny": {"scene": {**_TINY, "core.R_in": 3.0}, "points": _variations(
-            "base", ("L0", [("L0 = 10", {"shell.L0": 10.0})]), ("R_in", [("R_in = 2.5", {"core.R_in": 2.5})]),
-            ("v", [("v = -0.05", {"walls.v": -0.05})]),
-            ("t", [("t = 2.3", {"shell.t": 2.3, "dynamics.dt": 5e-4, "walls.target": 0.93})]))},
+        "full": {
+            "scene": {"core.R_in": 18.0},
+            "points": _variations(
+                "base",
+                ("L0", [("L0 = 100", {"shell.L0": 100.0}), ("L0 = 300", {"shell.L0": 300.0})]),
+                ("R_in", [("R_in = 16", {"core.R_in": 16.0}), ("R_in = 12", {"core.R_in": 12.0})]),
+                ("v", [("v = -5e-5", {"walls.v": -5e-5}), ("v = -2e-4", {"walls.v": -2e-4})]),
+                ("t", [("t = 2.3", {"shell.t": 2.3})]),
+            ),
+        },
+        "scaled": {
+            "scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN},
+            "points": _variations(
+                "base",
+                ("L0", [("L0 = 30", {"shell.L0": 30.0})]),
+                ("R_in", [("R_in = 16", {"core.R_in": 16.0})]),
+                ("v", [("v = -0.025", {"walls.v": -0.025})]),  # half the scaled rate: the check of the rate
+                ("t", [("t = 2.3", {"shell.t": 2.3, "dynamics.dt": 5e-4})]),
+            ),
+        },
+        "tiny": {
+            "scene": {**_TINY, "core.R_in": 3.0},
+            "points": _variations(
+                "base",
+                ("L0", [("L0 = 10", {"shell.L0": 10.0})]),
+                ("R_in", [("R_in = 2.5", {"core.R_in": 2.5})]),
+                ("v", [("v = -0.05", {"walls.v": -0.05})]),
+                ("t", [("t = 2.3", {"shell.t": 2.3, "dynamics.dt": 5e-4, "walls.target": 0.93})]),
+            ),
+        },
     },
     "force_plastic": {
-        "full": {"scene": {"shell.L0": 300.0, "core.R_in": 18.0},
-                 "points": [("softening", {"shell.plasticity": "softening"}), ("elastic", {})]},
-        "scaled": {"scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN},
-                   "points": [("softening", {"shell.plasticity": "softening"}), ("elastic", {})]},
-        "tiny": {"scene": {**_TINY, "core.R_in": 3.0},
-                 "points": [("softening", {"shell.plasticity": "softening"}), ("elastic", {})]},
+        "full": {
+            "scene": {"shell.L0": 300.0, "core.R_in": 18.0},
+            "points": [("softening", {"shell.plasticity": "softening"}), ("elastic", {})],
+        },
+        "scaled": {
+            "scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN},
+            "points": [("softening", {"shell.plasticity": "softening"}), ("elastic", {})],
+        },
+        "tiny": {
+            "scene": {**_TINY, "core.R_in": 3.0},
+            "points": [("softening", {"shell.plasticity": "softening"}), ("elastic", {})],
+        },
     },
     "release_elastic": {
-        "full": {"scene": {"core.R_in": 18.0, "walls.target": 0.7},
-                 "points": [("base", {}), ("ks = 4e5", {"shell.ks": 4e5, "dynamics.dt": 3.5e-4}),
-                            ("gap = 4", {GAP: 4.0}), ("T* = 0.05", {"dynamics.temperature": 0.05})],
-                 "release": {"at": (0.7, 0.55), "time": 500.0}},
-        "scaled": {"scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN}, "points": [("base", {})],
-                   "release": {"at": (0.8, 0.72), "time": 20.0}},
-        "tiny": {"scene": {**_TINY, "core.R_in": 3.0}, "points": [("base", {})],
-                 "release": {"at": (0.92,), "time": 2.0}},
+        "full": {
+            "scene": {"core.R_in": 18.0, "walls.target": 0.7},
+            "points": [
+                ("base", {}),
+                ("ks = 4e5", {"shell.ks": 4e5, "dynamics.dt": 3.5e-4}),
+                ("gap = 4", {GAP: 4.0}),
+                ("T* = 0.05", {"dynamics.temperature": 0.05}),
+            ],
+            "release": {"at": (0.7, 0.55), "time": 500.0},
+        },
+        "scaled": {
+            "scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN},
+            "points": [("base", {})],
+            "release": {"at": (0.8, 0.72), "time": 20.0},
+        },
+        "tiny": {
+            "scene": {**_TINY, "core.R_in": 3.0},
+            "points": [("base", {})],
+            "release": {"at": (0.92,), "time": 2.0},
+        },
     },
     "release_plastic": {
-        "full": {"scene": {"core.R_in": 18.0, "walls.target": 0.7, "shell.plasticity": "softening"},
-                 "points": [("base", {}), ("ks = 4e5", {"shell.ks": 4e5, "dynamics.dt": 3.5e-4}),
-                            ("gap = 4", {GAP: 4.0}), ("T* = 0.05", {"dynamics.temperature": 0.05})],
-                 "release": {"at": (0.7, 0.55), "time": 500.0}},
-        "scaled": {"scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN, "shell.plasticity": "softening"},
-                   "points": [("base", {})], "release": {"at": (0.8, 0.72), "time": 20.0}},
-        "tiny": {"scene": {**_TINY, "core.R_in": 3.0, "shell.plasticity": "softening"}, "points": [("base", {})],
-                 "release": {"at": (0.92,), "time": 2.0}},
+        "full": {
+            "scene": {"core.R_in": 18.0, "walls.target": 0.7, "shell.plasticity": "softening"},
+            "points": [
+                ("base", {}),
+                ("ks = 4e5", {"shell.ks": 4e5, "dynamics.dt": 3.5e-4}),
+                ("gap = 4", {GAP: 4.0}),
+                ("T* = 0.05", {"dynamics.temperature": 0.05}),
+            ],
+            "release": {"at": (0.7, 0.55), "time": 500.0},
+        },
+        "scaled": {
+            "scene": {**_R20, "core.R_in": 18.0, **_SCALED_THIN, "shell.plasticity": "softening"},
+            "points": [("base", {})],
+            "release": {"at": (0.8, 0.72), "time": 20.0},
+        },
+        "tiny": {
+            "scene": {**_TINY, "core.R_in": 3.0, "shell.plasticity": "softening"},
+            "points": [("base", {})],
+            "release": {"at": (0.92,), "time": 2.0},
+        },
     },
 }
 
 
 # ---------------------------------------------------------------------------------------------
 # Scenes of an experiment at a size
+
 
 def _set(tables: dict, key: str, value) -> None:
     if key == GAP:
@@ -226,13 +302,17 @@ def intervals(tables: dict, size: str) -> dict:
     step_dx = abs(scene.walls.v) * scene.dynamics.dt / scene.shell.length  # L/L0 per step
     rep = max(1, round(s["report_dx"] / step_dx))
     frame = max(rep, round(s["frame_dx"] / step_dx / rep) * rep)
-    return {"run.report_interval": rep, "run.trajectory_interval": frame,
-            "run.checkpoint_interval": frame * s["frames_per_checkpoint"]}
+    return {
+        "run.report_interval": rep,
+        "run.trajectory_interval": frame,
+        "run.checkpoint_interval": frame * s["frames_per_checkpoint"],
+    }
 
 
 @dataclass
 class PointSpec:
     """One scene of an experiment: its label, its dotted changes over STUDY, its tables."""
+
     label: str
     changes: dict
     tables: dict
@@ -259,17 +339,25 @@ def cost(specs: list[PointSpec]) -> dict:
     rows = []
     for p in specs:
         s = scene_from_dict(p.tables)
-        rows.append({"label": p.label, "n_beads": s.shell.n_beads, "n_steps": s.n_steps,
-                     "bead_steps": s.shell.n_beads * s.n_steps})
+        rows.append(
+            {
+                "label": p.label,
+                "n_beads": s.shell.n_beads,
+                "n_steps": s.n_steps,
+                "bead_steps": s.shell.n_beads * s.n_steps,
+            }
+        )
     return {"points": rows, "bead_steps": sum(r["bead_steps"] for r in rows)}
 
 
 # ---------------------------------------------------------------------------------------------
 # Running
 
+
 @dataclass
 class Context:
     """Where and how to run: the size, the output root, the Dask client or scheduler, the log."""
+
     size: str
     out: Path
     client: object = None
@@ -296,12 +384,15 @@ def run_points(name: str, ctx: Context) -> list[tuple[PointSpec, Path]]:
     base = copy.deepcopy(STUDY)
     data = {"base": base, "points": [_flat_point(p.changes) for p in specs]}
     sweep = sweep_from_dict(data)
-    results = run_sweep(sweep, ctx.pool, client=ctx.client, scheduler=ctx.scheduler, n_workers=1,
-                        progress=False, log=ctx.log)
+    results = run_sweep(
+        sweep, ctx.pool, client=ctx.client, scheduler=ctx.scheduler, n_workers=1, progress=False, log=ctx.log
+    )
     failed = [r for r in results if r["status"] == "failed"]
     if failed:
-        raise RuntimeError(f"{name}: {len(failed)} point(s) failed: "
-                           + "; ".join(f"{r['name']} {r['params']}: {r['error']}" for r in failed))
+        raise RuntimeError(
+            f"{name}: {len(failed)} point(s) failed: "
+            + "; ".join(f"{r['name']} {r['params']}: {r['error']}" for r in failed)
+        )
     links = ctx.folder(name) / "points"
     links.mkdir(exist_ok=True)
     out = []
@@ -326,10 +417,14 @@ def analyse_point(folder: Path, pictures: bool = True) -> tuple[pd.DataFrame, pd
     """(report, modes, transitions) of a point folder; analyze_run is called only when modes.csv
     is older than the trajectory or the report (or pictures are wanted and missing)."""
     from ..analysis.pipeline import analyze_run
+
     modes_csv, tr_csv = folder / "modes.csv", folder / "transitions.csv"
     inputs = [folder / "trajectory.dcd", folder / "report.csv"]
-    fresh = (modes_csv.exists() and tr_csv.exists()
-             and all(modes_csv.stat().st_mtime >= f.stat().st_mtime for f in inputs))
+    fresh = (
+        modes_csv.exists()
+        and tr_csv.exists()
+        and all(modes_csv.stat().st_mtime >= f.stat().st_mtime for f in inputs)
+    )
     if not fresh or (pictures and not (folder / "pictures").exists()):
         analyze_run(folder, pictures=pictures)
     report = pd.read_csv(folder / "report.csv")
@@ -340,6 +435,7 @@ def analyse_point(folder: Path, pictures: bool = True) -> tuple[pd.DataFrame, pd
 
 # ---------------------------------------------------------------------------------------------
 # Tables (arrays in, tables out)
+
 
 def mode_onsets(modes: pd.DataFrame) -> pd.DataFrame:
     """The order of the modes: one row per mode seen, in order of appearance.
@@ -360,9 +456,16 @@ def mode_onsets(modes: pd.DataFrame) -> pd.DataFrame:
         idx = np.array(r["idx"])
         col = f"{m}_Eb_Es"
         region = modes[col].to_numpy(float)[idx] if col in modes else np.full(len(idx), np.nan)
-        out.append({"mode": m, "L_first": x[idx[0]], "L_last": x[idx[-1]], "n_frames": len(idx),
-                    "Eb_Es_median": float(np.nanmedian(region)) if np.isfinite(region).any() else np.nan,
-                    "Eb_Es_shell": float(np.nanmedian(modes["Eb_Es"].to_numpy(float)[idx]))})
+        out.append(
+            {
+                "mode": m,
+                "L_first": x[idx[0]],
+                "L_last": x[idx[-1]],
+                "n_frames": len(idx),
+                "Eb_Es_median": float(np.nanmedian(region)) if np.isfinite(region).any() else np.nan,
+                "Eb_Es_shell": float(np.nanmedian(modes["Eb_Es"].to_numpy(float)[idx])),
+            }
+        )
     return pd.DataFrame(out, columns=["mode", "L_first", "L_last", "n_frames", "Eb_Es_median", "Eb_Es_shell"])
 
 
@@ -373,7 +476,9 @@ def value_at(x: np.ndarray, y: np.ndarray, at) -> np.ndarray:
     return np.interp(np.asarray(at, float), x[order], y[order], left=np.nan, right=np.nan)
 
 
-def transitions_with_force(transitions: pd.DataFrame, report: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
+def transitions_with_force(
+    transitions: pd.DataFrame, report: pd.DataFrame, curves: pd.DataFrame
+) -> pd.DataFrame:
     """transitions.csv with the wall force F, F/F_0 and E_b/E_s at each transition's L/L0."""
     tr = transitions.copy()
     at = tr["L_over_L0"].to_numpy(float)
@@ -383,8 +488,15 @@ def transitions_with_force(transitions: pd.DataFrame, report: pd.DataFrame, curv
     return tr
 
 
-def force_summary(report: pd.DataFrame, transitions: pd.DataFrame, L0: float, R0: float, t: float,
-                  ks: float, band=(0.2, 0.6)) -> dict:
+def force_summary(
+    report: pd.DataFrame,
+    transitions: pd.DataFrame,
+    L0: float,
+    R0: float,
+    t: float,
+    ks: float,
+    band=(0.2, 0.6),
+) -> dict:
     """The force curve in numbers.
 
     report: report.csv (columns L, L_shell, F_wall); transitions: transitions.csv.  Returns
@@ -405,16 +517,20 @@ def force_summary(report: pd.DataFrame, transitions: pd.DataFrame, L0: float, R0
     # the loading branch ends at the first jump of F (buckling), or at F_max if F never jumps
     x = report["L_over_L0"].to_numpy(float) if "L_over_L0" in report else 1 - d / L0
     before = np.flatnonzero(x > first["L_over_L0"]) if first is not None else np.arange(i + 1)
-    end = int(np.nanargmax(F[:before[-1] + 1])) if len(before) else i  # the peak before the jump
+    end = int(np.nanargmax(F[: before[-1] + 1])) if len(before) else i  # the peak before the jump
     peak = float(F[end])
     idx = np.arange(len(F))
     sel = (idx <= end) & (F >= band[0] * peak) & (F <= band[1] * peak)
     k = float(np.polyfit(d_shell[sel], F[sel], 1)[0]) if sel.sum() >= 3 else np.nan
-    return {"F_max": float(F[i]), "dL_at_F_max": float(d[i]),
-            "dL_first_jump": float((1 - first["L_over_L0"]) * L0) if first is not None else np.nan,
-            "F_before_jump": float(first["before"]) if first is not None else np.nan,
-            "F_after_jump": float(first["after"]) if first is not None else np.nan,
-            "Y_initial": k * L0 / (2 * np.pi * R0 * t), "Y_lattice": 2 * ks / (np.sqrt(3) * t)}
+    return {
+        "F_max": float(F[i]),
+        "dL_at_F_max": float(d[i]),
+        "dL_first_jump": float((1 - first["L_over_L0"]) * L0) if first is not None else np.nan,
+        "F_before_jump": float(first["before"]) if first is not None else np.nan,
+        "F_after_jump": float(first["after"]) if first is not None else np.nan,
+        "Y_initial": k * L0 / (2 * np.pi * R0 * t),
+        "Y_lattice": 2 * ks / (np.sqrt(3) * t),
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -431,6 +547,7 @@ def experiment(fn):
 def _mode_map(name: str, ctx: Context, y: str, log_y: bool = False, title: str = "") -> dict:
     from ..sweep.collect import collect
     from ..sweep.modemap import plot_modemap
+
     runs = run_points(name, ctx)
     folder = ctx.folder(name)
     rows = []
@@ -482,16 +599,23 @@ def _response(name: str, ctx: Context) -> dict:
     from ..analysis.plot import plot_response
     from ..analysis.response import response_curves
     from ..model.scene import load_scene
-    (spec, d), = run_points(name, ctx)
+
+    ((spec, d),) = run_points(name, ctx)
     report, modes, tr = analyse_point(d, pictures=ctx.pictures)
     scene = load_scene(d / "scene.toml")
     sh = scene.shell
     curves = response_curves(report, sh.length, sh.R0, sh.thickness)
-    title = (f"{name} ({ctx.size}): R0 = {sh.R0:g}, L0 = {sh.length:.4g}, t = {sh.thickness:g}, "
-             f"R_in = {scene.core.R_in:g}, v = {scene.walls.v:g}")
+    title = (
+        f"{name} ({ctx.size}): R0 = {sh.R0:g}, L0 = {sh.length:.4g}, t = {sh.thickness:g}, "
+        f"R_in = {scene.core.R_in:g}, v = {scene.walls.v:g}"
+    )
     fig = plot_response(curves, tr, modes, title=title)
-    result = _save(name, ctx, fig, {"modes": mode_onsets(modes),
-                                    "transitions": transitions_with_force(tr, report, curves)})
+    result = _save(
+        name,
+        ctx,
+        fig,
+        {"modes": mode_onsets(modes), "transitions": transitions_with_force(tr, report, curves)},
+    )
     montage = _shell_montage(d, tr, ctx.folder(name) / f"{name}_shells.png")
     if montage is not None:
         result["files"].append(montage)
@@ -511,7 +635,7 @@ def _shell_montage(run_dir: Path, transitions: pd.DataFrame, path: Path, n: int 
         later = steps[steps >= s]
         if len(later) and by_step[int(later[0])] not in chosen:
             chosen.append(by_step[int(later[0])])
-    chosen = chosen[:n - 1] + [by_step[int(steps[-1])]]
+    chosen = chosen[: n - 1] + [by_step[int(steps[-1])]]
     chosen = list(dict.fromkeys(chosen))
     fig, axes = plt.subplots(len(chosen), 1, figsize=(8, 3.2 * len(chosen)), squeeze=False)
     for ax, p in zip(axes[:, 0], chosen):
@@ -537,6 +661,7 @@ def response_thick(ctx: Context) -> dict:
 
 def _force(name: str, ctx: Context, groups: bool) -> dict:
     from ..model.scene import load_scene
+
     runs = run_points(name, ctx)
     rows, curves, onsets = [], [], []
     for spec, d in runs:
@@ -544,26 +669,46 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
         sc = load_scene(d / "scene.toml")
         sh = sc.shell
         variable = spec.label.split(":")[0] if ":" in spec.label else "base"
-        row = {"label": spec.label, "variable": variable, "point": d.name, "L0": sh.length, "R_in": sc.core.R_in,
-               "v": sc.walls.v, "t": sh.thickness, "plasticity": sh.plasticity,
-               **force_summary(report, tr, sh.length, sh.R0, sh.thickness, sh.ks)}
+        row = {
+            "label": spec.label,
+            "variable": variable,
+            "point": d.name,
+            "L0": sh.length,
+            "R_in": sc.core.R_in,
+            "v": sc.walls.v,
+            "t": sh.thickness,
+            "plasticity": sh.plasticity,
+            **force_summary(report, tr, sh.length, sh.R0, sh.thickness, sh.ks),
+        }
         on = mode_onsets(modes)
         row["modes"] = " > ".join(f"{m} ({x:.3f})" for m, x in zip(on["mode"], on["L_first"]))
         rows.append(row)
         on.insert(0, "point", d.name)
         on.insert(0, "label", spec.label)
         onsets.append(on)
-        curves.append((spec.label, variable, sh.length - report["L"].to_numpy(float),
-                       report["F_wall"].to_numpy(float), tr))
+        curves.append(
+            (
+                spec.label,
+                variable,
+                sh.length - report["L"].to_numpy(float),
+                report["F_wall"].to_numpy(float),
+                tr,
+            )
+        )
     table = pd.DataFrame(rows)
     if groups:
         variables = [v for v in dict.fromkeys(table["variable"]) if v != "base"]
-        fig, axes = plt.subplots(1, max(1, len(variables)), figsize=(3.6 * max(1, len(variables)), 3.6),
-                                 constrained_layout=True, squeeze=False)
+        fig, axes = plt.subplots(
+            1,
+            max(1, len(variables)),
+            figsize=(3.6 * max(1, len(variables)), 3.6),
+            constrained_layout=True,
+            squeeze=False,
+        )
         for ax, var in zip(axes[0], variables):
             for label, v, x, F, tr in curves:
                 if v in (var, "base"):
-                    line, = ax.plot(x, F, lw=0.9, label=label.split(": ")[-1])
+                    (line,) = ax.plot(x, F, lw=0.9, label=label.split(": ")[-1])
                     _mark_jumps(ax, tr, _L0_of(label, table), line.get_color())
             ax.set_title(f"varying {var}")
             ax.set_xlabel(r"$L_0 - L$ ($\sigma$)")
@@ -573,7 +718,7 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
     else:
         fig, ax = plt.subplots(figsize=(5.5, 3.8), constrained_layout=True)
         for (label, v, x, F, tr), row in zip(curves, rows):
-            line, = ax.plot(x, F, lw=0.9, label=label)
+            (line,) = ax.plot(x, F, lw=0.9, label=label)
             _mark_jumps(ax, tr, row["L0"], line.get_color())
         ax.set_xlabel(r"$L_0 - L$ ($\sigma$)")
         ax.set_ylabel(r"$F$ ($\epsilon/\sigma$)")
@@ -593,8 +738,15 @@ def _mark_jumps(ax, transitions: pd.DataFrame, L0: float, color) -> None:
         return
     j = transitions[transitions["kind"] == "jump_F"]
     before = pd.to_numeric(j["before"], errors="coerce")  # the column also holds mode names
-    ax.plot((1 - j["L_over_L0"].to_numpy(float)) * L0, before.to_numpy(float), "o", mfc="none", mec=color,
-            ms=4, mew=0.8)
+    ax.plot(
+        (1 - j["L_over_L0"].to_numpy(float)) * L0,
+        before.to_numpy(float),
+        "o",
+        mfc="none",
+        mec=color,
+        ms=4,
+        mew=0.8,
+    )
 
 
 @experiment
@@ -611,9 +763,10 @@ def force_plastic(ctx: Context) -> dict:
 
 def _release(name: str, ctx: Context) -> dict:
     from ..analysis.relaxation import analyze_release, energy_ratio, plot_recoil, plot_relaxation
-    from ..run.release import release_run
-    from ..run.folder import read_status
     from ..model.scene import load_scene
+    from ..run.folder import read_status
+    from ..run.release import release_run
+
     entry = TABLE[name][ctx.size]["release"]
     runs = run_points(name, ctx)
     s = SAMPLING[ctx.size]
@@ -623,9 +776,16 @@ def _release(name: str, ctx: Context) -> dict:
             out = ctx.folder(name) / f"release_{d.name}_at{at:g}"
             if read_status(out)["status"] != "finished":
                 dt = load_scene(d / "scene.toml").dynamics.dt
-                release_run(d, at, entry["time"], out, overwrite=True, progress=False,
-                            report_interval=max(1, round(s["release_report_dt"] / dt)),
-                            trajectory_interval=max(1, round(s["release_frame_dt"] / dt)))
+                release_run(
+                    d,
+                    at,
+                    entry["time"],
+                    out,
+                    overwrite=True,
+                    progress=False,
+                    report_interval=max(1, round(s["release_report_dt"] / dt)),
+                    trajectory_interval=max(1, round(s["release_frame_dt"] / dt)),
+                )
             res = analyze_release(out)
             relax = pd.read_csv(out / "relax.csv")
             relax.insert(0, "at", at)
@@ -633,11 +793,15 @@ def _release(name: str, ctx: Context) -> dict:
             relax.insert(0, "label", spec.label)
             rows.append(relax)
             panels.append((f"{spec.label}, L/L0 = {at:g}", pd.read_csv(out / "report.csv"), res))
-    fig, axes = plt.subplots(len(panels), 2, figsize=(9, 3.2 * len(panels)), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        len(panels), 2, figsize=(9, 3.2 * len(panels)), constrained_layout=True, squeeze=False
+    )
     for (label, df, res), (a1, a2) in zip(panels, axes):
         t = df["t_release"].to_numpy()
         plot_recoil(t, df["v_recoil"].to_numpy(), ax=a1)
-        plot_relaxation(t, energy_ratio(df["E_total"].to_numpy()), res["fit"], res["steps"], res["untyings"], ax=a2)
+        plot_relaxation(
+            t, energy_ratio(df["E_total"].to_numpy()), res["fit"], res["steps"], res["untyings"], ax=a2
+        )
         a1.set_title(f"{label}: recoil", fontsize=9)
         a2.set_title(f"{label}: relaxation", fontsize=9)
     fig.suptitle(f"{name} ({ctx.size})", fontsize=10)
@@ -657,19 +821,46 @@ def release_plastic(ctx: Context) -> dict:
 
 
 #: Experiments in order of cost at the scaled size, cheapest first (shared runs counted once).
-ORDER = ("release_elastic", "release_plastic", "force_plastic", "response_thin", "response_thick",
-         "force_curves", "modemap_thin", "modemap_thick", "hardness")
+ORDER = (
+    "release_elastic",
+    "release_plastic",
+    "force_plastic",
+    "response_thin",
+    "response_thick",
+    "force_curves",
+    "modemap_thin",
+    "modemap_thick",
+    "hardness",
+)
 assert set(ORDER) == set(EXPERIMENTS) == set(TABLE)
 
 
-def run_experiment(name: str, size: str = "scaled", out: str | Path | None = None, *, client=None,
-                   scheduler: str | None = None, platform: str | None = None, publish: str | Path | None = None,
-                   pictures: bool = True, extra: dict | None = None, log=print) -> dict:
+def run_experiment(
+    name: str,
+    size: str = "scaled",
+    out: str | Path | None = None,
+    *,
+    client=None,
+    scheduler: str | None = None,
+    platform: str | None = None,
+    publish: str | Path | None = None,
+    pictures: bool = True,
+    extra: dict | None = None,
+    log=print,
+) -> dict:
     """Run, analyse and draw one experiment; returns {"name", "size", "files", ...}."""
     if name not in EXPERIMENTS:
         raise KeyError(f"unknown experiment {name!r}; known: {', '.join(ORDER)}")
-    ctx = Context(size, Path(out or f"runs/reproduce/{size}"), client=client, scheduler=scheduler,
-                  platform=platform, extra=extra, pictures=pictures, log=log)
+    ctx = Context(
+        size,
+        Path(out or f"runs/reproduce/{size}"),
+        client=client,
+        scheduler=scheduler,
+        platform=platform,
+        extra=extra,
+        pictures=pictures,
+        log=log,
+    )
     t0 = _time.time()
     result = EXPERIMENTS[name](ctx)
     result["wall_s"] = _time.time() - t0
@@ -686,6 +877,7 @@ def local_client():
     """A Dask client on a local cluster of one worker process (one run at a time, using every
     core): what every experiment of one call shares, so the cluster starts once."""
     from distributed import Client, LocalCluster
+
     cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0")
     client = Client(cluster)
     try:

@@ -25,6 +25,7 @@ are report.csv's, and ``modes`` and ``n_sagging`` are empty.  A point with no
 rows (it failed before its first report, or its values made no scene) has one
 row of parameters, status and error.  Rows are sorted by point and step.
 """
+
 from __future__ import annotations
 
 import json
@@ -43,9 +44,18 @@ __all__ = ["collect", "point_table", "point_parameters", "PARAM_COLUMNS", "MODE_
 
 #: Friendly parameter columns: name -> dotted scene key.
 PARAM_COLUMNS = {
-    "R0": "shell.R0", "L0": "shell.L0", "t": "shell.t", "kb": "shell.kb", "ks": "shell.ks",
-    "R_in": "core.R_in", "gap": GAP, "v": "walls.v", "plasticity": "shell.plasticity",
-    "temperature": "dynamics.temperature", "seed": "dynamics.seed", "dt": "dynamics.dt",
+    "R0": "shell.R0",
+    "L0": "shell.L0",
+    "t": "shell.t",
+    "kb": "shell.kb",
+    "ks": "shell.ks",
+    "R_in": "core.R_in",
+    "gap": GAP,
+    "v": "walls.v",
+    "plasticity": "shell.plasticity",
+    "temperature": "dynamics.temperature",
+    "seed": "dynamics.seed",
+    "dt": "dynamics.dt",
 }
 MODE_COLUMNS = ("modes", "n_sagging")
 SUMMARY_FILES = ("summary.parquet", "summary.csv")
@@ -58,6 +68,7 @@ def point_parameters(folder: str | Path) -> dict:
     ``L0_built`` and ``n_beads``, and every swept key of point.json not among them (by its
     dotted name).  Read from scene.toml when the point has one, else from point.json's values."""
     from ..model.scene import load_scene
+
     folder = Path(folder)
     info = json.loads((folder / POINT_FILE).read_text())
     params = dict(info.get("params", {}))
@@ -65,11 +76,22 @@ def point_parameters(folder: str | Path) -> dict:
     if (folder / "scene.toml").exists():
         scene = load_scene(folder / "scene.toml")
         s, d = scene.shell, scene.dynamics
-        out.update(R0=s.R0, L0=s.L0, t=s.thickness, kb=s.bending_stiffness, ks=s.ks,
-                   R_in=scene.core.R_in if scene.core else math.nan,
-                   gap=scene.gap if scene.gap is not None else math.nan,
-                   v=scene.walls.v if scene.walls else math.nan, plasticity=s.plasticity,
-                   temperature=d.temperature, seed=d.seed, dt=d.dt, L0_built=s.length, n_beads=s.n_beads)
+        out.update(
+            R0=s.R0,
+            L0=s.L0,
+            t=s.thickness,
+            kb=s.bending_stiffness,
+            ks=s.ks,
+            R_in=scene.core.R_in if scene.core else math.nan,
+            gap=scene.gap if scene.gap is not None else math.nan,
+            v=scene.walls.v if scene.walls else math.nan,
+            plasticity=s.plasticity,
+            temperature=d.temperature,
+            seed=d.seed,
+            dt=d.dt,
+            L0_built=s.length,
+            n_beads=s.n_beads,
+        )
         for key in params:
             if key in PARAM_COLUMNS.values():
                 continue
@@ -108,14 +130,18 @@ def _analysis_function(analysis, reanalyse: bool = False) -> Callable | None:
         (without pictures: a sweep has many points)."""
         cached = folder / "modes.csv"
         inputs = [folder / "trajectory.dcd", folder / "report.csv"]
-        if (not reanalyse and cached.exists()
-                and all(cached.stat().st_mtime >= f.stat().st_mtime for f in inputs if f.exists())):
+        if (
+            not reanalyse
+            and cached.exists()
+            and all(cached.stat().st_mtime >= f.stat().st_mtime for f in inputs if f.exists())
+        ):
             df = pd.read_csv(cached)
         else:
             df = analyze_run(folder, pictures=False)
         if "modes" in df:
             df["modes"] = df["modes"].fillna("")  # analysed: an empty set, not a missing one
         return df
+
     return analyse
 
 
@@ -138,8 +164,10 @@ def _frames(folder: Path, report: pd.DataFrame | None, analyze: Callable | None)
     try:
         modes = analyze(folder)
     except Exception as exc:  # noqa: BLE001 - one point's analysis must not stop the table
-        warnings.warn(f"{folder.name}: mode analysis failed ({type(exc).__name__}: {exc}); "
-                      "its rows have no modes", stacklevel=3)
+        warnings.warn(
+            f"{folder.name}: mode analysis failed ({type(exc).__name__}: {exc}); its rows have no modes",
+            stacklevel=3,
+        )
         return _frames(folder, report, None)
     if modes is None or len(modes) == 0:
         return _frames(folder, report, None)
@@ -156,7 +184,9 @@ def _frames(folder: Path, report: pd.DataFrame | None, analyze: Callable | None)
     return merged
 
 
-def point_table(folder: str | Path, analysis: bool | Callable = True, reanalyse: bool = False) -> pd.DataFrame:
+def point_table(
+    folder: str | Path, analysis: bool | Callable = True, reanalyse: bool = False
+) -> pd.DataFrame:
     """The rows of one point folder (see the module docstring), unsorted columns."""
     folder = Path(folder)
     analyze = _analysis_function(analysis, reanalyse)
@@ -173,8 +203,14 @@ def point_table(folder: str | Path, analysis: bool | Callable = True, reanalyse:
     return pd.concat([front, rows.reset_index(drop=True)], axis=1)
 
 
-def collect(out: str | Path, *, analysis: bool | Callable = True, reanalyse: bool = False,
-            write: bool = True, client=None) -> pd.DataFrame:
+def collect(
+    out: str | Path,
+    *,
+    analysis: bool | Callable = True,
+    reanalyse: bool = False,
+    write: bool = True,
+    client=None,
+) -> pd.DataFrame:
     """Tabulate every point folder of the sweep folder ``out`` (see the module docstring).
 
     ``analysis``: True uses omm_coreshell.analyze.analyze_run when it exists,

@@ -8,6 +8,7 @@ dask-jobqueue started on SLURM or PBS (docs/sweeps.md).  A restarted sweep
 skips finished points, resumes unfinished ones from their checkpoints
 (``Run(None, dir, resume=True)``), and retries failed ones.
 """
+
 from __future__ import annotations
 
 import json
@@ -18,10 +19,7 @@ from pathlib import Path
 from typing import Mapping
 
 # SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
-from ..model.scene import (replace,
-                           scene_from_dict, scene_to_dict)
-
-
+from ..model.scene import replace, scene_from_dict, scene_to_dict
 from .spec import ERROR_FILE, LOCK_FILE, POINT_FILE, Point, Sweep, load_sweep
 
 __all__ = ["point_status", "point_error", "run_point", "run_sweep", "dask_client", "cpu_cores"]
@@ -29,6 +27,7 @@ __all__ = ["point_status", "point_error", "run_point", "run_sweep", "dask_client
 
 # ---------------------------------------------------------------------------------------------
 # One point, on a worker
+
 
 def cpu_cores() -> int:
     """The cores this process may run on (its CPU affinity, e.g. a SLURM allocation)."""
@@ -39,9 +38,10 @@ def cpu_cores() -> int:
 
 
 def point_status(folder: str | Path) -> str:
-    """"absent", "running", "interrupted", "finished" or "failed" for a point folder:
+    """ "absent", "running", "interrupted", "finished" or "failed" for a point folder:
     the run's status.json, except that an error.txt beside an unfinished run means failed."""
     from ..run.folder import read_status
+
     folder = Path(folder)
     status = read_status(folder)["status"] if folder.is_dir() else "absent"
     if status != "finished" and (folder / ERROR_FILE).exists():
@@ -52,6 +52,7 @@ def point_status(folder: str | Path) -> str:
 def point_error(folder: str | Path) -> str:
     """The first line of a failed point's error (error.txt, else status.json's message)."""
     from ..run.folder import read_status
+
     folder = Path(folder)
     if (folder / ERROR_FILE).exists():
         return (folder / ERROR_FILE).read_text().split("\n", 1)[0]
@@ -96,6 +97,7 @@ def _threads_here(threads: int | None, host_slots: Mapping[str, int] | None) -> 
     try:
         from distributed import get_client, get_worker
         from distributed.comm import get_address_host
+
         worker = get_worker()
         host = get_address_host(worker.address)
         slots = (host_slots or {}).get(host)
@@ -110,8 +112,13 @@ def _threads_here(threads: int | None, host_slots: Mapping[str, int] | None) -> 
     return max(1, cpu_cores() // max(1, int(slots)))
 
 
-def run_point(folder: str, tables: dict, threads: int | None = None, host_slots: dict | None = None,
-              retry_failed: bool = True) -> dict:
+def run_point(
+    folder: str,
+    tables: dict,
+    threads: int | None = None,
+    host_slots: dict | None = None,
+    retry_failed: bool = True,
+) -> dict:
     """Run one point into ``folder`` (the function a Dask worker runs).
 
     ``tables`` is the resolved scene as plain tables.  A finished run is left
@@ -124,6 +131,7 @@ def run_point(folder: str, tables: dict, threads: int | None = None, host_slots:
 
     Returns {"name", "status" ("finished" | "failed" | "skipped"), "error", "threads"}."""
     from ..run.runner import Run
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     result = {"name": folder.name, "status": "finished", "error": "", "threads": None}
@@ -152,6 +160,7 @@ def run_point(folder: str, tables: dict, threads: int | None = None, host_slots:
 # ---------------------------------------------------------------------------------------------
 # The sweep, on a cluster
 
+
 def _write_point_files(folder: Path, point: Point) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     info = {"name": point.name, "params": point.params}
@@ -168,6 +177,7 @@ def _write_point_files(folder: Path, point: Point) -> None:
 def _write_index(out: Path, sweep: Sweep) -> None:
     """DIR/points.csv: one line per point of the sweep file: folder, status, axis values."""
     import csv
+
     keys = sorted({k for p in sweep.points for k in p.params})
     with open(out / "points.csv.tmp", "w", newline="") as fh:
         w = csv.writer(fh)
@@ -179,6 +189,7 @@ def _write_index(out: Path, sweep: Sweep) -> None:
 
 def _host_slots(client) -> dict[str, int]:
     from distributed.comm import get_address_host
+
     slots: dict[str, int] = {}
     for addr, info in client.scheduler_info()["workers"].items():
         host = get_address_host(addr)
@@ -195,9 +206,18 @@ def _dashboard(client) -> str | None:
         return None
 
 
-def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, client=None, scheduler: str | None = None,
-              n_workers: int | None = None, threads_per_run: int | None = None, retry_failed: bool = True,
-              progress: bool = True, log=print) -> list[dict]:
+def run_sweep(
+    sweep: Sweep | str | Path,
+    out: str | Path,
+    *,
+    client=None,
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    threads_per_run: int | None = None,
+    retry_failed: bool = True,
+    progress: bool = True,
+    log=print,
+) -> list[dict]:
     """Run every point of ``sweep`` into ``out/<point>``; return one result per point.
 
     Cluster: ``client`` (a distributed.Client) if given; else ``scheduler`` (an
@@ -230,15 +250,21 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, client=None, schedu
         if p.scene is None:
             results[p.name] = {"name": p.name, "params": p.params, "status": "failed", "error": p.error}
         elif status == "finished" or (status == "failed" and not retry_failed):
-            results[p.name] = {"name": p.name, "params": p.params, "status": "skipped",
-                               "error": point_error(out / p.name)}
+            results[p.name] = {
+                "name": p.name,
+                "params": p.params,
+                "status": "skipped",
+                "error": point_error(out / p.name),
+            }
         else:
             pending.append(p)
     n_points = len(results) + len(pending)
     _write_index(out, sweep)
-    log(f"{n_points} points: {len(pending)} to run, "
+    log(
+        f"{n_points} points: {len(pending)} to run, "
         f"{sum(r['status'] == 'skipped' for r in results.values())} done before, "
-        f"{sum(r['status'] == 'failed' for r in results.values())} invalid")
+        f"{sum(r['status'] == 'failed' for r in results.values())} invalid"
+    )
 
     if pending:
         with _cluster(client, scheduler, n_workers, len(pending), log) as (cl, local_workers, dashboard):
@@ -280,6 +306,7 @@ def _cluster(client, scheduler, n_workers, n_pending, log):
         yield client, None, True
         return
     from distributed import Client, LocalCluster
+
     if scheduler is not None:
         if Path(scheduler).is_file():
             c = Client(scheduler_file=str(scheduler))
@@ -293,6 +320,7 @@ def _cluster(client, scheduler, n_workers, n_pending, log):
     n = n_workers or max(1, min(cpu_cores(), n_pending))
     try:
         import bokeh  # noqa: F401 - the dashboard's pages need it
+
         dashboard = ":8787"  # Dask takes another port if this one is busy
     except ImportError:
         dashboard = ":0"
@@ -309,10 +337,19 @@ def _cluster(client, scheduler, n_workers, n_pending, log):
 def _run_pending(client, out, pending, threads, slots, retry_failed, results, n_points, progress):
     from distributed import as_completed
     from tqdm.auto import tqdm
+
     futures = {}
     for p in pending:
-        fut = client.submit(run_point, str(out / p.name), scene_to_dict(p.scene), threads, slots,
-                            retry_failed, pure=False, key=f"omm-point-{p.name}-{os.urandom(4).hex()}")
+        fut = client.submit(
+            run_point,
+            str(out / p.name),
+            scene_to_dict(p.scene),
+            threads,
+            slots,
+            retry_failed,
+            pure=False,
+            key=f"omm-point-{p.name}-{os.urandom(4).hex()}",
+        )
         futures[fut] = p
     done = n_points - len(pending)
     bar = tqdm(total=n_points, initial=done, unit="point", disable=not progress, dynamic_ncols=True)
@@ -323,8 +360,11 @@ def _run_pending(client, out, pending, threads, slots, retry_failed, results, n_
             try:
                 r = fut.result()
             except Exception as exc:  # noqa: BLE001 - e.g. the worker died (KilledWorker)
-                r = {"name": p.name, "status": "failed", "error": write_error(out / p.name, exc,
-                                                                             traceback.format_exc())}
+                r = {
+                    "name": p.name,
+                    "status": "failed",
+                    "error": write_error(out / p.name, exc, traceback.format_exc()),
+                }
             results[p.name] = {"name": p.name, "params": p.params, "status": r["status"], "error": r["error"]}
             n_failed += r["status"] == "failed"
             bar.set_postfix_str(f"failed={n_failed}", refresh=False)

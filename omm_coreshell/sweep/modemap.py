@@ -12,6 +12,7 @@ labelled.
 :func:`mode_cells` computes the cells (plain data, tested on its own);
 :func:`plot_modemap` draws them and returns the Axes.
 """
+
 from __future__ import annotations
 
 import math
@@ -20,14 +21,27 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-__all__ = ["MODE_ORDER", "MODE_COLORS", "UNANALYSED", "Cell", "band_edges", "mode_cells", "plot_modemap",
-           "parse_modes"]
+__all__ = [
+    "MODE_ORDER",
+    "MODE_COLORS",
+    "UNANALYSED",
+    "Cell",
+    "band_edges",
+    "mode_cells",
+    "plot_modemap",
+    "parse_modes",
+]
 
 #: The modes of MODEL.md, in the order they are stacked in a split cell.
 MODE_ORDER = ("smooth", "groove", "spiral", "ladder", "diamond", "wrinkle", "sagging")
 MODE_COLORS = {
-    "smooth": "#d9d9d9", "groove": "#8c564b", "spiral": "#1f77b4", "ladder": "#17becf",
-    "diamond": "#d62728", "wrinkle": "#ff7f0e", "sagging": "#2ca02c",
+    "smooth": "#d9d9d9",
+    "groove": "#8c564b",
+    "spiral": "#1f77b4",
+    "ladder": "#17becf",
+    "diamond": "#d62728",
+    "wrinkle": "#ff7f0e",
+    "sagging": "#2ca02c",
 }
 #: The label of frames without mode analysis.
 UNANALYSED = "not analysed"
@@ -39,6 +53,7 @@ class Cell:
     """One rectangle of the map: x in [x0, x1], y in [y0, y1], filled with ``mode``
     (a mode name or :data:`UNANALYSED`); ``point`` is the sweep point it belongs to,
     whose band spans y in [band0, band1]."""
+
     x0: float
     x1: float
     y0: float
@@ -68,14 +83,16 @@ def band_edges(values, log: bool = False) -> np.ndarray:
     if log:
         if np.any(v <= 0):
             raise ValueError("a logarithmic axis needs positive values")
-        return np.exp(band_edges(np.log(v))) if len(v) > 1 else np.array([v[0] / 10 ** 0.5, v[0] * 10 ** 0.5])
+        return np.exp(band_edges(np.log(v))) if len(v) > 1 else np.array([v[0] / 10**0.5, v[0] * 10**0.5])
     if len(v) == 1:
         return np.array([v[0] - 0.5, v[0] + 0.5])
     mid = (v[1:] + v[:-1]) / 2
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
-def mode_cells(summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", log_y: bool = False) -> list[Cell]:
+def mode_cells(
+    summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", log_y: bool = False
+) -> list[Cell]:
     """The cells of the map of ``summary`` (collect's table).
 
     Bands: one per point, at its ``y``; points sharing a ``y`` split that band's
@@ -140,12 +157,24 @@ def _color(mode: str, extra: dict) -> str:
     return extra[mode]
 
 
-_LABELS = {"L_over_L0": "$L/L_0$", "gap": "gap $R_0 - R_{in}$ ($\\sigma$)", "ks": "$k_s$ ($\\epsilon/\\sigma^2$)",
-           "t": "thickness $t$ ($\\sigma$)", "v": "$v$ ($\\sigma/\\tau$)", "R_in": "$R_{in}$ ($\\sigma$)"}
+_LABELS = {
+    "L_over_L0": "$L/L_0$",
+    "gap": "gap $R_0 - R_{in}$ ($\\sigma$)",
+    "ks": "$k_s$ ($\\epsilon/\\sigma^2$)",
+    "t": "thickness $t$ ($\\sigma$)",
+    "v": "$v$ ($\\sigma/\\tau$)",
+    "R_in": "$R_{in}$ ($\\sigma$)",
+}
 
 
-def plot_modemap(summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", ax=None, log_y: bool = False,
-                 title: str | None = None):
+def plot_modemap(
+    summary: pd.DataFrame,
+    x: str = "L_over_L0",
+    y: str = "gap",
+    ax=None,
+    log_y: bool = False,
+    title: str | None = None,
+):
     """Draw the mode map of ``summary`` (collect's table) on ``ax``; return the Axes.
 
     Bands and cells as in :func:`mode_cells`; a legend of the modes present (in
@@ -153,6 +182,7 @@ def plot_modemap(summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", ax
     (compression reads left to right); failed points are labelled at their band."""
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch, Rectangle
+
     if ax is None:
         _, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
     cells = mode_cells(summary, x, y, log_y=log_y)
@@ -161,8 +191,18 @@ def plot_modemap(summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", ax
     for c in cells:
         color = _color(c.mode, extra)
         hatch = "//" if c.mode == UNANALYSED else None
-        ax.add_patch(Rectangle((c.x0, c.y0), c.x1 - c.x0, c.y1 - c.y0, facecolor=color, edgecolor="none",
-                               hatch=hatch, linewidth=0, label=c.mode))
+        ax.add_patch(
+            Rectangle(
+                (c.x0, c.y0),
+                c.x1 - c.x0,
+                c.y1 - c.y0,
+                facecolor=color,
+                edgecolor="none",
+                hatch=hatch,
+                linewidth=0,
+                label=c.mode,
+            )
+        )
         if c.mode not in present:
             present.append(c.mode)
     if cells:
@@ -185,15 +225,32 @@ def plot_modemap(summary: pd.DataFrame, x: str = "L_over_L0", y: str = "gap", ax
         failed = summary[summary["status"] == "failed"].dropna(subset=[y])
         for _, row in failed.drop_duplicates("point").iterrows():
             xpos = ax.get_xlim()[1] if cells else 0.5
-            ax.text(xpos, float(row[y]), " failed", va="center", ha="left", fontsize=8, color="#b00000",
-                    clip_on=False)
+            ax.text(
+                xpos,
+                float(row[y]),
+                " failed",
+                va="center",
+                ha="left",
+                fontsize=8,
+                color="#b00000",
+                clip_on=False,
+            )
     ax.set_xlabel(_LABELS.get(x, x))
     ax.set_ylabel(_LABELS.get(y, y))
     order = [m for m in MODE_ORDER if m in present] + [m for m in present if m not in MODE_ORDER]
-    handles = [Patch(facecolor=_color(m, extra), hatch="//" if m == UNANALYSED else None, label=m) for m in order]
+    handles = [
+        Patch(facecolor=_color(m, extra), hatch="//" if m == UNANALYSED else None, label=m) for m in order
+    ]
     if handles:
-        ax.legend(handles=handles, title="modes", loc="upper left", bbox_to_anchor=(1.02, 1.0),
-                  frameon=False, fontsize=8, title_fontsize=9)
+        ax.legend(
+            handles=handles,
+            title="modes",
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            frameon=False,
+            fontsize=8,
+            title_fontsize=9,
+        )
     if title:
         ax.set_title(title)
     return ax

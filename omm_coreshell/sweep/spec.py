@@ -36,6 +36,7 @@ traceback).  A point whose values make no valid scene gets a folder
 
 Running the points is ``execute``; this module only reads sweep files and names points.
 """
+
 from __future__ import annotations
 
 import copy
@@ -48,11 +49,31 @@ from pathlib import Path
 from typing import Any, Mapping
 
 # SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
-from ..model.scene import (SECTIONS, Scene, SceneError, TOMLDecodeError, dump_scene, parse_toml, read_toml, scene_from_dict)
+from ..model.scene import (
+    SECTIONS,
+    Scene,
+    SceneError,
+    TOMLDecodeError,
+    dump_scene,
+    parse_toml,
+    read_toml,
+    scene_from_dict,
+)
 
-
-__all__ = ["SweepError", "Sweep", "Point", "load_sweep", "sweep_from_dict", "point_tables", "scene_hash",
-           "canonical_scene", "GAP", "POINT_FILE", "ERROR_FILE", "LOCK_FILE"]
+__all__ = [
+    "SweepError",
+    "Sweep",
+    "Point",
+    "load_sweep",
+    "sweep_from_dict",
+    "point_tables",
+    "scene_hash",
+    "canonical_scene",
+    "GAP",
+    "POINT_FILE",
+    "ERROR_FILE",
+    "LOCK_FILE",
+]
 
 #: The derived axis: core.R_in = shell.R0 - gap.
 GAP = "gap"
@@ -70,6 +91,7 @@ class SweepError(ValueError):
 # ---------------------------------------------------------------------------------------------
 # The sweep file
 
+
 @dataclass(frozen=True)
 class Point:
     """One point of a sweep.
@@ -79,6 +101,7 @@ class Point:
     name: the run folder's name (:func:`scene_hash`, or ``invalid-<hash>``);
     error: the SceneError's message when ``scene`` is None; tables: the scene's tables
     before validation (:func:`point_tables`)."""
+
     params: dict
     scene: Scene | None
     name: str
@@ -90,6 +113,7 @@ class Point:
 class Sweep:
     """A parsed sweep file: the base scene as tables, the grid axes, the explicit
     points, and every point resolved (grid first, in file order, then the list)."""
+
     base: dict
     axes: dict
     extra_points: list
@@ -115,8 +139,10 @@ def _check_key(key: str, where: str) -> None:
         return
     section, _, name = key.partition(".")
     if section not in SECTIONS or not name:
-        raise SweepError(f"{where}.{key}: not a scene key; an axis is 'gap' or a dotted key "
-                         f"'<table>.<key>' with <table> one of {', '.join(SECTIONS)}")
+        raise SweepError(
+            f"{where}.{key}: not a scene key; an axis is 'gap' or a dotted key "
+            f"'<table>.<key>' with <table> one of {', '.join(SECTIONS)}"
+        )
     known = {f.name for f in dataclasses.fields(SECTIONS[section])}
     if name not in known:
         raise SweepError(f"{where}.{key}: unknown key; the [{section}] keys are {', '.join(sorted(known))}")
@@ -186,13 +212,16 @@ def _resolve(base: dict, params: dict) -> Point:
     return Point(params=params, scene=scene, name=scene_hash(scene), tables=tables)
 
 
-def sweep_from_dict(data: Mapping[str, Any], root: str | Path = ".", text: str = "",
-                    path: Path | None = None) -> Sweep:
+def sweep_from_dict(
+    data: Mapping[str, Any], root: str | Path = ".", text: str = "", path: Path | None = None
+) -> Sweep:
     """Parse the tables of a sweep file; ``root`` is where a relative ``sweep.base`` is found."""
     unknown = set(data) - {"sweep", "base", "axes", "points"}
     if unknown:
-        raise SweepError(f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "
-                         "a sweep file has [sweep], [base], [axes] and [[points]]")
+        raise SweepError(
+            f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "
+            "a sweep file has [sweep], [base], [axes] and [[points]]"
+        )
     head = data.get("sweep", {})
     bad = set(head) - {"base", "description"}
     if bad:

@@ -27,6 +27,7 @@ reads that variable only at start-up, LAMMPS always runs in a child process
 (:func:`run_lammps`, which runs this module with ``--worker``).  LAMMPS is an
 optional extra, never a dependency of the package.
 """
+
 from __future__ import annotations
 
 import json
@@ -71,9 +72,14 @@ def lammps_env(base: dict | None = None) -> dict:
 @lru_cache(maxsize=1)
 def lammps_available() -> str | None:
     """None if LAMMPS can be started in a child process here, else the reason it cannot."""
-    code = "import lammps; l = lammps.lammps(cmdargs=['-log', 'none', '-screen', 'none']); print(l.version()); l.close()"
+    code = (
+        "import lammps; l = lammps.lammps(cmdargs=['-log', 'none', '-screen', 'none']); "
+        "print(l.version()); l.close()"
+    )
     try:
-        p = subprocess.run([sys.executable, "-c", code], env=lammps_env(), capture_output=True, text=True, timeout=120)
+        p = subprocess.run(
+            [sys.executable, "-c", code], env=lammps_env(), capture_output=True, text=True, timeout=120
+        )
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"cannot start python for lammps: {exc}"
     if p.returncode != 0:
@@ -82,6 +88,7 @@ def lammps_available() -> str | None:
 
 
 # --------------------------------------------------------------------------- writing the model
+
 
 def _types(values: np.ndarray, decimals: int = 10) -> tuple[np.ndarray, np.ndarray]:
     """(distinct values, 1-based type of each value), distinct up to ``decimals``."""
@@ -94,15 +101,22 @@ def bend_table(theta0: float, kb: float, yield_rad: float, n: int) -> str:
     theta = np.linspace(0.0, 180.0, n)
     d = np.deg2rad(theta) - theta0
     beyond = np.maximum(0.0, np.abs(d) - yield_rad)
-    e = kb * (0.5 * d ** 2 - 0.25 * beyond ** 2)
-    de = kb * (d - 0.5 * beyond * np.sign(d))      # dE/dtheta per radian
+    e = kb * (0.5 * d**2 - 0.25 * beyond**2)
+    de = kb * (d - 0.5 * beyond * np.sign(d))  # dE/dtheta per radian
     f = -de * np.pi / 180.0
-    rows = "\n".join(f"{i + 1} {t:.10f} {ei:.15e} {fi:.15e}" for i, (t, ei, fi) in enumerate(zip(theta, e, f)))
+    rows = "\n".join(
+        f"{i + 1} {t:.10f} {ei:.15e} {fi:.15e}" for i, (t, ei, fi) in enumerate(zip(theta, e, f))
+    )
     return f"N {n} EQ {np.rad2deg(theta0):.12f}\n\n{rows}\n"
 
 
-def write_model(built, folder: str | Path, positions: np.ndarray | None = None,
-                wall_z: tuple[float, float] | None = None, table_points: int = 18001) -> dict:
+def write_model(
+    built,
+    folder: str | Path,
+    positions: np.ndarray | None = None,
+    wall_z: tuple[float, float] | None = None,
+    table_points: int = 18001,
+) -> dict:
     """Write the LAMMPS data file, angle tables and the model's input lines into ``folder``.
 
     built : omm_coreshell BuiltSystem; positions : shape=(n_beads, 3) sigma (default the built ones);
@@ -130,19 +144,32 @@ def write_model(built, folder: str | Path, positions: np.ndarray | None = None,
     bonds, angles = lat.bonds + 1, lat.angles + 1
     with open(folder / "shell.data", "w") as fh:
         fh.write("omm_coreshell shell (reduced LJ units)\n\n")
-        fh.write(f"{n} atoms\n{len(bonds)} bonds\n{len(angles)} angles\n1 atom types\n"
-                 f"{len(r_types)} bond types\n{len(t_types)} angle types\n\n")
+        fh.write(
+            f"{n} atoms\n{len(bonds)} bonds\n{len(angles)} angles\n1 atom types\n"
+            f"{len(r_types)} bond types\n{len(t_types)} angle types\n\n"
+        )
         for k, (a, b) in enumerate(zip(lo, hi)):
             fh.write(f"{a:.10f} {b:.10f} {'xyz'[k]}lo {'xyz'[k]}hi\n")
         fh.write(f"\nMasses\n\n1 {dyn.mass!r}\n\nAtoms # angle\n\n")
         ids = np.arange(1, n + 1)
-        np.savetxt(fh, np.column_stack([ids, np.ones(n), np.ones(n), x]), fmt=["%d", "%d", "%d", "%.15g", "%.15g", "%.15g"])
+        np.savetxt(
+            fh,
+            np.column_stack([ids, np.ones(n), np.ones(n), x]),
+            fmt=["%d", "%d", "%d", "%.15g", "%.15g", "%.15g"],
+        )
         fh.write("\nBonds\n\n")
         np.savetxt(fh, np.column_stack([np.arange(1, len(bonds) + 1), bond_type, bonds]), fmt="%d")
         fh.write("\nAngles\n\n")
         np.savetxt(fh, np.column_stack([np.arange(1, len(angles) + 1), angle_type, angles]), fmt="%d")
-    lines = ["units lj", "dimension 3", "boundary f f f", "atom_style angle", "atom_modify map array sort 0 0",
-             f"read_data {folder / 'shell.data'}", "bond_style harmonic"]
+    lines = [
+        "units lj",
+        "dimension 3",
+        "boundary f f f",
+        "atom_style angle",
+        "atom_modify map array sort 0 0",
+        f"read_data {folder / 'shell.data'}",
+        "bond_style harmonic",
+    ]
     lines += [f"bond_coeff {k + 1} {0.5 * sh.ks!r} {float(r)!r}" for k, r in enumerate(r_types)]
     kb = sh.bending_stiffness
     if sh.plasticity == "softening":
@@ -154,40 +181,73 @@ def write_model(built, folder: str | Path, positions: np.ndarray | None = None,
         lines += [f"angle_coeff {k + 1} {folder / 'bend.table'} BEND{k + 1}" for k in range(len(t_types))]
     else:
         lines.append("angle_style harmonic")
-        lines += [f"angle_coeff {k + 1} {0.5 * kb!r} {math.degrees(float(t))!r}" for k, t in enumerate(t_types)]
+        lines += [
+            f"angle_coeff {k + 1} {0.5 * kb!r} {math.degrees(float(t))!r}" for k, t in enumerate(t_types)
+        ]
     if sh.excluded_volume:
-        lines += [f"pair_style lj/cut {WCA_RANGE * sh.wca_sigma!r}", "pair_modify shift yes",
-                  f"pair_coeff 1 1 {sh.wca_epsilon!r} {sh.wca_sigma!r}"]
+        lines += [
+            f"pair_style lj/cut {WCA_RANGE * sh.wca_sigma!r}",
+            "pair_modify shift yes",
+            f"pair_coeff 1 1 {sh.wca_epsilon!r} {sh.wca_sigma!r}",
+        ]
     else:
         lines += ["pair_style zero 1.0", "pair_coeff * *"]
     lines += ["special_bonds lj 0.0 1.0 1.0", "neighbor 0.3 bin", "neigh_modify every 1 delay 0 check yes"]
     fixes = []
     if scene.core is not None:
         c = scene.core
-        lines += [f"region core cylinder z 0 0 {c.R_in!r} INF INF side out units box",
-                  f"fix core all wall/region core lj126 {c.epsilon!r} {c.sigma!r} {c.range!r}", "fix_modify core energy yes"]
+        lines += [
+            f"region core cylinder z 0 0 {c.R_in!r} INF INF side out units box",
+            f"fix core all wall/region core lj126 {c.epsilon!r} {c.sigma!r} {c.range!r}",
+            "fix_modify core energy yes",
+        ]
         fixes.append(("core", "core"))
     if wall_z is not None:
         w = scene.walls
-        lines += [f"variable zmov equal {wall_z[1]!r}+({w.v!r})*time",
-                  f"fix wlo all wall/lj126 zlo {wall_z[0]!r} {w.epsilon!r} {w.sigma!r} {w.range!r} units box",
-                  f"fix whi all wall/lj126 zhi v_zmov {w.epsilon!r} {w.sigma!r} {w.range!r} units box",
-                  "fix_modify wlo energy yes", "fix_modify whi energy yes"]
+        lines += [
+            f"variable zmov equal {wall_z[1]!r}+({w.v!r})*time",
+            f"fix wlo all wall/lj126 zlo {wall_z[0]!r} {w.epsilon!r} {w.sigma!r} {w.range!r} units box",
+            f"fix whi all wall/lj126 zhi v_zmov {w.epsilon!r} {w.sigma!r} {w.range!r} units box",
+            "fix_modify wlo energy yes",
+            "fix_modify whi energy yes",
+        ]
         fixes += [("wall_fixed", "wlo"), ("wall_moving", "whi")]
-    lines += ["compute e_bond all pe bond", "compute e_angle all pe angle", "compute e_pair all pe pair",
-              f"timestep {dyn.dt!r}", "thermo_modify norm no", "thermo 0"]
+    lines += [
+        "compute e_bond all pe bond",
+        "compute e_angle all pe angle",
+        "compute e_pair all pe pair",
+        f"timestep {dyn.dt!r}",
+        "thermo_modify norm no",
+        "thermo 0",
+    ]
     seed = dyn.seed if dyn.seed > 0 else 12345
     dynamics = ["fix nve all nve"]
     if dyn.friction > 0:
-        dynamics.append(f"fix lang all langevin {dyn.temperature!r} {dyn.temperature!r} {1.0 / dyn.friction!r} {seed}")
-    vel = f"velocity all create {dyn.temperature!r} {seed} dist gaussian mom yes" if dyn.temperature > 0 else ""
+        dynamics.append(
+            f"fix lang all langevin {dyn.temperature!r} {dyn.temperature!r} {1.0 / dyn.friction!r} {seed}"
+        )
+    vel = (
+        f"velocity all create {dyn.temperature!r} {seed} dist gaussian mom yes" if dyn.temperature > 0 else ""
+    )
     (folder / "model.in").write_text("\n".join(lines) + "\n")
-    return {"model": str(folder / "model.in"), "fixes": fixes, "dynamics": dynamics, "velocity": vel,
-            "n_beads": n}
+    return {
+        "model": str(folder / "model.in"),
+        "fixes": fixes,
+        "dynamics": dynamics,
+        "velocity": vel,
+        "n_beads": n,
+    }
 
 
-def run_lammps(job: dict, steps: int = 0, threads: int = 1, energies: bool = True, forces: bool = False,
-               repeats: int = 1, timeout: float = 1800) -> dict:
+def run_lammps(
+    job: dict,
+    steps: int = 0,
+    threads: int = 1,
+    energies: bool = True,
+    forces: bool = False,
+    repeats: int = 1,
+    timeout: float = 1800,
+) -> dict:
     """Run a job from :func:`write_model` in a child process with :func:`lammps_env`.
 
     Returns {"energies": {term: epsilon}, "wall_force": {term: force on the wall}, "forces": list
@@ -203,16 +263,23 @@ def run_lammps(job: dict, steps: int = 0, threads: int = 1, energies: bool = Tru
         env = lammps_env()
         env["OMP_NUM_THREADS"] = str(threads)
         env.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # spinning OpenMP threads lose badly on a shared machine
-        p = subprocess.run([sys.executable, "-m", WORKER_MODULE, "--worker", str(path)], env=env,
-                           capture_output=True,
-                           text=True, timeout=timeout)
+        p = subprocess.run(
+            [sys.executable, "-m", WORKER_MODULE, "--worker", str(path)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
         if p.returncode != 0:
-            raise RuntimeError("LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:]))
+            raise RuntimeError(
+                "LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:])
+            )
         return json.loads((Path(tmp) / "result.json").read_text())
 
 
 def _worker(path: str) -> None:
     import lammps
+
     spec = json.loads(Path(path).read_text())
     threads = int(spec["threads"])
     args = ["-log", "none", "-screen", "none", "-nocite"]
@@ -225,12 +292,17 @@ def _worker(path: str) -> None:
     out = {"threads": threads, "n_beads": spec["n_beads"], "steps_per_s": [], "cpu_s_per_step": []}
     lmp.command("run 0")
     if spec["energies"]:
-        e = {"stretch": lmp.extract_compute("e_bond", 0, 0), "bend": lmp.extract_compute("e_angle", 0, 0),
-             "wca": lmp.extract_compute("e_pair", 0, 0)}
+        e = {
+            "stretch": lmp.extract_compute("e_bond", 0, 0),
+            "bend": lmp.extract_compute("e_angle", 0, 0),
+            "wca": lmp.extract_compute("e_pair", 0, 0),
+        }
         for term, fix in spec["fixes"]:
             e[term] = lmp.extract_fix(fix, 0, 0)
         out["energies"] = e
-        out["wall_force"] = {term: lmp.extract_fix(fix, 0, 1, 0) for term, fix in spec["fixes"] if term.startswith("wall")}
+        out["wall_force"] = {
+            term: lmp.extract_fix(fix, 0, 1, 0) for term, fix in spec["fixes"] if term.startswith("wall")
+        }
     if spec["forces"]:
         out["forces"] = np.array(lmp.gather_atoms("f", 1, 3)).reshape(-1, 3).tolist()
     if spec["steps"] > 0:
@@ -250,4 +322,6 @@ if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "--worker":
         _worker(sys.argv[2])
     else:
-        sys.exit(f"usage: python -m {WORKER_MODULE} --worker JOB.json (run_lammps() calls this in a child process)")
+        sys.exit(
+            f"usage: python -m {WORKER_MODULE} --worker JOB.json (run_lammps() calls this in a child process)"
+        )

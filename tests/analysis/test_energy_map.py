@@ -1,5 +1,6 @@
 """Per-bead energies: their sums are the OpenMM force-group energies (Reference platform,
 double precision) on deformed configurations where every term is active."""
+
 import numpy as np
 import pytest
 
@@ -16,9 +17,10 @@ BASE = {
 VARIANTS = {
     "elastic": {},
     "softening": {"shell": {"plasticity": "softening", "yield_angle": 5.0}},
-    "permanent_set-study-clamped": {"shell": {"plasticity": "permanent_set", "yield_angle": 5.0,
-                                              "rest_angles": "study"},
-                                    "walls": {"ends": "clamped"}},
+    "permanent_set-study-clamped": {
+        "shell": {"plasticity": "permanent_set", "yield_angle": 5.0, "rest_angles": "study"},
+        "walls": {"ends": "clamped"},
+    },
 }
 
 
@@ -108,4 +110,5 @@ def test_wall_position_is_the_chunk_mid_time():
     w, d = built.scene.walls, built.scene.dynamics
     step = 7 * w.update_interval
     assert wall_position(built, step) == pytest.approx(
-        built.wall_z0[1] + w.v * d.dt * (step - w.update_interval / 2))
+        built.wall_z0[1] + w.v * d.dt * (step - w.update_interval / 2)
+    )

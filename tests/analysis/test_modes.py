@@ -5,16 +5,17 @@ pattern w(s, phi) written down in closed form (or, for sagging, a meridian
 folded back over itself), plus Gaussian noise of 0.03 sigma on every
 coordinate (three times the thermal roughness seen at T* = 0.01).
 """
+
 import numpy as np
 import pytest
 
-from omm_coreshell.model.lattice import ShellLattice
 from omm_coreshell.analysis.modes import MODES, ModeCriteria, detect_modes, find_folds
+from omm_coreshell.model.lattice import ShellLattice
 
 R0 = 6.0
 LAT = ShellLattice(n_per_ring=38, n_rings=47, R0=R0)
 H = LAT.ring_spacing
-S = LAT.ring * H                  # material height of each bead
+S = LAT.ring * H  # material height of each bead
 PHI = LAT.reference_angle
 TOP = S.max()
 NOISE = 0.03
@@ -38,7 +39,7 @@ def helix_ridges(amp=0.5, m=2, alpha=np.deg2rad(35), hand=+1, width=1.5):
     """m parallel Gaussian ridges on helices phi = hand * s tan(alpha) / R0 + 2 pi l / m."""
     psi = PHI - hand * S * np.tan(alpha) / R0
     d = np.angle(np.exp(1j * m * psi)) / m * R0 * np.cos(alpha)  # distance to the nearest ridge
-    return amp * np.exp(-(d / width) ** 2)
+    return amp * np.exp(-((d / width) ** 2))
 
 
 def diamond(amp=0.4, m=3, wavelength=10.0):
@@ -54,7 +55,7 @@ def rings(amp=0.3, wavelength=6.0):
 
 
 def groove(depth=0.4, at=TOP - 2.5, width=1.5):
-    return -depth * np.exp(-((S - at) / width) ** 2)
+    return -depth * np.exp(-(((S - at) / width) ** 2))
 
 
 def folded_meridian(folds, rho=0.55, squeeze=0.97):
@@ -90,6 +91,7 @@ def modes_of(x, **kw):
 
 
 # -- single modes ------------------------------------------------------------------------------
+
 
 def test_plain_cylinder_is_smooth():
     fm = modes_of(shell())
@@ -155,6 +157,7 @@ def test_fold_runs_of_a_reversed_profile():
 
 
 # -- coexisting modes and where they sit -------------------------------------------------------
+
 
 def test_spiral_on_the_moving_half_only():
     fm = modes_of(shell(helix_ridges() * taper(TOP / 2, TOP + 10)))

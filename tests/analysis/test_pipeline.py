@@ -10,13 +10,14 @@ expects: smooth frames, then diamond frames, the change at the force drop;
 no sagging, spiral or groove (a thin shell over a close core, MODEL.md) and
 checks each classification against the frame's own geometry with plain numpy.
 """
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from omm_coreshell import Run, build_system, scene_from_dict
-from omm_coreshell.analysis.pipeline import analyze_run, iter_frames, mode_columns
 from omm_coreshell.analysis.modes import detect_modes
+from omm_coreshell.analysis.pipeline import analyze_run, iter_frames, mode_columns
 from omm_coreshell.analysis.shape import lattice_coordinates
 
 SCENE = {
@@ -24,8 +25,13 @@ SCENE = {
     "core": {"R_in": 3.0},
     "walls": {"v": -0.2, "target": 0.85},
     "dynamics": {"temperature": 0.01, "dt": 0.0005, "seed": 3},
-    "run": {"platform": "CPU", "threads": 1, "report_interval": 100, "trajectory_interval": 1000,
-            "checkpoint_interval": 100000},
+    "run": {
+        "platform": "CPU",
+        "threads": 1,
+        "report_interval": 100,
+        "trajectory_interval": 1000,
+        "checkpoint_interval": 100000,
+    },
 }
 
 
@@ -80,10 +86,10 @@ def test_classification_matches_the_geometry_of_the_frames(run):
         sh = lattice_coordinates(x, lat)
         rbar = sh.r.mean(axis=1)
         res = sh.r - rbar[:, None]
-        assert np.all(np.diff(sh.z.mean(axis=1)) > 0)              # no fold anywhere
+        assert np.all(np.diff(sh.z.mean(axis=1)) > 0)  # no fold anywhere
         if labels[step] == "smooth":  # a cylinder: no bead off it by half the depth of a facet
             assert np.abs(res).max() < 0.15 and np.ptp(rbar) < 0.06
-        else:                                                       # facets in, ridges out, not axisymmetric
+        else:  # facets in, ridges out, not axisymmetric
             assert sh.r.min() < R0 - 0.25 and sh.r.max() > R0 + 0.1
             assert res.std() > 2 * rbar.std()
 
@@ -124,14 +130,33 @@ def test_every_other_frame(run):
 
 def test_cli_analyze_and_movie(run, tmp_path):
     from omm_coreshell.cli.main import main, parse_args
+
     out, scene, modes = run
     assert main(parse_args(["analyze", str(out), "--every", "3", "--no-pictures", "--quiet"])) == 0
     assert len(pd.read_csv(out / "modes.csv")) == len(modes[::3])
-    assert main(parse_args(["analyze", str(tmp_path), "--quiet"])) == 2      # not a run folder
+    assert main(parse_args(["analyze", str(tmp_path), "--quiet"])) == 2  # not a run folder
     gif = tmp_path / "c.gif"
-    assert main(parse_args(["movie", str(out), "--format", "gif", "--every", "10", "--out", str(gif),
-                            "--no-modes", "--quiet"])) == 0
+    assert (
+        main(
+            parse_args(
+                [
+                    "movie",
+                    str(out),
+                    "--format",
+                    "gif",
+                    "--every",
+                    "10",
+                    "--out",
+                    str(gif),
+                    "--no-modes",
+                    "--quiet",
+                ]
+            )
+        )
+        == 0
+    )
     from PIL import Image
+
     with Image.open(gif) as im:
         assert im.n_frames == len(range(0, len(modes), 10))
     analyze_run(out, pictures=False)  # leave the full analysis in place for the other tests

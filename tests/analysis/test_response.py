@@ -1,21 +1,28 @@
 """Response curves: the derivative, Y from a linear F(L), and transitions on synthetic curves."""
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell.analysis.response import (find_transitions, noise_sigma, reference_value, response_curves,
-                                    smooth_derivative, youngs_modulus)
+from omm_coreshell.analysis.response import (
+    find_transitions,
+    noise_sigma,
+    reference_value,
+    response_curves,
+    smooth_derivative,
+    youngs_modulus,
+)
 
-X = np.linspace(1.0, 0.8, 801)   # L/L0 in report order (compression)
+X = np.linspace(1.0, 0.8, 801)  # L/L0 in report order (compression)
 
 
 def test_derivative_of_a_noisy_quadratic():
     rng = np.random.default_rng(0)
-    y = 3 * X ** 2 - X + rng.normal(0, 1e-3, X.shape)
+    y = 3 * X**2 - X + rng.normal(0, 1e-3, X.shape)
     d = smooth_derivative(X, y, width=0.02)
     inner = slice(50, -50)
     err = d[inner] - (6 * X[inner] - 1)
-    assert np.sqrt(np.mean(err ** 2)) < 0.03 and abs(err.mean()) < 0.005
+    assert np.sqrt(np.mean(err**2)) < 0.03 and abs(err.mean()) < 0.005
     # the plain finite difference of the same data is far noisier
     assert np.std(np.gradient(y, X)[inner] - (6 * X[inner] - 1)) > 5 * np.std(d[inner] - (6 * X[inner] - 1))
 
@@ -43,8 +50,16 @@ def test_response_curves_columns_and_references():
     L0, R0, t = 40.0, 6.0, 0.23
     rng = np.random.default_rng(3)
     F = 1e3 * (1 - X) + rng.normal(0, 0.1, X.shape)
-    report = pd.DataFrame({"step": np.arange(len(X)) * 100, "L_over_L0": X, "E_stretch": 2.0 + 50 * (1 - X),
-                           "E_bend": 1.0 + 10 * (1 - X), "E_total": 5 + 100 * (1 - X), "F_wall": F})
+    report = pd.DataFrame(
+        {
+            "step": np.arange(len(X)) * 100,
+            "L_over_L0": X,
+            "E_stretch": 2.0 + 50 * (1 - X),
+            "E_bend": 1.0 + 10 * (1 - X),
+            "E_total": 5 + 100 * (1 - X),
+            "F_wall": F,
+        }
+    )
     c = response_curves(report, L0, R0, t, width=0.02)
     assert list(c.columns) == ["step", "L_over_L0", "Eb_Es", "E_tot_over_E0", "F_over_F0", "Y"]
     assert c["Eb_Es"].to_numpy() == pytest.approx((1.0 + 10 * (1 - X)) / (2.0 + 50 * (1 - X)))
@@ -60,7 +75,7 @@ def smooth_curve(rng, noise=0.01):
 
 def test_a_jump_is_found_where_it_is():
     rng = np.random.default_rng(4)
-    y = smooth_curve(rng) - 0.4 * (X < 0.93)      # the energy drops by 0.4 at L/L0 = 0.93
+    y = smooth_curve(rng) - 0.4 * (X < 0.93)  # the energy drops by 0.4 at L/L0 = 0.93
     tr = find_transitions(X, y, "E_tot")
     jumps = [t for t in tr if t.kind == "jump"]
     assert len(jumps) == 1
@@ -71,7 +86,7 @@ def test_a_jump_is_found_where_it_is():
 
 def test_a_kink_is_found_where_it_is():
     rng = np.random.default_rng(5)
-    y = smooth_curve(rng) + 15 * np.maximum(0, 0.95 - X)   # the slope changes by 15 at L/L0 = 0.95
+    y = smooth_curve(rng) + 15 * np.maximum(0, 0.95 - X)  # the slope changes by 15 at L/L0 = 0.95
     tr = find_transitions(X, y, "Eb_Es")
     assert [t.kind for t in tr] == ["kink"]
     assert tr[0].x == pytest.approx(0.95, abs=0.003)

@@ -1,9 +1,16 @@
 """Lattice coordinates: analytic deformations of the built shell are read back exactly."""
+
 import numpy as np
 import pytest
 
+from omm_coreshell.analysis.shape import (
+    grid,
+    lattice_coordinates,
+    lattice_triangles,
+    material_axial,
+    ring_means,
+)
 from omm_coreshell.model.lattice import ShellLattice
-from omm_coreshell.analysis.shape import grid, lattice_coordinates, lattice_triangles, material_axial, ring_means
 
 LAT = ShellLattice(n_per_ring=25, n_rings=12, R0=4.0)
 
@@ -28,8 +35,13 @@ def test_rotated_scaled_twisted_shell(alpha):
     x0 = LAT.positions()
     twist = alpha + 0.05 * LAT.ring
     c, s = np.cos(twist), np.sin(twist)
-    x = np.column_stack([1.1 * (c * x0[:, 0] - s * x0[:, 1]) + 1.0, 1.1 * (s * x0[:, 0] + c * x0[:, 1]) - 2.0,
-                         0.9 * x0[:, 2] + 0.5])
+    x = np.column_stack(
+        [
+            1.1 * (c * x0[:, 0] - s * x0[:, 1]) + 1.0,
+            1.1 * (s * x0[:, 0] + c * x0[:, 1]) - 2.0,
+            0.9 * x0[:, 2] + 0.5,
+        ]
+    )
     sh = lattice_coordinates(x, LAT, center=(1.0, -2.0))
     assert np.allclose(sh.r, 4.4)
     expected = np.angle(np.exp(1j * grid(twist, LAT)))  # wrapped into (-pi, pi]
@@ -47,7 +59,9 @@ def test_frame_stack_matches_single_frames():
     assert sh.r.shape == (3, 12, 25)
     for f in range(3):
         one = lattice_coordinates(xs[f], LAT)
-        assert np.allclose(sh.r[f], one.r) and np.allclose(sh.dphi[f], one.dphi) and np.allclose(sh.z[f], one.z)
+        assert (
+            np.allclose(sh.r[f], one.r) and np.allclose(sh.dphi[f], one.dphi) and np.allclose(sh.z[f], one.z)
+        )
     assert np.allclose(ring_means(sh.r)[1], lattice_coordinates(xs[1], LAT).r.mean(axis=1))
 
 

@@ -1,12 +1,14 @@
 """Every force term against an independent numpy computation and a central
 finite difference of the energy, on every platform present."""
+
 import numpy as np
 import pytest
-
 import reference as ref
 from shells import BASE, deformed
+
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.model.forces import GROUPS
+
 
 def context_for(built, platform, x):
     name, precision = platform
@@ -39,8 +41,9 @@ def numpy_energies(built, x, z_fixed, z_moving):
     e_fixed, e_moving = ref.wall_energy(x, z_fixed, z_moving, s.walls.epsilon, s.walls.sigma)
     return {
         "stretch": ref.stretch_energy(x, lat.bonds, built.rest_lengths, sh.ks).sum(),
-        "bend": ref.bend_energy(x, lat.angles, built.rest_angles, sh.bending_stiffness, sh.plasticity,
-                                np.deg2rad(sh.yield_angle)).sum(),
+        "bend": ref.bend_energy(
+            x, lat.angles, built.rest_angles, sh.bending_stiffness, sh.plasticity, np.deg2rad(sh.yield_angle)
+        ).sum(),
         "wca": ref.wca_pair_energy(x, lat.bonds, sh.wca_epsilon, sh.wca_sigma),
         "core": ref.core_energy(x, s.core.R_in, s.core.epsilon, s.core.sigma).sum(),
         "wall_fixed": e_fixed.sum(),
@@ -85,7 +88,9 @@ def test_forces_are_minus_energy_gradient(built, term):
     f = group_forces(ctx, g)
     # the coordinates with the largest forces of this term, plus random ones
     mag = np.abs(f).ravel()
-    picks = np.concatenate([np.argsort(mag)[-6:], np.random.default_rng(2).choice(mag.size, 6, replace=False)])
+    picks = np.concatenate(
+        [np.argsort(mag)[-6:], np.random.default_rng(2).choice(mag.size, 6, replace=False)]
+    )
     h = 1e-5
     for k in picks:
         i, c = divmod(int(k), 3)

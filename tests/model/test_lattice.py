@@ -1,4 +1,5 @@
 """The undeformed shell: counts, neighbours, zero energy and zero force."""
+
 import math
 
 import numpy as np
@@ -11,9 +12,16 @@ from omm_coreshell.model.lattice import RING, ShellLattice, angles_of, distances
 @pytest.fixture(scope="module", params=[(3.0, 8.0), (5.5, 12.0)], ids=["R3", "R5.5"])
 def built(request):
     R0, L0 = request.param
-    return build_system(scene_from_dict({
-        "shell": {"R0": R0, "L0": L0, "plasticity": "softening"}, "core": {"R_in": R0 - 1.0},
-        "walls": {"v": -0.01, "target": 0.9}, "dynamics": {"temperature": 0.0}}))
+    return build_system(
+        scene_from_dict(
+            {
+                "shell": {"R0": R0, "L0": L0, "plasticity": "softening"},
+                "core": {"R_in": R0 - 1.0},
+                "walls": {"v": -0.01, "target": 0.9},
+                "dynamics": {"temperature": 0.0},
+            }
+        )
+    )
 
 
 def test_counts(built):

@@ -1,5 +1,6 @@
 """Mechanics against the continuum limit: the linear-regime stiffness of the
 shell, and the balance of the two walls' forces under slow compression."""
+
 import math
 
 import numpy as np
@@ -9,8 +10,11 @@ import pytest
 
 from omm_coreshell import Run, build_system, make_context, scene_from_dict
 
-SCENE = {"shell": {"R0": 5.0, "L0": 16.0, "t": 0.23, "excluded_volume": False},
-         "walls": {"v": -0.05, "target": 0.95}, "dynamics": {"temperature": 0.0}}
+SCENE = {
+    "shell": {"R0": 5.0, "L0": 16.0, "t": 0.23, "excluded_volume": False},
+    "walls": {"v": -0.05, "target": 0.95},
+    "dynamics": {"temperature": 0.0},
+}
 
 
 def wall_force(ctx, built):
@@ -52,15 +56,22 @@ def test_wall_forces_balance_up_to_the_langevin_drag(tmp_path, friction):
     two walls hold the shell with equal and opposite forces, except for the thermostat's drag on a
     shell whose centre of mass moves at v/2: F_wall - F_wall_fixed = gamma M |v| / 2 on average."""
     v = -0.05
-    scene = scene_from_dict({**SCENE, "dynamics": {"temperature": 0.001, "friction": friction},
-                             "walls": {"v": v, "target": 0.99},
-                             "run": {"report_interval": 50, "trajectory_interval": 10**6}})
+    scene = scene_from_dict(
+        {
+            **SCENE,
+            "dynamics": {"temperature": 0.001, "friction": friction},
+            "walls": {"v": v, "target": 0.99},
+            "run": {"report_interval": 50, "trajectory_interval": 10**6},
+        }
+    )
     Run(scene, tmp_path / "run", progress=False).run()
     rep = pd.read_csv(tmp_path / "run" / "report.csv")
     late = rep[rep.step > rep.step.max() / 2]
     assert late.F_wall.mean() > 500  # really compressed
     drag = friction * scene.shell.n_beads * scene.dynamics.mass * abs(v) / 2
-    assert (late.F_wall - late.F_wall_fixed).mean() == pytest.approx(drag, rel=0.25, abs=0.02 * late.F_wall.mean())
+    assert (late.F_wall - late.F_wall_fixed).mean() == pytest.approx(
+        drag, rel=0.25, abs=0.02 * late.F_wall.mean()
+    )
 
 
 @pytest.mark.parametrize("ends", ["free", "clamped"])

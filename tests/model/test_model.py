@@ -1,10 +1,11 @@
 """The model's pieces on their own: the piecewise yield, a scene gets only the physics it asks
 for, and the numerical extremes (straight angles, the stiffest and thinnest shells, core contact)."""
+
 import numpy as np
 import openmm
 import pytest
-
 import reference as ref
+
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.model.forces import bending_expression
 
@@ -21,7 +22,9 @@ def one_angle_energy(plasticity, theta, theta0=np.pi * 0.8, kb=100.0, yield_deg=
     f.addPerAngleParameter("theta0")
     f.addAngle(0, 1, 2, [theta0])
     system.addForce(f)
-    ctx = openmm.Context(system, openmm.VerletIntegrator(1e-3), openmm.Platform.getPlatformByName("Reference"))
+    ctx = openmm.Context(
+        system, openmm.VerletIntegrator(1e-3), openmm.Platform.getPlatformByName("Reference")
+    )
     out = []
     for th in np.atleast_1d(theta):
         ctx.setPositions([[1, 0, 0], [0, 0, 0], [np.cos(th), np.sin(th), 0]])
@@ -36,7 +39,7 @@ def test_yield_continuity_and_halved_stiffness(side):
     at = theta0 + side * dy
     e = one_angle_energy("softening", [at - h, at, at + h], theta0, kb)
     # continuous energy, and the one-sided slopes agree (continuous torque = kb dy)
-    assert e[1] == pytest.approx(kb * dy ** 2 / 2, rel=1e-9)
+    assert e[1] == pytest.approx(kb * dy**2 / 2, rel=1e-9)
     left, right = (e[1] - e[0]) / h, (e[2] - e[1]) / h
     assert left == pytest.approx(right, rel=2e-3) and abs(left) == pytest.approx(kb * dy, rel=2e-3)
     # the curvature: kb inside the yield, kb/2 beyond it
@@ -47,19 +50,31 @@ def test_yield_continuity_and_halved_stiffness(side):
     far = theta0 + side * 3 * dy
     u = 2 * dy
     assert one_angle_energy("softening", far, theta0, kb)[0] == pytest.approx(
-        kb * dy ** 2 / 2 + kb * dy * u + (kb / 2) * u ** 2 / 2, rel=1e-9)
+        kb * dy**2 / 2 + kb * dy * u + (kb / 2) * u**2 / 2, rel=1e-9
+    )
 
 
 def test_scene_gets_only_the_physics_it_asks_for():
-    bare = build_system(scene_from_dict({"shell": {"R0": 4.0, "L0": 8.0, "excluded_volume": False},
-                                         "run": {"steps": 10}}))
+    bare = build_system(
+        scene_from_dict({"shell": {"R0": 4.0, "L0": 8.0, "excluded_volume": False}, "run": {"steps": 10}})
+    )
     names = {bare.system.getForce(i).getName() for i in range(bare.system.getNumForces())}
     assert names == {"stretch", "bend"}
-    bend = next(bare.system.getForce(i) for i in range(bare.system.getNumForces())
-                if bare.system.getForce(i).getName() == "bend")
+    bend = next(
+        bare.system.getForce(i)
+        for i in range(bare.system.getNumForces())
+        if bare.system.getForce(i).getName() == "bend"
+    )
     assert "max" not in bend.getEnergyFunction() and bend.getNumGlobalParameters() == 1
-    full = build_system(scene_from_dict({"shell": {"R0": 4.0, "L0": 8.0, "plasticity": "softening"},
-                                         "core": {"R_in": 3.0}, "walls": {"v": -0.1, "ends": "clamped"}}))
+    full = build_system(
+        scene_from_dict(
+            {
+                "shell": {"R0": 4.0, "L0": 8.0, "plasticity": "softening"},
+                "core": {"R_in": 3.0},
+                "walls": {"v": -0.1, "ends": "clamped"},
+            }
+        )
+    )
     names = [full.system.getForce(i).getName() for i in range(full.system.getNumForces())]
     assert names == ["stretch", "bend", "wca", "core", "wall_fixed", "wall_moving", "clamp"]
     groups = [full.system.getForce(i).getForceGroup() for i in range(full.system.getNumForces())]
@@ -77,7 +92,9 @@ def straight_triple_forces(delta, kb=1e5, platform="Reference", precision=None):
     f.addAngle(0, 1, 2, [np.pi - 0.05])
     system.addForce(f)
     props = {"Precision": precision} if precision else {}
-    ctx = openmm.Context(system, openmm.VerletIntegrator(1e-3), openmm.Platform.getPlatformByName(platform), props)
+    ctx = openmm.Context(
+        system, openmm.VerletIntegrator(1e-3), openmm.Platform.getPlatformByName(platform), props
+    )
     theta = np.pi - delta
     x = np.array([[-1.0, 0, 0], [0, 0, 0], [-np.cos(theta), np.sin(theta), 0]]) + [10.0, 3.0, 40.0]
     ctx.setPositions(x)
@@ -113,11 +130,16 @@ def test_stiffest_and_thinnest_shells_forces_match_numpy():
     """kb ~ 1e5 with ks = 2e5 (t = 2.3) and t = 0.02 (kb ~ 7.5): energies equal the numpy formulas
     at a deformed configuration, on CPU as on Reference."""
     for t in (2.3, 0.02):
-        built = build_system(scene_from_dict({"shell": {"R0": 5.0, "L0": 8.0, "t": t, "excluded_volume": False},
-                                              "run": {"steps": 1}}))
+        built = build_system(
+            scene_from_dict(
+                {"shell": {"R0": 5.0, "L0": 8.0, "t": t, "excluded_volume": False}, "run": {"steps": 1}}
+            )
+        )
         rng = np.random.default_rng(4)
         x = built.positions + rng.normal(scale=0.05, size=built.positions.shape)
-        e_np = ref.bend_energy(x, built.lattice.angles, built.rest_angles, built.scene.shell.bending_stiffness).sum()
+        e_np = ref.bend_energy(
+            x, built.lattice.angles, built.rest_angles, built.scene.shell.bending_stiffness
+        ).sum()
         for name in ("Reference", "CPU"):
             ctx = make_context(built, name)
             ctx.setPositions(x)
@@ -127,8 +149,15 @@ def test_stiffest_and_thinnest_shells_forces_match_numpy():
 
 def test_core_contact_force_is_radial_and_correct():
     """A bead pressed into the core wall feels the WCA force along the outward radius."""
-    built = build_system(scene_from_dict({"shell": {"R0": 5.0, "L0": 8.0, "excluded_volume": False},
-                                          "core": {"R_in": 4.0}, "run": {"steps": 1}}))
+    built = build_system(
+        scene_from_dict(
+            {
+                "shell": {"R0": 5.0, "L0": 8.0, "excluded_volume": False},
+                "core": {"R_in": 4.0},
+                "run": {"steps": 1},
+            }
+        )
+    )
     x = built.positions.copy()
     k = 40
     phi = np.arctan2(x[k, 1], x[k, 0])
@@ -139,7 +168,7 @@ def test_core_contact_force_is_radial_and_correct():
             ctx.setPositions(x)
             f = ctx.getState(getForces=True, groups={built.groups["core"]}).getForces(asNumpy=True)._value
             s6 = (0.5 / d) ** 6
-            magnitude = 24 * (2 * s6 ** 2 - s6) / d
+            magnitude = 24 * (2 * s6**2 - s6) / d
             assert f[k, :2] == pytest.approx(magnitude * np.array([np.cos(phi), np.sin(phi)]), rel=1e-6)
             assert np.abs(np.delete(f, k, axis=0)).max() == 0
 
@@ -147,8 +176,15 @@ def test_core_contact_force_is_radial_and_correct():
 def test_stiffest_shell_is_stable_at_the_default_time_step():
     """t = 2.3 (kb ~ 1e5, ks = 2e5) at dt = 5e-4: 4000 steps of Langevin dynamics at T* = 0.01 hold the
     temperature near the thermostat's (a blow-up gives orders of magnitude more)."""
-    built = build_system(scene_from_dict({"shell": {"R0": 5.0, "L0": 10.0, "t": 2.3},
-                                          "run": {"steps": 1}, "dynamics": {"temperature": 0.01}}))
+    built = build_system(
+        scene_from_dict(
+            {
+                "shell": {"R0": 5.0, "L0": 10.0, "t": 2.3},
+                "run": {"steps": 1},
+                "dynamics": {"temperature": 0.01},
+            }
+        )
+    )
     ctx = make_context(built, "CPU")
     ctx.getIntegrator().step(4000)
     temps = []

@@ -1,6 +1,7 @@
 """The history-dependent plasticity ("permanent_set") against numpy and against the study's
 reversible softening: the set rule, its energy, continuity of the forces across an update, a
 permanent set after unloading, and checkpoint/resume keeping the set rest angles."""
+
 import numpy as np
 import openmm
 import pandas as pd
@@ -10,8 +11,8 @@ from omm_coreshell import Run, build_system, make_context, replace, scene_from_d
 from omm_coreshell.model.lattice import angles_of
 from omm_coreshell.model.plasticity import bend_force, permanent_set
 from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
-from omm_coreshell.run.reporters import PermanentSetReporter
 from omm_coreshell.run.release import build_release_system
+from omm_coreshell.run.reporters import PermanentSetReporter
 
 YIELD = np.deg2rad(10.0)
 
@@ -23,7 +24,12 @@ SMALL = {
     "shell": {"R0": 2.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "plasticity": "permanent_set"},
     "walls": {"v": -0.2, "target": 0.85},
     "dynamics": {"temperature": 0.001, "dt": 0.002, "friction": 1.0, "seed": 3},
-    "run": {"platform": "CPU", "report_interval": 100, "trajectory_interval": 500, "checkpoint_interval": 1000},
+    "run": {
+        "platform": "CPU",
+        "report_interval": 100,
+        "trajectory_interval": 500,
+        "checkpoint_interval": 1000,
+    },
 }
 
 
@@ -69,9 +75,11 @@ def test_energy_and_force_continuity_across_an_update(name):
     g = built.groups["bend"]
     u = x[built.lattice.angles[:, 0]] - x[built.lattice.angles[:, 1]]
     w = x[built.lattice.angles[:, 2]] - x[built.lattice.angles[:, 1]]
-    theta = np.arccos(np.clip(np.sum(u * w, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(w, axis=1), -1, 1))
+    theta = np.arccos(
+        np.clip(np.sum(u * w, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(w, axis=1), -1, 1)
+    )
     d = theta - built.rest_angles
-    e_np = kb * (0.5 * d ** 2 - 0.5 * np.maximum(0, np.abs(d) - YIELD) ** 2)
+    e_np = kb * (0.5 * d**2 - 0.5 * np.maximum(0, np.abs(d) - YIELD) ** 2)
     rtol = 1e-9 if name == "Reference" else 2e-4
     st = ctx.getState(getEnergy=True, getForces=True, groups={g})
     assert st.getPotentialEnergy()._value == pytest.approx(e_np.sum(), rel=rtol)
@@ -107,7 +115,9 @@ def _relaxed(scene, positions, theta0):
     _, force = bend_force(built.system)
     for i, (a, b, c) in enumerate(built.lattice.angles.tolist()):
         force.setAngleParameters(i, a, b, c, [float(theta0[i])])
-    ctx = openmm.Context(built.system, openmm.VerletIntegrator(0.001), openmm.Platform.getPlatformByName("Reference"))
+    ctx = openmm.Context(
+        built.system, openmm.VerletIntegrator(0.001), openmm.Platform.getPlatformByName("Reference")
+    )
     ctx.setPositions(positions)
     openmm.LocalEnergyMinimizer.minimize(ctx, 1e-4, 0)
     st = ctx.getState(getEnergy=True, getPositions=True)
@@ -125,8 +135,11 @@ def test_permanent_set_stays_deformed_softening_returns(tmp_path):
         x = run.simulation.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         loaded = np.abs(angles_of(x, built.lattice.angles) - rest).max()
         assert loaded > 2 * YIELD, f"{kind}: the load must pass the yield angle"
-        theta0 = rest if kind == "softening" else load_rest_angles(tmp_path / kind / REST_ANGLES_FILE,
-                                                                  run.simulation.currentStep)
+        theta0 = (
+            rest
+            if kind == "softening"
+            else load_rest_angles(tmp_path / kind / REST_ANGLES_FILE, run.simulation.currentStep)
+        )
         e, y = _relaxed(scene, x, theta0)
         result[kind] = (e, np.abs(angles_of(y, built.lattice.angles) - rest).max(), theta0)
     e_soft, dev_soft, _ = result["softening"]

@@ -1,4 +1,5 @@
 """Scene validation: every bad input gets a clear error naming the key; resolved scenes round-trip."""
+
 import math
 from pathlib import Path
 
@@ -7,7 +8,11 @@ import pytest
 from omm_coreshell import SceneError, dump_scene, load_scene, replace, scene_from_dict
 
 SYSTEMS = sorted(Path(__file__).resolve().parents[2].joinpath("systems").glob("*.toml"))
-GOOD = {"shell": {"R0": 10.0, "L0": 100.0, "t": 0.23}, "core": {"R_in": 9.0}, "walls": {"v": -1e-4, "target": 0.5}}
+GOOD = {
+    "shell": {"R0": 10.0, "L0": 100.0, "t": 0.23},
+    "core": {"R_in": 9.0},
+    "walls": {"v": -1e-4, "target": 0.5},
+}
 
 
 def bad(**changes):
@@ -21,37 +26,40 @@ def bad(**changes):
     return d
 
 
-@pytest.mark.parametrize("changes, key, words", [
-    ({"shell__R_0": 1.0}, "shell.R_0", "unknown key"),
-    ({"shell__R0": "ten"}, "shell.R0", "expected a number"),
-    ({"shell__R0": -1.0}, "shell.R0", "positive"),
-    ({"shell__R0": 0.5}, "shell.R0", "fewer than 6 beads"),
-    ({"shell__L0": 2.0}, "shell.L0", "at least 4 rings"),
-    ({"shell__t": 0.0}, "shell.t", "positive"),
-    ({"shell__t": -0.2}, "shell.t", "positive"),
-    ({"shell__kb": 1000.0}, "shell.t, shell.kb", "never both"),
-    ({"shell__ks": 0.0}, "shell.ks", "positive"),
-    ({"shell__plasticity": "hard"}, "shell.plasticity", "must be one of"),
-    ({"shell__rest_angles": "flat"}, "shell.rest_angles", "must be one of"),
-    ({"shell__excluded_volume": 1}, "shell.excluded_volume", "true or false"),
-    ({"shell__yield_angle": 200.0}, "shell.yield_angle", "(0, 180)"),
-    ({"core__R_in": 10.0}, "core.R_in", "smaller than shell.R0"),
-    ({"core__R_in": 12.0}, "core.R_in", "smaller than shell.R0"),
-    ({"core__R_in": 9.6}, "core.R_in", "starts in contact"),
-    ({"core__R_in": KeyError}, "core.R_in", "required key is missing"),
-    ({"walls__target": 1.2}, "walls.target", "below L/L0 = 1"),
-    ({"walls__target": 0.0}, "walls.target", "positive"),
-    ({"walls__update_interval": 0}, "walls.update_interval", ">= 1"),
-    ({"walls__update_interval": 2.5}, "walls.update_interval", "expected an integer"),
-    ({"walls__ends": "glued"}, "walls.ends", "must be one of"),
-    ({"dynamics__dt": 0.0}, "dynamics.dt", "positive"),
-    ({"dynamics__temperature": -1.0}, "dynamics.temperature", ">= 0"),
-    ({"dynamics__seed": True}, "dynamics.seed", "expected an integer"),
-    ({"run__platform": "GPU"}, "run.platform", "must be one of"),
-    ({"run__report_interval": 0}, "run.report_interval", ">= 1"),
-    ({"run__precision": "single"}, "run.precision", "no precision setting"),
-    ({"run__threads": 2, "run__platform": "Reference"}, "run.threads", "CPU platform only"),
-])
+@pytest.mark.parametrize(
+    "changes, key, words",
+    [
+        ({"shell__R_0": 1.0}, "shell.R_0", "unknown key"),
+        ({"shell__R0": "ten"}, "shell.R0", "expected a number"),
+        ({"shell__R0": -1.0}, "shell.R0", "positive"),
+        ({"shell__R0": 0.5}, "shell.R0", "fewer than 6 beads"),
+        ({"shell__L0": 2.0}, "shell.L0", "at least 4 rings"),
+        ({"shell__t": 0.0}, "shell.t", "positive"),
+        ({"shell__t": -0.2}, "shell.t", "positive"),
+        ({"shell__kb": 1000.0}, "shell.t, shell.kb", "never both"),
+        ({"shell__ks": 0.0}, "shell.ks", "positive"),
+        ({"shell__plasticity": "hard"}, "shell.plasticity", "must be one of"),
+        ({"shell__rest_angles": "flat"}, "shell.rest_angles", "must be one of"),
+        ({"shell__excluded_volume": 1}, "shell.excluded_volume", "true or false"),
+        ({"shell__yield_angle": 200.0}, "shell.yield_angle", "(0, 180)"),
+        ({"core__R_in": 10.0}, "core.R_in", "smaller than shell.R0"),
+        ({"core__R_in": 12.0}, "core.R_in", "smaller than shell.R0"),
+        ({"core__R_in": 9.6}, "core.R_in", "starts in contact"),
+        ({"core__R_in": KeyError}, "core.R_in", "required key is missing"),
+        ({"walls__target": 1.2}, "walls.target", "below L/L0 = 1"),
+        ({"walls__target": 0.0}, "walls.target", "positive"),
+        ({"walls__update_interval": 0}, "walls.update_interval", ">= 1"),
+        ({"walls__update_interval": 2.5}, "walls.update_interval", "expected an integer"),
+        ({"walls__ends": "glued"}, "walls.ends", "must be one of"),
+        ({"dynamics__dt": 0.0}, "dynamics.dt", "positive"),
+        ({"dynamics__temperature": -1.0}, "dynamics.temperature", ">= 0"),
+        ({"dynamics__seed": True}, "dynamics.seed", "expected an integer"),
+        ({"run__platform": "GPU"}, "run.platform", "must be one of"),
+        ({"run__report_interval": 0}, "run.report_interval", ">= 1"),
+        ({"run__precision": "single"}, "run.precision", "no precision setting"),
+        ({"run__threads": 2, "run__platform": "Reference"}, "run.threads", "CPU platform only"),
+    ],
+)
 def test_bad_value_names_key(changes, key, words):
     with pytest.raises(SceneError) as err:
         scene_from_dict(bad(**changes))
@@ -74,7 +82,7 @@ def test_static_scene_needs_steps():
 
 def test_derived_quantities():
     s = scene_from_dict(GOOD)
-    assert s.shell.bending_stiffness == pytest.approx(3 * 0.23 ** 2 * 2e5 / 32)  # kb near 1e3 at t = 0.23
+    assert s.shell.bending_stiffness == pytest.approx(3 * 0.23**2 * 2e5 / 32)  # kb near 1e3 at t = 0.23
     assert s.shell.n_per_ring == round(2 * math.pi * 10)
     assert s.shell.length == pytest.approx((s.shell.n_rings - 1) * math.sqrt(3) / 2)
     assert abs(s.shell.length - 100.0) <= math.sqrt(3) / 4
@@ -117,5 +125,8 @@ def test_shipped_scenes_load(path):
 
 def test_docs_list_every_key_as_the_code_has_it():
     from omm_coreshell.model.scene import reference_markdown
+
     docs = Path(__file__).resolve().parents[2] / "docs" / "scenes.md"
-    assert docs.read_text() == reference_markdown(), "regenerate: python -m omm_coreshell.model.scene > docs/scenes.md"
+    assert docs.read_text() == reference_markdown(), (
+        "regenerate: python -m omm_coreshell.model.scene > docs/scenes.md"
+    )

@@ -7,12 +7,20 @@ import pandas as pd
 import pytest
 
 from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
-from omm_coreshell.cli.main import main, parse_args
-from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles
 from omm_coreshell.analysis.relaxation import energy_steps, fit_relaxation, relaxation_model, untying_frames
-from omm_coreshell.run.release import (ReleaseError, ReleaseRun, build_release_system, find_start,
-                                   load_release_scene, read_release, release_run, release_scene)
+from omm_coreshell.cli.main import main, parse_args
 from omm_coreshell.model.scene import SceneError
+from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles
+from omm_coreshell.run.release import (
+    ReleaseError,
+    ReleaseRun,
+    build_release_system,
+    find_start,
+    load_release_scene,
+    read_release,
+    release_run,
+    release_scene,
+)
 
 # 130 beads with a core; buckles between L/L0 = 0.9 and 0.85; ~1 s to compress on the CPU platform.
 SMALL = {
@@ -20,7 +28,12 @@ SMALL = {
     "core": {"R_in": 1.0},
     "walls": {"v": -0.2, "target": 0.85},
     "dynamics": {"temperature": 0.001, "dt": 0.002, "friction": 1.0, "seed": 5},
-    "run": {"platform": "CPU", "report_interval": 100, "trajectory_interval": 500, "checkpoint_interval": 1000},
+    "run": {
+        "platform": "CPU",
+        "report_interval": 100,
+        "trajectory_interval": 500,
+        "checkpoint_interval": 1000,
+    },
 }
 
 
@@ -62,12 +75,14 @@ def test_fit_recovers_known_parameters_with_honest_errors():
 def test_fit_says_when_the_data_do_not_fit(case):
     t = np.linspace(0, 20, 200)
     rng = np.random.default_rng(2)
-    y = {"noise": 0.7 + rng.normal(0, 0.01, t.size),
-         "oscillation": 0.7 + 0.1 * np.sin(2.0 * t) + rng.normal(0, 0.005, t.size),
-         "too_few": np.array([1.0, 0.8, 0.7])}[case]
-    fit = fit_relaxation(t[:y.size], y)
+    y = {
+        "noise": 0.7 + rng.normal(0, 0.01, t.size),
+        "oscillation": 0.7 + 0.1 * np.sin(2.0 * t) + rng.normal(0, 0.005, t.size),
+        "too_few": np.array([1.0, 0.8, 0.7]),
+    }[case]
+    fit = fit_relaxation(t[: y.size], y)
     assert not fit.fits
-    assert ("R^2" in fit.message or "not determined" in fit.message or "too few" in fit.message)
+    assert "R^2" in fit.message or "not determined" in fit.message or "too few" in fit.message
     assert "DOES NOT FIT" in str(fit)
     if case != "too_few":
         assert fit.r2 < 0.5
@@ -107,13 +122,16 @@ def test_released_shell_recoils_and_no_wall_force_remains(compressed, tmp_path):
     elastic = rep.E_stretch + rep.E_bend
     assert elastic.iloc[-1] < 0.1 * elastic.iloc[0]
     # v_recoil is the time derivative of z_free (trapezoid rule over 5-step rows)
-    dz = np.diff(rep.z_free.to_numpy())
-    integral = 0.5 * (rep.v_recoil.to_numpy()[1:] + rep.v_recoil.to_numpy()[:-1]) * np.diff(rep.time.to_numpy())
+    integral = (
+        0.5 * (rep.v_recoil.to_numpy()[1:] + rep.v_recoil.to_numpy()[:-1]) * np.diff(rep.time.to_numpy())
+    )
     assert np.sum(integral) == pytest.approx(rep.z_free.iloc[-1] - rep.z_free.iloc[0], rel=0.05)
     # z_free is the top ring's mean z in the trajectory's frames
     lat = build_system(scene).lattice
     traj = md.load(out / "trajectory.dcd", top=out / "topology.pdb")
-    frame_steps = (start.step // scene.run.trajectory_interval + 1 + np.arange(traj.n_frames)) * scene.run.trajectory_interval
+    frame_steps = (
+        start.step // scene.run.trajectory_interval + 1 + np.arange(traj.n_frames)
+    ) * scene.run.trajectory_interval
     row = rep.set_index("step").loc[frame_steps]
     assert np.allclose(row.z_free, traj.xyz[:, lat.end_rings[1], 2].mean(axis=1), atol=1e-5)
     # no moving wall: the report says 0, the System has no such force, and the net axial force on
@@ -125,17 +143,28 @@ def test_released_shell_recoils_and_no_wall_force_remains(compressed, tmp_path):
     ctx = make_context(released, "Reference")
     ctx.setPositions(start.positions)
     fz = ctx.getState(getForces=True).getForces(asNumpy=True)._value[:, 2].sum()
-    fz_fixed = ctx.getState(getForces=True, groups={released.groups["wall_fixed"]}).getForces(asNumpy=True)._value[:, 2].sum()
+    fz_fixed = (
+        ctx.getState(getForces=True, groups={released.groups["wall_fixed"]})
+        .getForces(asNumpy=True)
+        ._value[:, 2]
+        .sum()
+    )
     full = build_system(scene)
     cctx = make_context(full, "Reference")
     cctx.setPositions(start.positions)
     cctx.setParameter("wall_moving_z", full.wall_z0[1] + scene.walls.v * start.time)
-    f_moving = cctx.getState(getForces=True, groups={full.groups["wall_moving"]}).getForces(asNumpy=True)._value[:, 2].sum()
+    f_moving = (
+        cctx.getState(getForces=True, groups={full.groups["wall_moving"]})
+        .getForces(asNumpy=True)
+        ._value[:, 2]
+        .sum()
+    )
     assert f_moving < -100.0
     assert abs(fz - fz_fixed) < 1e-6 * abs(f_moving)
     assert read_release(out)["kind"] == "checkpoint"
     # the analysis: the (reversible) softening shell releases nearly all its energy, exponentially
     from omm_coreshell.analysis.relaxation import analyze_release
+
     result = analyze_release(out, modes=False)
     fit = result["fit"]
     assert fit.fits and fit.e_min < 0.1 and 0 < fit.tau < 2.0
@@ -146,7 +175,10 @@ def test_released_shell_recoils_and_no_wall_force_remains(compressed, tmp_path):
 def test_release_from_the_nearest_frame(compressed, tmp_path):
     scene = small()
     interval = scene.run.trajectory_interval
-    target = L_over_L0(scene, 2 * interval) + 0.1 * abs(scene.walls.v) * interval * scene.dynamics.dt / scene.shell.length
+    target = (
+        L_over_L0(scene, 2 * interval)
+        + 0.1 * abs(scene.walls.v) * interval * scene.dynamics.dt / scene.shell.length
+    )
     start = find_start(compressed, target)
     assert start.kind == "frame" and start.step == 2 * interval and start.frame == 1
     frame = md.load_frame(str(compressed / "trajectory.dcd"), 1, top=str(compressed / "topology.pdb"))
@@ -167,8 +199,21 @@ def test_release_at_an_unreached_length_is_a_clear_error(compressed, tmp_path, c
     reached = L_over_L0(scene, scene.n_steps)
     with pytest.raises(ReleaseError, match=rf"never reached L/L0 = {at:g}.*to {reached:.6g}"):
         find_start(compressed, at)
-    rc = main(parse_args(["release", str(compressed), "--at", str(at), "--time", "1", "--out",
-                          str(tmp_path / "x"), "--quiet"]))
+    rc = main(
+        parse_args(
+            [
+                "release",
+                str(compressed),
+                "--at",
+                str(at),
+                "--time",
+                "1",
+                "--out",
+                str(tmp_path / "x"),
+                "--quiet",
+            ]
+        )
+    )
     assert rc == 2 and "never reached" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
@@ -188,11 +233,18 @@ def test_permanent_set_release_carries_the_set_rest_angles(tmp_path):
     x = start.positions
     tri = built.lattice.angles
     u, w = x[tri[:, 0]] - x[tri[:, 1]], x[tri[:, 2]] - x[tri[:, 1]]
-    theta = np.arccos(np.clip(np.sum(u * w, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(w, axis=1), -1, 1))
+    theta = np.arccos(
+        np.clip(np.sum(u * w, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(w, axis=1), -1, 1)
+    )
     d, dy, kb = theta - rest, np.deg2rad(10), scene.shell.bending_stiffness
-    e_np = (kb * (0.5 * d ** 2 - 0.5 * np.maximum(0, np.abs(d) - dy) ** 2)).sum()
-    e_built = (kb * (0.5 * (theta - built.rest_angles) ** 2
-                     - 0.5 * np.maximum(0, np.abs(theta - built.rest_angles) - dy) ** 2)).sum()
+    e_np = (kb * (0.5 * d**2 - 0.5 * np.maximum(0, np.abs(d) - dy) ** 2)).sum()
+    e_built = (
+        kb
+        * (
+            0.5 * (theta - built.rest_angles) ** 2
+            - 0.5 * np.maximum(0, np.abs(theta - built.rest_angles) - dy) ** 2
+        )
+    ).sum()
     first = pd.read_csv(out / "report.csv").iloc[0]
     assert first.E_bend == pytest.approx(e_np, rel=1e-4)
     assert abs(e_np - e_built) > 0.1 * e_np  # the set matters
@@ -245,10 +297,12 @@ time = 0.2
 
 def test_demo_release_scene_is_valid():
     from pathlib import Path
+
     scene, table = load_release_scene(Path(__file__).resolve().parents[2] / "systems" / "release_demo.toml")
     assert 0 < table["at"] < 1 and table["time"] > 0 and scene.walls.target == table["at"]
     # a plain run reads the same file as a compression, ignoring [release]
     from omm_coreshell import load_scene
+
     plain = load_scene(Path(__file__).resolve().parents[2] / "systems" / "release_demo.toml")
     assert plain.shell == scene.shell and plain.walls.v == scene.walls.v
 
@@ -264,8 +318,9 @@ def test_resumed_release_equals_a_straight_one(compressed, tmp_path):
     (c / "checkpoint.chk").write_bytes((b / "checkpoint.chk").read_bytes())
     for folder in (b, c):
         meta = (folder / "release.toml").read_text()
-        (folder / "release.toml").write_text(meta.replace("duration = 0.2", "duration = 0.4")
-                                             .replace("duration = 0.3", "duration = 0.4"))
+        (folder / "release.toml").write_text(
+            meta.replace("duration = 0.2", "duration = 0.4").replace("duration = 0.3", "duration = 0.4")
+        )
         ReleaseRun(None, None, folder, resume=True, progress=False).run()
     ra = pd.read_csv(a / "report.csv")
     ta = md.load(a / "trajectory.dcd", top=a / "topology.pdb")
@@ -279,4 +334,6 @@ def test_resumed_release_equals_a_straight_one(compressed, tmp_path):
         assert ta.n_frames == tb.n_frames == steps.size
         assert np.abs(ta.xyz - tb.xyz).max() < 1e-6
     lat = build_system(small()).lattice
-    assert np.allclose(ra.set_index("step").loc[steps].z_free, ta.xyz[:, lat.end_rings[1], 2].mean(1), atol=1e-5)
+    assert np.allclose(
+        ra.set_index("step").loc[steps].z_free, ta.xyz[:, lat.end_rings[1], 2].mean(1), atol=1e-5
+    )

@@ -1,5 +1,6 @@
 """The runner and its run folder: resume after a kill, no silent overwrite, blow-up
 reports, trajectory round trip, the CLI, and OpenMM's own Simulation with our reporters."""
+
 import json
 import signal
 import subprocess
@@ -12,13 +13,27 @@ import pandas as pd
 import pytest
 from openmm import app
 
-from omm_coreshell import (CSVReporter, Run, RunFolderError, SimulationBlowup, WallReporter, build_system,
-                           dump_scene, get_platform, make_integrator, replace, scene_from_dict)
+from omm_coreshell import (
+    CSVReporter,
+    Run,
+    RunFolderError,
+    SimulationBlowup,
+    WallReporter,
+    build_system,
+    dump_scene,
+    get_platform,
+    make_integrator,
+    replace,
+    scene_from_dict,
+)
 from omm_coreshell.run.reporters import COLUMNS
 
-SMALL = {"shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"}, "core": {"R_in": 3.0},
-         "walls": {"v": -0.05, "target": 0.97},
-         "run": {"report_interval": 50, "trajectory_interval": 200, "checkpoint_interval": 300}}
+SMALL = {
+    "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
+    "core": {"R_in": 3.0},
+    "walls": {"v": -0.05, "target": 0.97},
+    "run": {"report_interval": 50, "trajectory_interval": 200, "checkpoint_interval": 300},
+}
 
 
 def small(**changes):
@@ -29,8 +44,22 @@ def test_report_columns_and_trajectory_round_trip(tmp_path):
     scene = small(**{"run.steps": 1000})
     out = Run(scene, tmp_path / "r", progress=False).run()
     rep = pd.read_csv(out / "report.csv")
-    for name in ("step", "time", "L", "L_over_L0", "E_stretch", "E_bend", "E_wca", "E_core", "E_wall",
-                 "E_kinetic", "E_total", "F_wall", "F_wall_fixed", "temperature"):
+    for name in (
+        "step",
+        "time",
+        "L",
+        "L_over_L0",
+        "E_stretch",
+        "E_bend",
+        "E_wca",
+        "E_core",
+        "E_wall",
+        "E_kinetic",
+        "E_total",
+        "F_wall",
+        "F_wall_fixed",
+        "temperature",
+    ):
         assert name in rep.columns
     assert list(rep.step) == list(range(50, 1001, 50))
     # L = L0 + v t, and the energy columns add up
@@ -46,7 +75,9 @@ def test_report_columns_and_trajectory_round_trip(tmp_path):
     assert json.loads((out / "status.json").read_text())["status"] == "finished"
     # the shell's length in the report is the end rings' distance in the last frame
     lo, hi = build_system(scene).lattice.end_rings
-    assert rep.L_shell.iloc[-1] == pytest.approx(traj.xyz[-1, hi, 2].mean() - traj.xyz[-1, lo, 2].mean(), abs=1e-5)
+    assert rep.L_shell.iloc[-1] == pytest.approx(
+        traj.xyz[-1, hi, 2].mean() - traj.xyz[-1, lo, 2].mean(), abs=1e-5
+    )
 
 
 def test_resumed_run_equals_uninterrupted(tmp_path):
@@ -84,12 +115,19 @@ def test_stopped_process_resumes(tmp_path, sig):
     path.write_text(dump_scene(scene))
     cli = [sys.executable, "-m", "omm_coreshell.cli.main", "run", str(path), "--quiet"]
     subprocess.run(cli + ["--out", str(tmp_path / "straight")], check=True, capture_output=True)
-    proc = subprocess.Popen(cli + ["--out", str(tmp_path / "stopped")], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cli + ["--out", str(tmp_path / "stopped")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     report = tmp_path / "stopped" / "report.csv"
     deadline = time.time() + 300
-    while proc.poll() is None and time.time() < deadline and (
-            not report.exists() or len(report.read_text().splitlines()) < 40):
+    while (
+        proc.poll() is None
+        and time.time() < deadline
+        and (not report.exists() or len(report.read_text().splitlines()) < 40)
+    ):
         time.sleep(0.02)
     assert proc.poll() is None and report.exists(), f"the run ended or stalled early: {proc.communicate()[1]}"
     proc.send_signal(sig)
@@ -103,8 +141,9 @@ def test_stopped_process_resumes(tmp_path, sig):
     else:  # killed: status.json still says running, at the last periodic checkpoint
         assert status["status"] == "running" and status["step"] % 200 == 0
         assert 200 <= status["step"] <= 20 * rows_at_stop
-    done = subprocess.run(cli[:4] + ["--out", str(tmp_path / "stopped"), "--resume", "--quiet"],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        cli[:4] + ["--out", str(tmp_path / "stopped"), "--resume", "--quiet"], capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stderr
     ra = pd.read_csv(tmp_path / "straight" / "report.csv")
     rb = pd.read_csv(report)
@@ -148,32 +187,42 @@ def test_cli_help_and_errors(tmp_path):
         assert option in helptext
     bad = tmp_path / "bad.toml"
     bad.write_text("[shell]\nR0 = 10.0\nL0 = 100.0\nt = -1.0\n[walls]\n")
-    res = subprocess.run(cli + ["run", str(bad), "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    res = subprocess.run(
+        cli + ["run", str(bad), "--out", str(tmp_path / "o")], capture_output=True, text=True
+    )
     assert res.returncode == 2 and "shell.t: must be positive" in res.stderr
     good = tmp_path / "good.toml"
     good.write_text(dump_scene(small(**{"run.steps": 10})))
-    res = subprocess.run(cli + ["run", str(good), "--out", str(tmp_path / "o"), "--platform", "Metal"],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        cli + ["run", str(good), "--out", str(tmp_path / "o"), "--platform", "Metal"],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 2 and "must be one of" in res.stderr
 
 
 def test_cli_imports_only_the_subcommand_it_runs():
     """`--help` lists every subcommand, each subcommand parses its own options, and parsing `run`
     imports none of the analysis stack (pandas, matplotlib, scipy), which other subcommands need."""
-    code = ("import sys; from omm_coreshell.cli import main as cli; "
-            "a = cli.parse_args(['run', 's.toml', '--out', 'o']); print(a.command, a.scene, [m for m in ('pandas', 'matplotlib', 'scipy') if m in sys.modules])")
+    code = (
+        "import sys; from omm_coreshell.cli import main as cli; "
+        "a = cli.parse_args(['run', 's.toml', '--out', 'o']); "
+        "print(a.command, a.scene, [m for m in ('pandas', 'matplotlib', 'scipy') if m in sys.modules])"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.split() == ["run", "s.toml", "[]"]
-    helptext = subprocess.run([sys.executable, "-m", "omm_coreshell.cli.main", "--help"], capture_output=True,
-                              text=True, check=True).stdout
+    helptext = subprocess.run(
+        [sys.executable, "-m", "omm_coreshell.cli.main", "--help"], capture_output=True, text=True, check=True
+    ).stdout
     from omm_coreshell.cli import main as cli
+
     assert "run" in cli.SUBCOMMANDS
     for name in cli.SUBCOMMANDS:
         assert name in helptext
     assert cli.parse_args(["analyze", "DIR", "--every", "3"]).every == 3
     assert cli.parse_args(["sweep", "s.toml", "--out", "o"]).command == "sweep"
     with pytest.raises(SystemExit):
-        cli.parse_args(["analyze"])           # its required DIR is known only once its module is read
+        cli.parse_args(["analyze"])  # its required DIR is known only once its module is read
 
 
 def test_unavailable_platform_is_a_clear_error():
@@ -212,8 +261,14 @@ def test_wall_chunks_change_the_force_little(tmp_path):
     and the error grows with the chunk (measured 7% at interval 100): it scales with |v| interval."""
     forces = {}
     for interval in (1, 10, 100):
-        scene = small(**{"walls.update_interval": interval, "dynamics.temperature": 0.0, "run.steps": 2000,
-                         "walls.v": -0.05})
+        scene = small(
+            **{
+                "walls.update_interval": interval,
+                "dynamics.temperature": 0.0,
+                "run.steps": 2000,
+                "walls.v": -0.05,
+            }
+        )
         out = Run(scene, tmp_path / f"i{interval}", progress=False).run()
         forces[interval] = pd.read_csv(out / "report.csv").F_wall.to_numpy()
     assert forces[1][-1] > 200  # compressed (the wall has moved 0.05 sigma)
@@ -227,13 +282,21 @@ def test_energy_budget_tells_heat_from_a_blowup():
     energy that rises by more than the wall's work and the thermostat's allowance is, and so is a
     non-finite term, named."""
     import math
+
     from omm_coreshell.run.reporters import EnergyBudget, Sample
+
     built = build_system(small())
     n = built.lattice.n_beads
 
     def state(kinetic, potential, step):
-        return Sample(step=step, time=step * 5e-4, energies={"stretch": potential, "bend": 0.0}, wall_fz={},
-                      kinetic=kinetic, positions=built.positions)
+        return Sample(
+            step=step,
+            time=step * 5e-4,
+            energies={"stretch": potential, "bend": 0.0},
+            wall_fz={},
+            kinetic=kinetic,
+            positions=built.positions,
+        )
 
     def row(s, L, F):
         return {"E_total": s.kinetic + sum(s.energies.values()), "L": L, "F_wall": F}

@@ -1,10 +1,12 @@
-"""omm_coreshell.study.experiments (omm-coreshell reproduce): every experiment end to end at the tiny size, its tables checked against
-the run folders they come from, and the scaled and full scenes checked against MODEL.md.
+"""omm_coreshell.study.experiments (omm-coreshell reproduce): every experiment end to end at the
+tiny size, its tables checked against the run folders they come from, and the scaled and full
+scenes checked against the study's parameters.
 
 The tiny runs share one sweep folder and one Dask worker (module fixtures), as the script's
 ``all`` does, so a scene two experiments need runs once; the whole module takes about a minute
 on 2 cores.
 """
+
 import json
 import math
 
@@ -13,15 +15,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell.model.scene import load_scene, scene_from_dict, scene_to_dict
-
 from omm_coreshell.cli import reproduce as cli_reproduce
-from omm_coreshell.cli.main import main as _main, parse_args
+from omm_coreshell.cli.main import main as _main
+from omm_coreshell.cli.main import parse_args
+from omm_coreshell.model.scene import load_scene, scene_from_dict, scene_to_dict
 from omm_coreshell.study import experiments as rp
 
+#: End to end, every experiment at the tiny size (about a minute on 2 cores): CI runs these with --runslow.
+end_to_end = pytest.mark.slow
 
 # ---------------------------------------------------------------------------------------------
 # The sizes as data: full = the study (MODEL.md), scaled = what fits here
+
 
 def _scenes(name, size):
     return [scene_from_dict(p.tables) for p in rp.points(name, size)]
@@ -33,7 +38,9 @@ def test_full_size_is_the_study():
         for p, s in zip(rp.points(name, "full"), _scenes(name, "full")):
             assert s.walls.v == -1e-4 or p.label.startswith("v:")
             assert s.shell.ks in (5e4, 1e5, 2e5, 4e5, 8e5)
-            assert s.shell.n_beads == round(2 * math.pi * s.shell.R0) * (round(s.shell.L0 / (math.sqrt(3) / 2)) + 1)
+            assert s.shell.n_beads == round(2 * math.pi * s.shell.R0) * (
+                round(s.shell.L0 / (math.sqrt(3) / 2)) + 1
+            )
     for name, t in (("modemap_thin", 0.23), ("modemap_thick", 2.3)):
         sc = _scenes(name, "full")
         assert [round(s.gap, 9) for s in sc] == list(map(float, range(1, 11)))
@@ -60,15 +67,23 @@ def test_full_size_is_the_study():
 def test_each_variation_changes_one_thing():
     """A force-curve variation differs from its base scene only in its variable (and the
     intervals and time step that follow from it)."""
-    key = {"L0": [("shell", "L0")], "R_in": [("core", "R_in")], "v": [("walls", "v")],
-           "t": [("shell", "t"), ("dynamics", "dt"), ("walls", "target")]}
+    key = {
+        "L0": [("shell", "L0")],
+        "R_in": [("core", "R_in")],
+        "v": [("walls", "v")],
+        "t": [("shell", "t"), ("dynamics", "dt"), ("walls", "target")],
+    }
     for size in rp.SIZES:
         specs = rp.points("force_curves", size)
         base = scene_to_dict(scene_from_dict(specs[0].tables))
         for p in specs[1:]:
             d = scene_to_dict(scene_from_dict(p.tables))
             diff = {(sec, k) for sec in d for k in d[sec] if d[sec][k] != base[sec].get(k)}
-            diff -= {("run", "report_interval"), ("run", "trajectory_interval"), ("run", "checkpoint_interval")}
+            diff -= {
+                ("run", "report_interval"),
+                ("run", "trajectory_interval"),
+                ("run", "checkpoint_interval"),
+            }
             allowed = set(key[p.label.split(":")[0]])
             assert diff and diff <= allowed, (size, p.label, diff)
 
@@ -92,22 +107,29 @@ def test_intervals_follow_the_spacing():
         iv = rp.intervals(tables, "scaled")
         s = scene_from_dict(tables)
         per_step = abs(s.walls.v) * s.dynamics.dt / s.shell.length
-        assert iv["run.report_interval"] * per_step == pytest.approx(rp.SAMPLING["scaled"]["report_dx"], rel=0.01)
+        assert iv["run.report_interval"] * per_step == pytest.approx(
+            rp.SAMPLING["scaled"]["report_dx"], rel=0.01
+        )
         assert iv["run.trajectory_interval"] % iv["run.report_interval"] == 0
-        assert iv["run.trajectory_interval"] * per_step == pytest.approx(rp.SAMPLING["scaled"]["frame_dx"], rel=0.2)
+        assert iv["run.trajectory_interval"] * per_step == pytest.approx(
+            rp.SAMPLING["scaled"]["frame_dx"], rel=0.2
+        )
 
 
 # ---------------------------------------------------------------------------------------------
 # The table functions, against hand computations
 
+
 def test_mode_onsets_order_and_region_energy():
-    modes = pd.DataFrame({
-        "L_over_L0": [0.99, 0.97, 0.95, 0.93, 0.91],
-        "modes": ["smooth", "groove", "groove;diamond", "diamond;sagging", "sagging"],
-        "Eb_Es": [0.01, 0.1, 0.2, 0.3, 0.4],
-        "groove_Eb_Es": [np.nan, 1.0, 3.0, np.nan, np.nan],
-        "diamond_Eb_Es": [np.nan, np.nan, 2.0, 4.0, np.nan],
-    })
+    modes = pd.DataFrame(
+        {
+            "L_over_L0": [0.99, 0.97, 0.95, 0.93, 0.91],
+            "modes": ["smooth", "groove", "groove;diamond", "diamond;sagging", "sagging"],
+            "Eb_Es": [0.01, 0.1, 0.2, 0.3, 0.4],
+            "groove_Eb_Es": [np.nan, 1.0, 3.0, np.nan, np.nan],
+            "diamond_Eb_Es": [np.nan, np.nan, 2.0, 4.0, np.nan],
+        }
+    )
     on = rp.mode_onsets(modes)
     assert list(on["mode"]) == ["smooth", "groove", "diamond", "sagging"]
     assert list(on["L_first"]) == [0.99, 0.97, 0.95, 0.93]
@@ -124,7 +146,9 @@ def test_force_summary_recovers_a_known_modulus():
     d = np.linspace(0, 2, 201)
     F = np.where(d <= 1.5, k * d, 0.6 * k * d)
     report = pd.DataFrame({"L": L0 - d, "L_shell": L0 - d, "F_wall": F})
-    tr = pd.DataFrame({"L_over_L0": [1 - 1.5 / L0], "kind": ["jump_F"], "before": [k * 1.5], "after": [0.9 * k]})
+    tr = pd.DataFrame(
+        {"L_over_L0": [1 - 1.5 / L0], "kind": ["jump_F"], "before": [k * 1.5], "after": [0.9 * k]}
+    )
     out = rp.force_summary(report, tr, L0, R0, t, ks=2e5)
     assert out["Y_initial"] == pytest.approx(k * L0 / (2 * np.pi * R0 * t), rel=1e-9)
     assert out["F_max"] == pytest.approx(1.5 * k)
@@ -141,6 +165,7 @@ def test_value_at_interpolates_either_direction():
 
 # ---------------------------------------------------------------------------------------------
 # Every experiment end to end at the tiny size
+
 
 @pytest.fixture(scope="module")
 def client():
@@ -165,13 +190,16 @@ def _run(name, out, client):
 
 
 @pytest.mark.parametrize("name", ["modemap_thin", "modemap_thick", "hardness"])
+@end_to_end
 def test_mode_maps(name, out, client):
     res, folders = _run(name, out, client)
     table = pd.read_csv(out / name / f"{name}.csv")
     summary = pd.read_csv(out / name / "points" / "summary.csv")
     y = "ks" if name == "hardness" else "gap"
-    want = {lab: (dict(ch)[rp.GAP] if y == "gap" else dict(ch)["shell.ks"])
-            for lab, ch in rp.TABLE[name]["tiny"]["points"]}
+    want = {
+        lab: (dict(ch)[rp.GAP] if y == "gap" else dict(ch)["shell.ks"])
+        for lab, ch in rp.TABLE[name]["tiny"]["points"]
+    }
     for label, folder in folders.items():
         # the map's band sits at the point's own gap (or ks), read back from its scene.toml
         values = summary.loc[summary["point"] == folder.name, y].unique()
@@ -189,6 +217,7 @@ def test_mode_maps(name, out, client):
 
 
 @pytest.mark.parametrize("name", ["response_thin", "response_thick"])
+@end_to_end
 def test_responses(name, out, client):
     res, folders = _run(name, out, client)
     (folder,) = folders.values()
@@ -197,7 +226,9 @@ def test_responses(name, out, client):
     assert len(tr) == len(pd.read_csv(folder / "transitions.csv"))
     order = np.argsort(report["L_over_L0"].to_numpy())
     for _, row in tr.iterrows():
-        F = np.interp(row["L_over_L0"], report["L_over_L0"].to_numpy()[order], report["F_wall"].to_numpy()[order])
+        F = np.interp(
+            row["L_over_L0"], report["L_over_L0"].to_numpy()[order], report["F_wall"].to_numpy()[order]
+        )
         assert row["F"] == pytest.approx(F, rel=1e-8)
     onsets = pd.read_csv(out / name / f"{name}_modes.csv")
     assert onsets["mode"].iloc[0] == "smooth"  # every compression starts undeformed
@@ -205,6 +236,7 @@ def test_responses(name, out, client):
 
 
 @pytest.mark.parametrize("name", ["force_curves", "force_plastic"])
+@end_to_end
 def test_force_curves(name, out, client):
     res, folders = _run(name, out, client)
     table = pd.read_csv(out / name / f"{name}.csv").set_index("label")
@@ -216,12 +248,15 @@ def test_force_curves(name, out, client):
         assert row["L0"] == pytest.approx(sc.shell.length) and row["plasticity"] == sc.shell.plasticity
         # before buckling the shell is a uniformly compressed cylinder: its modulus is the lattice's
         # Y = Y2D / t = 2 ks / (sqrt(3) t) (MODEL.md), within 10% at this size and rate
-        assert row["Y_initial"] == pytest.approx(2 * sc.shell.ks / (math.sqrt(3) * sc.shell.thickness), rel=0.1)
+        assert row["Y_initial"] == pytest.approx(
+            2 * sc.shell.ks / (math.sqrt(3) * sc.shell.thickness), rel=0.1
+        )
     if name == "force_plastic":
         assert set(table["plasticity"]) == {"softening", "none"}
 
 
 @pytest.mark.parametrize("name", ["release_elastic", "release_plastic"])
+@end_to_end
 def test_releases(name, out, client):
     res, folders = _run(name, out, client)
     (at,) = rp.TABLE[name]["tiny"]["release"]["at"]
@@ -238,15 +273,31 @@ def test_releases(name, out, client):
         # the stored energy relaxes: the fitted floor is below the start
         e = report["E_total"].to_numpy()
         assert row["e_min"] < 1 and e[-1] < e[0]
-        assert row["tau"] > 0 and report["t_release"].iloc[-1] == pytest.approx(rp.TABLE[name]["tiny"]["release"]["time"])
+        assert row["tau"] > 0 and report["t_release"].iloc[-1] == pytest.approx(
+            rp.TABLE[name]["tiny"]["release"]["time"]
+        )
 
 
 def test_set_applies_to_every_point():
     """--set KEY=VALUE: parsed with types, applied after the size's changes to every point."""
-    extra = cli_reproduce.parse_set(["shell.L0=40", "shell.plasticity=softening", "run.report_interval=100",
-                          "shell.excluded_volume=false", "dynamics.seed=2", "walls.v=-0.1"])
-    assert extra == {"shell.L0": 40.0, "shell.plasticity": "softening", "run.report_interval": 100,
-                     "shell.excluded_volume": False, "dynamics.seed": 2, "walls.v": -0.1}
+    extra = cli_reproduce.parse_set(
+        [
+            "shell.L0=40",
+            "shell.plasticity=softening",
+            "run.report_interval=100",
+            "shell.excluded_volume=false",
+            "dynamics.seed=2",
+            "walls.v=-0.1",
+        ]
+    )
+    assert extra == {
+        "shell.L0": 40.0,
+        "shell.plasticity": "softening",
+        "run.report_interval": 100,
+        "shell.excluded_volume": False,
+        "dynamics.seed": 2,
+        "walls.v": -0.1,
+    }
     # an integer key stays an integer (it was once read as 2.0 and refused by the scene)
     assert type(extra["dynamics.seed"]) is int
     (seeded,) = rp.points("response_thin", "scaled", extra={"dynamics.seed": extra["dynamics.seed"]})
@@ -258,7 +309,17 @@ def test_set_applies_to_every_point():
 
 def test_bad_set_is_refused_before_running(capsys):
     """A --set the scene refuses ends the command with 2 and names the key, before anything runs."""
-    args = parse_args(["reproduce", "response_thin", "--size", "scaled", "--set", "dynamics.seed=2.5",
-                       "--out", "/nonexistent"])
+    args = parse_args(
+        [
+            "reproduce",
+            "response_thin",
+            "--size",
+            "scaled",
+            "--set",
+            "dynamics.seed=2.5",
+            "--out",
+            "/nonexistent",
+        ]
+    )
     assert _main(args) == 2
     assert "dynamics.seed: expected an integer, got 2.5" in capsys.readouterr().err

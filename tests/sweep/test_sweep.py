@@ -6,6 +6,7 @@ steps on the CPU platform with one OpenMM thread (the CPU platform's results
 depend on the thread count at round-off, so every sweep compared here pins it).
 One LocalCluster of 2 workers serves all tests of the module.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -24,8 +25,16 @@ import pytest
 
 from omm_coreshell import load_scene, replace
 from omm_coreshell.sweep.collect import collect
-from omm_coreshell.sweep.modemap import MODE_COLORS, MODE_ORDER, UNANALYSED, Cell, band_edges, mode_cells, plot_modemap
 from omm_coreshell.sweep.execute import cpu_cores, run_sweep
+from omm_coreshell.sweep.modemap import (
+    MODE_COLORS,
+    MODE_ORDER,
+    UNANALYSED,
+    Cell,
+    band_edges,
+    mode_cells,
+    plot_modemap,
+)
 from omm_coreshell.sweep.spec import GAP, SweepError, load_sweep, point_tables, scene_hash, sweep_from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -55,12 +64,17 @@ report_interval = {REPORT}
 trajectory_interval = 500
 checkpoint_interval = 500
 """
-GRID = BASE + """
+GRID = (
+    BASE
+    + """
 [axes]
 gap = [1.0, 1.5]
 "dynamics.seed" = [1, 2]
 """
-BAD = BASE + """
+)
+BAD = (
+    BASE
+    + """
 [[points]]
 gap = 1.0
 
@@ -70,19 +84,24 @@ gap = 1.0
 [[points]]
 "dynamics.dt" = 0.2
 """
+)
 
 
 def _files(folder: Path) -> dict:
     """name -> (mtime_ns, sha256) of every file in a folder."""
-    return {p.name: (p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest())
-            for p in sorted(folder.iterdir()) if p.is_file()}
+    return {
+        p.name: (p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest())
+        for p in sorted(folder.iterdir())
+        if p.is_file()
+    }
 
 
 @pytest.fixture(scope="module")
 def client():
     distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", host="127.0.0.1")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", host="127.0.0.1"
+    )
     c = distributed.Client(cluster)
     yield c
     c.close()
@@ -107,6 +126,7 @@ def baseline(tmp_path_factory, client, grid_file):
 # --------------------------------------------------------------------------------------------
 # The sweep file, without a cluster
 
+
 def test_grid_points_and_the_gap_axis(grid_file):
     sweep = load_sweep(grid_file)
     got = [(p.params[GAP], p.params["dynamics.seed"]) for p in sweep.points]
@@ -127,22 +147,27 @@ def test_gap_follows_R0_when_both_vary():
 def test_base_file_overlay_unquoted_keys_and_t_kb(tmp_path):
     (tmp_path / "scenes").mkdir()
     (tmp_path / "scenes" / "base.toml").write_text(
-        "[shell]\nR0 = 3.0\nL0 = 6.0\nkb = 500.0\n[run]\nsteps = 10\n[derived]\nn_beads = 152\n")
+        "[shell]\nR0 = 3.0\nL0 = 6.0\nkb = 500.0\n[run]\nsteps = 10\n[derived]\nn_beads = 152\n"
+    )
     (tmp_path / "s.toml").write_text(
-        '[sweep]\nbase = "scenes/base.toml"\n[base.run]\nsteps = 20\n[axes]\nshell.t = [0.5, 1.0]\n')
+        '[sweep]\nbase = "scenes/base.toml"\n[base.run]\nsteps = 20\n[axes]\nshell.t = [0.5, 1.0]\n'
+    )
     sweep = load_sweep(tmp_path / "s.toml")
     assert [p.scene.shell.t for p in sweep.points] == [0.5, 1.0]
     assert all(p.scene.shell.kb is None and p.scene.run.steps == 20 for p in sweep.points)
     assert sweep.points[0].scene.shell.bending_stiffness == pytest.approx(3 * 0.25 * 2e5 / 32)
 
 
-@pytest.mark.parametrize("tables, key", [
-    ({"axes": {"shell.thickness": [1.0]}}, "axes.shell.thickness"),
-    ({"axes": {"gapp": [1.0]}}, "axes.gapp"),
-    ({"axes": {GAP: 1.0}}, "axes.gap"),
-    ({"points": [{"walls.speed": 1.0}]}, "points[0].walls.speed"),
-    ({"sweep": {"bases": "x"}}, "sweep.bases"),
-])
+@pytest.mark.parametrize(
+    "tables, key",
+    [
+        ({"axes": {"shell.thickness": [1.0]}}, "axes.shell.thickness"),
+        ({"axes": {"gapp": [1.0]}}, "axes.gapp"),
+        ({"axes": {GAP: 1.0}}, "axes.gap"),
+        ({"points": [{"walls.speed": 1.0}]}, "points[0].walls.speed"),
+        ({"sweep": {"bases": "x"}}, "sweep.bases"),
+    ],
+)
 def test_bad_sweep_keys_fail_the_whole_sweep(tables, key):
     data = {"base": {"shell": {"R0": 3.0, "L0": 6.0}, "run": {"steps": 10}}, **tables}
     with pytest.raises(SweepError, match=key.replace("[", r"\[").replace("]", r"\]")):
@@ -154,17 +179,24 @@ def test_point_hash_is_the_resolved_content(tmp_path):
     b = tmp_path / "b.toml"
     a.write_text("[shell]\nR0 = 3\nL0 = 6.0\nt = 0.23\n[run]\nsteps = 10\nplatform = 'CPU'\n")
     # the same scene: keys reordered, comments, a default spelled out, an int written as a float
-    b.write_text("# a comment\n[run]\nplatform = 'CPU'  # here too\nsteps = 10\n[shell]\nt = 0.23\nL0 = 6\n"
-                 "R0 = 3.0\nks = 200000.0\n")
+    b.write_text(
+        "# a comment\n[run]\nplatform = 'CPU'  # here too\nsteps = 10\n[shell]\nt = 0.23\nL0 = 6\n"
+        "R0 = 3.0\nks = 200000.0\n"
+    )
     sa, sb = load_scene(a), load_scene(b)
     assert scene_hash(sa) == scene_hash(sb)
     assert scene_hash(replace(sa, **{"run.threads": 2})) == scene_hash(sa)  # threads: not the point
     # a resolved scene.toml (with its comments and [derived]) hashes the same as its source
     from omm_coreshell import dump_scene
+
     (tmp_path / "c.toml").write_text(dump_scene(sa))
     assert scene_hash(load_scene(tmp_path / "c.toml")) == scene_hash(sa)
-    changed = [replace(sa, **{"shell.R0": 3.0000001}), replace(sa, **{"run.steps": 11}),
-               replace(sa, **{"dynamics.seed": 2}), replace(sa, **{"shell.plasticity": "softening"})]
+    changed = [
+        replace(sa, **{"shell.R0": 3.0000001}),
+        replace(sa, **{"run.steps": 11}),
+        replace(sa, **{"dynamics.seed": 2}),
+        replace(sa, **{"shell.plasticity": "softening"}),
+    ]
     assert len({scene_hash(s) for s in changed} | {scene_hash(sa)}) == 5
 
 
@@ -196,6 +228,7 @@ def test_study_sweep_files():
 # --------------------------------------------------------------------------------------------
 # Sweeps on the shared local cluster
 
+
 def test_small_sweep_runs_every_point_once(baseline, grid_file):
     out, results, summary = baseline
     sweep = load_sweep(grid_file)
@@ -203,8 +236,9 @@ def test_small_sweep_runs_every_point_once(baseline, grid_file):
     # folders are the hashes of independently built scenes
     base = load_scene_from_tables(sweep.base)
     for r in results:
-        expected = replace(base, **{"core.R_in": 3.0 - r["params"][GAP],
-                                    "dynamics.seed": r["params"]["dynamics.seed"]})
+        expected = replace(
+            base, **{"core.R_in": 3.0 - r["params"][GAP], "dynamics.seed": r["params"]["dynamics.seed"]}
+        )
         assert r["name"] == scene_hash(expected)
         saved = load_scene(out / r["name"] / "scene.toml")
         assert saved.run.threads == 1
@@ -223,9 +257,24 @@ def test_small_sweep_runs_every_point_once(baseline, grid_file):
         np.testing.assert_allclose(rows["L_over_L0"], 1 + rows["v"] * rows["time"] / L0, rtol=1e-12)
         assert np.allclose(rows["gap"], rows["R0"] - rows["R_in"])
         assert rows["point"].nunique() == 1 and rows[["gap", "seed"]].drop_duplicates().shape[0] == 1
-    assert sorted(summary[["gap", "seed"]].drop_duplicates().itertuples(index=False)) == \
-        [(1.0, 1), (1.0, 2), (1.5, 1), (1.5, 2)]
-    for col in ("L_over_L0", "E_stretch", "E_bend", "E_total", "F_wall", "modes", "n_sagging", "t", "ks", "v"):
+    assert sorted(summary[["gap", "seed"]].drop_duplicates().itertuples(index=False)) == [
+        (1.0, 1),
+        (1.0, 2),
+        (1.5, 1),
+        (1.5, 2),
+    ]
+    for col in (
+        "L_over_L0",
+        "E_stretch",
+        "E_bend",
+        "E_total",
+        "F_wall",
+        "modes",
+        "n_sagging",
+        "t",
+        "ks",
+        "v",
+    ):
         assert col in summary.columns
     assert summary["modes"].isna().all()  # no mode analysis asked for
     on_disk = pd.read_parquet(out / "summary.parquet")
@@ -235,6 +284,7 @@ def test_small_sweep_runs_every_point_once(baseline, grid_file):
 
 def load_scene_from_tables(tables):
     from omm_coreshell import scene_from_dict
+
     return scene_from_dict(tables)
 
 
@@ -242,8 +292,9 @@ def test_bad_point_fails_alone(baseline, client, tmp_path):
     base_out, _, base_summary = baseline
     path = tmp_path / "bad.toml"
     path.write_text(BAD)
-    results = run_sweep(path, tmp_path / "out", client=client, threads_per_run=1, progress=False,
-                        log=lambda *a: None)
+    results = run_sweep(
+        path, tmp_path / "out", client=client, threads_per_run=1, progress=False, log=lambda *a: None
+    )
     status = {tuple(r["params"].items()): r for r in results}
     good = status[((GAP, 1.0),)]
     assert good["status"] == "finished"
@@ -264,14 +315,16 @@ def test_bad_point_fails_alone(baseline, client, tmp_path):
     pd.testing.assert_frame_equal(rows, same)
     # a second call leaves the finished point alone and retries the failed one
     before = _files(tmp_path / "out" / good["name"])
-    again = run_sweep(path, tmp_path / "out", client=client, threads_per_run=1, progress=False,
-                      log=lambda *a: None)
+    again = run_sweep(
+        path, tmp_path / "out", client=client, threads_per_run=1, progress=False, log=lambda *a: None
+    )
     assert [r["status"] for r in again] == ["skipped", "failed", "failed"]
     assert _files(tmp_path / "out" / good["name"]) == before
 
 
 def _statuses(out: Path) -> dict:
     from omm_coreshell.sweep.execute import point_status
+
     return {p.name: point_status(p) for p in out.iterdir() if p.is_dir()}
 
 
@@ -285,13 +338,25 @@ def test_killed_sweep_resumes(baseline, client, grid_file, tmp_path):
     one point is done and another is past its first checkpoint; run it again."""
     _, _, base_summary = baseline
     out = tmp_path / "killed"
-    cmd = [str(BIN / "omm-coreshell"), "sweep", str(grid_file), "--out", str(out), "--workers", "1",
-           "--threads-per-run", "1", "--quiet"]
+    cmd = [
+        str(BIN / "omm-coreshell"),
+        "sweep",
+        str(grid_file),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--threads-per-run",
+        "1",
+        "--quiet",
+    ]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
         while True:
-            assert proc.poll() is None, "the sweep ended before it could be killed: " + proc.stderr.read().decode()
+            assert proc.poll() is None, (
+                "the sweep ended before it could be killed: " + proc.stderr.read().decode()
+            )
             assert time.monotonic() < deadline, "no point finished in time"
             st = _statuses(out) if out.exists() else {}
             done = [n for n, s in st.items() if s == "finished"]
@@ -310,8 +375,10 @@ def test_killed_sweep_resumes(baseline, client, grid_file, tmp_path):
     kept = {n: _files(out / n) for n in finished}
     started = [n for n in unfinished if (out / n / "checkpoint.chk").exists()]
     assert started
-    setup = {n: {k: v for k, v in _files(out / n).items() if k in ("scene.toml", "topology.pdb", "system.xml")}
-             for n in started}
+    setup = {
+        n: {k: v for k, v in _files(out / n).items() if k in ("scene.toml", "topology.pdb", "system.xml")}
+        for n in started
+    }
 
     results = run_sweep(grid_file, out, client=client, threads_per_run=1, progress=False, log=lambda *a: None)
     by_name = {r["name"]: r["status"] for r in results}
@@ -327,12 +394,28 @@ def test_killed_sweep_resumes(baseline, client, grid_file, tmp_path):
 
 def test_external_scheduler_gives_the_same_summary(baseline, grid_file, tmp_path):
     from distributed import Client
+
     from omm_coreshell.cli import main as cli
+
     _, _, base_summary = baseline
     sched_file = tmp_path / "scheduler.json"
     common = dict(start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
-    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", str(sched_file)], **common)]
+    procs = [
+        subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(sched_file),
+            ],
+            **common,
+        )
+    ]
     try:
         deadline = time.monotonic() + 60
         while not sched_file.exists() or not sched_file.read_text().strip():
@@ -340,8 +423,23 @@ def test_external_scheduler_gives_the_same_summary(baseline, grid_file, tmp_path
             time.sleep(0.1)
         address = json.loads(sched_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
-        procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nworkers", "2", "--nthreads", "1",
-                                       "--host", "127.0.0.1", "--no-dashboard"], **common))
+        procs.append(
+            subprocess.Popen(
+                [
+                    str(BIN / "dask"),
+                    "worker",
+                    address,
+                    "--nworkers",
+                    "2",
+                    "--nthreads",
+                    "1",
+                    "--host",
+                    "127.0.0.1",
+                    "--no-dashboard",
+                ],
+                **common,
+            )
+        )
         with Client(address, timeout=30) as c:
             c.wait_for_workers(2, timeout=60)
         auto = max(1, cpu_cores() // 2)  # 2 task slots on this host
@@ -375,8 +473,15 @@ def test_collect_joins_mode_analysis(baseline):
     def fake_analyze(run_dir):
         steps = np.array([500, 1010, 1500, 2000, 2500, 3000])  # 1010: not a report step -> row 1000
         modes = ["smooth", "smooth", "diamond", "wrinkle;diamond", "diamond;wrinkle;sagging", "sagging"]
-        return pd.DataFrame({"step": steps, "L_over_L0": 0.0, "modes": modes,
-                             "n_sagging": [0, 0, 0, 0, 1, 2], "extent_diamond": steps / 3000})
+        return pd.DataFrame(
+            {
+                "step": steps,
+                "L_over_L0": 0.0,
+                "modes": modes,
+                "n_sagging": [0, 0, 0, 0, 1, 2],
+                "extent_diamond": steps / 3000,
+            }
+        )
 
     df = collect(out, analysis=fake_analyze, write=False)
     assert len(df) == 4 * 6
@@ -393,10 +498,13 @@ def test_collect_joins_mode_analysis(baseline):
 # --------------------------------------------------------------------------------------------
 # The mode map
 
+
 def _synthetic_summary():
     rows = []
-    for point, gap, modes in (("a", 1.0, ["smooth", "diamond;wrinkle", "wrinkle;diamond"]),
-                              ("b", 3.0, ["smooth", "sagging", None])):
+    for point, gap, modes in (
+        ("a", 1.0, ["smooth", "diamond;wrinkle", "wrinkle;diamond"]),
+        ("b", 3.0, ["smooth", "sagging", None]),
+    ):
         for x, m in zip([1.0, 0.9, 0.8], modes):
             rows.append({"point": point, "status": "finished", "gap": gap, "L_over_L0": x, "modes": m})
     return pd.DataFrame(rows)
@@ -412,9 +520,11 @@ def test_mode_cells_split_coexisting_modes():
     cells = mode_cells(_synthetic_summary())
     # x edges of 0.8, 0.9, 1.0: 0.75, 0.85, 0.95, 1.05; y edges of gaps 1, 3: 0, 2, 4
     expected = [
-        Cell(0.75, 0.95, 0.0, 1.0, "diamond", "a"), Cell(0.75, 0.95, 1.0, 2.0, "wrinkle", "a"),
+        Cell(0.75, 0.95, 0.0, 1.0, "diamond", "a"),
+        Cell(0.75, 0.95, 1.0, 2.0, "wrinkle", "a"),
         Cell(0.95, 1.05, 0.0, 2.0, "smooth", "a"),
-        Cell(0.75, 0.85, 2.0, 4.0, UNANALYSED, "b"), Cell(0.85, 0.95, 2.0, 4.0, "sagging", "b"),
+        Cell(0.75, 0.85, 2.0, 4.0, UNANALYSED, "b"),
+        Cell(0.85, 0.95, 2.0, 4.0, "sagging", "b"),
         Cell(0.95, 1.05, 2.0, 4.0, "smooth", "b"),
     ]
     key = lambda c: (c.point, c.x0, c.y0)  # noqa: E731
@@ -433,10 +543,12 @@ def test_mode_order_is_the_analysis_order():
 
 def test_plot_modemap_draws_cells_and_legend():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import to_rgba
     from matplotlib.patches import Rectangle
+
     summary = _synthetic_summary()
     ax = plot_modemap(summary)
     rects = [p for p in ax.patches if isinstance(p, Rectangle)]
@@ -454,31 +566,54 @@ def test_plot_modemap_draws_cells_and_legend():
 
 def test_modemap_command_writes_png_and_svg(baseline, tmp_path):
     from omm_coreshell.cli import main as cli
+
     out, _, _ = baseline
     work = tmp_path / "map"
     shutil.copytree(out, work)
     with pytest.warns(UserWarning, match="no frame has modes"):
-        assert cli.main(cli.parse_args(["modemap", str(work), "--x", "L_over_L0", "--y", "gap",
-                                        "--where", "seed=1", "--out", str(tmp_path / "m")])) == 0
+        assert (
+            cli.main(
+                cli.parse_args(
+                    [
+                        "modemap",
+                        str(work),
+                        "--x",
+                        "L_over_L0",
+                        "--y",
+                        "gap",
+                        "--where",
+                        "seed=1",
+                        "--out",
+                        str(tmp_path / "m"),
+                    ]
+                )
+            )
+            == 0
+        )
     assert (tmp_path / "m.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in (tmp_path / "m.svg").read_bytes()[:1000]
 
 
 def test_dry_run_lists_points_and_status(baseline, grid_file, tmp_path, capsys):
     from omm_coreshell.cli import main as cli
+
     out, results, _ = baseline
     assert cli.main(cli.parse_args(["sweep", str(grid_file), "--out", str(out), "--dry-run"])) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[:2] for line in lines] == [[r["name"], "finished"] for r in results]
-    assert cli.main(cli.parse_args(["sweep", str(grid_file), "--out", str(tmp_path / "new"), "--dry-run"])) == 0
+    assert (
+        cli.main(cli.parse_args(["sweep", str(grid_file), "--out", str(tmp_path / "new"), "--dry-run"])) == 0
+    )
     assert [line.split()[1] for line in capsys.readouterr().out.splitlines()] == ["absent"] * 4
     assert not (tmp_path / "new").exists()  # nothing written
 
 
 def test_hardness_map_on_a_log_axis():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     summary = _synthetic_summary().rename(columns={"gap": "ks"})
     summary["ks"] = summary["ks"].map({1.0: 1e5, 3.0: 4e5})
     cells = mode_cells(summary, y="ks", log_y=True)

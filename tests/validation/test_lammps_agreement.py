@@ -1,16 +1,19 @@
-"""OpenMM against LAMMPS on the same model (omm_coreshell.validation.lammps_model): every energy term, the forces
-and the wall forces at one deformed configuration that reaches every term.  Skips cleanly when
+"""OpenMM against LAMMPS on the same model (omm_coreshell.validation.lammps_model): every energy
+term, the forces and the wall forces at one deformed configuration that reaches every term.
+Skips cleanly when
 the ``lammps`` package cannot be started here."""
 
 import numpy as np
 import pytest
-
-from omm_coreshell.validation import lammps_model  # noqa: E402
-from omm_coreshell import build_system, make_context, replace, scene_from_dict  # noqa: E402
 from shells import BASE, deformed  # noqa: E402
 
-pytestmark = pytest.mark.skipif(lammps_model.lammps_available() is not None,
-                                reason=f"LAMMPS unavailable: {lammps_model.lammps_available()}")
+from omm_coreshell import build_system, make_context, replace, scene_from_dict  # noqa: E402
+from omm_coreshell.validation import lammps_model  # noqa: E402
+
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(
+    lammps_model.lammps_available() is not None,
+    reason=f"LAMMPS unavailable: {lammps_model.lammps_available()}",
+)]
 
 
 def _openmm(built, x, wall_z):
@@ -18,10 +21,15 @@ def _openmm(built, x, wall_z):
     ctx.setPositions(x)
     ctx.setParameter("wall_fixed_z", wall_z[0])
     ctx.setParameter("wall_moving_z", wall_z[1])
-    energies = {name: ctx.getState(getEnergy=True, groups={g}).getPotentialEnergy()._value
-                for name, g in built.groups.items()}
-    fz = {name: ctx.getState(getForces=True, groups={g}).getForces(asNumpy=True)._value[:, 2].sum()
-          for name, g in built.groups.items() if name.startswith("wall")}
+    energies = {
+        name: ctx.getState(getEnergy=True, groups={g}).getPotentialEnergy()._value
+        for name, g in built.groups.items()
+    }
+    fz = {
+        name: ctx.getState(getForces=True, groups={g}).getForces(asNumpy=True)._value[:, 2].sum()
+        for name, g in built.groups.items()
+        if name.startswith("wall")
+    }
     forces = ctx.getState(getForces=True).getForces(asNumpy=True)._value
     return energies, fz, forces
 
@@ -51,7 +59,7 @@ def test_bend_table_is_the_softening_energy():
     kb, y, t0 = 100.0, np.deg2rad(10), 2.9
     rows = np.loadtxt(lammps_model.bend_table(t0, kb, y, 1801).splitlines()[2:])
     d = np.abs(np.deg2rad(rows[:, 1]) - t0)
-    closed = np.where(d <= y, 0.5 * kb * d ** 2, kb * y ** 2 / 2 + kb * y * (d - y) + (kb / 2) * (d - y) ** 2 / 2)
+    closed = np.where(d <= y, 0.5 * kb * d**2, kb * y**2 / 2 + kb * y * (d - y) + (kb / 2) * (d - y) ** 2 / 2)
     assert np.allclose(rows[:, 2], closed, rtol=1e-12, atol=1e-9)
     fd = -np.gradient(rows[:, 2], rows[:, 1])
     assert np.allclose(rows[1:-1, 3], fd[1:-1], atol=1e-3 * np.abs(rows[:, 3]).max())
