@@ -1,0 +1,102 @@
+"""The compiled shell force (plugin/, built by pip with the package): is it there, and making its forces.
+
+The C++ class ``OmmCoreShell::ShellForce`` (plugin/include/ShellForce.h) computes one energy term of
+the model (stretch, bend, core, wall_fixed or wall_moving) with the same energies, global parameter
+names, force groups and names as the Custom forces of :mod:`omm_coreshell.model.forces`, compiled
+and multithreaded (the CPU platform's "Threads").  pip builds it when the package is installed
+(CMake, SWIG, a C++ compiler); where it could not be built, or was built against another OpenMM
+than the one imported, :data:`AVAILABLE` is False, :data:`REASON` says why, and the builder falls
+back to the Custom forces (``run.forces = "auto"``).
+"""
+from __future__ import annotations
+
+import logging
+import warnings
+
+import numpy as np
+import openmm
+
+__all__ = ["AVAILABLE", "REASON", "KINDS", "available", "reason", "require", "make_force", "is_shell_force",
+           "as_shell_force", "PluginUnavailable"]
+
+log = logging.getLogger(__name__)
+
+#: The term kinds of the compiled force, by the package's force names.
+KINDS = ("stretch", "bend", "core", "wall_fixed", "wall_moving")
+
+
+class PluginUnavailable(RuntimeError):
+    """run.forces = "plugin" where the compiled shell force cannot be used."""
+
+
+def _load():
+    try:
+        from . import shellforce_build
+    except ImportError:
+        return None, ("the compiled shell force is not built (no omm_coreshell/model/shellforce_build.py: "
+                      "the install found no C++ compiler or SWIG, or predates it)")
+    if shellforce_build.OPENMM_VERSION != openmm.__version__:
+        return None, (f"the compiled shell force was built against OpenMM {shellforce_build.OPENMM_VERSION}, "
+                      f"but OpenMM {openmm.__version__} is imported")
+    try:
+        from . import shellforce
+    except ImportError as exc:
+        return None, f"the compiled shell force cannot be loaded ({exc})"
+    return shellforce, ""
+
+
+_module, REASON = _load()
+#: Whether the compiled shell force can be used.
+AVAILABLE = _module is not None
+_warned = False
+
+
+def available() -> bool:
+    """Whether the compiled shell force can be used (warns once, with the reason, where not)."""
+    global _warned
+    if not AVAILABLE and not _warned:
+        _warned = True
+        warnings.warn(f"{REASON}; the run uses OpenMM's Custom forces, which run single-threaded on the CPU "
+                      "platform; reinstall with a C++ compiler: pip install -e .", RuntimeWarning, stacklevel=2)
+    return AVAILABLE
+
+
+def reason() -> str:
+    """Why the compiled shell force is unavailable ("" where it is available)."""
+    return REASON
+
+
+def require() -> None:
+    """Raise :class:`PluginUnavailable` (naming the reason) unless the compiled shell force can be used."""
+    if not AVAILABLE:
+        raise PluginUnavailable(f"run.forces = 'plugin': {REASON}; reinstall with a C++ compiler and SWIG "
+                                "(pip install -e .), or set run.forces = 'auto' or 'custom'")
+
+
+def make_force(kind: str, particles, rest=None, parameters: dict | None = None, plasticity: str = "none"):
+    """A ShellForce (an openmm.Force) of ``kind`` holding every term.
+
+    particles : int array, shape=(n_terms, k) with k = 2 (stretch), 3 (bend) or 1 (core, walls)
+    rest : float array, shape=(n_terms,): r0 or theta0 (radians); zeros where None
+    parameters : global parameter name -> default value (the kind's names, see plugin/include/ShellForce.h)
+    plasticity : for "bend": "none", "softening", "permanent_set" or "torque_halved"
+    """
+    require()
+    force = _module.ShellForce(kind, plasticity)
+    p = np.ascontiguousarray(particles, dtype=np.int64).reshape(-1)
+    n = p.size // force.getParticlesPerTerm()
+    r = np.zeros(n) if rest is None else np.ascontiguousarray(rest, dtype=np.float64).reshape(-1)
+    force.addTerms(p.tolist(), r)
+    for name, value in (parameters or {}).items():
+        force.setParameterDefault(name, float(value))
+    return force
+
+
+def is_shell_force(force: openmm.Force) -> bool:
+    """Whether ``force`` (as System.getForce returns it) is a ShellForce."""
+    return AVAILABLE and bool(_module.ShellForce.isinstance(force))
+
+
+def as_shell_force(force: openmm.Force):
+    """``force`` as a ShellForce (System.getForce returns a plain openmm.Force for it)."""
+    return _module.ShellForce.cast(force)
