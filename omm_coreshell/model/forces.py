@@ -104,14 +104,34 @@ class BuiltSystem:
         return wall_moving_z - self.wall_z0[0] - self.wall_offset
 
 
+_BASE36 = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+
+
+def bead_name(i: int) -> str:
+    """The atom name of bead ``i`` of a ring: "C" and ``i`` in base 36 (C0 ... CZ, C10 ... CZZZ), unique
+    within the ring and at most 4 characters (a PDB atom name's width) for rings of up to 36^3 beads."""
+    digits = ""
+    while True:
+        i, d = divmod(i, 36)
+        digits = _BASE36[d] + digits
+        if i == 0:
+            break
+    if len(digits) > 3:
+        raise ValueError(f"a ring of more than {36**3} beads has no 4-character atom names")
+    return "C" + digits
+
+
 def _topology(lattice: ShellLattice) -> app.Topology:
     top = app.Topology()
     chain = top.addChain("A")
     atoms = []
+    # One residue per ring; each bead its own name, since PDB readers (OpenMM's) keep one atom per
+    # name in a residue.
+    names = [bead_name(i) for i in range(lattice.n_per_ring)]
     for j in range(lattice.n_rings):
         res = top.addResidue("SHL", chain, id=str(j + 1))
         # Written as carbon so that viewers draw the beads; the System's masses are the scene's.
-        atoms.extend(top.addAtom("C", app.element.carbon, res) for _ in range(lattice.n_per_ring))
+        atoms.extend(top.addAtom(name, app.element.carbon, res) for name in names)
     for a, b in lattice.bonds:
         top.addBond(atoms[a], atoms[b])
     return top

@@ -1,0 +1,55 @@
+"""Issue 14, "open a run anywhere": topology.pdb read by every reader, bad run arguments refused,
+frame steps that survive OpenMM's DCD header rewrite past 2^31, a portable restart (state.xml)
+for a resume on another platform, ``omm-coreshell info`` and ``--max-hours``."""
+
+import sys
+import warnings
+
+import mdtraj as md
+import numpy as np
+from openmm import app
+
+from omm_coreshell import Run, build_system, replace, scene_from_dict
+
+SMALL = {
+    "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
+    "core": {"R_in": 3.0},
+    "walls": {"v": -0.05, "target": 0.97},
+    "run": {"report_interval": 50, "trajectory_interval": 200, "checkpoint_interval": 300},
+}
+CLI = [sys.executable, "-m", "omm_coreshell.cli.main"]
+
+
+def small(**changes):
+    return replace(scene_from_dict(SMALL), **changes)
+
+
+# 1. topology.pdb -------------------------------------------------------------------------------
+def test_topology_pdb_is_read_whole_by_openmm_and_mdtraj(tmp_path):
+    """Every bead of a ring has its own atom name, so OpenMM's PDB reader (one atom per name per
+    residue) keeps them all; both readers find every bead at its built position (PDB: 1e-3 nm)."""
+    scene = small(**{"run.steps": 10})
+    out = Run(scene, tmp_path / "r", progress=False).run()
+    built = build_system(scene)
+    n = built.lattice.n_beads
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # "duplicate atom" is a UserWarning
+        pdb = app.PDBFile(str(out / "topology.pdb"))
+    assert pdb.topology.getNumAtoms() == n
+    x = np.array(pdb.getPositions(asNumpy=True)._value)
+    assert np.abs(x - built.positions).max() < 1e-3
+    assert all(a.element.symbol == "C" for a in pdb.topology.atoms())
+    assert pdb.topology.getNumBonds() == len(built.lattice.bonds)
+    traj = md.load(str(out / "topology.pdb"))
+    assert traj.n_atoms == n and np.abs(traj.xyz[0] - built.positions).max() < 1e-3
+    for res in built.topology.residues():
+        names = [a.name for a in res.atoms()]
+        assert len(set(names)) == len(names) and max(map(len, names)) <= 4
+
+
+def test_atom_names_stay_unique_and_short_for_large_rings():
+    from omm_coreshell.model.forces import bead_name
+
+    names = [bead_name(i) for i in range(36**3)]
+    assert len(set(names)) == len(names) and max(map(len, names)) <= 4
+    assert names[0] == "C0" and names[35] == "CZ" and names[36] == "C10"
