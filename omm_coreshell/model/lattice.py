@@ -23,15 +23,42 @@ RING, HELIX_PLUS, HELIX_MINUS = 0, 1, 2
 
 
 def distances_of(positions: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """|x_j - x_i| for each pair. positions: shape=(n_beads, 3); pairs: shape=(n, 2); returns shape=(n,)."""
+    """Distance |x_j - x_i| between the two beads of each pair.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    pairs : ndarray of int, shape (n, 2)
+        Bead index pairs (i, j).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The pair distances, in the units of ``positions`` (sigma).
+    """
     d = positions[pairs[:, 1]] - positions[pairs[:, 0]]
     return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
 def angles_of(positions: np.ndarray, triples: np.ndarray) -> np.ndarray:
-    """Angle at the middle bead of each triple, in radians, computed as
-    atan2(|u x w|, u . w), which keeps full precision near 0 and pi.
-    positions: shape=(n_beads, 3); triples: shape=(n, 3); returns shape=(n,)."""
+    """Angle at the middle bead of each triple, in radians.
+
+    Computed as atan2(|u x w|, u . w), with u and w the vectors from the middle bead to the first and
+    the last, which keeps full precision near 0 and pi.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    triples : ndarray of int, shape (n, 3)
+        Bead index triples (previous, centre, next).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The angle at the centre bead of each triple, in radians, in [0, pi].
+    """
     u = positions[triples[:, 0]] - positions[triples[:, 1]]
     w = positions[triples[:, 2]] - positions[triples[:, 1]]
     c = np.cross(u, w)
@@ -40,7 +67,19 @@ def angles_of(positions: np.ndarray, triples: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ShellLattice:
-    """A cylinder of ``n_rings`` rings of ``n_per_ring`` beads, radius ``R0``, spacing ``a0``."""
+    """A cylinder of ``n_rings`` rings of ``n_per_ring`` beads, radius ``R0``, spacing ``a0``.
+
+    Parameters
+    ----------
+    n_per_ring : int
+        Beads per ring, N.
+    n_rings : int
+        Number of rings, M.
+    R0 : float
+        Radius of the built cylinder, in sigma.
+    a0 : float, default 1.0
+        Bead spacing (bond rest length of the built lattice), in sigma.
+    """
 
     n_per_ring: int
     n_rings: int
@@ -49,14 +88,17 @@ class ShellLattice:
 
     @property
     def n_beads(self) -> int:
+        """Number of beads, N*M."""
         return self.n_per_ring * self.n_rings
 
     @property
     def ring_spacing(self) -> float:
+        """Axial distance h = a0 sqrt(3)/2 between consecutive rings, in sigma."""
         return self.a0 * np.sqrt(3.0) / 2.0
 
     @property
     def length(self) -> float:
+        """Axial length (M - 1) h of the built shell, in sigma."""
         return (self.n_rings - 1) * self.ring_spacing
 
     @cached_property
@@ -71,7 +113,20 @@ class ShellLattice:
         return 2 * i + (self.ring % 2)
 
     def index(self, ring: np.ndarray, column: np.ndarray) -> np.ndarray:
-        """Bead index at (ring, half-bead column); columns wrap around the cylinder."""
+        """Bead index at (ring, half-bead column); columns wrap around the cylinder.
+
+        Parameters
+        ----------
+        ring : array_like of int
+            Ring index j of each bead.
+        column : array_like of int
+            Half-bead column u = 2 i + (j % 2), taken modulo 2 N.
+
+        Returns
+        -------
+        ndarray of int
+            Bead index ``j*N + (u mod 2N) // 2``, broadcast shape of ``ring`` and ``column``.
+        """
         return np.asarray(ring) * self.n_per_ring + (np.asarray(column) % (2 * self.n_per_ring)) // 2
 
     @cached_property
@@ -80,7 +135,13 @@ class ShellLattice:
         return np.pi * self.column / self.n_per_ring
 
     def positions(self) -> np.ndarray:
-        """The undeformed shell, shape=(n_beads, 3), in sigma; axis along z from z = 0."""
+        """The undeformed shell: bead positions with the axis along z from z = 0.
+
+        Returns
+        -------
+        ndarray, shape (n_beads, 3)
+            Bead positions in sigma: (R0 cos phi, R0 sin phi, j h), with phi the reference angle.
+        """
         phi = self.reference_angle
         return np.column_stack([self.R0 * np.cos(phi), self.R0 * np.sin(phi), self.ring * self.ring_spacing])
 
@@ -117,12 +178,18 @@ class ShellLattice:
         return np.concatenate([ring, plus, minus])
 
     def study_rest_angles(self) -> np.ndarray:
-        """The study's literal rest angles: (2 pi R0 - 2 a0)/(2 pi R0) pi on rings, pi on helices."""
+        """The study's literal rest angles: (2 pi R0 - 2 a0)/(2 pi R0) pi on rings, pi on helices.
+
+        Returns
+        -------
+        ndarray, shape (n_angles,)
+            Rest angle of each angle of ``angles``, in radians.
+        """
         ring_theta = (2 * np.pi * self.R0 - 2 * self.a0) / (2 * np.pi * self.R0) * np.pi
         return np.where(self.angle_family == RING, ring_theta, np.pi)
 
     @cached_property
     def end_rings(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bead indices of the bottom (z = 0) and the top ring."""
+        """Bead indices of the bottom (z = 0) and the top ring, each shape=(n_per_ring,)."""
         n = self.n_per_ring
         return np.arange(n), np.arange(self.n_beads - n, self.n_beads)
