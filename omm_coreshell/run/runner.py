@@ -38,7 +38,29 @@ from .reporters import (
     WallReporter,
 )
 
-__all__ = ["Run", "run_scene"]
+__all__ = ["Run", "RunArgumentError", "run_scene"]
+
+
+class RunArgumentError(ValueError):
+    """An argument of a run that cannot be used (a step count that is not positive, an output
+    path that is a file)."""
+
+
+def _check_out(out: Path) -> None:
+    """Refuse an output folder that is a file, or lies under one."""
+    for path in (out, *out.parents):
+        if path.exists():
+            if not path.is_dir():
+                what = "" if path == out else f" (it lies under {path})"
+                raise RunArgumentError(
+                    f"{path}: is a file, not a folder; the run folder {out} cannot be made{what}"
+                )
+            return
+
+
+def _check_steps(steps) -> None:
+    if steps is not None and (isinstance(steps, bool) or int(steps) != steps or steps <= 0):
+        raise RunArgumentError(f"steps must be a positive number of steps, got {steps}")
 
 
 class Run:
@@ -77,6 +99,8 @@ class Run:
         progress: bool = True,
     ):
         self.out = Path(out)
+        _check_out(self.out)
+        _check_steps(steps)
         holds_run = (self.out / "scene.toml").exists()
         if resume:
             if not holds_run or not (self.out / "checkpoint.chk").exists():

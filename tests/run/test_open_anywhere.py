@@ -2,14 +2,16 @@
 frame steps that survive OpenMM's DCD header rewrite past 2^31, a portable restart (state.xml)
 for a resume on another platform, ``omm-coreshell info`` and ``--max-hours``."""
 
+import subprocess
 import sys
 import warnings
 
 import mdtraj as md
 import numpy as np
+import pytest
 from openmm import app
 
-from omm_coreshell import Run, build_system, replace, scene_from_dict
+from omm_coreshell import Run, build_system, dump_scene, replace, scene_from_dict
 
 SMALL = {
     "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
@@ -53,3 +55,44 @@ def test_atom_names_stay_unique_and_short_for_large_rings():
     names = [bead_name(i) for i in range(36**3)]
     assert len(set(names)) == len(names) and max(map(len, names)) <= 4
     assert names[0] == "C0" and names[35] == "CZ" and names[36] == "C10"
+
+
+# 2. bad arguments ------------------------------------------------------------------------------
+def test_bad_run_arguments_are_refused_in_the_api(tmp_path):
+    from omm_coreshell.run.runner import RunArgumentError
+
+    scene = small(**{"run.steps": 100})
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    with pytest.raises(RunArgumentError, match="is a file, not a folder"):
+        Run(scene, afile, progress=False)
+    with pytest.raises(RunArgumentError, match="is a file, not a folder"):
+        Run(scene, afile / "sub", progress=False)
+    for steps in (0, -5):
+        with pytest.raises(RunArgumentError, match=f"steps must be a positive number of steps, got {steps}"):
+            Run(scene, tmp_path / "r", steps=steps, progress=False)
+    assert not (tmp_path / "r").exists()
+    assert afile.read_text() == "not a folder"
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--steps", "-5"], "steps must be a positive number of steps, got -5"),
+        (["--steps", "0"], "steps must be a positive number of steps, got 0"),
+        ("file", "is a file, not a folder"),
+    ],
+    ids=["negative-steps", "zero-steps", "out-is-a-file"],
+)
+def test_bad_run_arguments_exit_2_with_a_message(tmp_path, extra, message):
+    path = tmp_path / "scene.toml"
+    path.write_text(dump_scene(small(**{"run.steps": 100})))
+    out = tmp_path / "o"
+    if extra == "file":
+        out.write_text("x")
+        extra = []
+    res = subprocess.run(
+        CLI + ["run", str(path), "--out", str(out), "--quiet", *extra], capture_output=True, text=True
+    )
+    assert res.returncode == 2, res.stderr
+    assert message in res.stderr and "Traceback" not in res.stderr and "finished" not in res.stdout
