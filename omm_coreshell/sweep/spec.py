@@ -96,11 +96,19 @@ class SweepError(ValueError):
 class Point:
     """One point of a sweep.
 
-    params: the point's axis values as given (dotted key or ``gap`` -> value);
-    scene: the resolved Scene, or None when the values make no valid scene;
-    name: the run folder's name (:func:`scene_hash`, or ``invalid-<hash>``);
-    error: the SceneError's message when ``scene`` is None; tables: the scene's tables
-    before validation (:func:`point_tables`)."""
+    Parameters
+    ----------
+    params : dict
+        The point's axis values as given (dotted key or ``gap`` -> value).
+    scene : Scene or None
+        The resolved Scene, or None when the values make no valid scene.
+    name : str
+        The run folder's name (:func:`scene_hash`, or ``invalid-<hash>``).
+    error : str or None, default None
+        The SceneError's message when ``scene`` is None.
+    tables : dict or None, default None
+        The scene's tables before validation (:func:`point_tables`); None when building them failed.
+    """
 
     params: dict
     scene: Scene | None
@@ -111,8 +119,23 @@ class Point:
 
 @dataclass(frozen=True)
 class Sweep:
-    """A parsed sweep file: the base scene as tables, the grid axes, the explicit
-    points, and every point resolved (grid first, in file order, then the list)."""
+    """A parsed sweep file: the base scene as tables, the grid axes, the explicit points, and every point.
+
+    Parameters
+    ----------
+    base : dict
+        The base scene as tables (``[derived]`` left out), with the file's ``[base]`` tables merged in.
+    axes : dict
+        The grid axes: dotted key (or ``gap``) -> non-empty list of values.
+    extra_points : list of dict
+        The explicit ``[[points]]``, each flattened to dotted key -> value.
+    points : list of Point, default []
+        Every point resolved (grid first, in file order, then the list).
+    text : str, default ""
+        The sweep file's text.
+    path : Path or None, default None
+        The sweep file's path.
+    """
 
     base: dict
     axes: dict
@@ -163,9 +186,28 @@ def _merge(base: dict, over: Mapping[str, Any]) -> dict:
 
 
 def point_tables(base: Mapping[str, Any], params: Mapping[str, Any]) -> dict:
-    """The scene tables of a point: ``base`` with the dotted keys of ``params`` set,
-    then ``core.R_in = shell.R0 - gap`` if ``params`` has ``gap``.  Setting
-    ``shell.t`` removes ``shell.kb`` and the other way round."""
+    """The scene tables of a point: ``base`` with the dotted keys of ``params`` set.
+
+    Then ``core.R_in = shell.R0 - gap`` if ``params`` has ``gap``.  Setting ``shell.t`` removes
+    ``shell.kb`` and the other way round.
+
+    Parameters
+    ----------
+    base : Mapping
+        The base scene as tables (table name -> {key: value}); not modified.
+    params : Mapping
+        The point's axis values: dotted key ``"<table>.<key>"`` or ``gap`` (in sigma) -> value.
+
+    Returns
+    -------
+    dict
+        A deep copy of ``base`` with the point's values set (not validated).
+
+    Raises
+    ------
+    SceneError
+        If ``gap`` is not a number, or ``shell.R0`` is not numeric when ``gap`` is given.
+    """
     d = copy.deepcopy(dict(base))
     for key, value in params.items():
         if key == GAP:
@@ -186,8 +228,20 @@ def point_tables(base: Mapping[str, Any], params: Mapping[str, Any]) -> dict:
 
 
 def canonical_scene(scene: Scene) -> str:
-    """The content of ``dump_scene(scene)`` as canonical JSON (sorted keys, no comments),
-    without ``[derived]`` (it follows from the rest) and the keys of :data:`UNHASHED`."""
+    """The content of ``dump_scene(scene)`` as canonical JSON (sorted keys, no comments).
+
+    Without ``[derived]`` (it follows from the rest) and the keys of :data:`UNHASHED`.
+
+    Parameters
+    ----------
+    scene : Scene
+        The resolved scene.
+
+    Returns
+    -------
+    str
+        Compact JSON (``separators=(",", ":")``, sorted keys) of the dumped scene.
+    """
     data = parse_toml(dump_scene(scene))
     data.pop("derived", None)
     for section, key in UNHASHED:
@@ -196,7 +250,20 @@ def canonical_scene(scene: Scene) -> str:
 
 
 def scene_hash(scene: Scene, n: int = 12) -> str:
-    """First ``n`` hex digits of SHA-256(:func:`canonical_scene`): a point's folder name."""
+    """First ``n`` hex digits of SHA-256(:func:`canonical_scene`): a point's folder name.
+
+    Parameters
+    ----------
+    scene : Scene
+        The resolved scene.
+    n : int, default 12
+        Number of hex digits kept.
+
+    Returns
+    -------
+    str
+        The hash prefix, ``n`` lowercase hex digits.
+    """
     return hashlib.sha256(canonical_scene(scene).encode()).hexdigest()[:n]
 
 
@@ -215,7 +282,30 @@ def _resolve(base: dict, params: dict) -> Point:
 def sweep_from_dict(
     data: Mapping[str, Any], root: str | Path = ".", text: str = "", path: Path | None = None
 ) -> Sweep:
-    """Parse the tables of a sweep file; ``root`` is where a relative ``sweep.base`` is found."""
+    """Parse the tables of a sweep file.
+
+    Parameters
+    ----------
+    data : Mapping
+        The parsed TOML: ``[sweep]``, ``[base]``, ``[axes]`` and ``[[points]]`` (see the module docstring).
+    root : str or Path, default "."
+        Where a relative ``sweep.base`` is found.
+    text : str, default ""
+        The file's text, kept in :attr:`Sweep.text`.
+    path : Path or None, default None
+        The file's path, kept in :attr:`Sweep.path`.
+
+    Returns
+    -------
+    Sweep
+        The sweep with every point resolved; with no axes and no points, the base scene is the one point.
+
+    Raises
+    ------
+    SweepError
+        On an unknown table or key, an axis that is not a non-empty list, an unreadable base file, or a base
+        without ``[shell]``.  A point whose values make no valid scene does not raise (its ``scene`` is None).
+    """
     unknown = set(data) - {"sweep", "base", "axes", "points"}
     if unknown:
         raise SweepError(
@@ -267,7 +357,23 @@ def sweep_from_dict(
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read a sweep file (TOML); see the module docstring for its tables."""
+    """Read a sweep file (TOML); see the module docstring for its tables.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file; a relative ``sweep.base`` is found beside it.
+
+    Returns
+    -------
+    Sweep
+        The parsed sweep (:func:`sweep_from_dict`).
+
+    Raises
+    ------
+    SweepError
+        If the file is missing, is not valid TOML, or is malformed; the message starts with the path.
+    """
     path = Path(path)
     try:
         text = path.read_text()
