@@ -64,9 +64,25 @@ _INT_COLUMNS = ("step", "seed", "n_beads")
 
 
 def point_parameters(folder: str | Path) -> dict:
-    """The parameters of one point folder: the friendly columns of :data:`PARAM_COLUMNS`,
-    ``L0_built`` and ``n_beads``, and every swept key of point.json not among them (by its
-    dotted name).  Read from scene.toml when the point has one, else from point.json's values."""
+    """The parameters of one point folder.
+
+    The friendly columns of :data:`PARAM_COLUMNS`, ``L0_built`` and ``n_beads``, and every swept key of
+    point.json not among them (by its dotted name).  Read from scene.toml when the point has one, else
+    from point.json's values (its ``tables`` and ``params``, unvalidated; ``gap`` then is R0 - R_in when
+    both are given and numeric).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The point folder; it holds ``point.json``.
+
+    Returns
+    -------
+    dict
+        Column name -> value.  Lengths in sigma (``R0``, ``L0``, ``L0_built``, ``t``, ``R_in``, ``gap``),
+        ``v`` in sigma/tau, ``kb`` in epsilon/rad^2, ``ks`` in epsilon/sigma^2, ``dt`` in tau; NaN for
+        ``R_in``, ``gap``, ``v`` when the scene has no core or walls.
+    """
     from ..model.scene import load_scene
 
     folder = Path(folder)
@@ -187,7 +203,23 @@ def _frames(folder: Path, report: pd.DataFrame | None, analyze: Callable | None)
 def point_table(
     folder: str | Path, analysis: bool | Callable = True, reanalyse: bool = False
 ) -> pd.DataFrame:
-    """The rows of one point folder (see the module docstring), unsorted columns."""
+    """The rows of one point folder (see the module docstring), unsorted columns.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The point folder.
+    analysis : bool or callable, default True
+        As in :func:`collect`.
+    reanalyse : bool, default False
+        Analyse again even when the point's modes.csv is up to date.
+
+    Returns
+    -------
+    DataFrame
+        ``point``, ``status``, ``error`` and the parameters (:func:`point_parameters`) repeated on every
+        row, then the frame columns; one row with ``step`` NaN when the point has no rows.
+    """
     folder = Path(folder)
     analyze = _analysis_function(analysis, reanalyse)
     head = {"point": folder.name, "status": point_status(folder), "error": ""}
@@ -213,12 +245,33 @@ def collect(
 ) -> pd.DataFrame:
     """Tabulate every point folder of the sweep folder ``out`` (see the module docstring).
 
-    ``analysis``: True uses omm_coreshell.analyze.analyze_run when it exists,
-    False skips the mode analysis, a callable ``f(run_dir) -> DataFrame`` (columns
-    step, modes, n_sagging, ...) replaces it.  A point's modes.csv is reused while it
-    is newer than its trajectory and report, unless ``reanalyse``.  With a Dask
-    ``client`` the points are analysed on its workers, in parallel.  With ``write``,
-    save ``out/summary.parquet`` and ``out/summary.csv``.  Returns the table."""
+    Parameters
+    ----------
+    out : str or Path
+        The sweep folder; its points are the subfolders holding ``point.json``.
+    analysis : bool or callable, default True
+        True uses :func:`omm_coreshell.analysis.pipeline.analyze_run` when it can be imported (without
+        pictures), False skips the mode analysis, a callable ``f(run_dir) -> DataFrame`` (columns step,
+        modes, n_sagging, ...) replaces it.
+    reanalyse : bool, default False
+        A point's modes.csv is reused while it is newer than its trajectory and report, unless
+        ``reanalyse``.
+    write : bool, default True
+        Save ``out/summary.parquet`` and ``out/summary.csv``.
+    client : dask.distributed.Client, optional
+        With a Dask ``client`` the points are analysed on its workers, in parallel.
+
+    Returns
+    -------
+    DataFrame
+        The table: ``point``, ``status``, ``error``, the parameters, the frame columns, then ``modes`` and
+        ``n_sagging``; sorted by point and step.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``out`` holds no sweep points.
+    """
     out = Path(out)
     folders = sorted(p.parent for p in out.glob(f"*/{POINT_FILE}"))
     if not folders:
