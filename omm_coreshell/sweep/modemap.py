@@ -50,9 +50,21 @@ _EXTRA_COLORS = ("#9467bd", "#e377c2", "#bcbd22", "#7f7f7f", "#aec7e8", "#98df8a
 
 @dataclass(frozen=True)
 class Cell:
-    """One rectangle of the map: x in [x0, x1], y in [y0, y1], filled with ``mode``
-    (a mode name or :data:`UNANALYSED`); ``point`` is the sweep point it belongs to,
-    whose band spans y in [band0, band1]."""
+    """One rectangle of the map: x in [x0, x1], y in [y0, y1], filled with ``mode``.
+
+    Parameters
+    ----------
+    x0, x1 : float
+        The cell's extent along x, in the units of the x column.
+    y0, y1 : float
+        The cell's (or stripe's) extent along y, in the units of the y column.
+    mode : str
+        A mode name or :data:`UNANALYSED`.
+    point : str
+        The sweep point the cell belongs to.
+    band0, band1 : float, default nan
+        The point's band spans y in [band0, band1].
+    """
 
     x0: float
     x1: float
@@ -65,9 +77,19 @@ class Cell:
 
 
 def parse_modes(value) -> tuple[str, ...] | None:
-    """'wrinkle;diamond' -> ('diamond', 'wrinkle'): in :data:`MODE_ORDER`, unknown names after it
-    alphabetically; '' -> () (analysed, no mode named: drawn as smooth); None or NaN -> None
-    (not analysed)."""
+    """Parse a ``modes`` cell: 'wrinkle;diamond' -> ('diamond', 'wrinkle').
+
+    Parameters
+    ----------
+    value : str, float or None
+        A ';'-separated set of mode names (blanks around names ignored), or None or NaN.
+
+    Returns
+    -------
+    tuple of str or None
+        The names in :data:`MODE_ORDER`, unknown names after it alphabetically; '' -> () (analysed, no
+        mode named: drawn as smooth); None or NaN -> None (not analysed).
+    """
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return None
     names = {m.strip() for m in str(value).split(";") if m.strip()}
@@ -76,9 +98,28 @@ def parse_modes(value) -> tuple[str, ...] | None:
 
 
 def band_edges(values, log: bool = False) -> np.ndarray:
-    """Edges of cells centred on sorted distinct ``values``: the midpoints between neighbours,
-    and half a spacing beyond the ends (one value: +-0.5, or x/sqrt(10), x*sqrt(10) with ``log``).
-    With ``log`` the midpoints are geometric.  shape=(n_values + 1,)."""
+    """Edges of cells centred on sorted distinct ``values``.
+
+    The midpoints between neighbours, and half a spacing beyond the ends (one value: +-0.5, or
+    x/sqrt(10), x*sqrt(10) with ``log``).  With ``log`` the midpoints are geometric.
+
+    Parameters
+    ----------
+    values : array_like of float
+        The cell centres, in any order, repeats allowed.
+    log : bool, default False
+        Geometric midpoints (a logarithmic axis).
+
+    Returns
+    -------
+    ndarray, shape (n_values + 1,)
+        The edges, ascending; ``n_values`` is the number of distinct values.
+
+    Raises
+    ------
+    ValueError
+        With ``log``, if a value is not positive.
+    """
     v = np.sort(np.unique(np.asarray(values, dtype=float)))
     if log:
         if np.any(v <= 0):
@@ -99,7 +140,30 @@ def mode_cells(
     height equally (sorted by point).  Along x, each row is a cell from half-way to
     the previous row's x to half-way to the next (:func:`band_edges`); a row with
     k modes is k stripes of equal height.  Runs of consecutive cells with the same
-    stripes are merged into one rectangle each.  Rows without x or y are left out."""
+    stripes are merged into one rectangle each.  Rows without x or y are left out.
+
+    Parameters
+    ----------
+    summary : DataFrame
+        The sweep's table (:func:`omm_coreshell.sweep.collect.collect`): columns ``point``, ``x``, ``y``
+        and optionally ``modes`` (without it every row is :data:`UNANALYSED`).
+    x : str, default "L_over_L0"
+        The column along x.
+    y : str, default "gap"
+        The column along y.
+    log_y : bool, default False
+        Band edges and stripe heights geometric along y (for a logarithmic y axis).
+
+    Returns
+    -------
+    list of Cell
+        The rectangles, band by band (ascending y), then along x; empty when no row has both x and y.
+
+    Raises
+    ------
+    KeyError
+        If ``summary`` lacks the ``x``, ``y`` or ``point`` column.
+    """
     for col in (x, y, "point"):
         if col not in summary.columns:
             raise KeyError(f"the summary has no column {col!r}; columns: {', '.join(summary.columns)}")
@@ -179,7 +243,28 @@ def plot_modemap(
 
     Bands and cells as in :func:`mode_cells`; a legend of the modes present (in
     :data:`MODE_ORDER`); for x = L_over_L0 the x axis runs from 1 down
-    (compression reads left to right); failed points are labelled at their band."""
+    (compression reads left to right); failed points are labelled at their band.
+
+    Parameters
+    ----------
+    summary : DataFrame
+        The sweep's table, as for :func:`mode_cells`; a ``status`` column marks failed points.
+    x : str, default "L_over_L0"
+        The column along x.
+    y : str, default "gap"
+        The column along y; its distinct values are the y ticks.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; a new 7.5 x 4.5 inch figure when None.
+    log_y : bool, default False
+        A logarithmic y axis.
+    title : str, optional
+        The Axes title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The Axes drawn on.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch, Rectangle
 
