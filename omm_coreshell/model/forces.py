@@ -19,6 +19,15 @@ Energies (reduced units, theta in radians):
   ``E = eps (4 s6 (s6 - 1) + 1)`` for ``r < 2^(1/6) sigma``.
 - core: the same WCA form on ``d = sqrt(x^2 + y^2) - R_in``.
 - end walls: the same WCA form on ``d = z - z_fixed`` and ``d = z_moving - z``.
+
+How the stretching, bending, core and wall terms are computed is ``run.forces``
+(:func:`uses_plugin`): by the compiled shell force of plugin/ (one
+``ShellForce`` per term, :mod:`omm_coreshell.model.plugin`; compiled and
+multithreaded on the CPU platform) or by OpenMM's Custom forces (expressions,
+compiled into device kernels on GPU platforms, single-threaded Reference
+kernels on the CPU platform).  Both have the same energies, force groups,
+force names and global parameters.  The WCA is a CustomNonbondedForce either
+way (the CPU platform already runs it multithreaded).
 """
 
 from __future__ import annotations
@@ -30,10 +39,20 @@ import numpy as np
 import openmm
 from openmm import app
 
+from . import plugin
 from .lattice import ShellLattice, angles_of, distances_of
 from .scene import WCA_RANGE, Scene
 
-__all__ = ["GROUPS", "BuiltSystem", "build_system", "lattice_of", "bending_expression", "wca_expression"]
+__all__ = [
+    "GROUPS",
+    "BuiltSystem",
+    "build_system",
+    "lattice_of",
+    "bending_expression",
+    "bending_compound_expression",
+    "wca_expression",
+    "uses_plugin",
+]
 
 #: Force group of each energy term.
 GROUPS = {"stretch": 0, "bend": 1, "wca": 2, "core": 3, "wall_fixed": 4, "wall_moving": 5, "clamp": 6}
@@ -62,6 +81,58 @@ def bending_expression(plasticity: str) -> str:
     raise ValueError(f"unknown plasticity {plasticity!r}")
 
 
+#: Platforms on which the Custom bending is a CustomCompoundBondForce with the angle from atan2
+#: (:func:`bending_compound_expression`): their angle kernels (CustomAngleForce included) take theta
+#: from the acos of the cosine, which in single and mixed precision reads every angle within ~3e-4
+#: rad of straight as exactly pi and gives it no torque.  Reference and CPU keep the
+#: CustomAngleForce (double precision, exact there).
+COMPOUND_BEND_PLATFORMS = ("CUDA", "OpenCL", "HIP")
+
+#: The angle of the triple (p1, p2, p3) at p2, theta = atan2(|a x b|, a.b) with a = p1 - p2 and
+#: b = p3 - p2, in [0, pi] like OpenMM's.  The 1e-30 under the root (|a x b|^2 of an angle 1e-15 rad
+#: from straight) keeps the gradient finite (zero) at an exactly straight or folded triple.
+ATAN2_ANGLE = (
+    "theta = atan2(sqrt(bend_cx^2 + bend_cy^2 + bend_cz^2 + 1e-30),"
+    " bend_ax*bend_bx + bend_ay*bend_by + bend_az*bend_bz);"
+    " bend_cx = bend_ay*bend_bz - bend_az*bend_by;"
+    " bend_cy = bend_az*bend_bx - bend_ax*bend_bz;"
+    " bend_cz = bend_ax*bend_by - bend_ay*bend_bx;"
+    " bend_ax = x1 - x2; bend_ay = y1 - y2; bend_az = z1 - z2;"
+    " bend_bx = x3 - x2; bend_by = y3 - y2; bend_bz = z3 - z2"
+)
+
+
+def bending_compound_expression(plasticity: str) -> str:
+    """CustomCompoundBondForce energy (3 particles, the vertex second) for the plasticity model:
+    :func:`bending_expression`'s energy in theta, with theta defined by :data:`ATAN2_ANGLE`."""
+    return f"{bending_expression(plasticity)}; {ATAN2_ANGLE}"
+
+
+def _bending_force(scene: Scene, triples: np.ndarray, theta0: np.ndarray, params: dict) -> openmm.Force:
+    """The Custom bending force of ``scene``: per triple (a, b, c) (vertex b) the energy of
+    :func:`bending_expression`, per-triple parameter theta0, global parameters ``params``.  A
+    CustomCompoundBondForce with the atan2 angle on GPU platforms (``run.platform`` in
+    :data:`COMPOUND_BEND_PLATFORMS`), a CustomAngleForce on Reference and CPU."""
+    plasticity = scene.shell.plasticity
+    compound = scene.run.platform in COMPOUND_BEND_PLATFORMS
+    if compound:
+        force = openmm.CustomCompoundBondForce(3, bending_compound_expression(plasticity))
+        force.addPerBondParameter("theta0")
+        add = force.addBond
+    else:
+        force = openmm.CustomAngleForce(bending_expression(plasticity))
+        force.addPerAngleParameter("theta0")
+
+        def add(particles, values):
+            force.addAngle(*particles, values)
+
+    for name, value in params.items():
+        force.addGlobalParameter(name, value)
+    for abc, t0 in zip(np.asarray(triples).tolist(), np.asarray(theta0, dtype=float).tolist()):
+        add(abc, [t0])
+    return force
+
+
 def lattice_of(scene: Scene) -> ShellLattice:
     s = scene.shell
     return ShellLattice(n_per_ring=s.n_per_ring, n_rings=s.n_rings, R0=s.R0, a0=s.a0)
@@ -82,6 +153,8 @@ class BuiltSystem:
     wall_z0 : (float, float) or None  initial z of the fixed and the moving wall
     rest_lengths : ndarray, shape=(n_bonds,)
     rest_angles : ndarray, shape=(n_angles,), radians
+    compiled : bool  whether the bonded and external terms are the compiled shell force
+        (run.forces, :func:`uses_plugin`) rather than OpenMM's Custom forces
     """
 
     system: openmm.System
@@ -93,6 +166,7 @@ class BuiltSystem:
     wall_z0: tuple | None = None
     rest_lengths: np.ndarray | None = None
     rest_angles: np.ndarray | None = None
+    compiled: bool = False
 
     @property
     def wall_offset(self) -> float:
@@ -151,8 +225,27 @@ def build_system(scene: Scene) -> BuiltSystem:
             gc.enable()
 
 
+#: Platforms on which run.forces = "auto" uses the compiled shell force (where it is built).
+PLUGIN_PLATFORMS = ("Reference", "CPU")
+
+
+def uses_plugin(scene: Scene) -> bool:
+    """Whether ``scene``'s System gets the compiled shell force (run.forces): "custom" never;
+    "plugin" always (raises plugin.PluginUnavailable, naming the reason, where it is not built);
+    "auto" on the Reference and CPU platforms where it is built (warning once where it is not),
+    never on GPU platforms, where the Custom forces are compiled into device kernels."""
+    mode = scene.run.forces
+    if mode == "custom":
+        return False
+    if mode == "plugin":
+        plugin.require()
+        return True
+    return scene.run.platform in PLUGIN_PLATFORMS and plugin.available()
+
+
 def _build_system(scene: Scene) -> BuiltSystem:
     s = scene.shell
+    compiled = uses_plugin(scene)
     lattice = lattice_of(scene)
     pos = lattice.positions()
     system = openmm.System()
@@ -163,23 +256,26 @@ def _build_system(scene: Scene) -> BuiltSystem:
     # Stretching
     bonds = lattice.bonds
     r0 = distances_of(pos, bonds)
-    stretch = openmm.CustomBondForce("0.5*shell_ks*(r - r0)^2")
-    stretch.addGlobalParameter("shell_ks", s.ks)
-    stretch.addPerBondParameter("r0")
-    for (a, b), r in zip(bonds.tolist(), r0.tolist()):
-        stretch.addBond(a, b, [r])
+    if compiled:
+        stretch = plugin.make_force("stretch", bonds, r0, {"shell_ks": s.ks})
+    else:
+        stretch = openmm.CustomBondForce("0.5*shell_ks*(r - r0)^2")
+        stretch.addGlobalParameter("shell_ks", s.ks)
+        stretch.addPerBondParameter("r0")
+        for (a, b), r in zip(bonds.tolist(), r0.tolist()):
+            stretch.addBond(a, b, [r])
     _add(system, stretch, "stretch", groups)
 
     # Bending
     triples = lattice.angles
     theta0 = angles_of(pos, triples) if s.rest_angles == "geometric" else lattice.study_rest_angles()
-    bend = openmm.CustomAngleForce(bending_expression(s.plasticity))
-    bend.addGlobalParameter("shell_kb", s.bending_stiffness)
-    if s.plasticity in ("softening", "permanent_set"):
-        bend.addGlobalParameter("shell_yield", np.deg2rad(s.yield_angle))
-    bend.addPerAngleParameter("theta0")
-    for (a, b, c), t0 in zip(triples.tolist(), theta0.tolist()):
-        bend.addAngle(a, b, c, [t0])
+    bend_params = {"shell_kb": s.bending_stiffness}
+    if s.plasticity != "none":
+        bend_params["shell_yield"] = np.deg2rad(s.yield_angle)
+    if compiled:
+        bend = plugin.make_force("bend", triples, theta0, bend_params, s.plasticity)
+    else:
+        bend = _bending_force(scene, triples, theta0, bend_params)
     _add(system, bend, "bend", groups)
 
     # Excluded volume between non-bonded beads
@@ -198,12 +294,16 @@ def _build_system(scene: Scene) -> BuiltSystem:
     # Rigid core
     if scene.core is not None:
         c = scene.core
-        core = openmm.CustomExternalForce(
-            wca_expression("sqrt(x*x + y*y) - core_radius", "core_eps", "core_sigma")
-        )
-        for name, value in (("core_radius", c.R_in), ("core_eps", c.epsilon), ("core_sigma", c.sigma)):
-            core.addGlobalParameter(name, value)
-        _add_all_particles(core, lattice.n_beads)
+        core_params = {"core_radius": c.R_in, "core_eps": c.epsilon, "core_sigma": c.sigma}
+        if compiled:
+            core = plugin.make_force("core", np.arange(lattice.n_beads), None, core_params)
+        else:
+            core = openmm.CustomExternalForce(
+                wca_expression("sqrt(x*x + y*y) - core_radius", "core_eps", "core_sigma")
+            )
+            for name, value in core_params.items():
+                core.addGlobalParameter(name, value)
+            _add_all_particles(core, lattice.n_beads)
         _add(system, core, "core", groups)
 
     # End walls
@@ -215,11 +315,14 @@ def _build_system(scene: Scene) -> BuiltSystem:
             ("wall_fixed", "z - wall_fixed_z", wall_z0[0]),
             ("wall_moving", "wall_moving_z - z", wall_z0[1]),
         ):
-            wall = openmm.CustomExternalForce(wca_expression(distance, "wall_eps", "wall_sigma"))
-            wall.addGlobalParameter(f"{name}_z", z0)
-            wall.addGlobalParameter("wall_eps", w.epsilon)
-            wall.addGlobalParameter("wall_sigma", w.sigma)
-            _add_all_particles(wall, lattice.n_beads)
+            wall_params = {f"{name}_z": z0, "wall_eps": w.epsilon, "wall_sigma": w.sigma}
+            if compiled:
+                wall = plugin.make_force(name, np.arange(lattice.n_beads), None, wall_params)
+            else:
+                wall = openmm.CustomExternalForce(wca_expression(distance, "wall_eps", "wall_sigma"))
+                for pname, value in wall_params.items():
+                    wall.addGlobalParameter(pname, value)
+                _add_all_particles(wall, lattice.n_beads)
             _add(system, wall, name, groups)
         if w.ends == "clamped":
             clamp = openmm.CustomExternalForce("0.5*clamp_k*((x - x0)^2 + (y - y0)^2)")
@@ -240,6 +343,7 @@ def _build_system(scene: Scene) -> BuiltSystem:
         wall_z0=wall_z0,
         rest_lengths=r0,
         rest_angles=theta0,
+        compiled=compiled,
     )
 
 

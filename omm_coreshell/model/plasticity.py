@@ -13,7 +13,8 @@ plastic with a moving rest angle:
 - every ``interval`` steps the run's ``PermanentSetReporter`` (run/reporters.py) reads the positions
   and, for each angle with ``|d| > d_y``, sets
   ``theta0 <- theta - sign(d) d_y`` (so ``|theta - theta0| = d_y``), through
-  ``setAngleParameters`` and ``updateParametersInContext``.
+  ``setAngleParameters`` (the compiled force's ``setRestValues`` where run.forces
+  chose it: :func:`set_bend_rest_angles`) and ``updateParametersInContext``.
 
 Because the loading curve already caps the torque at ``kb d_y``, an update
 leaves every force unchanged (both sides give ``kb d_y``): only the energy
@@ -41,7 +42,9 @@ from __future__ import annotations
 import numpy as np
 import openmm
 
-__all__ = ["PERMANENT_SET_INTERVAL", "permanent_set", "bend_force"]
+from . import plugin
+
+__all__ = ["PERMANENT_SET_INTERVAL", "permanent_set", "bend_force", "set_bend_rest_angles"]
 
 #: Steps between two updates of the rest angles.
 PERMANENT_SET_INTERVAL = 10
@@ -60,9 +63,28 @@ def permanent_set(theta: np.ndarray, theta0: np.ndarray, yield_angle: float) -> 
     return out
 
 
-def bend_force(system: openmm.System) -> tuple[int, openmm.CustomAngleForce]:
-    """(index, force) of the System's bending force (the one named "bend")."""
+def bend_force(system: openmm.System) -> tuple[int, openmm.Force]:
+    """(index, force) of the System's bending force, found by its name ("bend"): a
+    CustomAngleForce, or the compiled ShellForce (run.forces; returned as that class, not as the
+    plain openmm.Force that System.getForce gives for it)."""
     for i, f in enumerate(system.getForces()):
         if f.getName() == "bend":
-            return i, f
+            return i, (plugin.as_shell_force(f) if plugin.is_shell_force(f) else f)
     raise ValueError("the System has no force named 'bend'")
+
+
+def set_bend_rest_angles(force: openmm.Force, triples: np.ndarray, theta0: np.ndarray, changed) -> None:
+    """Write ``theta0[i]`` (radians) for every angle index ``i`` in ``changed`` into the bending
+    force (either kind, as :func:`bend_force` returns it); push with updateParametersInContext.
+
+    triples : shape=(n_angles, 3), the force's angles in order (a CustomAngleForce and the GPU
+    platforms' CustomCompoundBondForce, model.forces, need them)."""
+    if isinstance(force, openmm.CustomAngleForce):
+        for i in np.asarray(changed).tolist():
+            a, b, c = triples[i].tolist()
+            force.setAngleParameters(i, a, b, c, [float(theta0[i])])
+    elif isinstance(force, openmm.CustomCompoundBondForce):  # the GPU platforms' Custom bending
+        for i in np.asarray(changed).tolist():
+            force.setBondParameters(i, triples[i].tolist(), [float(theta0[i])])
+    else:
+        force.setRestValues(np.ascontiguousarray(theta0, dtype=np.float64))

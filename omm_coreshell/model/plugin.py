@@ -8,6 +8,7 @@ and multithreaded (the CPU platform's "Threads").  pip builds it when the packag
 than the one imported, :data:`AVAILABLE` is False, :data:`REASON` says why, and the builder falls
 back to the Custom forces (``run.forces = "auto"``).
 """
+
 from __future__ import annotations
 
 import logging
@@ -16,8 +17,18 @@ import warnings
 import numpy as np
 import openmm
 
-__all__ = ["AVAILABLE", "REASON", "KINDS", "available", "reason", "require", "make_force", "is_shell_force",
-           "as_shell_force", "PluginUnavailable"]
+__all__ = [
+    "AVAILABLE",
+    "REASON",
+    "KINDS",
+    "available",
+    "reason",
+    "require",
+    "make_force",
+    "is_shell_force",
+    "as_shell_force",
+    "PluginUnavailable",
+]
 
 log = logging.getLogger(__name__)
 
@@ -33,11 +44,15 @@ def _load():
     try:
         from . import shellforce_build
     except ImportError:
-        return None, ("the compiled shell force is not built (no omm_coreshell/model/shellforce_build.py: "
-                      "the install found no C++ compiler or SWIG, or predates it)")
+        return None, (
+            "the compiled shell force is not built (no omm_coreshell/model/shellforce_build.py: "
+            "the install found no C++ compiler or SWIG, or predates it)"
+        )
     if shellforce_build.OPENMM_VERSION != openmm.__version__:
-        return None, (f"the compiled shell force was built against OpenMM {shellforce_build.OPENMM_VERSION}, "
-                      f"but OpenMM {openmm.__version__} is imported")
+        return None, (
+            f"the compiled shell force was built against OpenMM {shellforce_build.OPENMM_VERSION}, "
+            f"but OpenMM {openmm.__version__} is imported"
+        )
     try:
         from . import shellforce
     except ImportError as exc:
@@ -56,8 +71,12 @@ def available() -> bool:
     global _warned
     if not AVAILABLE and not _warned:
         _warned = True
-        warnings.warn(f"{REASON}; the run uses OpenMM's Custom forces, which run single-threaded on the CPU "
-                      "platform; reinstall with a C++ compiler: pip install -e .", RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            f"{REASON}; the run uses OpenMM's Custom forces, which run single-threaded on the CPU "
+            "platform; reinstall with a C++ compiler: pip install -e .",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return AVAILABLE
 
 
@@ -69,8 +88,10 @@ def reason() -> str:
 def require() -> None:
     """Raise :class:`PluginUnavailable` (naming the reason) unless the compiled shell force can be used."""
     if not AVAILABLE:
-        raise PluginUnavailable(f"run.forces = 'plugin': {REASON}; reinstall with a C++ compiler and SWIG "
-                                "(pip install -e .), or set run.forces = 'auto' or 'custom'")
+        raise PluginUnavailable(
+            f"run.forces = 'plugin': {REASON}; reinstall with a C++ compiler and SWIG "
+            "(pip install -e .), or set run.forces = 'auto' or 'custom'"
+        )
 
 
 def make_force(kind: str, particles, rest=None, parameters: dict | None = None, plasticity: str = "none"):

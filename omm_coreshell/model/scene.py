@@ -50,6 +50,8 @@ __all__ = [
 WCA_RANGE = 2.0 ** (1.0 / 6.0)
 #: Platforms OpenMM may offer, by name.
 PLATFORMS = ("Reference", "CPU", "CUDA", "OpenCL", "HIP")
+#: run.forces: how the stretching, bending, core and wall terms are computed.
+FORCES = ("auto", "plugin", "custom")
 #: The smallest number of rings a shell may have.
 MIN_RINGS = 4
 
@@ -327,6 +329,13 @@ class RunParams(_Section):
         None, doc="'single', 'mixed' or 'double' (CUDA, OpenCL, HIP only)", kind=("single", "mixed", "double")
     )
     threads: int | None = _param(None, doc="CPU threads (CPU platform only; default: all cores)", kind=int)
+    forces: str = _param(
+        "auto",
+        doc="'auto': the compiled shell force (plugin/) on Reference and CPU where it is built, OpenMM's "
+        "Custom forces otherwise (GPU platforms); 'plugin': the compiled force (an error if it is not "
+        "built); 'custom': the Custom forces.  The energies, groups and parameters are the same",
+        kind=FORCES,
+    )
     steps: int | None = _param(None, doc="number of steps (default: until walls.target)", kind=int)
     report_interval: int = _param(1000, doc="steps between rows of report.csv", kind=int)
     trajectory_interval: int = _param(10000, doc="steps between frames of trajectory.dcd", kind=int)
@@ -579,7 +588,8 @@ def reference_markdown() -> str:
     out = [
         "# Scene keys",
         "",
-        "Generated from `omm_coreshell/scene.py` by `python -m omm_coreshell.scene > docs/scenes.md`;",
+        "Generated from `omm_coreshell/model/scene.py` by "
+        "`python -m omm_coreshell.model.scene > docs/scenes.md`;",
         "a test checks that it matches the code. Reduced Lennard-Jones units throughout.",
         "`[core]` and `[walls]` are optional: a scene without them has no force for them.",
     ]

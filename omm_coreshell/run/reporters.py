@@ -29,7 +29,7 @@ import openmm
 
 from ..model.forces import BuiltSystem
 from ..model.lattice import angles_of
-from ..model.plasticity import PERMANENT_SET_INTERVAL, bend_force, permanent_set
+from ..model.plasticity import PERMANENT_SET_INTERVAL, bend_force, permanent_set, set_bend_rest_angles
 from .folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
 
 __all__ = [
@@ -443,9 +443,7 @@ class PermanentSetReporter:
         self._push(context, theta0, np.arange(theta0.size))
 
     def _push(self, context, new: np.ndarray, changed: np.ndarray) -> None:
-        for i in changed.tolist():
-            a, b, c = self.triples[i].tolist()
-            self.force.setAngleParameters(i, a, b, c, [float(new[i])])
+        set_bend_rest_angles(self.force, self.triples, new, changed)
         if context is not None:
             self.force.updateParametersInContext(context)
         self.theta0 = new.copy()

@@ -56,7 +56,12 @@ def test_yield_continuity_and_halved_stiffness(side):
 
 def test_scene_gets_only_the_physics_it_asks_for():
     bare = build_system(
-        scene_from_dict({"shell": {"R0": 4.0, "L0": 8.0, "excluded_volume": False}, "run": {"steps": 10}})
+        scene_from_dict(
+            {
+                "shell": {"R0": 4.0, "L0": 8.0, "excluded_volume": False},
+                "run": {"steps": 10, "forces": "custom"},
+            }
+        )
     )
     names = {bare.system.getForce(i).getName() for i in range(bare.system.getNumForces())}
     assert names == {"stretch", "bend"}

@@ -9,7 +9,7 @@ import pytest
 
 from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
 from omm_coreshell.model.lattice import angles_of
-from omm_coreshell.model.plasticity import bend_force, permanent_set
+from omm_coreshell.model.plasticity import bend_force, permanent_set, set_bend_rest_angles
 from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
 from omm_coreshell.run.release import build_release_system
 from omm_coreshell.run.reporters import PermanentSetReporter
@@ -113,8 +113,7 @@ def _relaxed(scene, positions, theta0):
     """Minimised energy and positions of the released shell (moving wall removed) with rest angles theta0."""
     built = build_release_system(scene)
     _, force = bend_force(built.system)
-    for i, (a, b, c) in enumerate(built.lattice.angles.tolist()):
-        force.setAngleParameters(i, a, b, c, [float(theta0[i])])
+    set_bend_rest_angles(force, built.lattice.angles, theta0, np.arange(len(theta0)))
     ctx = openmm.Context(
         built.system, openmm.VerletIntegrator(0.001), openmm.Platform.getPlatformByName("Reference")
     )
