@@ -54,8 +54,22 @@ TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving")
 
 
 def lammps_env(base: dict | None = None) -> dict:
-    """An environment in which ``import lammps`` finds libmpi.so.12 (a symlink to libmpich.so.12
-    in ``~/.cache/omm_coreshell/mpi``).  The symlink is made only if the library is there."""
+    """An environment in which ``import lammps`` finds libmpi.so.12.
+
+    libmpi.so.12 is a symlink to libmpich.so.12 in ``~/.cache/omm_coreshell/mpi`` (under
+    ``$XDG_CACHE_HOME`` when set).  The symlink is made only if the library is there.
+
+    Parameters
+    ----------
+    base : dict, optional
+        The environment to start from; default ``os.environ``.  Not modified.
+
+    Returns
+    -------
+    dict
+        A copy of ``base`` with the cache folder prepended to ``LD_LIBRARY_PATH`` when libmpich.so.12
+        exists, else an unchanged copy.
+    """
     env = dict(os.environ if base is None else base)
     if MPICH.exists():
         CACHE.mkdir(parents=True, exist_ok=True)
@@ -71,7 +85,13 @@ def lammps_env(base: dict | None = None) -> dict:
 
 @lru_cache(maxsize=1)
 def lammps_available() -> str | None:
-    """None if LAMMPS can be started in a child process here, else the reason it cannot."""
+    """Whether LAMMPS can be started in a child process here (checked once, then cached).
+
+    Returns
+    -------
+    str or None
+        None if LAMMPS can be started in a child process here, else the reason it cannot.
+    """
     code = (
         "import lammps; l = lammps.lammps(cmdargs=['-log', 'none', '-screen', 'none']); "
         "print(l.version()); l.close()"
@@ -97,7 +117,27 @@ def _types(values: np.ndarray, decimals: int = 10) -> tuple[np.ndarray, np.ndarr
 
 
 def bend_table(theta0: float, kb: float, yield_rad: float, n: int) -> str:
-    """One angle_style table section body: ``n`` rows ``i theta_deg E F``, F = -dE/dtheta per degree."""
+    """One angle_style table section body: ``n`` rows ``i theta_deg E F``, F = -dE/dtheta per degree.
+
+    The study's softening, ``E = kb (d^2/2 - max(0, |d| - d_y)^2 / 4)`` with ``d = theta - theta0``,
+    tabulated on theta evenly from 0 to 180 degrees.
+
+    Parameters
+    ----------
+    theta0 : float
+        Rest angle, in radians.
+    kb : float
+        Bending stiffness, in epsilon/rad^2.
+    yield_rad : float
+        Yield angle d_y, in radians.
+    n : int
+        Number of table rows.
+
+    Returns
+    -------
+    str
+        ``"N n EQ theta0_deg"``, a blank line, then the rows (E in epsilon, F in epsilon/degree).
+    """
     theta = np.linspace(0.0, 180.0, n)
     d = np.deg2rad(theta) - theta0
     beyond = np.maximum(0.0, np.abs(d) - yield_rad)
@@ -119,9 +159,29 @@ def write_model(
 ) -> dict:
     """Write the LAMMPS data file, angle tables and the model's input lines into ``folder``.
 
-    built : omm_coreshell BuiltSystem; positions : shape=(n_beads, 3) sigma (default the built ones);
-    wall_z : (z_fixed, z_moving) at time 0 (default built.wall_z0).  Returns a job dict for
-    :func:`run_lammps` (paths and the scene's dynamics)."""
+    Writes ``shell.data``, ``model.in`` and, with the softening plasticity, ``bend.table``.  The box is
+    the shell's extent padded by 3 R0 + 5 sigma on each side (and 1 sigma beyond the walls).
+
+    Parameters
+    ----------
+    built : BuiltSystem
+        The omm_coreshell system (its scene, lattice, rest lengths and rest angles).
+    folder : str or Path
+        Where the files go; made if missing.
+    positions : ndarray, shape (n_beads, 3), optional
+        Bead positions in sigma; default the built ones.
+    wall_z : tuple of float, optional
+        (z_fixed, z_moving) at time 0, in sigma; default ``built.wall_z0`` (no walls when both are None).
+    table_points : int, default 18001
+        Rows of each bending table (softening only).
+
+    Returns
+    -------
+    dict
+        A job for :func:`run_lammps` (paths and the scene's dynamics): ``model`` (path of model.in),
+        ``fixes`` (list of (energy term, LAMMPS fix id)), ``dynamics`` (the fix lines), ``velocity`` (the
+        velocity line, "" at zero temperature) and ``n_beads``.
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     scene, lat = built.scene, built.lattice
@@ -250,9 +310,40 @@ def run_lammps(
 ) -> dict:
     """Run a job from :func:`write_model` in a child process with :func:`lammps_env`.
 
-    Returns {"energies": {term: epsilon}, "wall_force": {term: force on the wall}, "forces": list
-    (n_beads, 3) if asked, "steps_per_s": [wall-clock, per repeat], "cpu_s_per_step": [process CPU
-    time, per repeat], "threads": threads}.  Raises RuntimeError with LAMMPS's last lines if it fails."""
+    Energies and forces are those of the initial configuration (``run 0``); then, if ``steps`` > 0,
+    50 warm-up steps and ``repeats`` timed runs of ``steps`` steps.
+
+    Parameters
+    ----------
+    job : dict
+        The job returned by :func:`write_model`.
+    steps : int, default 0
+        Steps per timed run; 0 times nothing.
+    threads : int, default 1
+        OpenMP threads (LAMMPS's OMP package when > 1).
+    energies : bool, default True
+        Report the energy terms and the wall forces.
+    forces : bool, default False
+        Report the force on each bead.
+    repeats : int, default 1
+        Timed runs.
+    timeout : float, default 1800
+        Seconds the child process may take.
+
+    Returns
+    -------
+    dict
+        {"energies": {term: epsilon}, "wall_force": {term: force on the wall, epsilon/sigma},
+        "forces": list (n_beads, 3) in epsilon/sigma if asked, "steps_per_s": [wall-clock, per repeat],
+        "cpu_s_per_step": [process CPU time, per repeat], "threads": threads, "n_beads": n_beads}.
+
+    Raises
+    ------
+    RuntimeError
+        If LAMMPS is not available here (the reason), or with LAMMPS's last lines if it fails.
+    subprocess.TimeoutExpired
+        If the child process runs past ``timeout``.
+    """
     reason = lammps_available()
     if reason:
         raise RuntimeError(reason)
