@@ -59,8 +59,23 @@ __all__ = [
 def smooth_derivative(x: np.ndarray, y: np.ndarray, width: float) -> np.ndarray:
     """dy/dx by a local least-squares line over ``|x - x_i| <= width/2``.
 
-    x, y: shape=(n,), x monotonic (either direction); returns shape=(n,) (NaN
-    where fewer than 3 points fall in the window)."""
+    Non-finite y values are left out of the fits.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Abscissae, monotonic (either direction); need not be evenly spaced.
+    y : ndarray, shape (n,)
+        Ordinates.
+    width : float
+        Full width of the window, in the units of ``x``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The slope at each x_i, in units of y per unit of x (NaN where fewer than 3 points fall in the
+        window).
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     order = np.argsort(x)
     xs, ys = x[order], y[order]
@@ -89,7 +104,21 @@ def noise_sigma(y: np.ndarray, w: int = 0) -> float:
     With ``w > 0``: 1.4826 times the median absolute residual from a running
     least-squares line over w points, so fluctuations correlated over fewer
     than w points (thermal waves in a fast run) count as noise too; the larger
-    of the two is returned."""
+    of the two is returned.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n,)
+        The curve, in report order (evenly spaced points assumed); non-finite differences and residuals
+        are left out.
+    w : int, default 0
+        Points of the running line; ``w <= 2`` or ``n < 2 w`` gives the white-noise estimate alone.
+
+    Returns
+    -------
+    float
+        The noise sigma, in the units of ``y`` (0.0 for fewer than 3 finite points).
+    """
     y = np.asarray(y, float)
     d2 = np.diff(y, 2)
     d2 = d2[np.isfinite(d2)]
@@ -112,8 +141,24 @@ def noise_sigma(y: np.ndarray, w: int = 0) -> float:
 
 @dataclass
 class Transition:
-    """One transition: index i, x (L/L0), kind ("jump" or "kink"), the quantity's name,
-    the fitted values (jump) or slopes (kink) just before and after, and the score."""
+    """One transition of a curve y(x), found by :func:`find_transitions`.
+
+    Parameters
+    ----------
+    index : int
+        Index i of the point in the arrays given (report order).
+    x : float
+        x at the transition (L/L0).
+    kind : str
+        "jump" or "kink".
+    quantity : str
+        The quantity's name.
+    before, after : float
+        The fitted values (jump, units of y) or slopes (kink, units of y per unit of x) just before and
+        after.
+    score : float
+        The RSS improvement over sigma^2 (see the module docstring).
+    """
 
     index: int
     x: float
@@ -146,9 +191,37 @@ def find_transitions(
 ) -> list[Transition]:
     """Jumps and kinks of y(x) (see the module docstring).
 
-    x, y: shape=(n,) in report order (x need not be evenly spaced); w: points on each
-    side (default: those within ``window`` of x, at least 8, at most n // 20).  Returns Transitions
-    ordered along the curve."""
+    Points where x or y is not finite are left out.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Abscissae (L/L0) in report order; need not be evenly spaced.
+    y : ndarray, shape (n,)
+        The curve.
+    quantity : str, default "y"
+        The name stored in each Transition.
+    kinds : sequence of str, default ("jump", "kink")
+        Which transitions to look for.
+    w : int, optional
+        Points on each side; default: those within ``window`` of x (from the median spacing), at least
+        8, at most n // 20 (8 wins when n // 20 < 8).
+    window : float, default 0.01
+        The default ``w``'s half-width, in the units of ``x``.
+    jump_score : float, default 25.0
+        Least RSS improvement of the step over sigma^2 for a jump.
+    kink_score : float, default 25.0
+        Least RSS improvement of the hinge over the quadratic, over sigma^2, for a kink.
+    jump_rel : float, default 0.02
+        Least step size, as a fraction of the range of y.
+    kink_rel : float, default 0.3
+        Least slope change, as a fraction of the curve's mean slope magnitude (range of y / span of x).
+
+    Returns
+    -------
+    list of Transition
+        The transitions ordered along the curve; empty when fewer than 2 w + 1 points are finite.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     idx = np.flatnonzero(ok)
@@ -240,7 +313,22 @@ def find_transitions(
 
 
 def reference_value(x: np.ndarray, y: np.ndarray, at: float = 0.99) -> float:
-    """y at x = at, linearly interpolated; the value at the nearest x if ``at`` lies outside."""
+    """y at x = at, linearly interpolated; the value at the nearest x if ``at`` lies outside.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Abscissae, any order; points where x or y is not finite are left out.
+    y : ndarray, shape (n,)
+        Ordinates.
+    at : float, default 0.99
+        Where to read y.
+
+    Returns
+    -------
+    float
+        y at ``at``, in the units of ``y``; NaN when no point is finite.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     x, y = x[ok], y[ok]
@@ -254,8 +342,28 @@ def reference_value(x: np.ndarray, y: np.ndarray, at: float = 0.99) -> float:
 
 
 def youngs_modulus(L: np.ndarray, F: np.ndarray, L0: float, R0: float, t: float, width: float) -> np.ndarray:
-    """Y = -(L0 / A) dF/dL, A = 2 pi R0 t; L, F shape=(n,) (sigma, epsilon/sigma);
-    width: the derivative's window in sigma.  Returns shape=(n,), epsilon/sigma^3."""
+    """Y = -(L0 / A) dF/dL, A = 2 pi R0 t, the slope from :func:`smooth_derivative`.
+
+    Parameters
+    ----------
+    L : ndarray, shape (n,)
+        Shell length, in sigma.
+    F : ndarray, shape (n,)
+        Wall force, in epsilon/sigma.
+    L0 : float
+        Reference length, in sigma.
+    R0 : float
+        Shell radius, in sigma.
+    t : float
+        Shell thickness, in sigma.
+    width : float
+        The derivative's window, in sigma.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Y in epsilon/sigma^3.
+    """
     return -(L0 / (2 * np.pi * R0 * t)) * smooth_derivative(L, F, width)
 
 
@@ -264,8 +372,31 @@ def response_curves(
 ) -> pd.DataFrame:
     """The study's four curves from report.csv's columns.
 
-    width: the derivative window in L/L0.  Returns a DataFrame with columns
-    step, L_over_L0, Eb_Es, E_tot_over_E0, F_over_F0, Y (and E_0, F_0 in .attrs)."""
+    F_0 is the mean of F_wall over the rows within ``width/2`` of ``at`` when there are at least 3,
+    else :func:`reference_value`; E_0 is :func:`reference_value` of E_total.
+
+    Parameters
+    ----------
+    report : DataFrame
+        report.csv's rows: columns step, L_over_L0, E_stretch, E_bend, E_total (epsilon) and F_wall
+        (epsilon/sigma).
+    L0 : float
+        Reference length, in sigma.
+    R0 : float
+        Shell radius, in sigma.
+    t : float
+        Shell thickness, in sigma.
+    width : float, default 0.01
+        The derivative window, in L/L0.
+    at : float, default 0.99
+        The L/L0 of the reference values E_0 and F_0.
+
+    Returns
+    -------
+    DataFrame
+        Columns step, L_over_L0, Eb_Es, E_tot_over_E0, F_over_F0, Y (epsilon/sigma^3), and E_0, F_0 and
+        A = 2 pi R0 t in ``.attrs``.
+    """
     x = report["L_over_L0"].to_numpy(float)
     es = report["E_stretch"].to_numpy(float)
     with np.errstate(invalid="ignore", divide="ignore"):
