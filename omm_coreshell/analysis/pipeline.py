@@ -21,7 +21,8 @@ and ``trajectory.dcd`` and writes beside them:
 - ``pictures/shell_<step>.png``: the shell at each transition (the first
   analysed frame at or after it) and at the chosen frames.
 
-Frame k of trajectory.dcd holds step ``(k + 1) * run.trajectory_interval``.
+Frame k of trajectory.dcd holds step ``(k + 1) * run.trajectory_interval`` (``run.folder.frame_step``;
+never the DCD header, which OpenMM rewrites past 2^31 steps).
 The trajectory is read with ``mdtraj.iterload`` in chunks, so memory stays
 flat and time is linear in its length; only the frames to be pictured are
 kept.
@@ -36,6 +37,7 @@ import pandas as pd
 
 from ..model.forces import build_system
 from ..model.scene import load_scene
+from ..run.folder import frame_step, run_first_step
 from .energy_map import bead_energies, region_energies, wall_position
 from .modes import MODES, ModeCriteria, detect_modes
 from .response import find_transitions, response_curves
@@ -62,11 +64,12 @@ def iter_frames(run_dir: str | Path, every: int = 1, chunk: int = 50):
     run_dir = Path(run_dir)
     scene = load_scene(run_dir / "scene.toml")
     top = md.load_topology(str(run_dir / "topology.pdb"))
-    interval = scene.run.trajectory_interval
+    # the step from the frame's index and the run (never the DCD header: folder.frame_step)
+    interval, first = scene.run.trajectory_interval, run_first_step(run_dir)
     k = 0
     for piece in md.iterload(str(run_dir / "trajectory.dcd"), top=top, chunk=chunk, stride=every):
         for x in piece.xyz:
-            yield k, (k + 1) * interval, x.astype(float)
+            yield k, frame_step(k, interval, first), x.astype(float)
             k += every
 
 

@@ -36,6 +36,8 @@ __all__ = [
     "RunFolderError",
     "truncate_report",
     "dcd_layout",
+    "frame_step",
+    "run_first_step",
     "truncate_dcd",
     "write_status",
     "read_status",
@@ -57,6 +59,8 @@ RUN_FILES = (
 )
 #: File beside checkpoint.chk that holds the set rest angles of a permanent_set run.
 REST_ANGLES_FILE = "checkpoint.rest_angles.npz"
+#: File of a release folder that says where the release started (run/release.py writes it).
+RELEASE_FILE = "release.toml"
 
 
 class RunFolderError(RuntimeError):
@@ -96,7 +100,11 @@ def truncate_report(path: Path, last_step: int) -> int:
 
 def dcd_layout(path: Path) -> dict | None:
     """The layout of an OpenMM DCD file: n_frames (whole frames on disk), first_step, interval,
-    header and frame (bytes).  None if the file is absent or shorter than a header."""
+    header and frame (bytes).  None if the file is absent or shorter than a header.
+
+    ``first_step`` and ``interval`` are the header's and say nothing reliable about steps: OpenMM
+    rewrites them (to 1 and 1, the time step scaled by the interval) once a trajectory passes 2^31
+    steps.  The step of a frame is :func:`frame_step`'s."""
     if not path.exists() or path.stat().st_size < 104:
         return None
     with open(path, "rb") as fh:
@@ -118,6 +126,30 @@ def dcd_layout(path: Path) -> dict | None:
     }
 
 
+def frame_step(k: int, interval: int, first_step: int = 0) -> int:
+    """The step of frame ``k`` (0-based) of a run's trajectory.dcd, from the run itself: OpenMM's
+    DCDReporter writes a frame at each multiple of ``interval`` (run.trajectory_interval) after the
+    run's ``first_step`` (0 for a compression run; the release step for a release), so frame k is
+    at (first_step // interval + 1 + k) * interval.  Never from the DCD header (:func:`dcd_layout`)."""
+    interval = int(interval)
+    return (int(first_step) // interval + 1 + int(k)) * interval
+
+
+def run_first_step(out: str | Path) -> int:
+    """The step the run in folder ``out`` started from: a release's step (release.toml), else 0."""
+    path = Path(out) / RELEASE_FILE
+    if not path.exists():
+        return 0
+    from ..model.scene import parse_toml
+
+    return int(parse_toml(path.read_text())["release"]["step"])
+
+
+def _int32(value: int) -> int:
+    """``value`` wrapped into a signed 32-bit integer (a DCD header field)."""
+    return (int(value) + 2**31) % 2**32 - 2**31
+
+
 def truncate_dcd(path: Path, n_frames: int) -> int:
     """Cut an OpenMM DCD file to its first n_frames frames, fixing the header.
 
@@ -133,7 +165,9 @@ def truncate_dcd(path: Path, n_frames: int) -> int:
         fh.seek(8)
         fh.write(struct.pack("<i", keep))
         fh.seek(20)
-        fh.write(struct.pack("<i", layout["first_step"] + max(keep - 1, 0) * layout["interval"]))
+        # the header's last step, in the header's own terms (see dcd_layout); wrapped as a writer past
+        # 2^31 steps wraps it
+        fh.write(struct.pack("<i", _int32(layout["first_step"] + max(keep - 1, 0) * layout["interval"])))
     return keep
 
 

@@ -52,13 +52,16 @@ import openmm
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, SceneError, load_scene, parse_toml, replace, toml_value
 from .folder import (
+    RELEASE_FILE,
     REST_ANGLES_FILE,
     RUN_FILES,
     RunFolderError,
     comparable_scene,
     dcd_layout,
+    frame_step,
     load_rest_angles,
     read_status,
+    run_first_step,
     write_description,
 )
 from .platform import get_platform, kelvin, make_integrator, on_platform
@@ -80,7 +83,6 @@ __all__ = [
     "read_release",
 ]
 
-RELEASE_FILE = "release.toml"
 #: How far outside the reached L/L0 range a request may lie and still count as reached.
 AT_TOLERANCE = 1e-6
 
@@ -145,15 +147,14 @@ def _L_over_L0(scene: Scene, step: int) -> float:
     return scene.L_over_L0(step * scene.dynamics.dt)
 
 
-def _dcd_frames(path: Path) -> tuple[int, int, int]:
-    """(n_frames actually on disk, first step, interval) of an OpenMM DCD file (0, 0, 1 if absent).
-
-    OpenMM's DCDReporter always writes its interval as the first step: right for a run that
-    started at step 0 (a compression run, resumed or not), not for a release."""
-    layout = dcd_layout(path)
-    if layout is None:
-        return 0, 0, 1
-    return layout["n_frames"], layout["first_step"], layout["interval"]
+def _frame_steps(run_dir: Path, scene: Scene) -> list[int]:
+    """The steps of the frames on disk in the run folder's trajectory.dcd, derived from their
+    index, run.trajectory_interval and the run's first step (folder.frame_step), not from the DCD
+    header, which OpenMM rewrites once a run passes 2^31 steps."""
+    layout = dcd_layout(run_dir / "trajectory.dcd")
+    n = 0 if layout is None else layout["n_frames"]
+    first, interval = run_first_step(run_dir), scene.run.trajectory_interval
+    return [frame_step(k, interval, first) for k in range(n)]
 
 
 def _report_steps(path: Path) -> np.ndarray:
@@ -192,12 +193,12 @@ def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tu
     run_dir = Path(run_dir)
     scene = load_scene(run_dir / "scene.toml")
     steps = _report_steps(run_dir / "report.csv")
-    n, first, interval = _dcd_frames(run_dir / "trajectory.dcd")
+    frames = _frame_steps(run_dir, scene)
     last = max(
         [
             0,
             *steps.tolist(),
-            *([first + (n - 1) * interval] if n else []),
+            *frames[-1:],
             *([checkpoint_step] if checkpoint_step is not None else []),
         ]
     )
@@ -238,10 +239,8 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
             f"{_L_over_L0(scene, last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
             "or continue the run further (omm-coreshell run --resume --steps N)"
         )
-    n, first, interval = _dcd_frames(run_dir / "trajectory.dcd")
     if not permanent and prefer == "nearest":
-        for k in range(n):
-            step = first + k * interval
+        for k, step in enumerate(_frame_steps(run_dir, scene)):
             candidates.append((abs(_L_over_L0(scene, step) - at), 1, "frame", step, k))
     if not candidates:
         raise ReleaseError(

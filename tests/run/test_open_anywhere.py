@@ -96,3 +96,52 @@ def test_bad_run_arguments_exit_2_with_a_message(tmp_path, extra, message):
     )
     assert res.returncode == 2, res.stderr
     assert message in res.stderr and "Traceback" not in res.stderr and "finished" not in res.stdout
+
+
+# 4. frame steps past 2^31 ----------------------------------------------------------------------
+def _patch_header(dcd, first, interval, last):
+    """Write the DCD header's first step, interval and last step as int32, wrapping as C does."""
+    import struct
+
+    def i32(v):
+        return (v + 2**31) % 2**32 - 2**31
+
+    with open(dcd, "r+b") as fh:
+        fh.seek(12)
+        fh.write(struct.pack("<3i", i32(first), i32(interval), i32(last)))
+
+
+@pytest.mark.parametrize(
+    "header",
+    [
+        # OpenMM's own rewrite once first_step + n * interval passes 2^31: first 1, interval 1
+        lambda n: (1, 1, n),
+        # a header holding steps past 2^31 (wrapped into int32)
+        lambda n: (2**31 + 200, 2**31 + 7, 2**31 + 200 + (n - 1) * (2**31 + 7)),
+    ],
+    ids=["openmm-rewrite", "wrapped"],
+)
+def test_frame_steps_do_not_come_from_the_dcd_header(tmp_path, header):
+    """Frame steps come from the frame's index and run.trajectory_interval: a DCD header rewritten
+    as OpenMM rewrites it past 2^31 steps changes no step the package reads, and a resume still
+    cuts and continues the trajectory."""
+    from omm_coreshell.analysis.pipeline import iter_frames
+    from omm_coreshell.run.folder import dcd_layout, frame_step
+    from omm_coreshell.run.release import find_start, reached_range
+
+    scene = small(**{"run.steps": 1000, "run.checkpoint_interval": 500})
+    out = Run(scene, tmp_path / "r", steps=900, progress=False).run()
+    dcd = out / "trajectory.dcd"
+    n = dcd_layout(dcd)["n_frames"]
+    assert n == 4
+    _patch_header(dcd, *header(n))
+    assert [step for _, step, _ in iter_frames(out)] == [200, 400, 600, 800]
+    assert reached_range(out)[2] == 900
+    start = find_start(out, scene.L_over_L0(400 * scene.dynamics.dt))
+    assert (start.kind, start.step, start.frame) == ("frame", 400, 1)
+    assert frame_step(0, 200, 450) == 600
+    # a resume from the checkpoint at 900 (a stale frame past it would be cut) continues the file
+    Run(None, out, resume=True, progress=False).run()
+    traj = md.load(str(dcd), top=str(out / "topology.pdb"))
+    assert traj.n_frames == 5
+    assert [step for _, step, _ in iter_frames(out)] == [200, 400, 600, 800, 1000]
