@@ -48,8 +48,27 @@ __all__ = [
 
 
 def recoil_peak(t: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """(t at the peak, peak speed) of the recoil: the largest ``v`` (sigma/tau, positive away from
-    the fixed wall).  t, v: shape=(n,)."""
+    """(t at the peak, peak speed) of the recoil: the largest ``v``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Time since the release, in tau.
+    v : ndarray, shape (n,)
+        Recoil speed of the free end, in sigma/tau, positive away from the fixed wall; NaNs are skipped.
+
+    Returns
+    -------
+    t_peak : float
+        Time of the peak, in tau.
+    v_peak : float
+        The peak speed, in sigma/tau.
+
+    Raises
+    ------
+    ValueError
+        If there are no samples.
+    """
     t, v = np.asarray(t, float), np.asarray(v, float)
     if t.size == 0:
         raise ValueError("no samples")
@@ -58,7 +77,25 @@ def recoil_peak(t: np.ndarray, v: np.ndarray) -> tuple[float, float]:
 
 
 def energy_ratio(e_total: np.ndarray, e0: float | None = None) -> np.ndarray:
-    """``E_tot / E_0``, shape=(n,); ``E_0`` defaults to ``e_total[0]`` (the release)."""
+    """``E_tot / E_0``; ``E_0`` defaults to ``e_total[0]`` (the release).
+
+    Parameters
+    ----------
+    e_total : ndarray, shape (n,)
+        Total energy, in epsilon.
+    e0 : float, optional
+        E_0, in epsilon; default ``e_total[0]``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        E_tot / E_0 (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        If E_0 is 0.
+    """
     e = np.asarray(e_total, float)
     e0 = e[0] if e0 is None else float(e0)
     if e0 == 0:
@@ -67,7 +104,24 @@ def energy_ratio(e_total: np.ndarray, e0: float | None = None) -> np.ndarray:
 
 
 def relaxation_model(t, a, tau, e_min):
-    """``a exp(-t/tau) + E_min``."""
+    """``a exp(-t/tau) + E_min``.
+
+    Parameters
+    ----------
+    t : array_like
+        Time since the release, in tau.
+    a : float
+        Amplitude, in the units of y.
+    tau : float
+        Decay time, in tau.
+    e_min : float
+        Asymptote E_min, in the units of y.
+
+    Returns
+    -------
+    ndarray
+        The model at each t, shape of ``t``.
+    """
     return a * np.exp(-np.asarray(t, float) / tau) + e_min
 
 
@@ -102,11 +156,29 @@ def energy_steps(
     whichever is larger (a decay that the smooth curve misses locally is not a step).  Neighbouring
     flagged intervals merge into one step.
     Without a smooth curve a fast, coarsely sampled decay can itself look like a step.
-    t, e: shape=(n,).
 
-    Returns a dict of arrays, one entry per step: ``index`` (i of the first interval),
-    ``t`` (time midway through the step), ``drop`` (e before minus e after, positive) and
-    ``excess`` (the part of the drop beyond the neighbourhood's decay)."""
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Time, in tau.
+    e : ndarray, shape (n,)
+        The energy curve (e.g. E_tot/E_0).
+    smooth : ndarray, shape (n,), optional
+        The smooth decay to take out (the fitted exponential).
+    n_sigma : float, default 6.0
+        Threshold in units of the robust noise s.
+    min_drop : float, default 0.02
+        Least drop, as a fraction of max(e) - min(e).
+    half_window : int, default 5
+        Neighbouring differences either side for the medians.
+
+    Returns
+    -------
+    dict of ndarray
+        One entry per step: ``index`` (i of the first interval), ``t`` (time midway through the step,
+        tau), ``drop`` (e before minus e after, positive) and ``excess`` (the part of the drop beyond the
+        neighbourhood's decay).  Empty arrays when there is no step or fewer than 4 samples.
+    """
     t, e = np.asarray(t, float), np.asarray(e, float)
     empty = {"index": np.zeros(0, int), "t": np.zeros(0), "drop": np.zeros(0), "excess": np.zeros(0)}
     if e.size < 4:
@@ -137,8 +209,25 @@ def energy_steps(
 class RelaxationFit:
     """``E_tot/E_0 = a exp(-t/tau) + E_min`` fitted; ``*_err`` are standard errors.
 
-    fits: the model describes the data (R^2 >= r2_min and every parameter determined);
-    message: why not, or caveats (tau beyond the data: E_min is an extrapolation)."""
+    Parameters
+    ----------
+    a : float
+        Amplitude (dimensionless, as E_tot/E_0).
+    tau : float
+        Decay time, in tau.
+    e_min : float
+        Asymptote E_min (dimensionless).
+    a_err, tau_err, e_min_err : float
+        Standard errors (square roots of the covariance diagonal); tau_err in tau.
+    r2 : float
+        R^2 = 1 - SS_res/SS_tot.
+    n : int
+        Number of finite points fitted.
+    fits : bool
+        The model describes the data (R^2 >= r2_min and every parameter determined).
+    message : str
+        Why not, or caveats (tau beyond the data: E_min is an extrapolation); "" when none.
+    """
 
     a: float
     tau: float
@@ -173,7 +262,23 @@ def fit_relaxation(t: np.ndarray, y: np.ndarray, *, r2_min: float = 0.9) -> Rela
     """Fit ``y = a exp(-t/tau) + E_min`` (t in tau since the release, y = E_tot/E_0).
 
     Starting guess: E_min = mean of the last tenth, a = y[0] - E_min, tau = the time y first falls
-    below E_min + a/e.  tau is bounded to be positive.  t, y: shape=(n,), n >= 4."""
+    below E_min + a/e.  tau is bounded to be positive (between 1e-9 and 1e6 times the time span).
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Time since the release, in tau; points where t or y is not finite are left out.
+    y : ndarray, shape (n,)
+        E_tot/E_0; n >= 4 finite points are needed.
+    r2_min : float, default 0.9
+        Least R^2 for the fit to count as fitting.
+
+    Returns
+    -------
+    RelaxationFit
+        The fit; all NaN with ``fits`` False and the reason when there are too few points, all at one
+        time, or the fit does not converge.
+    """
     from scipy.optimize import curve_fit
 
     t, y = np.asarray(t, float), np.asarray(y, float)
@@ -236,8 +341,24 @@ def fit_relaxation(t: np.ndarray, y: np.ndarray, *, r2_min: float = 0.9) -> Rela
 # --------------------------------------------------------------------------------------------
 # Untying with the mode analysis
 def sagging_counts(release_dir: str | Path, stride: int = 1):
-    """(steps, n_sagging) per trajectory frame of a release (shape=(n_frames,) each), from
-    omm_coreshell.modes.detect_modes; None when that module cannot be imported."""
+    """(steps, n_sagging) per trajectory frame of a release, from the mode analysis.
+
+    The counts come from :func:`omm_coreshell.analysis.modes.detect_modes`: the state at the release
+    (topology.pdb) first, then every ``stride``-th frame of trajectory.dcd.
+
+    Parameters
+    ----------
+    release_dir : str or Path
+        The release folder (scene.toml, topology.pdb, trajectory.dcd and the release's description).
+    stride : int, default 1
+        Read every ``stride``-th trajectory frame.
+
+    Returns
+    -------
+    tuple of ndarray or None
+        (steps, n_sagging), shape (n_frames + 1,) each, ints (n_frames: the frames read); None when the
+        mode analysis cannot be imported.
+    """
     try:
         from .modes import detect_modes
     except ImportError:
@@ -273,7 +394,20 @@ def sagging_counts(release_dir: str | Path, stride: int = 1):
 
 
 def untying_frames(steps: np.ndarray, n_sagging: np.ndarray) -> np.ndarray:
-    """Steps at which the sagging count falls (an untying), shape=(n_untyings,)."""
+    """Steps at which the sagging count falls (an untying).
+
+    Parameters
+    ----------
+    steps : ndarray, shape (n,)
+        Step of each frame.
+    n_sagging : ndarray, shape (n,)
+        Sagging count of each frame.
+
+    Returns
+    -------
+    ndarray, shape (n_untyings,)
+        The step of each frame whose count is below the previous frame's.
+    """
     steps, n_sagging = np.asarray(steps), np.asarray(n_sagging)
     return steps[1:][np.diff(n_sagging) < 0]
 
@@ -293,7 +427,22 @@ def _style(ax):
 
 
 def plot_recoil(t, v, ax=None):
-    """Recoil speed of the free end against time since the release; returns the Axes."""
+    """Recoil speed of the free end against time since the release, its peak marked.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Time since the release, in tau.
+    v : array_like, shape (n,)
+        Recoil speed, in sigma/tau.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new bare Figure's Axes.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The Axes drawn on.
+    """
     if ax is None:
         ax = _new_axes()
     t_p, v_p = recoil_peak(t, v)
@@ -315,7 +464,28 @@ def plot_relaxation(
     untyings: np.ndarray | None = None,
     ax=None,
 ):
-    """E_tot/E_0 against time since the release, the fit and the steps (thin lines); returns the Axes."""
+    """E_tot/E_0 against time since the release, the fit and the steps (thin lines).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Time since the release, in tau.
+    y : array_like, shape (n,)
+        E_tot/E_0.
+    fit : RelaxationFit, optional
+        Drawn when its tau is finite (grey when it does not fit).
+    steps : dict, optional
+        :func:`energy_steps`'s result; a vertical line at each step's ``t``.
+    untyings : ndarray, optional
+        Untying times, in tau since the release; a dashed vertical line at each.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new bare Figure's Axes.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The Axes drawn on.
+    """
     if ax is None:
         ax = _new_axes()
     ax.plot(t, y, "o", ms=2.5, color="k", label=r"$E_{\rm tot}/E_0$")
@@ -347,7 +517,26 @@ def plot_relaxation(
 
 
 def release_figure(df, fit, steps, untyings=None, path=None):
-    """Two panels (recoil; relaxation) from a release's report (a DataFrame); saved to ``path``."""
+    """Two panels (recoil; relaxation) from a release's report (a DataFrame); saved to ``path``.
+
+    Parameters
+    ----------
+    df : DataFrame
+        The release's report.csv: columns t_release (tau), v_recoil (sigma/tau), E_total (epsilon).
+    fit : RelaxationFit or None
+        As for :func:`plot_relaxation`.
+    steps : dict or None
+        As for :func:`plot_relaxation`.
+    untyings : ndarray, optional
+        As for :func:`plot_relaxation`.
+    path : str or Path, optional
+        Where to save the figure (150 dpi); not saved when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(9, 3.6), constrained_layout=True)
@@ -365,10 +554,27 @@ def analyze_release(
 ) -> dict:
     """Analyse a release folder: recoil peak, fit, energy steps and (if available) untyings.
 
-    Writes relax.csv, energy_steps.csv and release.png beside the run when ``write``.
-    Returns a dict with ``fit`` (RelaxationFit), ``t_peak``, ``v_peak``, ``steps`` (dict of
-    arrays), ``untyings`` (times, or None when the mode analysis is unavailable),
-    ``sagging`` ((steps, counts) or None) and ``notes`` (list of str)."""
+    The energy steps are found against the fitted exponential when it fits.
+
+    Parameters
+    ----------
+    release_dir : str or Path
+        The release folder (report.csv, scene.toml, the release's description, the trajectory).
+    r2_min : float, default 0.9
+        As for :func:`fit_relaxation`.
+    modes : bool, default True
+        Count saggings with the mode analysis (:func:`sagging_counts`) to find the untyings.
+    write : bool, default True
+        Write relax.csv (one row: L_over_L0, t_peak, v_peak, the fit, n_energy_steps, n_untyings, -1
+        when unknown), energy_steps.csv and release.png in ``release_dir``.
+
+    Returns
+    -------
+    dict
+        ``fit`` (RelaxationFit), ``t_peak`` (tau), ``v_peak`` (sigma/tau), ``steps`` (dict of arrays),
+        ``untyings`` (times in tau since the release, or None when the mode analysis is unavailable),
+        ``sagging`` ((steps, counts) or None) and ``notes`` (list of str).
+    """
     import pandas as pd
 
     from ..run.release import read_release
