@@ -37,6 +37,10 @@ def bend_energy(x, triples, theta0, kb, plasticity="none", yield_rad=np.deg2rad(
         beyond = d > yield_rad
         u = d[beyond] - yield_rad
         e[beyond] = kb * yield_rad**2 / 2 + kb * yield_rad * u + (kb / 2) * u**2 / 2
+    elif plasticity == "torque_halved":
+        # the integral of the torque kb d (|d| <= d_y), (kb/2) d beyond: kb d_y^2/2 + (kb/4)(d^2 - d_y^2)
+        beyond = d > yield_rad
+        e[beyond] = kb * yield_rad**2 / 2 + (kb / 4) * (d[beyond] ** 2 - yield_rad**2)
     return e
 
 

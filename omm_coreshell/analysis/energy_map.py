@@ -50,6 +50,8 @@ def bend_energy_of(
         e = e - 0.25 * np.maximum(0.0, np.abs(d) - yield_rad) ** 2
     elif plasticity == "permanent_set":
         e = e - 0.5 * np.maximum(0.0, np.abs(d) - yield_rad) ** 2
+    elif plasticity == "torque_halved":
+        e = np.where(np.abs(d) > yield_rad, 0.25 * (d**2 + yield_rad**2), e)
     return kb * e
 
 

@@ -14,7 +14,11 @@ Energies (reduced units, theta in radians):
   ``E = kb d^2 / 2``; with ``plasticity = "softening"`` the stiffness halves
   beyond the yield angle ``d_y`` while the torque stays continuous:
   ``E = kb (d^2/2 - max(0, |d| - d_y)^2 / 4)``, which equals
-  ``kb d_y^2/2 + kb d_y (|d| - d_y) + (kb/2) (|d| - d_y)^2 / 2`` beyond yield.
+  ``kb d_y^2/2 + kb d_y (|d| - d_y) + (kb/2) (|d| - d_y)^2 / 2`` beyond yield;
+  with ``plasticity = "torque_halved"`` (the study's words read literally) the
+  torque itself halves at the yield angle, ``-kb d`` below it and ``-(kb/2) d``
+  beyond (a step of the torque): ``E = kb d^2/2`` for ``|d| <= d_y``,
+  ``kb (d^2 + d_y^2)/4`` beyond (continuous energy).
 - excluded volume (WCA) between non-bonded beads, ``s6 = (sigma/r)^6``:
   ``E = eps (4 s6 (s6 - 1) + 1)`` for ``r < 2^(1/6) sigma``.
 - core: the same WCA form on ``d = sqrt(x^2 + y^2) - R_in``.
@@ -69,7 +73,8 @@ def wca_expression(distance: str, eps: str, sigma: str) -> str:
 
 
 def bending_expression(plasticity: str) -> str:
-    """CustomAngleForce energy for the plasticity model ("none", "softening" or "permanent_set")."""
+    """CustomAngleForce energy for the plasticity model ("none", "softening", "permanent_set" or
+    "torque_halved")."""
     if plasticity == "none":
         return "0.5*shell_kb*(theta - theta0)^2"
     if plasticity == "softening":
@@ -78,6 +83,13 @@ def bending_expression(plasticity: str) -> str:
         # Elastic-perfectly-plastic loading curve (torque capped at kb*yield); plasticity.py's updater
         # moves theta0 so that the set is permanent.
         return "shell_kb*(0.5*bend_d^2 - 0.5*max(0, abs(bend_d) - shell_yield)^2); bend_d = theta - theta0"
+    if plasticity == "torque_halved":
+        # torque -kb d below the yield angle, -(kb/2) d beyond: the energy is its integral,
+        # kb d^2/2 inside, kb (d^2 + d_y^2)/4 beyond (continuous at |d| = d_y, the torque steps)
+        return (
+            "shell_kb*(0.5*bend_d^2 - 0.25*step(abs(bend_d) - shell_yield)*(bend_d^2 - shell_yield^2));"
+            " bend_d = theta - theta0"
+        )
     raise ValueError(f"unknown plasticity {plasticity!r}")
 
 

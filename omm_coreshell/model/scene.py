@@ -120,10 +120,12 @@ class ShellParams(_Section):
     kb: float | None = _param(None, doc="bending stiffness (instead of t)", unit="epsilon/rad^2")
     plasticity: str = _param(
         "none",
-        doc="'none', 'softening' (the study's: kb halved beyond the yield angle) "
+        doc="'none', 'softening' (the study's: kb halved beyond the yield angle, the torque "
+        "continuous), 'torque_halved' (the study's words read literally: the torque -kb d halves "
+        "to -(kb/2) d beyond the yield angle, a step) "
         "or 'permanent_set' (history-dependent: the rest angle follows beyond yield; "
         "see plasticity.py)",
-        kind=("none", "softening", "permanent_set"),
+        kind=("none", "softening", "permanent_set", "torque_halved"),
     )
     yield_angle: float = _param(10.0, doc="yield angle |theta - theta0|", unit="degrees")
     rest_angles: str = _param(

@@ -116,11 +116,14 @@ def _types(values: np.ndarray, decimals: int = 10) -> tuple[np.ndarray, np.ndarr
     return uniq, inverse + 1
 
 
-def bend_table(theta0: float, kb: float, yield_rad: float, n: int) -> str:
+def bend_table(theta0: float, kb: float, yield_rad: float, n: int, plasticity: str = "softening") -> str:
     """One angle_style table section body: ``n`` rows ``i theta_deg E F``, F = -dE/dtheta per degree.
 
     The study's softening, ``E = kb (d^2/2 - max(0, |d| - d_y)^2 / 4)`` with ``d = theta - theta0``,
-    tabulated on theta evenly from 0 to 180 degrees.
+    or (``plasticity = "torque_halved"``) ``E = kb d^2/2`` for ``|d| <= d_y`` and
+    ``kb (d^2 + d_y^2)/4`` beyond (the torque steps from ``kb d_y`` to ``kb d_y / 2``; LAMMPS'
+    spline smooths the step over about one table spacing), tabulated on theta evenly from 0 to 180
+    degrees.
 
     Parameters
     ----------
@@ -132,6 +135,8 @@ def bend_table(theta0: float, kb: float, yield_rad: float, n: int) -> str:
         Yield angle d_y, in radians.
     n : int
         Number of table rows.
+    plasticity : str
+        "softening" or "torque_halved".
 
     Returns
     -------
@@ -140,9 +145,16 @@ def bend_table(theta0: float, kb: float, yield_rad: float, n: int) -> str:
     """
     theta = np.linspace(0.0, 180.0, n)
     d = np.deg2rad(theta) - theta0
-    beyond = np.maximum(0.0, np.abs(d) - yield_rad)
-    e = kb * (0.5 * d**2 - 0.25 * beyond**2)
-    de = kb * (d - 0.5 * beyond * np.sign(d))  # dE/dtheta per radian
+    if plasticity == "torque_halved":
+        out = np.abs(d) > yield_rad
+        e = kb * np.where(out, 0.25 * (d**2 + yield_rad**2), 0.5 * d**2)
+        de = kb * np.where(out, 0.5 * d, d)  # dE/dtheta per radian
+    elif plasticity == "softening":
+        beyond = np.maximum(0.0, np.abs(d) - yield_rad)
+        e = kb * (0.5 * d**2 - 0.25 * beyond**2)
+        de = kb * (d - 0.5 * beyond * np.sign(d))  # dE/dtheta per radian
+    else:
+        raise ValueError(f"no bend table for plasticity {plasticity!r}")
     f = -de * np.pi / 180.0
     rows = "\n".join(
         f"{i + 1} {t:.10f} {ei:.15e} {fi:.15e}" for i, (t, ei, fi) in enumerate(zip(theta, e, f))
@@ -232,11 +244,11 @@ def write_model(
     ]
     lines += [f"bond_coeff {k + 1} {0.5 * sh.ks!r} {float(r)!r}" for k, r in enumerate(r_types)]
     kb = sh.bending_stiffness
-    if sh.plasticity == "softening":
+    if sh.plasticity in ("softening", "torque_halved"):
         y = math.radians(sh.yield_angle)
         with open(folder / "bend.table", "w") as fh:
             for k, t0 in enumerate(t_types):
-                fh.write(f"BEND{k + 1}\n{bend_table(t0, kb, y, table_points)}\n")
+                fh.write(f"BEND{k + 1}\n{bend_table(t0, kb, y, table_points, sh.plasticity)}\n")
         lines.append(f"angle_style table spline {table_points}")
         lines += [f"angle_coeff {k + 1} {folder / 'bend.table'} BEND{k + 1}" for k in range(len(t_types))]
     else:
