@@ -43,7 +43,30 @@ def bend_energy_of(
     plasticity: str = "none",
     yield_rad: float = np.deg2rad(10.0),
 ) -> np.ndarray:
-    """Bending energy of each angle (epsilon), shape of theta."""
+    """Bending energy of each angle (epsilon), shape of theta.
+
+    With ``d = theta - theta0``: ``kb d^2/2``; softening ``kb (d^2/2 - max(0, |d| - d_y)^2 / 4)``;
+    permanent_set ``kb (d^2/2 - max(0, |d| - d_y)^2 / 2)``; torque_halved ``kb (d^2 + d_y^2)/4`` beyond
+    the yield angle.  Any other ``plasticity`` gives the harmonic form.
+
+    Parameters
+    ----------
+    theta : ndarray
+        Angles, in radians.
+    theta0 : ndarray
+        Rest angles, in radians, broadcastable to ``theta``.
+    kb : float
+        Bending stiffness, in epsilon/rad^2.
+    plasticity : str, default "none"
+        "none", "softening", "permanent_set" or "torque_halved".
+    yield_rad : float, default 10 degrees
+        Yield angle d_y, in radians.
+
+    Returns
+    -------
+    ndarray
+        Energy of each angle, in epsilon, shape of ``theta``.
+    """
     d = theta - theta0
     e = 0.5 * d**2
     if plasticity == "softening":
@@ -60,7 +83,20 @@ def wall_position(built, step: int) -> float:
 
     The wall driver holds the wall at the chunk's mid-time, so after ``step``
     steps (a multiple of walls.update_interval, >= one interval) the energies
-    were read with ``z = z0 + v dt (step - interval/2)``."""
+    were read with ``z = z0 + v dt (step - interval/2)``.
+
+    Parameters
+    ----------
+    built : BuiltSystem
+        The system; its scene must have walls.
+    step : int
+        Steps since the start; values below one interval count as one interval.
+
+    Returns
+    -------
+    float
+        z of the moving wall, in sigma.
+    """
     w, d = built.scene.walls, built.scene.dynamics
     ui = w.update_interval
     return built.wall_z0[1] + w.v * d.dt * (max(step, ui) - 0.5 * ui)
@@ -71,11 +107,23 @@ def bead_energies(
 ) -> dict:
     """Energy of each term given to beads.
 
-    positions: shape=(n_beads, 3), sigma; built: BuiltSystem; wall_moving_z:
-    the moving wall's z (default: where it was built); rest_angles: theta0 of
-    every angle, shape=(n_angles,) (default: built.rest_angles).
-    Returns term name -> shape=(n_beads,) array in epsilon, for the terms in
-    ``built.groups`` (stretch, bend, wca, core, wall_fixed, wall_moving, clamp).
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    built : BuiltSystem
+        The system (lattice, scene, rest lengths, rest angles, wall positions).
+    wall_moving_z : float, optional
+        The moving wall's z, in sigma (default: where it was built).
+    rest_angles : ndarray, shape (n_angles,), optional
+        theta0 of every angle, in radians (default: built.rest_angles).
+
+    Returns
+    -------
+    dict
+        Term name -> shape=(n_beads,) array in epsilon, for the terms in ``built.groups`` (stretch, bend,
+        wca, core, wall_fixed, wall_moving, clamp): stretch and bend always, wca when ``built.groups``
+        has it, core with a core, the walls with walls, clamp with clamped ends.
     """
     x = np.asarray(positions, dtype=float)
     lat, sc = built.lattice, built.scene
@@ -128,8 +176,21 @@ def bead_energies(
 
 
 def region_energies(energies: dict, mask: np.ndarray) -> dict:
-    """Sum each term over the beads in ``mask`` (shape=(n_beads,) bool); adds "Eb_Es" = bend/stretch
-    (NaN where the stretching energy is zero)."""
+    """Sum each term over the beads in ``mask``; adds "Eb_Es" = bend/stretch.
+
+    Parameters
+    ----------
+    energies : dict
+        Term name -> shape=(n_beads,) array in epsilon (:func:`bead_energies`).
+    mask : ndarray of bool, shape (n_beads,)
+        The beads of the region.
+
+    Returns
+    -------
+    dict
+        Term name -> float sum in epsilon, and "Eb_Es" = bend/stretch (NaN where the stretching energy is
+        zero).
+    """
     out = {k: float(v[mask].sum()) for k, v in energies.items()}
     es = out.get("stretch", 0.0)
     out["Eb_Es"] = out.get("bend", 0.0) / es if es > 0 else float("nan")
