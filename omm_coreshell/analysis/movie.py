@@ -28,6 +28,13 @@ __all__ = ["make_movie", "ffmpeg_available"]
 
 
 def ffmpeg_available() -> bool:
+    """Whether an ``ffmpeg`` executable is on the PATH (needed for MP4).
+
+    Returns
+    -------
+    bool
+        True if ``ffmpeg`` is found.
+    """
     return shutil.which("ffmpeg") is not None
 
 
@@ -43,9 +50,42 @@ def make_movie(
 ) -> Path:
     """Render the run's trajectory to ``out`` (default ``DIR/compression.gif`` or ``.mp4``).
 
-    fmt: "gif", "mp4" or "auto" (mp4 where ffmpeg exists, else gif); every: use every
-    n-th frame; label_modes: classify each frame (modes.detect_modes) and show the
-    modes in the title.  Returns the path written."""
+    Each frame shows the shell in 3D, unrolled (coloured by radial displacement, sigma; the colour scale
+    is the 99th percentile of |w| in the last frame, at least 0.05) and the force curve F(L/L0) up to
+    the frame.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The run folder (scene.toml, report.csv, trajectory.dcd, topology.pdb).
+    out : str or Path, optional
+        The file written; default ``DIR/compression.gif`` or ``.mp4``.
+    every : int, default 1
+        Use every n-th frame.
+    fps : int, default 8
+        Frames per second of the movie.
+    fmt : str, default "auto"
+        "gif", "mp4" or "auto" (mp4 where ffmpeg exists, else gif).
+    dpi : int, default 80
+        Resolution of the frames.
+    progress : bool, default False
+        Show a progress bar.
+    label_modes : bool, default True
+        Classify each frame (:func:`omm_coreshell.analysis.modes.detect_modes`), show the modes in the
+        title and mark their regions (brackets beside the unrolled shell).
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    ValueError
+        If ``fmt`` is not "gif", "mp4" or "auto".
+    RuntimeError
+        If MP4 is asked for without ffmpeg, or the trajectory holds no frames.
+    """
     from matplotlib.animation import FFMpegWriter, PillowWriter
     from tqdm.auto import tqdm
 
