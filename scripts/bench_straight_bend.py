@@ -4,9 +4,10 @@ on every platform and precision present.
 
 A 3-bead line (bond length a = 1) bent by delta from straight, far from the origin (x ~ 10 sigma, as
 on a shell), rest angle theta0 = pi: the force on the end bead against the exact kb*delta/a.  The
-positions are rounded to float32 first and the exact value is computed (numpy, double, atan2) from
-the rounded positions, so the figures are the kernels' error, not the rounding of the input (the
-rounding alone moves theta by ~1e-6 rad at x ~ 10 in single and mixed precision, whichever form).
+positions are rounded to float32 first in single and mixed precision (what those kernels hold)
+and the exact value is computed (numpy, double, atan2) from the rounded positions, so the figures
+are the kernels' error, not the rounding of the input (the rounding alone moves theta by ~1e-6 rad
+at x ~ 10, whichever form; a triple bent by 1e-7 is straight in float32 there: "n/a").
 
     .venv/bin/python scripts/bench_straight_bend.py [--out out/straight_bend.csv]
 """
@@ -35,7 +36,7 @@ def configs() -> list[tuple[str, str | None]]:
     return out
 
 
-def triple(delta: float) -> np.ndarray:
+def triple(delta: float, single: bool) -> np.ndarray:
     """A line along a skew direction (every cross-product component nonzero), bent by delta."""
     u = np.array([1.0, 0.4, -0.3])
     u /= np.linalg.norm(u)
@@ -46,7 +47,7 @@ def triple(delta: float) -> np.ndarray:
     x = np.array(
         [centre - u * np.sin(half) - w * np.cos(half), centre, centre + u * np.sin(half) - w * np.cos(half)]
     )
-    return x.astype(np.float32).astype(np.float64)
+    return x.astype(np.float32).astype(np.float64) if single else x
 
 
 def exact_end_force(x: np.ndarray, theta0: float) -> float:
@@ -92,10 +93,10 @@ def main(argv=None):
             end_force = force_of(form, platform, precision)
             errs = []
             for d in DELTAS:
-                x = triple(d)
+                x = triple(d, precision in ("single", "mixed"))
                 exact = exact_end_force(x, np.pi)
                 got = end_force(x)
-                err = abs(got - exact) / exact
+                err = abs(got - exact) / exact if exact > 0 else float("nan")
                 errs.append(err)
                 rows.append(
                     {
@@ -108,7 +109,10 @@ def main(argv=None):
                     }
                 )
             print(
-                f"{label:16s} {form:8s} " + "  ".join(f"{d:.0e}:{e:8.1e}" for d, e in zip(DELTAS, errs)),
+                f"{label:16s} {form:8s} "
+                + "  ".join(
+                    f"{d:.0e}:{e:8.1e}" if e == e else f"{d:.0e}:     n/a" for d, e in zip(DELTAS, errs)
+                ),
                 flush=True,
             )
     out = Path(args.out)

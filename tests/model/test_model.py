@@ -1,13 +1,15 @@
 """The model's pieces on their own: the piecewise yield, a scene gets only the physics it asks
 for, and the numerical extremes (straight angles, the stiffest and thinnest shells, core contact)."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import openmm
 import pytest
 import reference as ref
 
 from omm_coreshell import build_system, make_context, scene_from_dict
-from omm_coreshell.model.forces import bending_expression
+from omm_coreshell.model.forces import _bending_force, bending_expression
 
 
 def one_angle_energy(plasticity, theta, theta0=np.pi * 0.8, kb=100.0, yield_deg=10.0):
@@ -87,15 +89,14 @@ def test_scene_gets_only_the_physics_it_asks_for():
 
 
 def straight_triple_forces(delta, kb=1e5, platform="Reference", precision=None):
-    """Forces on a triple bent by delta from straight, theta0 = pi - 0.05 (a helix of R0 = 20)."""
+    """Forces on a triple bent by delta from straight, theta0 = pi - 0.05 (a helix of R0 = 20), by the
+    bending force the builder makes for a scene on ``platform`` (the atan2 CustomCompoundBondForce on
+    GPU platforms, the CustomAngleForce on Reference and CPU)."""
     system = openmm.System()
     for _ in range(3):
         system.addParticle(1.0)
-    f = openmm.CustomAngleForce(bending_expression("none"))
-    f.addGlobalParameter("shell_kb", kb)
-    f.addPerAngleParameter("theta0")
-    f.addAngle(0, 1, 2, [np.pi - 0.05])
-    system.addForce(f)
+    scene = SimpleNamespace(shell=SimpleNamespace(plasticity="none"), run=SimpleNamespace(platform=platform))
+    system.addForce(_bending_force(scene, [[0, 1, 2]], [np.pi - 0.05], {"shell_kb": kb}))
     props = {"Precision": precision} if precision else {}
     ctx = openmm.Context(
         system, openmm.VerletIntegrator(1e-3), openmm.Platform.getPlatformByName(platform), props
@@ -111,14 +112,13 @@ def test_angles_near_pi_have_correct_forces(delta, platform):
     """Near a straight line (every helical line of a compressed shell goes there) the force on the
     end bead is the analytic kb (theta - theta0) / |r| perpendicular to the bond.
 
-    The tolerance is an error of theta, measured (docs/accuracy.md): Reference and CPU compute
-    angles in double (exact to 1e-6 rad from pi; a tenth of the force at 1e-7); the GPU kernels
-    (OpenCL here, the same source as CUDA) resolve theta near pi to ~3e-4 rad in single and mixed
-    precision and to ~1e-7 rad in PoCL's double, and give no force closer than 1e-7 to pi."""
+    The tolerance is an error of theta, measured (scripts/bench_straight_bend.py): Reference and CPU
+    compute the CustomAngleForce in double (exact to 1e-6 rad from pi; a tenth of the force at 1e-7);
+    on GPU platforms the bending is the atan2 form (their angle kernels read theta within 3e-4 rad
+    of pi as pi in single and mixed precision), exact to ~2e-7 rad in single and mixed (1e-6 here:
+    the float32 rounding of the positions at y = 3 adds ~1e-7) and to ~1e-13 in double."""
     name, precision = platform
-    if precision in ("single", "mixed") and delta < 1e-5:
-        pytest.skip("single precision: 5% low at 1e-6 rad from pi, zero at 1e-7 (documented)")
-    theta_error = {None: 1e-10, "double": 2e-7}.get(precision, 3.5e-4)
+    theta_error = {None: 1e-10, "double": 1e-10}.get(precision, 1e-6)
     kb = 1e5
     f, x = straight_triple_forces(delta, kb, name, precision)
     expected = kb * abs((np.pi - delta) - (np.pi - 0.05))  # |dE/dtheta| / |r| with |r| = 1
