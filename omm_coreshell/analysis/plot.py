@@ -60,15 +60,39 @@ PANELS = [
 
 
 def new_figure(**kwargs) -> Figure:
-    """A bare Figure on an Agg canvas (no pyplot)."""
+    """A bare Figure on an Agg canvas (no pyplot).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`matplotlib.figure.Figure` (figsize, dpi, ...).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The new figure.
+    """
     fig = Figure(**kwargs)
     FigureCanvasAgg(fig)
     return fig
 
 
 def mode_bands(x: np.ndarray, labels) -> list[tuple[float, float, str]]:
-    """Contiguous runs of the same mode label: [(x_start, x_end, label)], with the edges
-    half-way between analysed frames.  x: shape=(n,) L/L0 of the frames; labels: n strings."""
+    """Contiguous runs of the same mode label, with the edges half-way between analysed frames.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        L/L0 of the frames, in frame order.
+    labels : sequence of str
+        n labels (a ';'-separated set of modes each).
+
+    Returns
+    -------
+    list of tuple (float, float, str)
+        [(x_start, x_end, label)]; the outer edges lie half the first spacing beyond the end frames.
+        Empty when there are no frames.
+    """
     x = np.asarray(x, float)
     labels = list(labels)
     if not len(x):
@@ -90,8 +114,28 @@ def _label_color(label: str) -> str:
 
 
 def plot_curve(curves: pd.DataFrame, column: str, ylabel: str, ax=None, transitions=None, bands=None):
-    """One response panel: column against L/L0 (inverted axis).  transitions: DataFrame with
-    L_over_L0 and kind; bands: output of :func:`mode_bands`.  Returns the Axes."""
+    """One response panel: column against L/L0 (inverted axis).
+
+    Parameters
+    ----------
+    curves : DataFrame
+        Columns L_over_L0 and ``column`` (:func:`omm_coreshell.analysis.response.response_curves`).
+    column : str
+        The column drawn.
+    ylabel : str
+        The y axis label.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new bare Figure's Axes.
+    transitions : DataFrame, optional
+        With L_over_L0 and kind ("jump", "kink", "mode..."): a vertical line at each.
+    bands : list, optional
+        Output of :func:`mode_bands`: shaded in the mode's colour, hatched where modes coexist.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The Axes drawn on.
+    """
     if ax is None:
         ax = new_figure().subplots()
     for lo, hi, label in bands or []:
@@ -120,8 +164,29 @@ def plot_response(
     title: str = "",
     fig=None,
 ):
-    """The four panels.  curves: response.response_curves output; transitions: transitions.csv;
-    modes: modes.csv (for the bands).  Returns the Figure."""
+    """The four panels (E_b/E_s, E_tot/E_0, F/F_0, Y) against L/L0, with a legend of bands and lines.
+
+    The Y panel's view is clipped to the 2nd..98th percentiles (padded) when it has more than 10 finite
+    values, since the derivative spikes at jumps.
+
+    Parameters
+    ----------
+    curves : DataFrame
+        :func:`omm_coreshell.analysis.response.response_curves` output.
+    transitions : DataFrame, optional
+        transitions.csv (L_over_L0, kind).
+    modes : DataFrame, optional
+        modes.csv (L_over_L0, modes), for the bands.
+    title : str, default ""
+        The figure title.
+    fig : matplotlib.figure.Figure, optional
+        Where to draw; default a new 10 x 7.2 inch bare Figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure drawn on.
+    """
     fig = fig or new_figure(figsize=(10, 7.2))
     axes = fig.subplots(2, 2, sharex=True)
     bands = mode_bands(modes["L_over_L0"], modes["modes"]) if modes is not None and len(modes) else []
@@ -178,7 +243,30 @@ def _w_limits(w):
 
 def plot_shell_3d(positions: np.ndarray, lattice, ax=None, vmax=None, cmap="RdBu_r", center=(0.0, 0.0)):
     """3D view of the shell's triangles coloured by w = r - R0 (mean of the three corners).
-    positions: shape=(n_beads, 3).  Returns the Axes (3D) and the mappable."""
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    lattice : ShellLattice
+        The shell's lattice.
+    ax : mpl_toolkits.mplot3d.Axes3D, optional
+        Where to draw; default a new bare Figure's 3D Axes.
+    vmax : float, optional
+        Colour scale limit for w, in sigma (the scale is -vmax..vmax); default the 99th percentile of
+        |w|, at least 0.05.
+    cmap : str, default "RdBu_r"
+        The colour map.
+    center : tuple of float or "centroid", default (0.0, 0.0)
+        The axis (x, y) in sigma; ``"centroid"`` uses the frame's mean x, y.
+
+    Returns
+    -------
+    ax : mpl_toolkits.mplot3d.Axes3D
+        The Axes drawn on.
+    surf : Poly3DCollection
+        The mappable (for a colour bar).
+    """
     if ax is None:
         ax = new_figure().add_subplot(projection="3d")
     x = np.asarray(positions, float)
@@ -214,8 +302,34 @@ def plot_unrolled(
 ):
     """The unrolled shell: azimuth (degrees) against z, coloured by w = r - R0 (sigma).
 
-    regions: mode -> (z_lo, z_hi), drawn as brackets at the right edge.  Returns the Axes
-    and the mappable."""
+    Triangles spanning more than 90 degrees of azimuth (stretched across the map by a twist) are left
+    out; where layers of a fold overlap, the outer one is drawn on top.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    lattice : ShellLattice
+        The shell's lattice.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new bare Figure's Axes.
+    vmax : float, optional
+        Colour scale limit for w, in sigma (the scale is -vmax..vmax); default the 99th percentile of
+        |w|, at least 0.05.
+    cmap : str, default "RdBu_r"
+        The colour map.
+    center : tuple of float or "centroid", default (0.0, 0.0)
+        The axis (x, y) in sigma; ``"centroid"`` uses the frame's mean x, y.
+    regions : dict, optional
+        Mode -> (z_lo, z_hi) in sigma, drawn as brackets at the right edge.
+
+    Returns
+    -------
+    ax : matplotlib.axes.Axes
+        The Axes drawn on.
+    mappable : matplotlib.collections.TriMesh
+        The mappable (for a colour bar).
+    """
     if ax is None:
         ax = new_figure().subplots()
     x = np.asarray(positions, float)
@@ -243,8 +357,27 @@ def plot_unrolled(
 
 
 def plot_meridian(positions: np.ndarray, lattice, ax=None, center=(0.0, 0.0)):
-    """The meridian: ring-mean radius against ring-mean z (sigma), in lattice order, with the
-    range of each ring's radius shaded.  Folds show as the curve turning back.  Returns the Axes."""
+    """The meridian: ring-mean radius against ring-mean z (sigma), in lattice order.
+
+    The range of each ring's radius is shaded, and R0 is a dotted line.  Folds show as the curve turning
+    back.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    lattice : ShellLattice
+        The shell's lattice.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new bare Figure's Axes.
+    center : tuple of float or "centroid", default (0.0, 0.0)
+        The axis (x, y) in sigma; ``"centroid"`` uses the frame's mean x, y.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The Axes drawn on.
+    """
     if ax is None:
         ax = new_figure().subplots()
     sh = lattice_coordinates(positions, lattice, center=center)
@@ -268,7 +401,30 @@ def plot_shell(
     regions: dict | None = None,
 ):
     """A 3D view beside the unrolled map and the meridian, one colour bar (w = r - R0 in sigma).
-    Returns the Figure."""
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    lattice : ShellLattice
+        The shell's lattice.
+    title : str, default ""
+        The figure title.
+    fig : matplotlib.figure.Figure, optional
+        Where to draw; default a new 12 x 5 inch bare Figure.
+    vmax : float, optional
+        Colour scale limit for w, in sigma (the scale is -vmax..vmax); default the 99th percentile of
+        |w|, at least 0.05.
+    center : tuple of float or "centroid", default (0.0, 0.0)
+        The axis (x, y) in sigma; ``"centroid"`` uses the frame's mean x, y.
+    regions : dict, optional
+        Mode -> (z_lo, z_hi) in sigma, bracketed beside the unrolled map (:func:`plot_unrolled`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure drawn on.
+    """
     fig = fig or new_figure(figsize=(12, 5.0))
     w = lattice_coordinates(positions, lattice, center=center).w
     vmax = vmax or _w_limits(w)
