@@ -64,6 +64,13 @@ SUBCOMMANDS = {
         "render a run folder's compression as a GIF (or MP4 where ffmpeg exists)",
         "One frame per trajectory frame: the shell in 3D, its unrolled map and the force curve.",
     ),
+    "export": (
+        "export",
+        "write a run folder's shell for OVITO or ParaView (extended XYZ, VTK or GSD)",
+        "The shell of every --every-th trajectory frame with per-bead fields: r - R0, the energy of "
+        "each term, the mode of the bead's region, ring and column indices. Into --out (default "
+        "RUN/export). See docs/analysis.md.",
+    ),
 }
 
 

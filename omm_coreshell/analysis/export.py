@@ -1,0 +1,283 @@
+"""A run folder's shell for OVITO, ParaView and HOOMD tools: extended XYZ, VTK or GSD.
+
+``export_run(DIR, fmt)`` reads ``scene.toml``, ``report.csv``, ``topology.pdb`` and
+``trajectory.dcd`` and writes, per exported frame, the bead positions (sigma, which is nm in the
+run's OpenMM files) with these per-bead fields:
+
+- ``radial_displacement``: ``r - R0`` (sigma), r measured from the axis x = y = 0 for a shell
+  with a core, from the frame's centroid without one (as the mode analysis does);
+- ``E_stretch``, ``E_bend``, ``E_wca``, ``E_core``, ``E_wall_fixed``, ``E_wall_moving``,
+  ``E_clamp``: the energy of each term the scene has, given to beads as ``energy_map`` does
+  (epsilon; each sums over the beads to that term's energy).  With ``plasticity =
+  "permanent_set"`` the bend energy is measured from the built rest angles: the trajectory does
+  not hold the set ones;
+- ``mode``: the index in :data:`~omm_coreshell.analysis.modes.MODES` (0 smooth, 1 groove,
+  2 spiral, 3 ladder, 4 diamond, 5 wrinkle, 6 sagging) of the last mode, in that order, whose
+  region (``detect_modes``' bead masks, the regions of modes.csv) holds the bead; 0 where none
+  does; ``mode_bits``: the sum of ``2**index`` over every mode whose region holds the bead;
+- ``ring``, ``column``: the lattice indices (ring j, half-bead column u = 2 i + j % 2);
+- ``radius``: 0.5 sigma, the bead radius for the viewer.
+
+Formats (``FORMATS``):
+
+- ``xyz``: ``shell.xyz``, extended XYZ, one block per frame; the comment line has
+  ``Properties=...`` (so OVITO and ase read every column as a named property), ``step``,
+  ``time`` (tau), ``L_over_L0`` and the frame's ``modes``.  Positions are written with 9
+  significant digits (exact for the trajectory's float32), the fields with 10;
+- ``vtk``: ``shell_<step>.vtu`` per frame, the triangulated surface (``shape.lattice_triangles``)
+  as a VTK XML unstructured grid of triangles with the fields as point data (float64), and
+  ``shell.pvd``, the collection ParaView opens as a time series (time in tau).  Needs meshio;
+- ``gsd``: ``shell.gsd``, one frame per exported frame (HOOMD schema: positions float32,
+  diameter 1, the bonds), the fields as ``log/particles/<name>`` and ``log/L_over_L0``,
+  ``log/time``.  Needs gsd.
+
+meshio and gsd are the ``viewers`` extra (``pip install 'omm_coreshell[viewers]'``); extended XYZ
+needs nothing beyond the package.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import pandas as pd
+
+from ..model.forces import build_system
+from ..model.scene import load_scene
+from ..run.folder import RunFolderError, not_a_run_folder
+from .energy_map import bead_energies, wall_position
+from .modes import MODES, detect_modes
+from .pipeline import iter_frames
+from .shape import lattice_coordinates, lattice_triangles
+
+__all__ = ["FORMATS", "VIEWERS_EXTRA", "ExportFrame", "export_frames", "export_run", "mode_fields"]
+
+#: The formats of :func:`export_run`.
+FORMATS = ("xyz", "vtk", "gsd")
+#: How to install what the vtk and gsd formats need.
+VIEWERS_EXTRA = "pip install 'omm_coreshell[viewers]'"
+#: The bead radius written for the viewers (sigma).
+BEAD_RADIUS = 0.5
+#: The energy fields, in order, and the force group each reads.
+TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving", "clamp")
+
+
+class ExportFrame:
+    """One exported frame: ``step``, ``time`` (tau), ``L_over_L0``, ``positions`` shape=(n_beads, 3)
+    sigma, ``fields`` (name -> shape=(n_beads,) array, in the order they are written) and
+    ``modes`` (the frame's modes, ';'-separated)."""
+
+    def __init__(self, step, time, L_over_L0, positions, fields, modes):
+        self.step, self.time, self.L_over_L0 = int(step), float(time), float(L_over_L0)
+        self.positions, self.fields, self.modes = positions, fields, modes
+
+
+def _require(module: str, fmt: str):
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise RuntimeError(
+            f"the {fmt} format needs the {module} package, which is not installed: {VIEWERS_EXTRA} "
+            "(the 'viewers' extra), or use --format xyz"
+        ) from None
+
+
+def mode_fields(frame_modes, n_beads: int) -> tuple[np.ndarray, np.ndarray]:
+    """(mode, mode_bits) per bead, shape=(n_beads,) int32 each, from a FrameModes (see the module
+    docstring)."""
+    mode = np.zeros(n_beads, np.int32)
+    bits = np.zeros(n_beads, np.int32)
+    for k, name in enumerate(MODES):
+        mask = frame_modes.masks.get(name)
+        if name not in frame_modes.modes or mask is None:
+            continue
+        mode[mask] = k
+        bits[mask] |= 1 << k
+    return mode, bits
+
+
+def export_frames(run_dir: str | Path, every: int = 1, built=None):
+    """Yield an :class:`ExportFrame` for every ``every``-th frame of the run's trajectory.
+
+    built: the run's BuiltSystem, if the caller has it (default: built from scene.toml)."""
+    run_dir = Path(run_dir)
+    problem = not_a_run_folder(run_dir)
+    if problem:
+        raise RunFolderError(problem)
+    scene = load_scene(run_dir / "scene.toml")
+    built = built if built is not None else build_system(scene)
+    lat = built.lattice
+    R_in = scene.core.R_in if scene.core is not None else None
+    center = (0.0, 0.0) if R_in is not None else "centroid"
+    report = pd.read_csv(run_dir / "report.csv")
+    step_to_x = dict(zip(report["step"].to_numpy(), report["L_over_L0"].to_numpy(float)))
+    dt = scene.dynamics.dt
+    for _, step, pos in iter_frames(run_dir, every):
+        x = step_to_x.get(step)
+        if x is None:
+            x = scene.L_over_L0(step * dt) if scene.walls is not None else float("nan")
+        fm = detect_modes(pos, lat, lat.R0, R_in)
+        zm = wall_position(built, step) if scene.walls is not None else None
+        energies = bead_energies(pos, built, wall_moving_z=zm)
+        mode, bits = mode_fields(fm, lat.n_beads)
+        fields = {"radial_displacement": lattice_coordinates(pos, lat, center=center).w.reshape(-1)}
+        fields.update({f"E_{t}": energies[t] for t in TERMS if t in energies})
+        fields.update(
+            mode=mode,
+            mode_bits=bits,
+            ring=lat.ring.astype(np.int32),
+            column=lat.column.astype(np.int32),
+            radius=np.full(lat.n_beads, BEAD_RADIUS),
+        )
+        yield ExportFrame(step, step * dt, x, pos, fields, fm.label())
+
+
+def export_run(run_dir: str | Path, fmt: str, every: int = 1, out: str | Path | None = None) -> list[Path]:
+    """Export a run folder's trajectory (every ``every``-th frame) as ``fmt`` ("xyz", "vtk" or
+    "gsd") into ``out`` (default ``run_dir/export``); return the files written.
+
+    Raises RunFolderError if ``run_dir`` is not a run folder, RuntimeError naming the viewers extra
+    if the format's package is not installed."""
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
+    run_dir = Path(run_dir)
+    writer = {"xyz": _XYZWriter, "vtk": _VTKWriter, "gsd": _GSDWriter}[fmt]
+    writer.check()
+    problem = not_a_run_folder(run_dir)
+    if problem:
+        raise RunFolderError(problem)
+    built = build_system(load_scene(run_dir / "scene.toml"))
+    out = Path(out) if out is not None else run_dir / "export"
+    out.mkdir(parents=True, exist_ok=True)
+    w = writer(out, built.lattice)
+    try:
+        for frame in export_frames(run_dir, every, built):
+            w.write(frame)
+    finally:
+        files = w.close()
+    return files
+
+
+# Writers -------------------------------------------------------------------------------------------
+
+
+class _XYZWriter:
+    name = "shell.xyz"
+
+    @staticmethod
+    def check():
+        pass
+
+    def __init__(self, out: Path, lattice):
+        self.path = out / self.name
+        self.fh = open(self.path, "w")
+
+    def write(self, f: ExportFrame) -> None:
+        props = ["species:S:1", "pos:R:3"]
+        cols = [f.positions[:, 0], f.positions[:, 1], f.positions[:, 2]]
+        fmts = ["%s", "%.9g", "%.9g", "%.9g"]
+        for name, values in f.fields.items():
+            integer = np.issubdtype(values.dtype, np.integer)
+            props.append(f"{name}:{'I' if integer else 'R'}:1")
+            cols.append(values)
+            fmts.append("%d" if integer else "%.10g")
+        mode_codes = " ".join(f"{k}={m}" for k, m in enumerate(MODES))
+        self.fh.write(
+            f"{len(f.positions)}\n"
+            f"Properties={':'.join(props)} step={f.step} time={f.time!r} L_over_L0={f.L_over_L0!r} "
+            f'modes="{f.modes}" mode_codes="{mode_codes}" pbc="F F F"\n'
+        )
+        line = " ".join(fmts) + "\n"
+        buf = io.StringIO()
+        for row in zip(*(c.tolist() for c in cols)):
+            buf.write(line % ("C", *row))
+        self.fh.write(buf.getvalue())
+
+    def close(self) -> list[Path]:
+        self.fh.close()
+        return [self.path]
+
+
+class _VTKWriter:
+    @staticmethod
+    def check():
+        _require("meshio", "vtk")
+
+    def __init__(self, out: Path, lattice):
+        self.meshio = _require("meshio", "vtk")
+        self.out = out
+        for old in out.glob("shell_*.vtu"):  # a previous export's frames would join the series
+            old.unlink()
+        self.triangles = lattice_triangles(lattice)
+        self.files: list[tuple[float, Path]] = []
+
+    def write(self, f: ExportFrame) -> None:
+        path = self.out / f"shell_{f.step:09d}.vtu"
+        mesh = self.meshio.Mesh(
+            np.asarray(f.positions, float),
+            [("triangle", self.triangles)],
+            point_data={k: np.asarray(v) for k, v in f.fields.items()},
+        )
+        mesh.write(path, file_format="vtu")
+        self.files.append((f.time, path))
+
+    def close(self) -> list[Path]:
+        pvd = self.out / "shell.pvd"
+        rows = "".join(
+            f'    <DataSet timestep="{t!r}" part="0" file={quoteattr(p.name)}/>\n' for t, p in self.files
+        )
+        pvd.write_text(
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+            f"{rows}  </Collection>\n</VTKFile>\n"
+        )
+        return [pvd] + [p for _, p in self.files]
+
+
+class _GSDWriter:
+    name = "shell.gsd"
+
+    @staticmethod
+    def check():
+        _require("gsd.hoomd", "gsd")
+
+    def __init__(self, out: Path, lattice):
+        self.hoomd = _require("gsd.hoomd", "gsd")
+        self.path = out / self.name
+        self.fh = self.hoomd.open(str(self.path), mode="w")
+        self.lattice = lattice
+        self.bonds = lattice.bonds.astype(np.uint32)
+        # a box that holds the built shell with room to bulge; a frame that leaves it widens it
+        half = np.array([2 * lattice.R0 + 5, 2 * lattice.R0 + 5, lattice.length + 5])
+        self.half = half
+
+    def write(self, f: ExportFrame) -> None:
+        frame = self.hoomd.Frame()
+        n = len(f.positions)
+        pos = np.asarray(f.positions, np.float32)
+        half = np.maximum(self.half, np.abs(pos).max(axis=0) + 1)
+        frame.configuration.step = f.step
+        frame.configuration.box = [*(2 * half).tolist(), 0.0, 0.0, 0.0]
+        frame.configuration.dimensions = 3
+        frame.particles.N = n
+        frame.particles.position = pos
+        frame.particles.types = ["B"]
+        frame.particles.typeid = np.zeros(n, np.uint32)
+        frame.particles.diameter = np.full(n, 2 * BEAD_RADIUS, np.float32)
+        frame.bonds.N = len(self.bonds)
+        frame.bonds.types = ["shell"]
+        frame.bonds.typeid = np.zeros(len(self.bonds), np.uint32)
+        frame.bonds.group = self.bonds
+        frame.log = {f"particles/{k}": np.asarray(v) for k, v in f.fields.items() if k != "radius"}
+        frame.log["L_over_L0"] = np.array([f.L_over_L0])
+        frame.log["time"] = np.array([f.time])
+        self.fh.append(frame)
+
+    def close(self) -> list[Path]:
+        self.fh.close()
+        return [self.path]
