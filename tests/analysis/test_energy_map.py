@@ -6,6 +6,7 @@ import pytest
 
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.analysis.energy_map import bead_energies, region_energies, wall_position
+from omm_coreshell.model.plasticity import bend_force, set_bend_rest_angles
 
 BASE = {
     "shell": {"R0": 4.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "excluded_volume": True},
@@ -66,10 +67,8 @@ def test_moved_rest_angles_are_used():
     x = deformed(built, 2)
     rng = np.random.default_rng(5)
     theta0 = built.rest_angles + rng.normal(scale=0.05, size=built.rest_angles.shape)
-    bend = next(f for f in built.system.getForces() if f.getName() == "bend")
-    for i in range(bend.getNumAngles()):
-        a, b, c, _ = bend.getAngleParameters(i)
-        bend.setAngleParameters(i, a, b, c, [theta0[i]])
+    _, bend = bend_force(built.system)  # a CustomAngleForce or the compiled ShellForce (run.forces)
+    set_bend_rest_angles(bend, built.lattice.angles, theta0, np.arange(len(theta0)))
     ctx = make_context(built, "Reference")
     ctx.setPositions(x)
     e_mm = ctx.getState(getEnergy=True, groups={built.groups["bend"]}).getPotentialEnergy()._value
