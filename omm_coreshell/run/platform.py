@@ -25,17 +25,57 @@ KB = 0.00831446261815324
 
 
 def kelvin(reduced_temperature: float) -> float:
+    """The OpenMM temperature of a reduced temperature T*: T*/KB.
+
+    Parameters
+    ----------
+    reduced_temperature : float
+        T*, in epsilon/k_B.
+
+    Returns
+    -------
+    float
+        The temperature in kelvin (with epsilon = 1 kJ/mol).
+    """
     return reduced_temperature / KB
 
 
 def available_platforms() -> list[str]:
+    """The names of the OpenMM platforms loaded here.
+
+    Returns
+    -------
+    list of str
+        Platform names ("Reference", "CPU", "CUDA", ...), in OpenMM's order.
+    """
     return [openmm.Platform.getPlatform(i).getName() for i in range(openmm.Platform.getNumPlatforms())]
 
 
 def get_platform(name: str, precision: str | None = None, threads: int | None = None):
     """The OpenMM platform called ``name`` and its properties.
 
-    Raises RuntimeError naming the platforms that are there if ``name`` is not."""
+    Parameters
+    ----------
+    name : str
+        The platform's name ("Reference", "CPU", "CUDA", "OpenCL", "HIP").
+    precision : str, optional
+        "single", "mixed" or "double"; only for CUDA, OpenCL and HIP.  Default: the platform's.
+    threads : int, optional
+        Threads; only for the CPU platform.  Default: the platform's.
+
+    Returns
+    -------
+    platform : openmm.Platform
+        The platform.
+    properties : dict
+        Its properties ("Precision", "Threads") for :class:`openmm.Context`.
+
+    Raises
+    ------
+    RuntimeError
+        Naming the platforms that are there (and the plugin load failures) if ``name`` is not; also if
+        ``precision`` or ``threads`` do not apply to the platform.
+    """
     try:
         platform = openmm.Platform.getPlatformByName(name)
     except Exception:
@@ -57,15 +97,40 @@ def get_platform(name: str, precision: str | None = None, threads: int | None = 
 
 
 def on_platform(scene: Scene, platform: str | None) -> Scene:
-    """``scene`` to run on ``platform`` (its precision and threads reset to the platform's defaults);
-    ``scene`` itself when ``platform`` is None or already the scene's."""
+    """``scene`` to run on ``platform`` (its precision and threads reset to the platform's defaults).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    platform : str or None
+        The platform's name, or None to keep the scene's.
+
+    Returns
+    -------
+    Scene
+        A copy with ``run.platform`` set and ``run.precision``, ``run.threads`` None; ``scene`` itself when
+        ``platform`` is None or already the scene's.
+    """
     if platform is None or platform == scene.run.platform:
         return scene
     return replace(scene, **{"run.platform": platform, "run.precision": None, "run.threads": None})
 
 
 def make_integrator(scene: Scene) -> openmm.Integrator:
-    """LangevinMiddleIntegrator at the scene's temperature, friction and time step."""
+    """LangevinMiddleIntegrator at the scene's temperature, friction and time step.
+
+    Parameters
+    ----------
+    scene : Scene
+        Its dynamics give the temperature (reduced, converted with :func:`kelvin`), friction (1/tau),
+        time step (tau) and random seed.
+
+    Returns
+    -------
+    openmm.LangevinMiddleIntegrator
+        The integrator, seeded with ``dynamics.seed``.
+    """
     d = scene.dynamics
     integrator = openmm.LangevinMiddleIntegrator(kelvin(d.temperature), d.friction, d.dt)
     integrator.setRandomNumberSeed(d.seed)
@@ -75,7 +140,26 @@ def make_integrator(scene: Scene) -> openmm.Integrator:
 def make_context(
     built, platform: str | None = None, precision: str | None = None, threads: int | None = None
 ) -> openmm.Context:
-    """A Context for a BuiltSystem at its built positions (velocities at the scene's temperature)."""
+    """A Context for a BuiltSystem at its built positions (velocities at the scene's temperature).
+
+    Parameters
+    ----------
+    built : BuiltSystem
+        The system and its scene.
+    platform : str, optional
+        The platform's name; default the scene's ``run.platform``, with the scene's precision and
+        threads (``precision`` and ``threads`` are then ignored).
+    precision : str, optional
+        With ``platform``: as for :func:`get_platform`.
+    threads : int, optional
+        With ``platform``: as for :func:`get_platform`.
+
+    Returns
+    -------
+    openmm.Context
+        The context, positions set; velocities drawn at the scene's temperature (seed
+        ``dynamics.seed``) when it is above 0, else left at zero.
+    """
     run = built.scene.run
     plat, props = get_platform(
         platform or run.platform,
