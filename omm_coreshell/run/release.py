@@ -96,7 +96,22 @@ class ReleaseError(ValueError):
 def build_release_system(scene: Scene) -> BuiltSystem:
     """The compression System of ``scene`` less its moving wall (the force named ``wall_moving``).
 
-    ``groups`` loses ``"wall_moving"``; everything else is :func:`build_system`'s."""
+    Parameters
+    ----------
+    scene : Scene
+        The compression's scene; it must have walls.
+
+    Returns
+    -------
+    BuiltSystem
+        The force removed from ``system`` and ``groups`` less ``"wall_moving"``; everything else is
+        :func:`build_system`'s.
+
+    Raises
+    ------
+    ReleaseError
+        If the scene has no [walls].
+    """
     if scene.walls is None:
         raise ReleaseError("the scene has no [walls]: there is no moving wall to remove")
     built = build_system(scene)
@@ -112,11 +127,31 @@ def build_release_system(scene: Scene) -> BuiltSystem:
 class ReleaseStart:
     """The state a release starts from.
 
-    kind: "checkpoint" or "frame"; step, time (tau): of the source state; L_over_L0:
-    of the source state (L = L0 + v t); frame: DCD frame index (kind "frame");
-    positions: shape=(n_beads, 3) sigma; velocities: shape=(n_beads, 3) sigma/tau, or None
-    (drawn at the scene's temperature); rest_angles: shape=(n_angles,) radians for a
-    permanent_set shell, else None; requested: the L/L0 asked for."""
+    Parameters
+    ----------
+    kind : str
+        "checkpoint" or "frame".
+    step : int
+        Step of the source state.
+    time : float
+        Time of the source state, in tau.
+    L_over_L0 : float
+        L/L0 of the source state (L = L0 + v t).
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    velocities : ndarray, shape (n_beads, 3), optional
+        Bead velocities in sigma/tau, or None (drawn at the scene's temperature).
+    rest_angles : ndarray, shape (n_angles,), optional
+        The set rest angles in radians for a permanent_set shell, else None.
+    frame : int, optional
+        DCD frame index (kind "frame").
+    requested : float, optional
+        The L/L0 asked for.
+    source : str, default ""
+        The run folder the state comes from.
+    notes : list of str, default []
+        Remarks added to :meth:`describe` (e.g. an unreadable checkpoint, a reused compression).
+    """
 
     kind: str
     step: int
@@ -131,6 +166,14 @@ class ReleaseStart:
     notes: list = field(default_factory=list)
 
     def describe(self) -> str:
+        """Say where the release starts from, in one line (written to release.toml).
+
+        Returns
+        -------
+        str
+            The source, step, time, L/L0 (and the one asked for), the velocities used, then the notes,
+            joined by "; ".
+        """
         what = "the checkpoint" if self.kind == "checkpoint" else f"trajectory frame {self.frame}"
         vel = (
             "its velocities" if self.velocities is not None else "velocities drawn at the scene's temperature"
@@ -187,9 +230,27 @@ def _checkpoint_state(run_dir: Path, scene: Scene):
 
 
 def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tuple[float, float, int]:
-    """(lowest, highest) L/L0 a compression run has reached, and its last step on disk: the
-    largest step of report.csv, trajectory.dcd and ``checkpoint_step`` (the final checkpoint of a
-    run lies at its last step, which need not be a report step)."""
+    """(lowest, highest) L/L0 a compression run has reached, and its last step on disk.
+
+    The last step is the largest step of report.csv, trajectory.dcd and ``checkpoint_step`` (the final
+    checkpoint of a run lies at its last step, which need not be a report step).
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The compression's run folder.
+    checkpoint_step : int, optional
+        The step of its checkpoint, when known.
+
+    Returns
+    -------
+    lowest : float
+        The lower of 1 and L/L0 at the last step.
+    highest : float
+        The higher of the two.
+    last_step : int
+        The last step on disk (0 when there is none).
+    """
     run_dir = Path(run_dir)
     scene = load_scene(run_dir / "scene.toml")
     steps = _report_steps(run_dir / "report.csv")
@@ -209,9 +270,31 @@ def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tu
 def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> ReleaseStart:
     """The saved state of a compression run nearest to L/L0 = ``at``.
 
-    prefer: "nearest" (checkpoint or frame, ties to the checkpoint) or "checkpoint".
-    Raises :class:`ReleaseError` when ``at`` lies outside the L/L0 range the run reached,
-    naming that range."""
+    The checkpoint is loaded on the run's platform; when it cannot be read there, frames only are
+    considered (and the start's notes say so).  A permanent_set shell uses the checkpoint only, with its
+    stored rest angles, and only within 1e-3 of ``at``.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The compression's run folder.
+    at : float
+        The L/L0 of the release.
+    prefer : str, default "nearest"
+        "nearest" (checkpoint or frame, ties to the checkpoint) or "checkpoint".
+
+    Returns
+    -------
+    ReleaseStart
+        The state, with its source and what was asked for.
+
+    Raises
+    ------
+    ReleaseError
+        When ``at`` lies outside the L/L0 range the run reached (naming that range), when the folder is
+        no run folder or its walls do not move, holds no readable state, or a permanent_set shell's
+        checkpoint is not at ``at``.
+    """
     run_dir = Path(run_dir)
     if not (run_dir / "scene.toml").exists():
         raise ReleaseError(f"{run_dir}: not a run folder (no scene.toml)")
@@ -323,22 +406,52 @@ def _write_release_toml(out: Path, table: dict) -> None:
 
 
 def read_release(out: str | Path) -> dict:
-    """The [release] table of a release folder's release.toml."""
+    """The [release] table of a release folder's release.toml.
+
+    Parameters
+    ----------
+    out : str or Path
+        The release folder.
+
+    Returns
+    -------
+    dict
+        source, kind, frame, step, time (tau), L_over_L0, requested, duration (tau), velocities, wall and
+        description (the keys whose value was None are absent).
+    """
     return parse_toml((Path(out) / RELEASE_FILE).read_text())["release"]
 
 
 class ReleaseRun(Run):
-    """Follow a release for ``time`` tau into the folder ``out``: a :class:`~omm_coreshell.run.Run`
-    of the release System from the start's state, with the release's columns.
+    """Follow a release for ``time`` tau into the folder ``out``.
+
+    A :class:`~omm_coreshell.run.runner.Run` of the release System from the start's state, with the
+    release's columns (:data:`RELEASE_COLUMNS`), a row at the release and one at its end.
 
     Parameters
     ----------
-    scene : the compression's Scene (the release System is built from it)
-    start : ReleaseStart, or None with ``resume``
-    out : the release folder
-    time : tau to follow after the release (with resume: taken from release.toml)
-    resume, overwrite, platform, progress : as for :class:`omm_coreshell.run.Run`
-    report_interval, trajectory_interval : override the scene's (a release often wants finer rows)
+    scene : Scene or None
+        The compression's Scene (the release System is built from it); with ``resume`` the folder's
+        scene.toml is used instead.
+    start : ReleaseStart or None
+        The state to start from; None with ``resume``.
+    out : str or Path
+        The release folder.
+    time : float, optional
+        tau to follow after the release (with resume: taken from release.toml).
+    resume, overwrite, platform, progress
+        As for :class:`omm_coreshell.run.runner.Run`.
+    report_interval, trajectory_interval : int, optional
+        Override the scene's, in steps (a release often wants finer rows).
+
+    Raises
+    ------
+    RunFolderError
+        If ``out`` holds no release to resume, or holds a run and ``overwrite`` is False.
+    ValueError
+        If scene, start or time is missing without ``resume``.
+    ReleaseError
+        If ``time`` is not positive.
     """
 
     files = (*RUN_FILES, RELEASE_FILE)
@@ -449,15 +562,49 @@ class ReleaseRun(Run):
 def release_run(run_dir, at: float, time: float, out, **kwargs) -> tuple[Path, ReleaseStart]:
     """Release the compression run in ``run_dir`` at L/L0 = ``at`` for ``time`` tau into ``out``.
 
-    Returns (release folder, the start used).  kwargs: those of :class:`ReleaseRun`."""
+    Parameters
+    ----------
+    run_dir : str or Path
+        The compression's run folder.
+    at : float
+        The L/L0 of the release (:func:`find_start`).
+    time : float
+        How long to follow the release, in tau.
+    out : str or Path
+        The release folder.
+    **kwargs
+        Those of :class:`ReleaseRun`.
+
+    Returns
+    -------
+    tuple of (Path, ReleaseStart)
+        (release folder, the start used).
+    """
     start = find_start(run_dir, at)
     scene = load_scene(Path(run_dir) / "scene.toml")
     return ReleaseRun(scene, start, out, time, **kwargs).run(), start
 
 
 def load_release_scene(path: str | Path) -> tuple[Scene, dict]:
-    """A scene file with a [release] table (``at``, ``time``; scene.ReleaseParams): (the compression
-    scene with walls.target = at, {"at": at, "time": time})."""
+    """A scene file with a [release] table (``at``, ``time``; scene.ReleaseParams).
+
+    Parameters
+    ----------
+    path : str or Path
+        The scene file.
+
+    Returns
+    -------
+    scene : Scene
+        The compression scene with walls.target = at and run.steps None.
+    table : dict
+        {"at": at, "time": time}: ``at`` (L/L0, default walls.target) and ``time`` (tau).
+
+    Raises
+    ------
+    SceneError
+        If the scene has no [release] table.
+    """
     scene = load_scene(path)
     if scene.release is None:
         raise SceneError(f"{path}: release: the scene has no [release] table (keys: at, time)")
@@ -477,11 +624,36 @@ def release_scene(
     progress: bool = True,
     **kwargs,
 ) -> tuple[Path, ReleaseStart]:
-    """Compress the scene of ``path`` to its [release] ``at`` into OUT/compression, then release it
-    from the final checkpoint for ``time`` tau into OUT/release.  ``at`` and ``time`` override the
-    table's; kwargs go to :class:`ReleaseRun`.  A finished compression of the same scene already in
-    OUT/compression is reused (``overwrite`` then replaces the release only; delete the folder to
-    compress again).  Returns (release folder, start)."""
+    """Compress the scene of ``path`` to its [release] ``at`` into OUT/compression, then release it.
+
+    The release starts from the final checkpoint and runs for ``time`` tau into OUT/release.  A finished
+    compression of the same scene already in OUT/compression is reused (``overwrite`` then replaces the
+    release only; delete the folder to compress again).
+
+    Parameters
+    ----------
+    path : str or Path
+        A scene file with a [release] table.
+    out : str or Path
+        The folder that gets ``compression`` and ``release``.
+    at : float, optional
+        L/L0 of the release; overrides the table's.
+    time : float, optional
+        tau to follow the release; overrides the table's.
+    overwrite : bool, default False
+        Replace runs the folders already hold.
+    platform : str, optional
+        OpenMM platform name (overrides run.platform).
+    progress : bool, default True
+        Show progress bars.
+    **kwargs
+        Go to :class:`ReleaseRun`.
+
+    Returns
+    -------
+    tuple of (Path, ReleaseStart)
+        (release folder, start).
+    """
     scene, table = load_release_scene(path)
     if at is not None:
         scene = replace(scene, **{"walls.target": float(at)})
