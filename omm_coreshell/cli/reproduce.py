@@ -7,14 +7,31 @@ import sys
 import time as _time
 from contextlib import nullcontext
 
-from ..model.scene import SceneError, TOMLDecodeError, parse_toml
-from ..study.experiments import EXPERIMENTS, ORDER, SIZES, cost, local_client, points, run_experiment
+from ..model.scene import SceneError, TOMLDecodeError, parse_toml, scene_from_dict
+from ..study.experiments import (
+    EXPERIMENTS,
+    ORDER,
+    SIZES,
+    cost,
+    groups,
+    local_client,
+    points,
+    run_experiment,
+    similar_factor,
+)
 
 
 def add_arguments(p) -> None:
     """The ``omm-coreshell reproduce`` arguments (also ``python scripts/reproduce.py``)."""
     p.add_argument("experiment", help=f"one of {', '.join(ORDER)}; 'all' (cheapest first); or 'list'")
     p.add_argument("--size", choices=SIZES, default="scaled")
+    p.add_argument(
+        "--factor",
+        type=float,
+        default=None,
+        help="--size similar: the scale factor of R0, t, the gap and L0 (default 0.5; raised per "
+        "experiment to keep the shortest buckling wavelength at 5 a0)",
+    )
     p.add_argument("--out", help="output root (default runs/reproduce/SIZE)")
     p.add_argument("--publish", help="copy each figure and table here (e.g. docs/results)")
     p.add_argument(
@@ -63,20 +80,25 @@ def main(args) -> int:
     try:
         for n in names:
             for size in SIZES if args.experiment == "list" else (args.size,):
-                specs[n, size] = points(n, size, args.platform, extra)
+                specs[n, size] = points(n, size, args.platform, extra, args.factor)
     except SceneError as exc:
         print(f"{n} ({size}): {exc}" + (" (after --set)" if extra else ""), file=sys.stderr)
         return 2
     if args.experiment == "list" or args.dry_run:
         for (n, size), spec_list in specs.items():
             c = cost(spec_list)
-            print(f"{n:16s} {size:7s} {len(c['points'])} point(s), {c['bead_steps']:.3g} bead-steps")
-            if args.dry_run:
-                for r, spec in zip(c["points"], spec_list):
+            scale = f", factor {similar_factor(n, args.factor):.3g}" if size == "similar" else ""
+            print(f"{n:16s} {size:7s} {len(c['points'])} point(s), {c['bead_steps']:.3g} bead-steps{scale}")
+            for r, spec in zip(c["points"], spec_list):
+                g = "  ".join(f"{k} {v:.3g}" for k, v in groups(scene_from_dict(spec.tables)).items())
+                if args.dry_run:
                     print(
                         f"    {r['label']:14s} {r['n_beads']:6d} beads {r['n_steps']:>11,d} steps  "
                         f"{json.dumps(spec.changes)}"
                     )
+                    print(f"    {'':14s} {g}")
+                elif spec is spec_list[0]:
+                    print(f"    {spec.label}: {g}")
         return 0
     failed = []
     with nullcontext() if args.scheduler else local_client() as client:
@@ -94,6 +116,7 @@ def main(args) -> int:
                     publish=args.publish,
                     pictures=not args.no_pictures,
                     extra=extra,
+                    factor=args.factor,
                 )
             except Exception as exc:  # noqa: BLE001 - with 'all', one failure must not stop the others
                 if len(names) == 1:

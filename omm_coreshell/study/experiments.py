@@ -1,6 +1,7 @@
-"""Reproduce the study's experiments (MODEL.md) at three sizes: tiny, scaled and full.
+"""Reproduce the study's experiments (MODEL.md) at four sizes: tiny, scaled, similar and full.
 
-    omm-coreshell reproduce EXPERIMENT [--size tiny|scaled|full] [--out DIR] [--publish DIR]
+    omm-coreshell reproduce EXPERIMENT [--size tiny|scaled|similar|full] [--factor F] [--out DIR]
+                                       [--publish DIR]
     omm-coreshell reproduce all --size scaled
     omm-coreshell reproduce list                     # experiments, sizes and their cost
     omm-coreshell reproduce EXPERIMENT --dry-run     # the scenes of a size, nothing run
@@ -21,8 +22,11 @@ and more changes, ``"points"``) and, for releases, where and for how long (``"re
 :data:`SAMPLING` gives per size how often to report and save frames, as spacings in L/L0, turned
 into step intervals per scene by :func:`intervals`.  ``full`` is the study's parameters; ``scaled``
 finishes within about an hour per experiment on 2 cores; ``tiny`` is for the tests (nothing
-physical should be read from it).  The scaling choices and their measured cost are in
-docs/results.md.
+physical should be read from it).  ``similar`` is ``full`` with R0, t, the gap and L0 of every point
+shrunk by one factor per experiment (:func:`similar_factor`, :data:`SIMILAR`), so the dimensionless
+groups that select the modes (:func:`groups`: R0/t, gap/t, L0/R0 and the Euler-to-local ratio
+R0^3/(L0^2 t)) are the study's, at a faster rate and to a shallower depth.  The scaling choices and
+their measured cost are in docs/results.md.
 
 **Runs are shared.**  Every point of every experiment of one size is a point of one sweep
 folder, ``OUT/runs/<hash>`` (omm_coreshell.sweep.execute, named by the hash of the resolved scene), so a
@@ -61,7 +65,7 @@ from ..model.scene import scene_from_dict  # noqa: E402
 from ..sweep.execute import run_sweep  # noqa: E402
 from ..sweep.spec import GAP, sweep_from_dict  # noqa: E402
 
-SIZES = ("tiny", "scaled", "full")
+SIZES = ("tiny", "scaled", "similar", "full")
 
 #: The study's scene (MODEL.md): R0 = 20, L0 = 200, ks = 2e5, v = -1e-4, T* = 0.01.
 STUDY = {
@@ -96,6 +100,13 @@ SAMPLING = {
         "report_dx": 5e-4,
         "frame_dx": 2.5e-3,
         "frames_per_checkpoint": 20,
+        "release_report_dt": 0.05,
+        "release_frame_dt": 0.5,
+    },
+    "similar": {
+        "report_dx": 5e-4,
+        "frame_dx": 2e-3,
+        "frames_per_checkpoint": 10,
         "release_report_dt": 0.05,
         "release_frame_dt": 0.5,
     },
@@ -269,6 +280,123 @@ TABLE = {
 
 
 # ---------------------------------------------------------------------------------------------
+# The similar size: the full size shrunk by one factor, the dimensionless groups kept
+
+#: ``similar``: the factor asked for (0.5: the thick shell R0 = 20, t = 2.3, R_in = 18, L0 = 300
+#: becomes R0 = 10, t = 1.15, R_in = 9, L0 = 150, 10,962 beads); the shortest wavelength of a
+#: shell's buckling (:func:`shortest_wavelength`) is kept at ``lambda_min`` a0 or more, which
+#: raises the factor for thin shells (a0 stays 1, so a shrunk thin shell would buckle on the
+#: lattice's own scale): 0.67 for R0 = 20, t = 0.23, 0.95 for the thin response shell R0 = 10,
+#: t = 0.23.  5 a0 is the analysis' wrinkle wavelength (modes.ModeCriteria.lambda_wrinkle).
+#: The rate is the scaled sizes' (|v| = 0.05: onsets converged there, docs/results.md), doubled
+#: (-0.1, the rate of the first similar run; the rate is not a group the factor keeps: ks rho / v^2
+#: is not kept at any size but full), dt 5e-4 for the thick shells (t = 2.3 at full) and 1e-3 for
+#: the thin ones (as scaled), to L/L0 = 0.6 (or the full size's target where shallower); a
+#: variation of v or dt in the full size is kept as a ratio.  Release times are the scaled size's.
+SIMILAR = {
+    "factor": 0.5,
+    "lambda_min": 5.0,
+    "v": -0.1,
+    "dt_thick": 5e-4,
+    "dt_thin": 1e-3,
+    "target": 0.6,
+    "release_time": 20.0,
+}
+#: The points of the full size that the similar size keeps (all where an experiment is absent):
+#: the mode maps at the gaps where the study's trend changes (2: spiral, ladder, sagging; 5:
+#: diamonds between ladder and sagging; 10: no sagging after the diamonds).
+SIMILAR_POINTS = {
+    "modemap_thin": ("gap = 2", "gap = 5", "gap = 10"),
+    "modemap_thick": ("gap = 2", "gap = 5", "gap = 10"),
+}
+
+
+def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
+    """The shortest (axisymmetric, classical) buckling wavelength of a cylinder, sigma:
+    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice)."""
+    return 2 * math.pi * math.sqrt(R0 * t) / (12 * (1 - nu**2)) ** 0.25
+
+
+def groups(scene) -> dict:
+    """The dimensionless groups that select the modes (MODEL.md, "Proportions"): R0/t, gap/t
+    (NaN without a core), L0/R0 and the Euler-to-local ratio R0^3/(L0^2 t), with L0 the requested
+    length; and the shortest buckling wavelength in lattice spacings, lambda/a0."""
+    sh = scene.shell
+    gap = sh.R0 - scene.core.R_in if scene.core is not None else float("nan")
+    return {
+        "R0/t": sh.R0 / sh.thickness,
+        "gap/t": gap / sh.thickness,
+        "L0/R0": sh.L0 / sh.R0,
+        "R0^3/(L0^2 t)": sh.R0**3 / (sh.L0**2 * sh.thickness),
+        "lambda/a0": shortest_wavelength(sh.R0, sh.thickness) / sh.a0,
+    }
+
+
+def _full_point_tables(name: str) -> list[tuple[str, dict, dict]]:
+    """(label, changes, tables) of every full-size point of ``name``."""
+    entry = TABLE[name]["full"]
+    return [
+        (label, {**entry["scene"], **more}, scene_tables({**entry["scene"], **more}))
+        for label, more in entry["points"]
+    ]
+
+
+def similar_factor(name: str, factor: float | None = None) -> float:
+    """The factor of experiment ``name`` at the similar size: ``factor`` (default SIMILAR's),
+    raised where needed so that every point's shortest wavelength stays >= SIMILAR["lambda_min"] a0
+    (one factor for all the points of an experiment, so its comparisons keep their proportions)."""
+    f = SIMILAR["factor"] if factor is None else float(factor)
+    if not 0 < f <= 1:
+        raise ValueError(f"similar factor must be in (0, 1], got {f}")
+    keep = SIMILAR_POINTS.get(name)
+    for label, _, t in _full_point_tables(name):
+        if keep is not None and label not in keep:
+            continue
+        sh = t["shell"]
+        f = max(f, SIMILAR["lambda_min"] * sh["a0"] / shortest_wavelength(sh["R0"], sh["t"]))
+    return min(f, 1.0)
+
+
+def similar_entry(name: str, factor: float | None = None) -> dict:
+    """TABLE[name]["similar"]: the full size's points with R0, t, the gap and L0 times
+    :func:`similar_factor`, the rate, time step and depth of :data:`SIMILAR` (a full-size
+    variation of v or dt kept as a ratio), as dotted changes over STUDY."""
+    f = similar_factor(name, factor)
+    full = TABLE[name]["full"]
+    base = scene_tables(full["scene"])
+    pts = []
+    keep = SIMILAR_POINTS.get(name)
+    for label, _, t in _full_point_tables(name):
+        if keep is not None and label not in keep:
+            continue
+        sh, dyn, walls = t["shell"], t["dynamics"], t["walls"]
+        thick = sh["t"] >= 1.0  # the study's thick shells have t = 2.3, its thin ones 0.23
+        ch = {
+            "shell.R0": f * sh["R0"],
+            "shell.L0": f * sh["L0"],
+            "shell.t": f * sh["t"],
+            "walls.v": SIMILAR["v"] * walls["v"] / base["walls"]["v"],
+            "walls.target": max(SIMILAR["target"], walls["target"]),
+            "dynamics.dt": SIMILAR["dt_thick" if thick else "dt_thin"] * dyn["dt"] / STUDY["dynamics"]["dt"],
+        }
+        if t.get("core") is not None:
+            ch[GAP] = f * (sh["R0"] - t["core"]["R_in"])
+        for key in ("shell.ks", "shell.plasticity", "dynamics.temperature"):
+            section, k = key.split(".")
+            if t[section][k] != STUDY[section][k]:
+                ch[key] = t[section][k]
+        pts.append((label, ch))
+    out = {"scene": {}, "points": pts, "factor": f}
+    if "release" in full:
+        depth = max(SIMILAR["target"], *(ch["walls.target"] for _, ch in pts))
+        out["release"] = {
+            "at": tuple(a for a in full["release"]["at"] if a >= depth),
+            "time": SIMILAR["release_time"],
+        }
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
 # Scenes of an experiment at a size
 
 
@@ -318,11 +446,23 @@ class PointSpec:
     tables: dict
 
 
-def points(name: str, size: str, platform: str | None = None, extra: dict | None = None) -> list[PointSpec]:
-    """The scenes of experiment ``name`` at ``size``: TABLE's scene and point changes over STUDY,
-    then ``extra`` (dotted changes for every point: a less-scaled check, ``--set``), with the
-    size's report, frame and checkpoint intervals, and ``run.platform`` if given."""
-    entry = TABLE[name][size]
+def entry_of(name: str, size: str, factor: float | None = None) -> dict:
+    """TABLE[name][size], or for ``similar`` :func:`similar_entry` (``factor``: its scale factor)."""
+    return similar_entry(name, factor) if size == "similar" else TABLE[name][size]
+
+
+def points(
+    name: str,
+    size: str,
+    platform: str | None = None,
+    extra: dict | None = None,
+    factor: float | None = None,
+) -> list[PointSpec]:
+    """The scenes of experiment ``name`` at ``size``: TABLE's scene and point changes over STUDY
+    (:func:`similar_entry` for ``similar``, with its ``factor``), then ``extra`` (dotted changes for
+    every point: a less-scaled check, ``--set``), with the size's report, frame and checkpoint
+    intervals, and ``run.platform`` if given."""
+    entry = entry_of(name, size, factor)
     out = []
     for label, more in entry["points"]:
         changes = {**entry["scene"], **more, **(extra or {})}
@@ -366,6 +506,7 @@ class Context:
     extra: dict | None = None
     pictures: bool = True
     log: object = print
+    factor: float | None = None
 
     @property
     def pool(self) -> Path:
@@ -380,7 +521,7 @@ class Context:
 def run_points(name: str, ctx: Context) -> list[tuple[PointSpec, Path]]:
     """Run (or skip, or resume) the points of an experiment in the shared sweep folder; link them
     under OUT/<name>/points/.  Returns (spec, point folder) per point; raises if any failed."""
-    specs = points(name, ctx.size, ctx.platform, ctx.extra)
+    specs = points(name, ctx.size, ctx.platform, ctx.extra, ctx.factor)
     base = copy.deepcopy(STUDY)
     data = {"base": base, "points": [_flat_point(p.changes) for p in specs]}
     sweep = sweep_from_dict(data)
@@ -767,7 +908,7 @@ def _release(name: str, ctx: Context) -> dict:
     from ..run.folder import read_status
     from ..run.release import release_run
 
-    entry = TABLE[name][ctx.size]["release"]
+    entry = entry_of(name, ctx.size, ctx.factor)["release"]
     runs = run_points(name, ctx)
     s = SAMPLING[ctx.size]
     rows, panels = [], []
@@ -847,8 +988,10 @@ def run_experiment(
     pictures: bool = True,
     extra: dict | None = None,
     log=print,
+    factor: float | None = None,
 ) -> dict:
-    """Run, analyse and draw one experiment; returns {"name", "size", "files", ...}."""
+    """Run, analyse and draw one experiment; returns {"name", "size", "files", ...}.  ``factor``: the
+    scale factor of the similar size (default SIMILAR's)."""
     if name not in EXPERIMENTS:
         raise KeyError(f"unknown experiment {name!r}; known: {', '.join(ORDER)}")
     ctx = Context(
@@ -860,6 +1003,7 @@ def run_experiment(
         extra=extra,
         pictures=pictures,
         log=log,
+        factor=factor,
     )
     t0 = _time.time()
     result = EXPERIMENTS[name](ctx)

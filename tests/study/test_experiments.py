@@ -100,6 +100,39 @@ def test_scaled_keeps_what_selects_the_modes():
         assert rp.cost(rp.points(name, "full"))["bead_steps"] >= 1e4 * scaled, name
 
 
+def test_similar_keeps_the_dimensionless_groups_of_full():
+    """--size similar: every point has the full size's R0/t, gap/t, L0/R0 and R0^3/(L0^2 t) (MODEL.md,
+    "Proportions"), one factor per experiment (0.5 for the thick shells by default, raised for the
+    thin ones so the shortest buckling wavelength stays at 5 a0), the similar rate and depth."""
+    for name in rp.ORDER:
+        full = {p.label: scene_from_dict(p.tables) for p in rp.points(name, "full")}
+        sim = rp.points(name, "similar")
+        assert sim and {p.label for p in sim} <= set(full)
+        f = rp.similar_factor(name)
+        for p in sim:
+            s, g = scene_from_dict(p.tables), full[p.label]
+            got, want = rp.groups(s), rp.groups(g)
+            for k in ("R0/t", "gap/t", "L0/R0", "R0^3/(L0^2 t)"):
+                assert got[k] == pytest.approx(want[k], rel=1e-12), (name, p.label, k)
+            assert s.shell.R0 == pytest.approx(f * g.shell.R0) and s.shell.L0 == pytest.approx(f * g.shell.L0)
+            # the lattice still resolves the shortest buckling wavelength (hand formula, nu = 1/3)
+            lam = 2 * math.pi * math.sqrt(s.shell.R0 * s.shell.t) / (12 * (8 / 9)) ** 0.25
+            assert got["lambda/a0"] == pytest.approx(lam) and lam >= 5.0 - 1e-9
+            assert s.walls.v == pytest.approx(-0.1 * g.walls.v / -1e-4) and s.walls.target >= 0.6
+            assert s.dynamics.dt == pytest.approx((5e-4 if g.shell.t > 1 else 1e-3) * g.dynamics.dt / 5e-4)
+    (thick,) = _scenes("response_thick", "similar")
+    assert (thick.shell.R0, thick.shell.t, thick.core.R_in, thick.shell.L0) == pytest.approx(
+        (10, 1.15, 9, 150)
+    )
+    assert thick.shell.n_beads == 10962
+    # the thin response shell cannot shrink to half: its shortest wavelength is 5.3 a0 at full size
+    assert rp.similar_factor("response_thin") == pytest.approx(5.0 / 5.27, rel=0.01)
+    assert rp.similar_factor("response_thick", 0.3) == pytest.approx(0.3)
+    assert [round(s.gap, 9) for s in _scenes("modemap_thick", "similar")] == [1.0, 2.5, 5.0]
+    with pytest.raises(ValueError):
+        rp.similar_factor("response_thick", 1.5)
+
+
 def test_intervals_follow_the_spacing():
     """Report and frame intervals give the size's spacing in L/L0 whatever L0, v and dt."""
     for changes in ({}, {"shell.L0": 50.0, "walls.v": -0.05, "dynamics.dt": 1e-3}):
