@@ -53,7 +53,20 @@ PERMANENT_SET_INTERVAL = 10
 def permanent_set(theta: np.ndarray, theta0: np.ndarray, yield_angle: float) -> np.ndarray:
     """The rest angles after the set: ``theta0' = theta - sign(d) d_y`` where ``|d| > d_y``, else theta0.
 
-    theta, theta0: shape=(n_angles,), radians; yield_angle d_y in radians; returns shape=(n_angles,)."""
+    Parameters
+    ----------
+    theta : ndarray, shape (n_angles,)
+        The current angles, in radians.
+    theta0 : ndarray, shape (n_angles,)
+        The current rest angles, in radians (not modified).
+    yield_angle : float
+        The yield angle d_y, in radians.
+
+    Returns
+    -------
+    ndarray, shape (n_angles,)
+        The new rest angles, in radians.
+    """
     theta = np.asarray(theta, dtype=float)
     theta0 = np.asarray(theta0, dtype=float)
     d = theta - theta0
@@ -64,9 +77,27 @@ def permanent_set(theta: np.ndarray, theta0: np.ndarray, yield_angle: float) -> 
 
 
 def bend_force(system: openmm.System) -> tuple[int, openmm.Force]:
-    """(index, force) of the System's bending force, found by its name ("bend"): a
-    CustomAngleForce, or the compiled ShellForce (run.forces; returned as that class, not as the
-    plain openmm.Force that System.getForce gives for it)."""
+    """(index, force) of the System's bending force, found by its name ("bend").
+
+    Parameters
+    ----------
+    system : openmm.System
+        The built System.
+
+    Returns
+    -------
+    index : int
+        The force's index in the System.
+    force : openmm.Force
+        A CustomAngleForce (or, on the GPU platforms, a CustomCompoundBondForce), or the compiled
+        ShellForce (run.forces; returned as that class, not as the plain openmm.Force that
+        System.getForce gives for it).
+
+    Raises
+    ------
+    ValueError
+        If the System has no force named "bend".
+    """
     for i, f in enumerate(system.getForces()):
         if f.getName() == "bend":
             return i, (plugin.as_shell_force(f) if plugin.is_shell_force(f) else f)
@@ -74,11 +105,24 @@ def bend_force(system: openmm.System) -> tuple[int, openmm.Force]:
 
 
 def set_bend_rest_angles(force: openmm.Force, triples: np.ndarray, theta0: np.ndarray, changed) -> None:
-    """Write ``theta0[i]`` (radians) for every angle index ``i`` in ``changed`` into the bending
-    force (either kind, as :func:`bend_force` returns it); push with updateParametersInContext.
+    """Write ``theta0[i]`` (radians) for every angle index ``i`` in ``changed`` into the bending force.
 
-    triples : shape=(n_angles, 3), the force's angles in order (a CustomAngleForce and the GPU
-    platforms' CustomCompoundBondForce, model.forces, need them)."""
+    The force is either kind, as :func:`bend_force` returns it; the compiled ShellForce takes all of
+    ``theta0`` at once (``setRestValues``), whatever ``changed`` holds.  This only changes the force:
+    the caller pushes it into a Context with updateParametersInContext.
+
+    Parameters
+    ----------
+    force : openmm.Force
+        The bending force (:func:`bend_force`).
+    triples : ndarray of int, shape (n_angles, 3)
+        The force's angles in order (a CustomAngleForce and the GPU platforms' CustomCompoundBondForce,
+        model.forces, need them).
+    theta0 : ndarray, shape (n_angles,)
+        The rest angles, in radians.
+    changed : array_like of int
+        Indices of the angles whose rest angle changed.
+    """
     if isinstance(force, openmm.CustomAngleForce):
         for i in np.asarray(changed).tolist():
             a, b, c = triples[i].tolist()
