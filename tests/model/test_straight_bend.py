@@ -241,3 +241,20 @@ def test_permanent_set_moves_the_compound_rest_angles():
     assert np.abs(d).max() <= YIELD + 1e-12
     e = ctx.getState(getEnergy=True, groups={GROUPS["bend"]}).getPotentialEnergy()._value
     assert e == pytest.approx((0.5 * scene.shell.bending_stiffness * d**2).sum(), rel=1e-10)
+
+
+@pytest.mark.parametrize("config", GPU_CONFIGS, ids=lambda c: f"{c[0]}-{c[1]}")
+def test_built_gpu_scene_forces_agree_with_reference(config):
+    """A shell built for a GPU platform (every term, the compound bend): the GPU kernels' forces per
+    group equal Reference's at a deformed configuration, to 2e-3 of the largest (single) or 1e-5."""
+    name, precision = config
+    built = build_system(scene_from_dict({**BASE, "run": {"platform": name, "precision": precision}}))
+    x = deformed(built, seed=3)
+    ref_ctx, ctx = make_context(built, "Reference"), make_context(built, name, precision)
+    for c in (ref_ctx, ctx):
+        c.setPositions(x)
+    tol = 1e-5 if precision == "double" else 2e-3
+    for term, g in built.groups.items():
+        fr = ref_ctx.getState(getForces=True, groups={g}).getForces(asNumpy=True)._value
+        fp = ctx.getState(getForces=True, groups={g}).getForces(asNumpy=True)._value
+        assert np.abs(fp - fr).max() <= tol * max(np.abs(fr).max(), 1e-12) + 1e-9, term
