@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import warnings
 
 __all__ = ["guarded"]
 
@@ -14,10 +15,22 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     from ..model.scene import SceneError
     from ..run.folder import RunFolderError
     from ..run.reporters import SimulationBlowup
+    from ..run.restart import PortableResumeWarning
     from ..run.runner import RunArgumentError
 
+    shown = warnings.showwarning
+
+    def show(message, category, *rest, **kw):
+        if issubclass(category, PortableResumeWarning):  # a resume on other hardware, said plainly
+            print(f"{name}: note: {message}", file=sys.stderr)
+        else:
+            shown(message, category, *rest, **kw)
+
     try:
-        action()
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", PortableResumeWarning)
+            warnings.showwarning = show
+            action()
     except (SceneError, RunFolderError, RunArgumentError, *bad_input) as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         return 2

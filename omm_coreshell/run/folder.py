@@ -8,6 +8,8 @@ A run folder holds
 - ``report.csv``      one row per report (reporters.COLUMNS)
 - ``trajectory.dcd``  one frame per trajectory interval (positions in sigma)
 - ``checkpoint.chk``  the last checkpoint (OpenMM binary, platform specific)
+- ``state.xml``       the same step's state, portable (run/restart.py): a resume on another
+                      platform or machine continues from it
 - ``status.json``     "running", "finished", "interrupted" or "failed", with the step and a message
                       (while running: the step of the last checkpoint, where a resume starts)
 - ``checkpoint.rest_angles.npz``  with ``plasticity = "permanent_set"``: the set rest angles of the
@@ -55,6 +57,7 @@ RUN_FILES = (
     "report.csv",
     "trajectory.dcd",
     "checkpoint.chk",
+    "state.xml",
     "status.json",
 )
 #: File beside checkpoint.chk that holds the set rest angles of a permanent_set run.
@@ -171,14 +174,19 @@ def truncate_dcd(path: Path, n_frames: int) -> int:
     return keep
 
 
-def write_status(out: Path, status: str, step: int, message: str = "") -> None:
+def write_status(out: Path, status: str, step: int, message: str = "", resumed: dict | None = None) -> None:
+    """Write status.json: the status, the step, a message and the time.  ``resumes``, the list of
+    resumes that continued from state.xml (another platform or machine: step, from, to, reason), is
+    carried over from the status.json already there; ``resumed`` adds one."""
+    out = Path(out)
+    resumes = read_status(out).get("resumes", []) if (out / "status.json").exists() else []
+    if resumed is not None:
+        resumes.append(resumed)
+    data = {"status": status, "step": step, "message": message, "time": _time.strftime("%Y-%m-%dT%H:%M:%S")}
+    if resumes:
+        data["resumes"] = resumes
     tmp = out / "status.json.tmp"
-    tmp.write_text(
-        json.dumps(
-            {"status": status, "step": step, "message": message, "time": _time.strftime("%Y-%m-%dT%H:%M:%S")},
-            indent=1,
-        )
-    )
+    tmp.write_text(json.dumps(data, indent=1))
     os.replace(tmp, out / "status.json")
 
 

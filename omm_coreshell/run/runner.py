@@ -16,7 +16,7 @@ import openmm
 from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
-from ..model.scene import Scene, load_scene
+from ..model.scene import Scene, dump_scene, load_scene
 from .folder import (
     REST_ANGLES_FILE,
     RUN_FILES,
@@ -37,6 +37,7 @@ from .reporters import (
     SimulationBlowup,
     WallReporter,
 )
+from .restart import StateCompanion, restore
 
 __all__ = ["Run", "RunArgumentError", "run_scene"]
 
@@ -106,11 +107,13 @@ class Run:
             if not holds_run or not (self.out / "checkpoint.chk").exists():
                 raise RunFolderError(f"{self.out}: holds no run to resume (no scene.toml and checkpoint.chk)")
             saved = load_scene(self.out / "scene.toml")
-            if scene is not None and comparable_scene(scene) != comparable_scene(saved):
+            if scene is not None and _physics(scene) != _physics(saved):
                 raise RunFolderError(
                     f"{self.out}: the scene given differs from the one this run was started "
                     "with (scene.toml); resume without a scene or with the same one"
                 )
+            if scene is not None and platform is None and scene.run.platform != saved.run.platform:
+                platform = scene.run.platform  # the scene given asks for its own platform
             scene = saved
         elif holds_run and not overwrite:
             raise RunFolderError(
@@ -135,6 +138,9 @@ class Run:
         self.built: BuiltSystem | None = None
         self.simulation: app.Simulation | None = None
         self.plastic: PermanentSetReporter | None = None
+        self.restored = None  # a resume's restart.Restored: from the checkpoint or state.xml
+        self._resumed = None  # a resume from state.xml, for status.json
+        self._platform_moved = False  # scene.toml to be rewritten with the next checkpoint
 
     # Hooks ---------------------------------------------------------------------------------
     def _build(self) -> BuiltSystem:
@@ -172,8 +178,7 @@ class Run:
         sim = app.Simulation(built.topology, built.system, make_integrator(scene), platform, props)
         self.simulation = sim
         if self.resume:
-            with open(out / "checkpoint.chk", "rb") as fh:
-                sim.context.loadCheckpoint(fh.read())
+            self._restore(sim)
             truncate_report(out / "report.csv", sim.currentStep)
             append_dcd = truncate_dcd(out / "trajectory.dcd", self._frames_due(sim.currentStep)) > 0
         else:
@@ -184,7 +189,10 @@ class Run:
         r = scene.run
         self.report = self._report(append=self.resume)
         self.checkpointer = CheckpointReporter(
-            out / "checkpoint.chk", r.checkpoint_interval, on_save=self._checkpointed
+            out / "checkpoint.chk",
+            r.checkpoint_interval,
+            on_save=self._checkpointed,
+            companions=[StateCompanion(sim.context)],
         )
         self.bar = ProgressReporter(
             self.total_steps, r.report_interval, sim.currentStep, self.progress, self._postfix
@@ -194,6 +202,29 @@ class Run:
             if self.report_at_start:
                 self._report_now()
             self.checkpointer.save(sim.context)
+
+    def _restore(self, sim: app.Simulation) -> None:
+        """Restore a resumed run: its checkpoint, or on another platform or machine its state.xml
+        (restart.restore), recording the change in status.json (``resumes``) and, with the first
+        checkpoint made on the new platform, in scene.toml (run.platform: the checkpoint's)."""
+        out, now = self.out, self.scene.run
+        ran = load_scene(out / "scene.toml").run
+        switched = (ran.platform, ran.precision) != (now.platform, now.precision)
+        try:
+            self.restored = restore(sim.context, out, ran.platform, now.platform, switched)
+        except FileNotFoundError as exc:
+            raise RunFolderError(str(exc)) from None
+        if self.restored.source == "checkpoint":
+            return
+        # scene.toml names the platform of the checkpoint: rewritten with the first one made here
+        self._platform_moved = switched
+        self._resumed = {
+            "step": self.restored.step,
+            "from": ran.platform,
+            "to": now.platform,
+            "source": self.restored.source,
+            "reason": self.restored.reason,
+        }
 
     def reporters(self, append_dcd: bool) -> list:
         """The run's reporters, in the order they act at a step where several are due.
@@ -226,6 +257,9 @@ class Run:
 
     def _checkpointed(self, step: int) -> None:
         """status.json while running: the step a resume would start from."""
+        if self._platform_moved:
+            (self.out / "scene.toml").write_text(dump_scene(self.scene))
+            self._platform_moved = False
         write_status(self.out, "running", step, f"last checkpoint at step {step} of {self.total_steps}")
 
     def _report_now(self) -> None:
@@ -241,7 +275,10 @@ class Run:
         checkpoint kept) or KeyboardInterrupt (after saving a checkpoint)."""
         self._start()
         sim = self.simulation
-        write_status(self.out, "running", sim.currentStep)
+        if self._resumed is not None:
+            write_status(self.out, "running", sim.currentStep, self.restored.note, resumed=self._resumed)
+        else:
+            write_status(self.out, "running", sim.currentStep)
         try:
             remaining = self.total_steps - sim.currentStep
             if remaining > 0:
@@ -296,6 +333,15 @@ class Run:
         for reporter in self.simulation.reporters:
             if isinstance(reporter, app.DCDReporter):
                 reporter._out.close()
+
+
+def _physics(scene: Scene) -> dict:
+    """The scene less what a resume may change: run.steps and where it runs (platform, precision,
+    threads)."""
+    d = comparable_scene(scene)
+    for key in ("platform", "precision", "threads"):
+        d.get("run", {}).pop(key, None)
+    return d
 
 
 def run_scene(scene: Scene | str | Path, out: str | Path, **kwargs) -> Path:

@@ -2,6 +2,7 @@
 frame steps that survive OpenMM's DCD header rewrite past 2^31, a portable restart (state.xml)
 for a resume on another platform, ``omm-coreshell info`` and ``--max-hours``."""
 
+import json
 import subprocess
 import sys
 import warnings
@@ -145,3 +146,115 @@ def test_frame_steps_do_not_come_from_the_dcd_header(tmp_path, header):
     traj = md.load(str(dcd), top=str(out / "topology.pdb"))
     assert traj.n_frames == 5
     assert [step for _, step, _ in iter_frames(out)] == [200, 400, 600, 800, 1000]
+
+
+# 3 and 5. a resume on another platform: state.xml ------------------------------------------------
+def _positions(context):
+    return context.getState(positions=True).getPositions(asNumpy=True)._value
+
+
+def test_resume_moves_between_platforms_through_state_xml(tmp_path):
+    """A CPU run stopped at step 600, resumed on Reference to 1000, then on CPU to the end: each
+    switch continues from state.xml (the checkpoint is platform specific) with a warning, the state
+    right after the switch is state.xml's exactly, and the report continues at the right steps with
+    no gap or duplicate."""
+    import openmm
+
+    from omm_coreshell.model.scene import load_scene
+    from omm_coreshell.run.folder import read_status
+    from omm_coreshell.run.restart import PortableResumeWarning, load_state
+
+    scene = small(**{"run.steps": 1500, "run.platform": "CPU"})
+    straight = Run(scene, tmp_path / "straight", progress=False).run()
+    out = tmp_path / "moved"
+    Run(scene, out, steps=600, progress=False).run()
+    saved = load_state(out / "state.xml")
+    assert saved.getStepCount() == 600
+    first = Run(None, out, resume=True, platform="Reference", steps=1000, progress=False)
+    with pytest.warns(PortableResumeWarning, match="not bitwise identical"):
+        first._start()
+    try:
+        assert first.simulation.currentStep == 600
+        assert first.simulation.context.getPlatform().getName() == "Reference"
+        assert np.array_equal(_positions(first.simulation.context), saved.getPositions(asNumpy=True)._value)
+        v = first.simulation.context.getState(velocities=True).getVelocities(asNumpy=True)._value
+        assert np.array_equal(v, saved.getVelocities(asNumpy=True)._value)
+        assert (
+            first.simulation.context.getParameter("wall_moving_z") == saved.getParameters()["wall_moving_z"]
+        )
+    finally:
+        first._close()
+    with pytest.warns(PortableResumeWarning):
+        Run(None, out, resume=True, platform="Reference", steps=1000, progress=False).run()
+    assert load_scene(out / "scene.toml").run.platform == "Reference"  # where the checkpoint now is
+    with pytest.warns(PortableResumeWarning, match="on CPU"):
+        Run(None, out, resume=True, platform="CPU", progress=False).run()
+    import pandas as pd
+
+    ra, rb = pd.read_csv(straight / "report.csv"), pd.read_csv(out / "report.csv")
+    assert list(rb.step) == list(ra.step) == list(range(50, 1501, 50))
+    assert np.array_equal(rb.time, ra.time) and np.isfinite(rb.values).all()
+    # up to the first switch the run is the straight one, bit for bit
+    before = ra.step <= 600
+    assert np.array_equal(ra[before].values, rb[before].values)
+    assert md.load(str(out / "trajectory.dcd"), top=str(out / "topology.pdb")).n_frames == 7
+    status = read_status(out)
+    assert status["status"] == "finished" and status["step"] == 1500
+    assert [(r["step"], r["from"], r["to"]) for r in status["resumes"]] == [
+        (600, "CPU", "Reference"),
+        (1000, "Reference", "CPU"),
+    ]
+    # a resume on the same platform still uses the exact checkpoint, without a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PortableResumeWarning)
+        again = Run(None, out, resume=True, steps=1600, progress=False)
+        again.run()
+    assert again.restored.source == "checkpoint"
+    assert isinstance(saved, openmm.State)
+
+
+def test_cli_resume_on_another_platform(tmp_path):
+    """``--resume --platform Reference`` of a CPU run: no OpenMMException; it continues from state.xml
+    and says that the resume is not bitwise identical."""
+    path = tmp_path / "scene.toml"
+    path.write_text(dump_scene(small(**{"run.steps": 600, "run.platform": "CPU"})))
+    out = tmp_path / "o"
+    res = subprocess.run(
+        CLI + ["run", str(path), "--out", str(out), "--steps", "300", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run(
+        CLI + ["run", "--out", str(out), "--resume", "--platform", "Reference", "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr and "not bitwise identical" in res.stderr and "note:" in res.stderr
+    assert json.loads((out / "status.json").read_text())["step"] == 600
+
+
+def test_sweep_point_on_other_hardware_resumes_from_state_xml(tmp_path):
+    """A sweep point whose checkpoint does not load here (written on another platform or machine)
+    resumes from state.xml through the same path as ``run --resume``."""
+    from omm_coreshell.model.scene import scene_to_dict
+    from omm_coreshell.run.folder import read_status, write_status
+    from omm_coreshell.run.platform import make_context
+    from omm_coreshell.sweep.execute import run_point
+
+    scene = small(**{"run.steps": 900, "run.platform": "CPU", "run.threads": 1})
+    folder = tmp_path / "point"
+    Run(scene, folder, steps=600, progress=False).run()
+    write_status(folder, "interrupted", 600, "as if the job ended")
+    # a checkpoint this platform cannot load: one of the Reference platform
+    (folder / "checkpoint.chk").write_bytes(make_context(build_system(scene), "Reference").createCheckpoint())
+    with pytest.warns(UserWarning, match="not bitwise identical"):
+        result = run_point(str(folder), scene_to_dict(scene))
+    assert result["status"] == "finished", result["error"]
+    status = read_status(folder)
+    assert status["status"] == "finished" and status["step"] == 900
+    assert "different Platform" in status["resumes"][0]["reason"]
+    import pandas as pd
+
+    assert list(pd.read_csv(folder / "report.csv").step) == list(range(50, 901, 50))

@@ -1,0 +1,111 @@
+"""The portable restart: ``state.xml`` beside ``checkpoint.chk``, and a resume on other hardware.
+
+An OpenMM checkpoint is exact (it holds the thermostat's random state) but platform specific: a
+CPU checkpoint does not load on Reference or CUDA, nor always on another machine or OpenMM build.
+So with every checkpoint the runner also writes ``state.xml``: ``openmm.XmlSerializer`` of
+``context.getState(positions, velocities, parameters, integratorParameters)`` at the same step
+(:class:`StateCompanion`, a companion of the :class:`~.reporters.CheckpointReporter`, written
+atomically: temporary file, then rename).
+
+A resume (:func:`restore`) loads ``checkpoint.chk`` when it can; when the platform asked for is not
+the run's, or the checkpoint does not load here (``OpenMMException``), it continues from
+``state.xml`` (``Context.setState``, then the step count of the state).  Such a resume is not
+bitwise identical to an uninterrupted run: the thermostat's random stream restarts.  It says so
+(a :class:`PortableResumeWarning`, and the run's status.json).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import openmm
+
+__all__ = ["STATE_FILE", "PortableResumeWarning", "StateCompanion", "Restored", "load_state", "restore"]
+
+#: The portable restart beside checkpoint.chk.
+STATE_FILE = "state.xml"
+
+
+class PortableResumeWarning(UserWarning):
+    """A run resumed from state.xml (another platform or machine): not bitwise identical to an
+    uninterrupted run."""
+
+
+class StateCompanion:
+    """Writes ``state.xml`` beside each checkpoint (``save_beside``, the CheckpointReporter's
+    companion hook, called before the checkpoint itself): the state of ``context`` at that step."""
+
+    def __init__(self, context: openmm.Context):
+        self.context = context
+
+    def save_beside(self, checkpoint: Path, step: int) -> None:
+        state = self.context.getState(
+            positions=True, velocities=True, parameters=True, integratorParameters=True
+        )
+        path = Path(checkpoint).with_name(STATE_FILE)
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "w") as fh:
+            fh.write(openmm.XmlSerializer.serialize(state))
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+
+def load_state(path: str | Path) -> openmm.State:
+    """The openmm.State of a state.xml."""
+    return openmm.XmlSerializer.deserialize(Path(path).read_text())
+
+
+@dataclass
+class Restored:
+    """How a resume restored its Context: ``source`` "checkpoint" or "state.xml", the ``step``, and
+    for state.xml the ``reason`` and the ``note`` (the sentence a user is told)."""
+
+    source: str
+    step: int
+    reason: str = ""
+    note: str = ""
+
+
+def restore(
+    context: openmm.Context, folder: str | Path, ran_on: str, platform: str, switched: bool
+) -> Restored:
+    """Restore ``context`` from the run folder ``folder``: from checkpoint.chk unless ``switched``
+    (the platform asked for, ``platform``, is not the run's, ``ran_on``) or the checkpoint does not
+    load here; then from state.xml, with a :class:`PortableResumeWarning`.
+
+    Raises FileNotFoundError (a RunFolderError's message is the caller's) when state.xml is needed
+    and absent."""
+    folder = Path(folder)
+    if switched:
+        reason = (
+            f"the run ran on {ran_on} and this resume asks for {platform}; checkpoints are platform specific"
+        )
+    else:
+        try:
+            context.loadCheckpoint((folder / "checkpoint.chk").read_bytes())
+            return Restored("checkpoint", context.getStepCount())
+        except openmm.OpenMMException as exc:
+            reason = (
+                f"checkpoint.chk does not load on {platform} here ({str(exc).splitlines()[0]}): "
+                "it was written on another platform, machine or OpenMM build"
+            )
+    path = folder / STATE_FILE
+    if not path.exists():
+        raise FileNotFoundError(
+            f"{folder}: {reason}, and the folder has no {STATE_FILE} to continue from (runs written "
+            f"before omm_coreshell 0.2.0 lack it); resume on {ran_on}"
+        )
+    state = load_state(path)
+    context.setState(state)
+    step = int(state.getStepCount())
+    context.setStepCount(step)
+    note = (
+        f"resumed at step {step} on {platform} from {STATE_FILE} ({reason}): this run is not bitwise "
+        "identical to an uninterrupted one (the thermostat's random stream restarts)"
+    )
+    warnings.warn(note, PortableResumeWarning, stacklevel=3)
+    return Restored(STATE_FILE, step, reason, note)
