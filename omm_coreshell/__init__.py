@@ -9,11 +9,34 @@ The package in layers, each importing only those above it in this list:
 - ``study``: the study's experiments at a size; ``validation``: the model in LAMMPS;
 - ``cli``: the ``omm-coreshell`` command line, a thin layer over the above.
 
-This module is the front door: the names most scripts need.
+This module is the front door: the names most scripts need.  A scene built and handed to
+OpenMM's own Simulation, with the reporters the model needs attached (the moving wall here):
+
+>>> import omm_coreshell as oc
+>>> scene = oc.scene_from_dict(
+...     {
+...         "shell": {"R0": 4.0, "L0": 8.0},
+...         "walls": {"v": -0.01, "target": 0.9},
+...         "run": {"platform": "Reference"},
+...     }
+... )
+>>> scene.shell.n_beads, round(scene.shell.bending_stiffness, 2)
+(250, 991.88)
+>>> sim = oc.make_simulation(scene)
+>>> sim.system.getNumParticles(), [type(r).__name__ for r in sim.reporters]
+(250, ['WallReporter'])
+>>> sim.step(100)  # doctest: +SKIP
+
+and a run folder opened for a notebook (``omm-coreshell run systems/demo.toml --out runs/demo``):
+
+>>> run = oc.open_run("runs/demo")  # doctest: +SKIP
+>>> run.n_frames, run.L_over_L0(-1), run.report["F_wall"].max()  # doctest: +SKIP
+>>> ax = run.plot_unrolled(-1)  # doctest: +SKIP
 """
 
 from importlib import metadata as _metadata
 
+from .analysis.run_data import RunData, open_run
 from .model.forces import GROUPS, BuiltSystem, build_system
 from .model.lattice import ShellLattice
 from .model.scene import Scene, SceneError, dump_scene, load_scene, replace, scene_from_dict
@@ -29,6 +52,7 @@ from .run.reporters import (
     WallReporter,
 )
 from .run.runner import Run, run_scene
+from .run.simulation import make_simulation
 
 __all__ = [
     "GROUPS",
@@ -55,6 +79,9 @@ __all__ = [
     "WallReporter",
     "Run",
     "run_scene",
+    "make_simulation",
+    "RunData",
+    "open_run",
     "__version__",
 ]
 
