@@ -11,7 +11,13 @@ from ..analysis.pipeline import analyze_run
 
 
 def add_arguments(p) -> None:
-    """The ``omm-coreshell analyze`` arguments."""
+    """The ``omm-coreshell analyze`` arguments.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument(
         "run_dir", metavar="DIR", help="a run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd)"
     )
@@ -29,7 +35,19 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
-    """``omm-coreshell analyze DIR``: write modes.csv, transitions.csv, response.png, pictures/."""
+    """``omm-coreshell analyze DIR``: write modes.csv, transitions.csv, response.png, pictures/.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success; 2 when DIR is no run folder, --every is below 1 or the scene is
+        invalid.
+    """
     from ..model.scene import SceneError
 
     run_dir = Path(args.run_dir)
