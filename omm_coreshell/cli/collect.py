@@ -9,7 +9,13 @@ from ..sweep.collect import collect
 
 
 def add_arguments(p) -> None:
-    """The options of ``omm-coreshell collect``."""
+    """The options of ``omm-coreshell collect``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("dir", help="sweep folder (what omm-coreshell sweep --out wrote)")
     p.add_argument(
         "--no-modes", action="store_true", help="skip the mode analysis: rows are report.csv's, modes empty"
@@ -32,6 +38,20 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
+    """``omm-coreshell collect DIR``: write DIR/summary.parquet and DIR/summary.csv.
+
+    With ``--scheduler`` or more than one ``--workers`` the points are analysed on Dask.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success; 2 when DIR holds no sweep points or the Dask cluster cannot be reached.
+    """
     from contextlib import nullcontext
 
     from ..sweep.execute import dask_client
