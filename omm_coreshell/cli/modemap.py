@@ -24,8 +24,27 @@ def _parse_where(items) -> list[tuple[str, str]]:
 
 
 def select(summary: pd.DataFrame, where: list[tuple[str, str]]) -> pd.DataFrame:
-    """Rows whose ``column`` equals ``value`` for every (column, value) (numbers compared
-    to a relative 1e-9)."""
+    """Rows whose ``column`` equals ``value`` for every (column, value).
+
+    A value that reads as a number is compared to a relative 1e-9, else as a string.
+
+    Parameters
+    ----------
+    summary : DataFrame
+        The sweep's table.
+    where : list of tuple (str, str)
+        (column, value) pairs, as ``--where COLUMN=VALUE`` gives them.
+
+    Returns
+    -------
+    DataFrame
+        The rows kept.
+
+    Raises
+    ------
+    KeyError
+        If a column is not in ``summary``.
+    """
     df = summary
     for key, value in where:
         if key not in df.columns:
@@ -41,7 +60,13 @@ def select(summary: pd.DataFrame, where: list[tuple[str, str]]) -> pd.DataFrame:
 
 
 def add_arguments(p) -> None:
-    """The options of ``omm-coreshell modemap``."""
+    """The options of ``omm-coreshell modemap``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("dir", help="sweep folder (its summary.parquet is read, made by collect if absent)")
     p.add_argument("--x", default="L_over_L0", help="column along x (default L_over_L0)")
     p.add_argument("--y", default="gap", help="column along y: one band per point (default gap)")
@@ -57,6 +82,21 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
+    """``omm-coreshell modemap DIR``: draw the mode map into DIR/modemap_<y>.png and .svg (or --out).
+
+    DIR/summary.parquet is read, or made by :func:`~omm_coreshell.sweep.collect.collect` when absent.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success; 2 when no rows are left to draw, or on a missing file or column or a
+        bad ``--where``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
