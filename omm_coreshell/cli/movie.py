@@ -9,7 +9,13 @@ from ..analysis.movie import make_movie
 
 
 def add_arguments(p) -> None:
-    """The ``omm-coreshell movie`` arguments."""
+    """The ``omm-coreshell movie`` arguments.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("run_dir", metavar="DIR", help="a run folder")
     p.add_argument("--out", help="file to write (default DIR/compression.gif or .mp4)")
     p.add_argument(
@@ -26,7 +32,19 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
-    """``omm-coreshell movie DIR``."""
+    """``omm-coreshell movie DIR``: render the compression (:func:`~omm_coreshell.analysis.movie.make_movie`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success; 2 when DIR is no run folder, MP4 is asked for without ffmpeg, or the
+        trajectory is empty.
+    """
     run_dir = Path(args.run_dir)
     from ..run.folder import not_a_run_folder
 
