@@ -13,8 +13,9 @@ plastic with a moving rest angle:
 - every ``interval`` steps the run's ``PermanentSetReporter`` (run/reporters.py) reads the positions
   and, for each angle with ``|d| > d_y``, sets
   ``theta0 <- theta - sign(d) d_y`` (so ``|theta - theta0| = d_y``), through
-  ``setAngleParameters`` (the compiled force's ``setRestValues`` where run.forces
-  chose it: :func:`set_bend_rest_angles`) and ``updateParametersInContext``.
+  ``setAngleParameters`` (``setBondParameters`` for the GPU platforms' CustomCompoundBondForce,
+  the compiled force's ``setRestValues`` where run.forces chose it: :func:`set_bend_rest_angles`)
+  and ``updateParametersInContext``.
 
 Because the loading curve already caps the torque at ``kb d_y``, an update
 leaves every force unchanged (both sides give ``kb d_y``): only the energy
@@ -107,7 +108,8 @@ def bend_force(system: openmm.System) -> tuple[int, openmm.Force]:
 def set_bend_rest_angles(force: openmm.Force, triples: np.ndarray, theta0: np.ndarray, changed) -> None:
     """Write ``theta0[i]`` (radians) for every angle index ``i`` in ``changed`` into the bending force.
 
-    The force is either kind, as :func:`bend_force` returns it; the compiled ShellForce takes all of
+    The force is any kind :func:`bend_force` returns (CustomAngleForce, the GPU platforms'
+    CustomCompoundBondForce, the compiled ShellForce); the compiled ShellForce takes all of
     ``theta0`` at once (``setRestValues``), whatever ``changed`` holds.  This only changes the force:
     the caller pushes it into a Context with updateParametersInContext.
 
