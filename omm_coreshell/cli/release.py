@@ -10,7 +10,13 @@ from .errors import guarded
 
 
 def add_arguments(p) -> None:
-    """The arguments of ``omm-coreshell release``."""
+    """The arguments of ``omm-coreshell release``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("source", help="a compression run folder, or a scene file (TOML) with a [release] table")
     p.add_argument(
         "--at", type=float, help="L/L0 of the release (a run folder: required; a scene: overrides release.at)"
@@ -37,7 +43,19 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
-    """Run ``omm-coreshell release``; returns the exit status (2: bad input, 3: blow-up)."""
+    """Run ``omm-coreshell release``, then (unless --no-analysis) analyse the release.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 on bad input, 3 on a blow-up, 130 on Ctrl-C
+        (:func:`~omm_coreshell.cli.errors.guarded`).
+    """
     name = "omm-coreshell release"
     source = Path(args.source)
     intervals = {"report_interval": args.report_interval, "trajectory_interval": args.trajectory_interval}
