@@ -8,7 +8,13 @@ from .errors import guarded
 
 
 def add_arguments(r) -> None:
-    """The ``omm-coreshell run`` arguments."""
+    """The ``omm-coreshell run`` arguments.
+
+    Parameters
+    ----------
+    r : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     r.add_argument(
         "scene",
         nargs="?",
@@ -31,6 +37,20 @@ def add_arguments(r) -> None:
 
 
 def main(args) -> int:
+    """``omm-coreshell run SCENE --out DIR``: run (or resume) the scene into the run folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 on bad input (no SCENE without --resume, an invalid scene, a run
+        folder that cannot be used, a missing platform), 3 on a blow-up, 130 on Ctrl-C
+        (:func:`~omm_coreshell.cli.errors.guarded`).
+    """
     from ..model.scene import load_scene
     from ..run.runner import Run
 
