@@ -11,7 +11,13 @@ from ..sweep.spec import SweepError, load_sweep
 
 
 def add_arguments(p) -> None:
-    """The options of ``omm-coreshell sweep``."""
+    """The options of ``omm-coreshell sweep``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("sweep", help="sweep file (TOML): a base scene and the axes to vary")
     p.add_argument("--out", required=True, help="sweep folder: one run folder per point (created if absent)")
     p.add_argument(
@@ -42,7 +48,19 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
-    """``omm-coreshell sweep``: 0 when every point finished, 1 when some failed, 2 on a bad sweep file."""
+    """``omm-coreshell sweep``: run every point of the sweep file (or list them with --dry-run).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 when every point finished (or after --dry-run), 1 when some failed, 2 on a bad
+        sweep file or an unreachable Dask cluster, 130 on Ctrl-C.
+    """
     try:
         sweep = load_sweep(args.sweep)
     except SweepError as exc:
