@@ -22,7 +22,13 @@ from ..study.experiments import (
 
 
 def add_arguments(p) -> None:
-    """The ``omm-coreshell reproduce`` arguments (also ``python scripts/reproduce.py``)."""
+    """The ``omm-coreshell reproduce`` arguments (also ``python scripts/reproduce.py``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("experiment", help=f"one of {', '.join(ORDER)}; 'all' (cheapest first); or 'list'")
     p.add_argument("--size", choices=SIZES, default="scaled")
     p.add_argument(
@@ -51,10 +57,28 @@ def add_arguments(p) -> None:
 
 
 def parse_set(items) -> dict:
-    """['shell.L0=40', 'shell.plasticity=softening', 'dynamics.seed=2'] ->
+    """Read ``--set KEY=VALUE`` items into scene changes.
+
+    ['shell.L0=40', 'shell.plasticity=softening', 'dynamics.seed=2'] ->
     {'shell.L0': 40, 'shell.plasticity': 'softening', 'dynamics.seed': 2}: each value read as a TOML
     value (as a scene file would give it: 40 and 2 integers, 0.5 a float, true a bool), a bare word
-    as a string; the scene checks the types."""
+    as a string; the scene checks the types.
+
+    Parameters
+    ----------
+    items : iterable of str
+        The ``KEY=VALUE`` strings.
+
+    Returns
+    -------
+    dict
+        Dotted scene key -> value.
+
+    Raises
+    ------
+    SystemExit
+        If an item has no ``=`` or no key.
+    """
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -68,7 +92,21 @@ def parse_set(items) -> dict:
 
 
 def main(args) -> int:
-    """Run, list or dry-run the experiments; 2 on bad input, 1 if an experiment failed."""
+    """Run, list or dry-run the experiments.
+
+    With one experiment named, its failure propagates as the exception; with 'all', the others go on.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 1 if an experiment of 'all' failed, 2 on bad input (an unknown
+        experiment, an invalid scene).
+    """
     extra = parse_set(args.set)
     names = ORDER if args.experiment in ("all", "list") else [args.experiment]
     if any(n not in EXPERIMENTS for n in names):
