@@ -93,14 +93,38 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    """Parse the command line (``sys.argv[1:]`` by default)."""
+    """Parse the command line (``sys.argv[1:]`` by default).
+
+    Only the subcommand named (the first argument not starting with "-") gets its own options.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    argparse.Namespace
+        The parsed arguments; ``command`` is the subcommand.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     command = next((a for a in argv if not a.startswith("-")), None)
     return _parser(command).parse_args(argv)
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the parsed subcommand; return its exit status."""
+    """Run the parsed subcommand; return its exit status.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`parse_args`).
+
+    Returns
+    -------
+    int
+        The subcommand's exit status.
+    """
     return importlib.import_module(f".{SUBCOMMANDS[args.command][0]}", __package__).main(args)
 
 
