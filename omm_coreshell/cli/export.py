@@ -7,7 +7,13 @@ from pathlib import Path
 
 
 def add_arguments(p) -> None:
-    """The ``omm-coreshell export`` arguments."""
+    """The ``omm-coreshell export`` arguments.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("run_dir", metavar="RUN", help="a run folder")
     p.add_argument(
         "--format",
@@ -21,7 +27,19 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
-    """``omm-coreshell export RUN --format FMT``."""
+    """``omm-coreshell export RUN --format FMT``: write the shell per frame for a viewer.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success; 2 when --every is below 1, RUN is no usable run folder, or the format's
+        package is missing.
+    """
     from ..analysis.export import export_run
     from ..run.folder import RunFolderError
 
