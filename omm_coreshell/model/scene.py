@@ -184,14 +184,17 @@ class ShellParams(_Section):
 
     @property
     def n_per_ring(self) -> int:
+        """Beads per ring, N = round(2 pi R0 / a0)."""
         return int(round(2 * math.pi * self.R0 / self.a0))
 
     @property
     def ring_spacing(self) -> float:
+        """Axial distance between consecutive rings, a0 sqrt(3)/2, in sigma."""
         return self.a0 * math.sqrt(3) / 2
 
     @property
     def n_rings(self) -> int:
+        """Number of rings, M = round(L0 / ring_spacing) + 1."""
         return int(round(self.L0 / self.ring_spacing)) + 1
 
     @property
@@ -201,6 +204,7 @@ class ShellParams(_Section):
 
     @property
     def n_beads(self) -> int:
+        """Number of beads, N*M."""
         return self.n_per_ring * self.n_rings
 
 
@@ -225,6 +229,7 @@ class CoreParams(_Section):
 
     @property
     def range(self) -> float:
+        """Range of the core wall, 2^(1/6) sigma, in sigma (the force acts for r - R_in below it)."""
         return WCA_RANGE * self.sigma
 
 
@@ -284,6 +289,7 @@ class WallParams(_Section):
 
     @property
     def range(self) -> float:
+        """Range of each end wall, 2^(1/6) sigma, in sigma."""
         return WCA_RANGE * self.sigma
 
 
@@ -377,8 +383,31 @@ SECTIONS = {
 
 @dataclass(frozen=True)
 class Scene:
-    """One simulation, every parameter validated.  ``core``, ``walls`` and ``release`` are
-    None when the scene does not have them."""
+    """One simulation, every parameter validated.
+
+    ``core``, ``walls`` and ``release`` are None when the scene does not have them.
+
+    Parameters
+    ----------
+    shell : ShellParams
+        The [shell] table.
+    dynamics : DynamicsParams, default DynamicsParams()
+        The [dynamics] table.
+    run : RunParams, default RunParams()
+        The [run] table.
+    core : CoreParams, optional
+        The [core] table.
+    walls : WallParams, optional
+        The [walls] table.
+    release : ReleaseParams, optional
+        The [release] table; it needs walls with v < 0.
+
+    Raises
+    ------
+    SceneError
+        If the sections do not fit together (a core as wide as the shell or within its wall's range of
+        it, a release without a compression, no run.steps with walls that do not move).
+    """
 
     shell: ShellParams
     dynamics: DynamicsParams = field(default_factory=DynamicsParams)
@@ -415,6 +444,7 @@ class Scene:
 
     @property
     def gap(self) -> float | None:
+        """R0 - R_in in sigma, or None without a core."""
         return None if self.core is None else self.shell.R0 - self.core.R_in
 
     @property
@@ -426,12 +456,33 @@ class Scene:
         return int(math.ceil(travel / (self.walls.v * self.dynamics.dt) - 1e-9))
 
     def L_over_L0(self, time: float) -> float:
-        """L/L0 at ``time`` (tau) of a compression from t = 0: L = L0 + v t (1 without walls)."""
+        """L/L0 at ``time`` (tau) of a compression from t = 0: L = L0 + v t (1 without walls).
+
+        L0 here is the built length (``shell.length``).
+
+        Parameters
+        ----------
+        time : float
+            Time since the start of the compression, in tau.
+
+        Returns
+        -------
+        float
+            L/L0.
+        """
         v = 0.0 if self.walls is None else self.walls.v
         return 1.0 + v * time / self.shell.length
 
     def derived(self) -> dict[str, Any]:
-        """Quantities that follow from the parameters, as written in [derived]."""
+        """Quantities that follow from the parameters, as written in [derived].
+
+        Returns
+        -------
+        dict
+            kb (epsilon/rad^2), t (sigma), n_per_ring, n_rings, n_beads, length (sigma), ring_spacing
+            (sigma), n_steps and temperature_kelvin (the reduced temperature in kelvin, T*/KB with KB
+            in kJ/(mol K)).
+        """
         s = self.shell
         return {
             "kb": s.bending_stiffness,
@@ -449,7 +500,26 @@ class Scene:
 def replace(scene: Scene, **changes: Any) -> Scene:
     """A copy of ``scene`` with dotted keys changed: ``replace(s, **{"core.R_in": 8.0})``.
 
-    ``"core": None`` removes a section."""
+    ``"core": None`` removes a section; a dotted key set to None removes the key (its default then
+    applies); setting ``shell.t`` removes ``shell.kb`` and the other way round.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    **changes
+        Dotted key -> value, or section name -> table (a mapping) or None.
+
+    Returns
+    -------
+    Scene
+        The changed scene, validated again.
+
+    Raises
+    ------
+    SceneError
+        If the changed scene is invalid.
+    """
     d = scene_to_dict(scene)
     for key, value in changes.items():
         if "." not in key:
@@ -470,7 +540,26 @@ def replace(scene: Scene, **changes: Any) -> Scene:
 
 
 def scene_from_dict(data: Mapping[str, Any]) -> Scene:
-    """Validate a mapping of tables into a Scene; raise SceneError naming the bad key."""
+    """Validate a mapping of tables into a Scene.
+
+    A ``[derived]`` table, when present, is checked against the parameters.
+
+    Parameters
+    ----------
+    data : Mapping
+        Table name -> {key: value}, as a TOML scene file gives it.
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    SceneError
+        Naming the bad key: an unknown table or key, a missing required key, a bad value, or a
+        ``[derived]`` value that does not match.
+    """
     if not isinstance(data, Mapping):
         raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
     unknown = set(data) - set(SECTIONS) - {"derived"}
@@ -519,7 +608,23 @@ def _check_derived(scene: Scene, derived: Mapping[str, Any]) -> None:
 
 
 def read_toml(path: str | Path) -> dict:
-    """The tables of a TOML scene file, unvalidated; SceneError naming the file if absent or not TOML."""
+    """The tables of a TOML scene file, unvalidated.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    dict
+        The parsed tables.
+
+    Raises
+    ------
+    SceneError
+        Naming the file, if it is absent or not TOML.
+    """
     path = Path(path)
     try:
         with open(path, "rb") as fh:
@@ -531,7 +636,23 @@ def read_toml(path: str | Path) -> dict:
 
 
 def load_scene(path: str | Path) -> Scene:
-    """Read a TOML scene file into a validated Scene."""
+    """Read a TOML scene file into a validated Scene.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML scene file.
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    SceneError
+        If the file is absent, not TOML, or not a valid scene (the message starts with the path).
+    """
     data = read_toml(path)
     try:
         return scene_from_dict(data)
@@ -540,7 +661,20 @@ def load_scene(path: str | Path) -> Scene:
 
 
 def scene_to_dict(scene: Scene, *, resolved: bool = False) -> dict[str, dict[str, Any]]:
-    """The scene as plain tables.  With ``resolved``, add the [derived] table."""
+    """The scene as plain tables.  With ``resolved``, add the [derived] table.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    resolved : bool, default False
+        Add the [derived] table (:meth:`Scene.derived`).
+
+    Returns
+    -------
+    dict
+        Table name -> {key: value}; absent sections and keys whose value is None are left out.
+    """
     out: dict[str, dict[str, Any]] = {}
     for name in SECTIONS:
         part = getattr(scene, name)
@@ -553,6 +687,23 @@ def scene_to_dict(scene: Scene, *, resolved: bool = False) -> dict[str, dict[str
 
 
 def toml_value(value: Any) -> str:
+    """One value as TOML text.
+
+    Parameters
+    ----------
+    value : bool, int, float or str
+        The value.
+
+    Returns
+    -------
+    str
+        ``true``/``false``, the integer, ``repr`` of the float, or the string quoted and escaped.
+
+    Raises
+    ------
+    TypeError
+        For any other type.
+    """
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -565,7 +716,20 @@ def toml_value(value: Any) -> str:
 
 
 def dump_scene(scene: Scene) -> str:
-    """The resolved scene as TOML text: every key, every default, and [derived]."""
+    """The resolved scene as TOML text: every key, every default, and [derived].
+
+    Each key is followed by a comment giving its meaning and unit.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    str
+        The TOML text; :func:`load_scene` reads it back to an equal scene.
+    """
     lines = [
         "# Resolved by omm_coreshell: every default filled in. Reduced LJ units.",
         "# [derived] is computed from the rest and checked when read back.",
@@ -586,7 +750,13 @@ def dump_scene(scene: Scene) -> str:
 
 
 def reference_markdown() -> str:
-    """Every scene key with its default, unit and meaning, as Markdown (docs/scenes.md)."""
+    """Every scene key with its default, unit and meaning, as Markdown (docs/scenes.md).
+
+    Returns
+    -------
+    str
+        The Markdown text: per table, the first line of its class docstring and a table of its keys.
+    """
     out = [
         "# Scene keys",
         "",
