@@ -43,18 +43,53 @@ __all__ = [
 
 
 def grid(values: np.ndarray, lattice: ShellLattice) -> np.ndarray:
-    """Per-bead values, shape=(..., n_beads) -> shape=(..., M, N) by (ring, bead)."""
+    """Per-bead values, shape=(..., n_beads) -> shape=(..., M, N) by (ring, bead).
+
+    Parameters
+    ----------
+    values : ndarray, shape (..., n_beads)
+        One value per bead, in bead order.
+    lattice : ShellLattice
+        The shell's lattice.
+
+    Returns
+    -------
+    ndarray, shape (..., M, N)
+        The same values (a reshaped view where possible), ``[..., j, i]`` for bead ``j*N + i``.
+    """
     values = np.asarray(values)
     return values.reshape(values.shape[:-1] + (lattice.n_rings, lattice.n_per_ring))
 
 
 def reference_azimuth(lattice: ShellLattice) -> np.ndarray:
-    """phi_ref[j, i] = pi u / N, radians, shape=(M, N)."""
+    """phi_ref[j, i] = pi u / N, the reference azimuth of each bead.
+
+    Parameters
+    ----------
+    lattice : ShellLattice
+        The shell's lattice.
+
+    Returns
+    -------
+    ndarray, shape (M, N)
+        phi_ref in radians.
+    """
     return grid(lattice.reference_angle, lattice)
 
 
 def material_axial(lattice: ShellLattice) -> np.ndarray:
-    """s[j] = j h, the built axial position of each ring, sigma, shape=(M,)."""
+    """s[j] = j h, the built axial position of each ring.
+
+    Parameters
+    ----------
+    lattice : ShellLattice
+        The shell's lattice.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        s in sigma.
+    """
     return np.arange(lattice.n_rings) * lattice.ring_spacing
 
 
@@ -62,8 +97,18 @@ def material_axial(lattice: ShellLattice) -> np.ndarray:
 class ShellShape:
     """One frame (or a stack) of the shell on its lattice.
 
-    r, dphi, z: shape=(M, N) or (n_frames, M, N); r and z in sigma, dphi in radians.
-    R0: the built mid-surface radius; center: the axis position (x, y) used.
+    Parameters
+    ----------
+    r : ndarray, shape (M, N) or (n_frames, M, N)
+        Radius from the axis, in sigma.
+    dphi : ndarray, shape of r
+        Azimuth relative to the bead's reference azimuth, in (-pi, pi], radians.
+    z : ndarray, shape of r
+        Axial position, in sigma.
+    lattice : ShellLattice
+        The lattice; its R0 is the built mid-surface radius.
+    center : tuple
+        The axis position (x, y) used, in sigma (with ``"centroid"`` on a stack: one (x, y) per frame).
     """
 
     r: np.ndarray
@@ -86,10 +131,26 @@ class ShellShape:
 def lattice_coordinates(positions: np.ndarray, lattice: ShellLattice, center=(0.0, 0.0)) -> ShellShape:
     """Map positions to (ring, bead) arrays of radius, relative azimuth and z.
 
-    positions: shape=(n_beads, 3) or (n_frames, n_beads, 3), sigma.
-    center: the axis (x, y) in sigma; ``"centroid"`` uses each frame's mean x, y
-    (for shells without a core, whose axis may drift).
-    Returns a :class:`ShellShape` whose arrays have shape (M, N) or (n_frames, M, N).
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3) or (n_frames, n_beads, 3)
+        Bead positions in sigma.
+    lattice : ShellLattice
+        The shell's lattice.
+    center : tuple of float or "centroid", default (0.0, 0.0)
+        The axis (x, y) in sigma; ``"centroid"`` uses each frame's mean x, y
+        (for shells without a core, whose axis may drift).
+
+    Returns
+    -------
+    ShellShape
+        Arrays of shape (M, N) or (n_frames, M, N).
+
+    Raises
+    ------
+    ValueError
+        If ``positions`` does not have n_beads rows of 3, or ``center`` is a string other than
+        "centroid".
     """
     x = np.asarray(positions, dtype=float)
     if x.shape[-2:] != (lattice.n_beads, 3):
@@ -116,7 +177,18 @@ def lattice_coordinates(positions: np.ndarray, lattice: ShellLattice, center=(0.
 
 
 def ring_means(a: np.ndarray) -> np.ndarray:
-    """Mean over the beads of each ring: shape=(..., M, N) -> (..., M)."""
+    """Mean over the beads of each ring: shape=(..., M, N) -> (..., M).
+
+    Parameters
+    ----------
+    a : ndarray, shape (..., M, N)
+        Values on the lattice grid.
+
+    Returns
+    -------
+    ndarray, shape (..., M)
+        The mean over the last axis.
+    """
     return np.asarray(a).mean(axis=-1)
 
 
@@ -125,7 +197,20 @@ def lattice_triangles(lattice: ShellLattice, wrap: bool = True) -> np.ndarray:
 
     For each bead (j, u) below the top ring: (j,u), (j,u+2), (j+1,u+1) and
     (j,u), (j+1,u+1), (j+1,u-1).  With ``wrap=False`` the triangles that cross
-    the seam at azimuth 0 (for flat, unrolled maps) are left out."""
+    the seam at azimuth 0 (for flat, unrolled maps) are left out.
+
+    Parameters
+    ----------
+    lattice : ShellLattice
+        The shell's lattice.
+    wrap : bool, default True
+        Keep the triangles that cross the seam.
+
+    Returns
+    -------
+    ndarray of int, shape (n_triangles, 3)
+        Bead-index triples; n_triangles = 2 N (M-1) with ``wrap``, fewer without.
+    """
     j, u = lattice.ring, lattice.column
     keep = j < lattice.n_rings - 1
     j, u = j[keep], u[keep]
