@@ -94,7 +94,33 @@ MODES = ("smooth", "groove", "spiral", "ladder", "diamond", "wrinkle", "sagging"
 
 @dataclass(frozen=True)
 class ModeCriteria:
-    """The thresholds of the classification (see the module docstring for why)."""
+    """The thresholds of the classification (see the module docstring for why).
+
+    Parameters
+    ----------
+    a_min : float, default 0.1
+        Long-wave amplitude (sqrt(2) rms) for a long-wave pattern, in sigma.
+    a_wrinkle : float, default 0.05
+        Short-wave amplitude (sqrt(2) rms) for a wrinkle, in sigma.
+    noise_factor : float, default 6.0
+        Bins count when above this times the window's median spectral amplitude.
+    lambda_wrinkle : float, default 5.0
+        Short waves are below this wavelength, in sigma.
+    handed_ratio : float, default 0.35
+        Weaker/stronger handedness: diamond above, spiral below.
+    ring_concentration : float, default 0.4
+        Fraction of the axisymmetric spectral power in the peak for periodic rings.
+    groove_depth : float, default 0.15
+        Depth of an end groove, in sigma.
+    end_zone : float, default 8.0
+        Reach of an end groove from an end ring, in sigma of reference length.
+    sag_step : float, default 0.05
+        Reversed ring-mean step of a fold, in units of h.
+    envelope_fraction : float, default 0.3
+        Rings of a long-wave mode: envelope >= this times its largest.
+    window : int, optional
+        Rings per window (default max(12, round(pi R0 / h))).
+    """
 
     a_min: float = 0.1  # sigma, long-wave amplitude (sqrt(2) rms)
     a_wrinkle: float = 0.05  # sigma, short-wave amplitude (sqrt(2) rms)
@@ -113,14 +139,27 @@ class ModeCriteria:
 class FrameModes:
     """The modes of one frame.
 
-    modes: frozenset of names from MODES; n_sagging: number of folds;
-    regions: mode -> (z_lo, z_hi) in sigma (lab z); amplitude: mode -> sigma
-    (sagging: overlap length); wavenumbers: mode -> dict (k in 1/sigma of
-    reference length, m the azimuthal number; for diamond both helices);
-    folds: list of (z_lo, z_hi) per sagging; masks: mode -> bead mask,
-    shape=(n_beads,), the beads in the mode's region (for region energies);
-    windows: per-window diagnostics (list of dicts); fraction: mode -> fraction of the
-    rings in its region.
+    Parameters
+    ----------
+    modes : frozenset of str
+        Names from MODES.
+    n_sagging : int
+        Number of folds.
+    regions : dict
+        Mode -> (z_lo, z_hi) in sigma (lab z).
+    amplitude : dict, default {}
+        Mode -> amplitude in sigma (sagging: overlap length).
+    wavenumbers : dict, default {}
+        Mode -> dict (k in 1/sigma of reference length, m the azimuthal number; for diamond both
+        helices).
+    folds : list of tuple (float, float), default []
+        (z_lo, z_hi) in sigma per sagging.
+    masks : dict, default {}
+        Mode -> bead mask, shape=(n_beads,), the beads in the mode's region (for region energies).
+    windows : list of dict, default []
+        Per-window diagnostics.
+    fraction : dict, default {}
+        Mode -> fraction of the rings in its region.
     """
 
     modes: frozenset
@@ -134,7 +173,13 @@ class FrameModes:
     fraction: dict = field(default_factory=dict)
 
     def label(self) -> str:
-        """The modes ';'-separated, in MODES order."""
+        """The modes ';'-separated, in MODES order.
+
+        Returns
+        -------
+        str
+            E.g. "spiral;wrinkle"; "" when the set is empty.
+        """
         return ";".join(m for m in MODES if m in self.modes)
 
 
@@ -146,9 +191,21 @@ class FrameModes:
 def find_folds(zbar: np.ndarray, h: float, sag_step: float = 0.05) -> list[tuple[int, int]]:
     """Reversed runs of the ring-mean height.
 
-    zbar: shape=(M,), sigma.  Returns a list of (ja, jb): ring intervals
-    ja..jb-1 (interval j joins ring j and j+1) have ``zbar_{j+1} - zbar_j <
-    -sag_step h``; runs separated by fewer than two rings are merged."""
+    Parameters
+    ----------
+    zbar : ndarray, shape (M,)
+        Ring-mean height, in sigma.
+    h : float
+        Ring spacing, in sigma.
+    sag_step : float, default 0.05
+        A reversed interval falls by more than ``sag_step h``.
+
+    Returns
+    -------
+    list of tuple (int, int)
+        (ja, jb) per run: ring intervals ja..jb-1 (interval j joins ring j and j+1) have
+        ``zbar_{j+1} - zbar_j < -sag_step h``; runs separated by fewer than two rings are merged.
+    """
     rev = np.diff(zbar) < -sag_step * h
     runs = []
     j = 0
@@ -188,9 +245,24 @@ _PHASES: dict = {}
 def window_spectrum(f: np.ndarray, phase: np.ndarray, h: float, pad: int = 2):
     """Amplitude spectrum of a windowed field on the lattice.
 
-    f: shape=(W, N) real, a field on W consecutive rings; phase: shape=(W, N, n_m)
-    from the lattice.  Returns (k, A): k shape=(n_k,) in 1/sigma (reference length),
-    A shape=(n_k, n_m) in the units of f, with ``A = 2 |W(k, m)| / (N sum hann)``."""
+    Parameters
+    ----------
+    f : ndarray, shape (W, N)
+        A real field on W consecutive rings.
+    phase : ndarray, shape (W, N, n_m)
+        exp(-i m phi_ref) from the lattice, for m = 0 .. N//2 - 1.
+    h : float
+        Ring spacing, in sigma.
+    pad : int, default 2
+        Zero-padding factor along the axis (n_k = pad W).
+
+    Returns
+    -------
+    k : ndarray, shape (n_k,)
+        Axial wavenumbers, in 1/sigma (reference length), in FFT order.
+    A : ndarray, shape (n_k, n_m)
+        Amplitudes in the units of f, with ``A = 2 |W(k, m)| / (N sum hann)``.
+    """
     W, N = f.shape
     win = np.hanning(W + 2)[1:-1]
     c = np.einsum("ji,jim->jm", f, phase)
@@ -337,10 +409,26 @@ def detect_modes(
 ) -> FrameModes:
     """Classify one frame.
 
-    positions: shape=(n_beads, 3), sigma; lattice: the shell's ShellLattice; R0:
-    built radius (sigma); R_in: the core radius, or None for a shell without a
-    core (the axis is then each frame's centroid).  See the module docstring
-    for the criteria.  Returns a :class:`FrameModes`.
+    See the module docstring for the criteria.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    lattice : ShellLattice
+        The shell's lattice.
+    R0 : float
+        Built radius, in sigma.
+    R_in : float, optional
+        The core radius in sigma, or None for a shell without a core (the axis is then each frame's
+        centroid; with a core it is the z axis).
+    criteria : ModeCriteria, optional
+        The thresholds; default ``ModeCriteria()``.
+
+    Returns
+    -------
+    FrameModes
+        The modes of the frame ("smooth" when none of the others is found).
     """
     crit = criteria or ModeCriteria()
     h = lattice.ring_spacing
