@@ -49,7 +49,18 @@ MAX_PICTURES = 24
 
 
 def frame_count(dcd: str | Path) -> int:
-    """Frames in a DCD file (from its header, without reading the frames)."""
+    """Frames in a DCD file (from its header, without reading the frames).
+
+    Parameters
+    ----------
+    dcd : str or Path
+        The DCD file.
+
+    Returns
+    -------
+    int
+        The number of frames.
+    """
     from mdtraj.formats import DCDTrajectoryFile
 
     with DCDTrajectoryFile(str(dcd)) as fh:
@@ -57,8 +68,29 @@ def frame_count(dcd: str | Path) -> int:
 
 
 def iter_frames(run_dir: str | Path, every: int = 1, chunk: int = 50):
-    """Yield (frame index, step, positions shape=(n_beads, 3) sigma) through the run's trajectory
-    with mdtraj.iterload, every ``every``-th frame."""
+    """Yield (frame index, step, positions) through the run's trajectory, every ``every``-th frame.
+
+    Read with mdtraj.iterload in chunks; the step comes from the frame's index and the run
+    (:func:`~omm_coreshell.run.folder.frame_step`), never from the DCD header.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The run folder (scene.toml, topology.pdb, trajectory.dcd).
+    every : int, default 1
+        Read every n-th frame.
+    chunk : int, default 50
+        Frames per chunk read.
+
+    Yields
+    ------
+    k : int
+        The frame index in trajectory.dcd (0, every, 2 every, ...).
+    step : int
+        The frame's step.
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma (float64).
+    """
     import mdtraj as md
 
     run_dir = Path(run_dir)
@@ -74,6 +106,14 @@ def iter_frames(run_dir: str | Path, every: int = 1, chunk: int = 50):
 
 
 def mode_columns() -> list[str]:
+    """The columns of modes.csv, in order.
+
+    Returns
+    -------
+    list of str
+        step, L_over_L0, modes, n_sagging, Eb_Es, then <mode>_z_lo, <mode>_z_hi, <mode>_fraction,
+        <mode>_amplitude and <mode>_Eb_Es for every mode in MODES order.
+    """
     cols = ["step", "L_over_L0", "modes", "n_sagging", "Eb_Es"]
     for m in MODES:
         cols += [f"{m}_z_lo", f"{m}_z_hi", f"{m}_fraction", f"{m}_amplitude", f"{m}_Eb_Es"]
@@ -96,9 +136,31 @@ def analyze_run(
 ) -> pd.DataFrame:
     """Analyse a run folder (see the module docstring); returns modes.csv as a DataFrame.
 
-    every: analyse every n-th frame; progress: a tqdm bar over frames; pictures:
-    write pictures/ (transitions and ``picture_at``, a list of L/L0 values, plus the
-    first and last analysed frames); criteria: the mode thresholds."""
+    Writes modes.csv, transitions.csv and response.png into ``run_dir`` and, with ``pictures``,
+    pictures/shell_<step>.png (at most :data:`MAX_PICTURES`; old pictures there are removed).
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd).
+    every : int, default 1
+        Analyse every n-th frame.
+    progress : bool, default False
+        A tqdm bar over frames.
+    pictures : bool, default True
+        Write pictures/ (transitions and ``picture_at``, plus the first and last analysed frames).
+    picture_at : sequence of float, default ()
+        L/L0 values; the analysed frame nearest each is pictured.
+    criteria : ModeCriteria, optional
+        The mode thresholds; default ``ModeCriteria()``.
+    chunk : int, default 50
+        Frames per chunk read (:func:`iter_frames`).
+
+    Returns
+    -------
+    DataFrame
+        modes.csv: one row per analysed frame, columns :func:`mode_columns`.
+    """
     from tqdm.auto import tqdm
 
     run_dir = Path(run_dir)
