@@ -65,7 +65,22 @@ _RANGE = repr(WCA_RANGE)
 
 
 def wca_expression(distance: str, eps: str, sigma: str) -> str:
-    """WCA energy on ``distance``, zero beyond 2^(1/6) sigma (the step keeps walls exact at their range)."""
+    """WCA energy on ``distance``, zero beyond 2^(1/6) sigma (the step keeps walls exact at their range).
+
+    Parameters
+    ----------
+    distance : str
+        Expression of the distance (e.g. ``"z - wall_fixed_z"``).
+    eps : str
+        Name (or expression) of the energy scale.
+    sigma : str
+        Name (or expression) of the length scale.
+
+    Returns
+    -------
+    str
+        An OpenMM custom-force energy expression (with the helper variables wca_s6 and wca_d).
+    """
     return (
         f"step({_RANGE}*{sigma} - wca_d) * {eps} * (4*wca_s6*(wca_s6 - 1) + 1);"
         f" wca_s6 = ({sigma}/wca_d)^6; wca_d = {distance}"
@@ -73,8 +88,24 @@ def wca_expression(distance: str, eps: str, sigma: str) -> str:
 
 
 def bending_expression(plasticity: str) -> str:
-    """CustomAngleForce energy for the plasticity model ("none", "softening", "permanent_set" or
-    "torque_halved")."""
+    """CustomAngleForce energy for the plasticity model.
+
+    Parameters
+    ----------
+    plasticity : str
+        "none", "softening", "permanent_set" or "torque_halved".
+
+    Returns
+    -------
+    str
+        The energy expression in theta, with the per-angle parameter theta0 and the global parameters
+        shell_kb and (except "none") shell_yield (radians).
+
+    Raises
+    ------
+    ValueError
+        For an unknown plasticity.
+    """
     if plasticity == "none":
         return "0.5*shell_kb*(theta - theta0)^2"
     if plasticity == "softening":
@@ -115,8 +146,18 @@ ATAN2_ANGLE = (
 
 
 def bending_compound_expression(plasticity: str) -> str:
-    """CustomCompoundBondForce energy (3 particles, the vertex second) for the plasticity model:
-    :func:`bending_expression`'s energy in theta, with theta defined by :data:`ATAN2_ANGLE`."""
+    """CustomCompoundBondForce energy (3 particles, the vertex second) for the plasticity model.
+
+    Parameters
+    ----------
+    plasticity : str
+        As for :func:`bending_expression`.
+
+    Returns
+    -------
+    str
+        :func:`bending_expression`'s energy in theta, with theta defined by :data:`ATAN2_ANGLE`.
+    """
     return f"{bending_expression(plasticity)}; {ATAN2_ANGLE}"
 
 
@@ -146,6 +187,18 @@ def _bending_force(scene: Scene, triples: np.ndarray, theta0: np.ndarray, params
 
 
 def lattice_of(scene: Scene) -> ShellLattice:
+    """The lattice of the scene's shell.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    ShellLattice
+        N = shell.n_per_ring beads per ring, M = shell.n_rings rings, radius shell.R0, spacing shell.a0.
+    """
     s = scene.shell
     return ShellLattice(n_per_ring=s.n_per_ring, n_rings=s.n_rings, R0=s.R0, a0=s.a0)
 
@@ -154,19 +207,29 @@ def lattice_of(scene: Scene) -> ShellLattice:
 class BuiltSystem:
     """What the builder returns.
 
-    Attributes
+    Parameters
     ----------
     system : openmm.System
-    topology : openmm.app.Topology  (one residue per ring, bonds included)
-    positions : ndarray, shape=(n_beads, 3), sigma (= nm)
+        The System.
+    topology : openmm.app.Topology
+        One residue per ring, bonds included.
+    positions : ndarray, shape (n_beads, 3)
+        The built bead positions, in sigma (= nm).
     lattice : ShellLattice
+        The shell's lattice.
     scene : Scene
-    groups : dict  name -> force group, only for the terms this scene has
-    wall_z0 : (float, float) or None  initial z of the fixed and the moving wall
-    rest_lengths : ndarray, shape=(n_bonds,)
-    rest_angles : ndarray, shape=(n_angles,), radians
-    compiled : bool  whether the bonded and external terms are the compiled shell force
-        (run.forces, :func:`uses_plugin`) rather than OpenMM's Custom forces
+        The scene built.
+    groups : dict, default {}
+        Name -> force group, only for the terms this scene has.
+    wall_z0 : tuple of float, optional
+        Initial z of the fixed and the moving wall, in sigma; None without walls.
+    rest_lengths : ndarray, shape (n_bonds,), optional
+        Bond rest lengths, in sigma.
+    rest_angles : ndarray, shape (n_angles,), optional
+        Rest angles, in radians.
+    compiled : bool, default False
+        Whether the bonded and external terms are the compiled shell force (run.forces,
+        :func:`uses_plugin`) rather than OpenMM's Custom forces.
     """
 
     system: openmm.System
@@ -186,7 +249,18 @@ class BuiltSystem:
         return 2 * self.scene.walls.range
 
     def wall_length(self, wall_moving_z: float) -> float:
-        """L for a moving-wall position: the wall separation minus its initial offset."""
+        """L for a moving-wall position: the wall separation minus its initial offset.
+
+        Parameters
+        ----------
+        wall_moving_z : float
+            z of the moving wall, in sigma.
+
+        Returns
+        -------
+        float
+            L in sigma (the built length at the walls' initial positions).
+        """
         return wall_moving_z - self.wall_z0[0] - self.wall_offset
 
 
@@ -194,8 +268,26 @@ _BASE36 = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 
 
 def bead_name(i: int) -> str:
-    """The atom name of bead ``i`` of a ring: "C" and ``i`` in base 36 (C0 ... CZ, C10 ... CZZZ), unique
-    within the ring and at most 4 characters (a PDB atom name's width) for rings of up to 36^3 beads."""
+    """The atom name of bead ``i`` of a ring: "C" and ``i`` in base 36 (C0 ... CZ, C10 ... CZZZ).
+
+    Unique within the ring and at most 4 characters (a PDB atom name's width) for rings of up to 36^3
+    beads.
+
+    Parameters
+    ----------
+    i : int
+        The bead's position in its ring, 0-based.
+
+    Returns
+    -------
+    str
+        The atom name.
+
+    Raises
+    ------
+    ValueError
+        If ``i`` needs more than 3 base-36 digits.
+    """
     digits = ""
     while True:
         i, d = divmod(i, 36)
@@ -224,7 +316,18 @@ def _topology(lattice: ShellLattice) -> app.Topology:
 
 
 def build_system(scene: Scene) -> BuiltSystem:
-    """Build the System of ``scene``: see the module docstring for the energies."""
+    """Build the System of ``scene``: see the module docstring for the energies.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    BuiltSystem
+        The System, Topology, positions and what goes with them; no Context is made.
+    """
     # A large shell makes millions of short-lived Python objects (Topology atoms and bonds, argument
     # lists); the cyclic collector's passes over them cost 20-30% of the build at 3e5 beads and free
     # nothing (scripts/bench_scaling.py).
@@ -242,10 +345,22 @@ PLUGIN_PLATFORMS = ("Reference", "CPU")
 
 
 def uses_plugin(scene: Scene) -> bool:
-    """Whether ``scene``'s System gets the compiled shell force (run.forces): "custom" never;
-    "plugin" always (raises plugin.PluginUnavailable, naming the reason, where it is not built);
-    "auto" on the Reference and CPU platforms where it is built (warning once where it is not),
-    never on GPU platforms, where the Custom forces are compiled into device kernels."""
+    """Whether ``scene``'s System gets the compiled shell force (run.forces).
+
+    "custom" never; "plugin" always (raises plugin.PluginUnavailable, naming the reason, where it is
+    not built); "auto" on the Reference and CPU platforms where it is built (warning once where it is
+    not), never on GPU platforms, where the Custom forces are compiled into device kernels.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (its run.forces and run.platform).
+
+    Returns
+    -------
+    bool
+        True if the compiled shell force is used.
+    """
     mode = scene.run.forces
     if mode == "custom":
         return False
