@@ -5,17 +5,22 @@ from __future__ import annotations
 import sys
 import warnings
 
-__all__ = ["guarded"]
+__all__ = ["guarded", "EX_TEMPFAIL"]
+
+#: The exit code of a run stopped at its time limit (--max-hours), checkpointed: sysexits.h's
+#: EX_TEMPFAIL, "try again later" (resume it).
+EX_TEMPFAIL = 75
 
 
 def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     """Run ``action()`` for the subcommand ``name`` and turn its failures into messages and exit
     codes: 2 bad input (a scene, a run folder, a platform, a step count), 3 a blow-up (the last good
-    checkpoint kept in ``out``), 130 Ctrl-C (``resume`` is the command that continues)."""
+    checkpoint kept in ``out``), 75 the time limit (--max-hours) reached, checkpointed, 130 Ctrl-C
+    (``resume`` is the command that continues)."""
     from ..model.scene import SceneError
     from ..run.folder import RunFolderError
     from ..run.reporters import SimulationBlowup
-    from ..run.restart import PortableResumeWarning
+    from ..run.restart import PortableResumeWarning, TimeLimitReached
     from ..run.runner import RunArgumentError
 
     shown = warnings.showwarning
@@ -40,6 +45,9 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     except RuntimeError as exc:  # e.g. a platform that is not there
         print(f"{name}: {exc}", file=sys.stderr)
         return 2
+    except TimeLimitReached as exc:
+        print(f"{name}: {exc}\nContinue with: {resume}", file=sys.stderr)
+        return EX_TEMPFAIL
     except KeyboardInterrupt:
         print(f"\n{name}: interrupted; continue with: {resume}", file=sys.stderr)
         return 130

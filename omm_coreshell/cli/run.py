@@ -33,6 +33,14 @@ def add_arguments(r) -> None:
         "the checkpoint are dropped and written again",
     )
     r.add_argument("--overwrite", action="store_true", help="replace a run that --out already holds")
+    r.add_argument(
+        "--max-hours",
+        type=float,
+        metavar="H",
+        help="stop cleanly before H hours (a batch job's limit): at the first report step past H the "
+        "run checkpoints, status.json says 'interrupted' and the command exits with 75 (EX_TEMPFAIL); "
+        "--resume goes on",
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -68,6 +76,7 @@ def main(args) -> int:
             steps=args.steps,
             platform=args.platform,
             progress=not args.quiet,
+            max_hours=args.max_hours,
         ).run()
         print(f"finished: {out}")
 

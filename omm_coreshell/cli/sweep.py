@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..sweep.execute import point_status, run_sweep
 from ..sweep.spec import SweepError, load_sweep
+from .errors import EX_TEMPFAIL
 
 
 def add_arguments(p) -> None:
@@ -43,6 +44,13 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--dry-run", action="store_true", help="list the points, their folders and status; run nothing"
+    )
+    p.add_argument(
+        "--max-hours",
+        type=float,
+        metavar="H",
+        help="stop cleanly before H hours (a batch job's limit): running points checkpoint and stop, "
+        "the command exits with 75 (EX_TEMPFAIL); the same command again resumes them",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -81,7 +89,11 @@ def main(args) -> int:
             threads_per_run=args.threads_per_run,
             retry_failed=not args.skip_failed,
             progress=not args.quiet,
+            max_hours=args.max_hours,
         )
+    except ValueError as exc:  # a bad --max-hours
+        print(f"omm-coreshell sweep: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("\nomm-coreshell sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
@@ -89,6 +101,14 @@ def main(args) -> int:
         print(f"omm-coreshell sweep: cannot reach the Dask cluster: {exc}", file=sys.stderr)
         return 2
     n_failed = sum(r["status"] == "failed" for r in results)
+    n_stopped = sum(r["status"] == "interrupted" for r in results)
+    if n_stopped:
+        print(
+            f"omm-coreshell sweep: the time limit of {args.max_hours:g} h was reached; {n_stopped} points "
+            f"stopped, checkpointed or not started; run the same command again to resume",
+            file=sys.stderr,
+        )
+        return EX_TEMPFAIL
     print(
         f"{len(results) - n_failed} of {len(results)} points finished in {out}; "
         f"tabulate them with: omm-coreshell collect {out}"

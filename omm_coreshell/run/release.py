@@ -457,6 +457,7 @@ class ReleaseRun(Run):
     files = (*RUN_FILES, RELEASE_FILE)
     report_at_start = True
     report_at_end = True
+    resume_hint = "omm-coreshell release SOURCE --out {out} --resume"
 
     def __init__(
         self,

@@ -12,18 +12,33 @@ the run's, or the checkpoint does not load here (``OpenMMException``), it contin
 ``state.xml`` (``Context.setState``, then the step count of the state).  Such a resume is not
 bitwise identical to an uninterrupted run: the thermostat's random stream restarts.  It says so
 (a :class:`PortableResumeWarning`, and the run's status.json).
+
+A run with a time limit (``max_hours``, a batch job's) stops cleanly before it:
+:class:`TimeLimitReporter` looks at the clock at each report step and raises
+:class:`TimeLimitReached`, which the runner catches, checkpoints and records as ``interrupted``;
+the overshoot is at most one report interval.
 """
 
 from __future__ import annotations
 
 import os
+import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import openmm
 
-__all__ = ["STATE_FILE", "PortableResumeWarning", "StateCompanion", "Restored", "load_state", "restore"]
+__all__ = [
+    "STATE_FILE",
+    "PortableResumeWarning",
+    "StateCompanion",
+    "Restored",
+    "load_state",
+    "restore",
+    "TimeLimitReached",
+    "TimeLimitReporter",
+]
 
 #: The portable restart beside checkpoint.chk.
 STATE_FILE = "state.xml"
@@ -109,3 +124,34 @@ def restore(
     )
     warnings.warn(note, PortableResumeWarning, stacklevel=3)
     return Restored(STATE_FILE, step, reason, note)
+
+
+class TimeLimitReached(Exception):
+    """A run stopped at its time limit (``max_hours``), checkpointed: resume it to go on."""
+
+    def __init__(self, step: int, max_hours: float, message: str = ""):
+        self.step, self.max_hours = step, max_hours
+        super().__init__(message or f"stopped at step {step}: the time limit of {max_hours:g} h was reached")
+
+
+class TimeLimitReporter:
+    """An OpenMM reporter that raises :class:`TimeLimitReached` at the first of its steps (every
+    ``interval``) at which ``deadline`` (``time.time()``, seconds) has passed.  Listed last, so that
+    every row, frame and checkpoint due at that step is written first."""
+
+    def __init__(self, deadline: float, interval: int, max_hours: float):
+        self.deadline, self.interval, self.max_hours = float(deadline), int(interval), float(max_hours)
+
+    def describeNextReport(self, simulation):
+        return {
+            "steps": self.interval - simulation.currentStep % self.interval,
+            "periodic": False,
+            "include": [],
+        }
+
+    def report(self, simulation, state):
+        if time.time() >= self.deadline:
+            raise TimeLimitReached(simulation.currentStep, self.max_hours)
+
+    def close(self) -> None:
+        pass

@@ -10,6 +10,7 @@ moving wall, the permanent set where the scene has one, the checkpoint and the p
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import openmm
@@ -37,7 +38,7 @@ from .reporters import (
     SimulationBlowup,
     WallReporter,
 )
-from .restart import StateCompanion, restore
+from .restart import StateCompanion, TimeLimitReached, TimeLimitReporter, restore
 
 __all__ = ["Run", "RunArgumentError", "run_scene"]
 
@@ -76,6 +77,10 @@ class Run:
     steps : run this many steps in all (overrides the scene's target)
     platform : OpenMM platform name (overrides run.platform)
     progress : show a progress bar
+    max_hours : stop cleanly before this many hours (a batch job's limit), counted from now: at the
+        first report step past it the run checkpoints, records ``interrupted`` in status.json and
+        :meth:`run` raises :class:`~.restart.TimeLimitReached`; resume it to go on.  The overshoot is
+        at most one report interval.
 
     Subclasses (a release) change what is built and how a fresh run starts through the hooks
     ``_build``, ``_fresh``, ``_report``, ``_postfix`` and :meth:`reporters`, and the class
@@ -87,6 +92,8 @@ class Run:
     #: write a row at the first step (before any dynamics) and at the last, if it is no report step
     report_at_start = False
     report_at_end = False
+    #: how to resume, in status.json's message when a run stops early
+    resume_hint = "omm-coreshell run --out {out} --resume (Python: Run(None, out, resume=True).run())"
 
     def __init__(
         self,
@@ -98,10 +105,12 @@ class Run:
         steps: int | None = None,
         platform: str | None = None,
         progress: bool = True,
+        max_hours: float | None = None,
     ):
         self.out = Path(out)
         _check_out(self.out)
         _check_steps(steps)
+        self.set_time_limit(max_hours)
         holds_run = (self.out / "scene.toml").exists()
         if resume:
             if not holds_run or not (self.out / "checkpoint.chk").exists():
@@ -141,6 +150,13 @@ class Run:
         self.restored = None  # a resume's restart.Restored: from the checkpoint or state.xml
         self._resumed = None  # a resume from state.xml, for status.json
         self._platform_moved = False  # scene.toml to be rewritten with the next checkpoint
+
+    def set_time_limit(self, max_hours: float | None) -> None:
+        """Stop cleanly ``max_hours`` from now (None: no limit); see the class docstring."""
+        if max_hours is not None and not (isinstance(max_hours, (int, float)) and max_hours > 0):
+            raise RunArgumentError(f"max_hours must be a positive number of hours, got {max_hours}")
+        self.max_hours = max_hours
+        self.deadline = None if max_hours is None else time.time() + 3600.0 * max_hours
 
     # Hooks ---------------------------------------------------------------------------------
     def _build(self) -> BuiltSystem:
@@ -253,7 +269,10 @@ class Run:
                     self.plastic.set_rest_angles(sim.context, self.initial_rest_angles)
             self.checkpointer.companions.append(self.plastic)
             listed.append(self.plastic)
-        return [*listed, self.checkpointer, self.bar]
+        listed = [*listed, self.checkpointer, self.bar]
+        if getattr(self, "deadline", None) is not None:
+            listed.append(TimeLimitReporter(self.deadline, scene.run.report_interval, self.max_hours))
+        return listed
 
     def _checkpointed(self, step: int) -> None:
         """status.json while running: the step a resume would start from."""
@@ -288,6 +307,9 @@ class Run:
         except KeyboardInterrupt:
             self._interrupted()
             raise
+        except TimeLimitReached as exc:
+            message = self._interrupted(f"the time limit of {self.max_hours:g} h was reached")
+            raise TimeLimitReached(exc.step, self.max_hours, message) from None
         except SimulationBlowup as exc:
             write_status(self.out, "failed", exc.step, str(exc) + " (the last good checkpoint is kept)")
             raise
@@ -308,21 +330,26 @@ class Run:
         write_status(self.out, "finished", sim.currentStep)
         return self.out
 
-    def _interrupted(self) -> None:
+    def _interrupted(self, why: str = "") -> str:
         """Checkpoint where the run stopped, if every row and frame due by then is on disk
-        (a Ctrl-C can land between two reporters); otherwise keep the last checkpoint."""
+        (a Ctrl-C can land between two reporters); otherwise keep the last checkpoint.  Records
+        ``interrupted`` in status.json with ``why`` and how to resume; returns that message."""
         sim, r = self.simulation, self.scene.run
         step = sim.currentStep
         rows = truncate_report(self.out / "report.csv", step)
         layout = dcd_layout(self.out / "trajectory.dcd")
         frames = 0 if layout is None else layout["n_frames"]
         rows_due = step // r.report_interval - self.first_step // r.report_interval + self.report_at_start
+        resume = self.resume_hint.format(out=self.out)
         if rows == rows_due and frames == self._frames_due(step):
             self.checkpointer.save(sim.context)
-            message = f"checkpoint at step {step}; resume with --resume"
+            message = f"checkpoint at step {step}; resume with {resume}"
         else:
-            message = "the last periodic checkpoint is kept; resume with --resume"
+            message = f"the last periodic checkpoint is kept; resume with {resume}"
+        if why:
+            message = f"{why}; {message}"
         write_status(self.out, "interrupted", step, message)
+        return message
 
     def _close(self) -> None:
         for reporter in self.simulation.reporters:

@@ -118,6 +118,7 @@ def run_point(
     threads: int | None = None,
     host_slots: dict | None = None,
     retry_failed: bool = True,
+    deadline: float | None = None,
 ) -> dict:
     """Run one point into ``folder`` (the function a Dask worker runs).
 
@@ -127,9 +128,14 @@ def run_point(
     trajectory); anything else starts afresh.  On the CPU platform, when the scene
     does not set ``run.threads``, a new run gets ``threads`` (or cores divided by
     the task slots of this host).  Never raises for a failing run: the error goes
-    to error.txt and the result.
+    to error.txt and the result.  ``deadline`` (``time.time()``, seconds; the sweep's --max-hours):
+    the run stops cleanly there, checkpointed ("interrupted"); a point not started by then is not.
 
-    Returns {"name", "status" ("finished" | "failed" | "skipped"), "error", "threads"}."""
+    Returns {"name", "status" ("finished" | "failed" | "skipped" | "interrupted"), "error",
+    "threads"}."""
+    import time
+
+    from ..run.restart import TimeLimitReached
     from ..run.runner import Run
 
     folder = Path(folder)
@@ -141,6 +147,11 @@ def run_point(
             result["status"] = "skipped"
             return result
         (folder / ERROR_FILE).unlink(missing_ok=True)
+        left = None if deadline is None else (deadline - time.time()) / 3600.0
+        if left is not None and left <= 0:
+            result["status"] = "interrupted"
+            result["error"] = "the sweep's time limit was reached before this point started"
+            return result
         try:
             if (folder / "scene.toml").exists() and (folder / "checkpoint.chk").exists():
                 run = Run(None, folder, resume=True, progress=False)
@@ -150,7 +161,11 @@ def run_point(
                     scene = replace(scene, **{"run.threads": _threads_here(threads, host_slots)})
                 run = Run(scene, folder, overwrite=True, progress=False)
             result["threads"] = run.scene.run.threads
+            run.set_time_limit(left)
             run.run()
+        except TimeLimitReached as exc:  # checkpointed; the next sweep resumes it
+            result["status"] = "interrupted"
+            result["error"] = str(exc)
         except Exception as exc:  # noqa: BLE001 - a point's failure must not stop the sweep
             result["status"] = "failed"
             result["error"] = write_error(folder, exc, traceback.format_exc())
@@ -217,6 +232,7 @@ def run_sweep(
     retry_failed: bool = True,
     progress: bool = True,
     log=print,
+    max_hours: float | None = None,
 ) -> list[dict]:
     """Run every point of ``sweep`` into ``out/<point>``; return one result per point.
 
@@ -230,8 +246,17 @@ def run_sweep(
 
     Finished points are skipped, unfinished ones resumed, failed ones retried
     (unless ``retry_failed`` is False); a point that fails records its error in
-    its folder and the others go on.  Each result: {"name", "params", "status"
-    ("finished", "failed", "skipped"), "error"}."""
+    its folder and the others go on.  ``max_hours``: stop cleanly before this many hours from now
+    (a batch job's limit): running points checkpoint and stop ("interrupted"), points not started
+    wait; the same call again resumes them.  Each result: {"name", "params", "status" ("finished",
+    "failed", "skipped", "interrupted"), "error"}."""
+    import time
+
+    deadline = None
+    if max_hours is not None:
+        if not max_hours > 0:
+            raise ValueError(f"max_hours must be a positive number of hours, got {max_hours}")
+        deadline = time.time() + 3600.0 * max_hours
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     out = Path(out)
@@ -276,7 +301,9 @@ def run_sweep(
             link = _dashboard(cl) if dashboard else None
             if link:
                 log(f"Dask dashboard: {link}")
-            _run_pending(cl, out, pending, threads, slots, retry_failed, results, n_points, progress)
+            _run_pending(
+                cl, out, pending, threads, slots, retry_failed, results, n_points, progress, deadline
+            )
     _write_index(out, sweep)
     ordered = []
     seen = set()
@@ -334,7 +361,7 @@ def _cluster(client, scheduler, n_workers, n_pending, log):
         cluster.close()
 
 
-def _run_pending(client, out, pending, threads, slots, retry_failed, results, n_points, progress):
+def _run_pending(client, out, pending, threads, slots, retry_failed, results, n_points, progress, deadline):
     from distributed import as_completed
     from tqdm.auto import tqdm
 
@@ -347,6 +374,7 @@ def _run_pending(client, out, pending, threads, slots, retry_failed, results, n_
             threads,
             slots,
             retry_failed,
+            deadline,
             pure=False,
             key=f"omm-point-{p.name}-{os.urandom(4).hex()}",
         )

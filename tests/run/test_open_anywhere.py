@@ -13,6 +13,7 @@ import pytest
 from openmm import app
 
 from omm_coreshell import Run, build_system, dump_scene, replace, scene_from_dict
+from omm_coreshell.run.runner import RunArgumentError
 
 SMALL = {
     "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
@@ -258,3 +259,79 @@ def test_sweep_point_on_other_hardware_resumes_from_state_xml(tmp_path):
     import pandas as pd
 
     assert list(pd.read_csv(folder / "report.csv").step) == list(range(50, 901, 50))
+
+
+# 7. --max-hours ----------------------------------------------------------------------------------
+def test_max_hours_stops_cleanly_and_resumes_bitwise(tmp_path):
+    """A tiny time limit: the run stops at a report step, checkpointed, status 'interrupted' with how
+    to resume; the resume finishes it with the report and trajectory of an uninterrupted run."""
+    import pandas as pd
+
+    from omm_coreshell.run.folder import read_status
+    from omm_coreshell.run.restart import TimeLimitReached
+
+    scene = small(**{"run.steps": 1500})
+    straight = Run(scene, tmp_path / "straight", progress=False).run()
+    out = tmp_path / "limited"
+    with pytest.raises(TimeLimitReached) as err:
+        Run(scene, out, max_hours=1e-9, progress=False).run()
+    step = err.value.step
+    assert 0 < step < 1500 and step % 50 == 0  # at the first report step past the limit
+    status = read_status(out)
+    assert status["status"] == "interrupted" and status["step"] == step
+    assert "time limit" in status["message"] and "--resume" in status["message"]
+    assert (out / "checkpoint.chk").exists() and (out / "state.xml").exists()
+    with pytest.raises(RunArgumentError, match="max_hours must be a positive"):
+        Run(None, out, resume=True, max_hours=0, progress=False)
+    Run(None, out, resume=True, progress=False).run()
+    ra, rb = pd.read_csv(straight / "report.csv"), pd.read_csv(out / "report.csv")
+    assert list(ra.step) == list(rb.step) and np.array_equal(ra.values, rb.values)
+    ta = md.load(str(straight / "trajectory.dcd"), top=str(straight / "topology.pdb"))
+    tb = md.load(str(out / "trajectory.dcd"), top=str(out / "topology.pdb"))
+    assert ta.n_frames == tb.n_frames == 7 and np.array_equal(ta.xyz, tb.xyz)
+    assert read_status(out)["status"] == "finished"
+
+
+def test_cli_max_hours_exits_75_and_documents_it(tmp_path):
+    path = tmp_path / "scene.toml"
+    path.write_text(dump_scene(small(**{"run.steps": 600})))
+    out = tmp_path / "o"
+    res = subprocess.run(
+        CLI + ["run", str(path), "--out", str(out), "--quiet", "--max-hours", "1e-9"],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 75, res.stderr
+    assert "time limit" in res.stderr and "--resume" in res.stderr and "Traceback" not in res.stderr
+    assert json.loads((out / "status.json").read_text())["status"] == "interrupted"
+    res = subprocess.run(
+        CLI + ["run", "--out", str(out), "--resume", "--quiet"], capture_output=True, text=True
+    )
+    assert res.returncode == 0 and json.loads((out / "status.json").read_text())["step"] == 600
+    helptext = subprocess.run(CLI + ["run", "--help"], capture_output=True, text=True).stdout
+    assert "--max-hours" in helptext and "75" in helptext
+
+
+def test_sweep_point_stops_at_the_deadline_and_resumes(tmp_path, monkeypatch):
+    """A point not started by the sweep's deadline waits; one running at it stops, checkpointed and
+    'interrupted' (no error.txt); the next sweep finishes it."""
+    import time
+    from types import SimpleNamespace
+
+    from omm_coreshell.model.scene import scene_to_dict
+    from omm_coreshell.run import restart
+    from omm_coreshell.run.folder import read_status
+    from omm_coreshell.sweep.execute import run_point
+
+    scene = small(**{"run.steps": 900, "run.threads": 1})
+    folder = tmp_path / "point"
+    late = run_point(str(folder), scene_to_dict(scene), deadline=time.time() - 1)
+    assert late["status"] == "interrupted" and not (folder / "scene.toml").exists()
+    # the point starts an hour before the deadline; the run's clock then jumps past it
+    monkeypatch.setattr(restart, "time", SimpleNamespace(time=lambda: 1e30))
+    stopped = run_point(str(folder), scene_to_dict(scene), deadline=time.time() + 3600)
+    monkeypatch.undo()
+    assert stopped["status"] == "interrupted" and read_status(folder)["status"] == "interrupted"
+    assert not (folder / "error.txt").exists()
+    done = run_point(str(folder), scene_to_dict(scene))
+    assert done["status"] == "finished" and read_status(folder)["step"] == 900
