@@ -58,7 +58,19 @@ ENERGY_TERMS = {
 
 
 class SimulationBlowup(RuntimeError):
-    """The integration produced NaN or an energy explosion."""
+    """The integration produced NaN or an energy explosion.
+
+    Parameters
+    ----------
+    step : int
+        The step of the report that found it.
+    time : float
+        Its time, in tau.
+    term : str
+        The force group name the failure is blamed on.
+    cause : str
+        The likely cause and what to change.
+    """
 
     def __init__(self, step: int, time: float, term: str, cause: str):
         self.step, self.time, self.term, self.cause = step, time, term, cause
@@ -69,9 +81,23 @@ class SimulationBlowup(RuntimeError):
 class Sample:
     """What one report reads from a Context.
 
-    energies: force group name -> energy (epsilon); wall_fz: group name -> sum of
-    the z forces that group puts on the beads (epsilon/sigma); positions:
-    shape=(n_beads, 3) sigma; velocities: shape=(n_beads, 3) sigma/tau, when the state has them."""
+    Parameters
+    ----------
+    step : int
+        The step.
+    time : float
+        The time, in tau.
+    energies : dict
+        Force group name -> energy (epsilon).
+    wall_fz : dict
+        Wall group name -> sum of the z forces that group puts on the beads (epsilon/sigma).
+    kinetic : float
+        Kinetic energy, in epsilon.
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    velocities : ndarray, shape (n_beads, 3), optional
+        Bead velocities in sigma/tau, when the state has them.
+    """
 
     step: int
     time: float
@@ -85,8 +111,26 @@ class Sample:
 def sample(
     context: openmm.Context, built: BuiltSystem, state: openmm.State, step: int, velocities: bool = False
 ) -> Sample:
-    """Read every energy component (one getState per group) and the walls' forces;
-    ``state`` must hold positions and energy (and velocities, if asked for)."""
+    """Read every energy component (one getState per group) and the walls' forces.
+
+    Parameters
+    ----------
+    context : openmm.Context
+        The live context.
+    built : BuiltSystem
+        The system; its ``groups`` say which groups to read.
+    state : openmm.State
+        Must hold positions and energy (and velocities, if asked for).
+    step : int
+        The step of ``state``.
+    velocities : bool, default False
+        Keep the velocities too.
+
+    Returns
+    -------
+    Sample
+        What the report reads.
+    """
     energies, wall_fz = {}, {}
     for name, group in built.groups.items():
         want_forces = name.startswith("wall_")
@@ -151,7 +195,13 @@ class EnergyBudget:
     1.5 N T_lim (T_lim = max(100 T*, 10)) for what the thermostat may add, plus 10% of |W| for
     the trapezoid rule on a fluctuating force.  A hot state is no blow-up by itself: a buckling
     shell, or a released one, turns stored elastic energy into heat.  Non-finite energies or
-    positions fail at once."""
+    positions fail at once.
+
+    Parameters
+    ----------
+    built : BuiltSystem
+        The system (its bead count and temperature set the thermal allowance).
+    """
 
     def __init__(self, built: BuiltSystem):
         self.built = built
@@ -162,6 +212,20 @@ class EnergyBudget:
         self.allowance = 1.5 * built.lattice.n_beads * max(100.0 * d.temperature, 10.0)
 
     def check(self, s: Sample, row: dict) -> None:
+        """Check one report against the budget; the first report sets the reference energy.
+
+        Parameters
+        ----------
+        s : Sample
+            The report's sample.
+        row : dict
+            The report's row; needs E_total (epsilon), L (sigma) and F_wall (epsilon/sigma).
+
+        Raises
+        ------
+        SimulationBlowup
+            If an energy or a position is not finite, or the total energy exceeds the budget.
+        """
         for name, e in s.energies.items():
             if not math.isfinite(e):
                 raise SimulationBlowup(s.step, s.time, name, _cause(name, self.built))
@@ -226,8 +290,23 @@ class CSVReporter(_Reporter):
     """report.csv: a header line, then one row of ``columns`` (default :data:`COLUMNS`) per report.
 
     With ``append`` an existing file is continued (no new header).  Each row is checked by an
-    :class:`EnergyBudget` before it is written, and flushed.  ``velocities``: the columns read
-    ``Sample.velocities``."""
+    :class:`EnergyBudget` before it is written, and flushed.
+
+    Parameters
+    ----------
+    path : str or Path
+        report.csv.
+    built : BuiltSystem
+        The system the getters read.
+    interval : int
+        Steps between rows.
+    append : bool, default False
+        Continue an existing, non-empty file.
+    columns : list, optional
+        (name, unit, getter(sample, built)) per column; default :data:`COLUMNS`.
+    velocities : bool, default False
+        The columns read ``Sample.velocities`` (the State then holds them).
+    """
 
     def __init__(
         self,
@@ -253,10 +332,31 @@ class CSVReporter(_Reporter):
         self.last: dict | None = None
 
     def describeNextReport(self, simulation):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner), for its current step.
+
+        Returns
+        -------
+        dict
+            Steps to the next report and what the State must hold.
+        """
         include = ["positions", "energy"] + (["velocities"] if self.velocities else [])
         return {"steps": self._steps(simulation), "periodic": False, "include": include}
 
     def report(self, simulation, state):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner).
+        state : openmm.State
+            The state at this step, holding what :meth:`describeNextReport` asked for.
+        """
         s = sample(simulation.context, self.built, state, simulation.currentStep, self.velocities)
         row = {name: get(s, self.built) for name, _, get in self.columns}
         self.budget.check(s, row)
@@ -265,6 +365,7 @@ class CSVReporter(_Reporter):
         self.last = row
 
     def close(self):
+        """Close report.csv."""
         if not self._fh.closed:
             self._fh.close()
 
@@ -283,7 +384,19 @@ class CheckpointReporter(_Reporter):
     called after each checkpoint is on disk (the runner records it in status.json).  Each of
     ``companions`` (state the checkpoint lacks, such as the permanent set's rest angles) has
     ``save_beside(checkpoint_path, step)``, called before the checkpoint is written, so that a
-    checkpoint on disk always has its companions."""
+    checkpoint on disk always has its companions.
+
+    Parameters
+    ----------
+    path : str or Path
+        The checkpoint file (checkpoint.chk).
+    interval : int
+        Steps between checkpoints.
+    on_save : callable, optional
+        ``on_save(step)``, called after each checkpoint is on disk.
+    companions : iterable, default ()
+        Objects with ``save_beside(checkpoint_path, step)``.
+    """
 
     def __init__(self, path: str | Path, interval: int, on_save=None, companions=()):
         super().__init__(interval)
@@ -292,12 +405,40 @@ class CheckpointReporter(_Reporter):
         self.companions = list(companions)
 
     def describeNextReport(self, simulation):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner), for its current step.
+
+        Returns
+        -------
+        dict
+            Steps to the next report and what the State must hold.
+        """
         return {"steps": self._steps(simulation), "periodic": False, "include": []}
 
     def report(self, simulation, state):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner).
+        state : openmm.State
+            The state at this step, holding what :meth:`describeNextReport` asked for.
+        """
         self.save(simulation.context)
 
     def save(self, context: openmm.Context) -> None:
+        """Write the checkpoint now: the companions first, then the checkpoint, atomically.
+
+        Parameters
+        ----------
+        context : openmm.Context
+            The live context.
+        """
         step = context.getStepCount()
         for companion in self.companions:
             companion.save_beside(self.path, step)
@@ -313,7 +454,21 @@ class CheckpointReporter(_Reporter):
 
 
 class ProgressReporter(_Reporter):
-    """A tqdm progress bar over steps, with ``postfix(state) -> str`` beside it (L/L0, say)."""
+    """A tqdm progress bar over steps, with ``postfix(state) -> str`` beside it (L/L0, say).
+
+    Parameters
+    ----------
+    total_steps : int
+        The bar's total.
+    interval : int
+        Steps between updates.
+    start_step : int, default 0
+        The bar's start (a resumed run's step).
+    enabled : bool, default True
+        Show the bar.
+    postfix : callable, optional
+        ``postfix(state) -> str``, shown beside the bar.
+    """
 
     def __init__(
         self, total_steps: int, interval: int, start_step: int = 0, enabled: bool = True, postfix=None
@@ -333,9 +488,30 @@ class ProgressReporter(_Reporter):
         self._last = start_step
 
     def describeNextReport(self, simulation):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner), for its current step.
+
+        Returns
+        -------
+        dict
+            Steps to the next report and what the State must hold.
+        """
         return {"steps": self._steps(simulation), "periodic": False, "include": []}
 
     def report(self, simulation, state):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner).
+        state : openmm.State
+            The state at this step, holding what :meth:`describeNextReport` asked for.
+        """
         step = simulation.currentStep
         if self.postfix is not None:
             self._bar.set_postfix_str(self.postfix(state), refresh=False)
@@ -343,6 +519,7 @@ class ProgressReporter(_Reporter):
         self._last = step
 
     def close(self):
+        """Close the progress bar."""
         self._bar.close()
 
 
@@ -355,6 +532,17 @@ class WallReporter:
     (2.5e-7 sigma at the study's v = -1e-4, dt = 5e-4 and the default 10
     steps).  With openmm.app.Simulation, call ``attach(simulation)``: it sets
     the first chunk's position and appends the driver to the reporters.
+
+    Parameters
+    ----------
+    z0 : float
+        z of the moving wall at ``t0``, in sigma.
+    v : float
+        Its velocity, in sigma/tau.
+    interval : int
+        Steps per chunk (walls.update_interval).
+    t0 : float, default 0.0
+        The time at which the wall is at ``z0``, in tau.
     """
 
     def __init__(self, z0: float, v: float, interval: int, t0: float = 0.0):
@@ -362,10 +550,36 @@ class WallReporter:
 
     @classmethod
     def for_scene(cls, built) -> "WallReporter":
+        """The driver of a built scene's moving wall.
+
+        From its initial z, at walls.v, every walls.update_interval steps.
+
+        Parameters
+        ----------
+        built : BuiltSystem
+            The system; its scene must have walls.
+
+        Returns
+        -------
+        WallReporter
+            The driver (t0 = 0).
+        """
         w = built.scene.walls
         return cls(built.wall_z0[1], w.v, w.update_interval)
 
     def attach(self, simulation) -> "WallReporter":
+        """Set the first chunk's wall position and append this driver to the simulation's reporters.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation.
+
+        Returns
+        -------
+        WallReporter
+            This driver.
+        """
         self.apply(
             simulation.context, simulation.integrator.getStepSize(), simulation.context.getState().getTime()
         )
@@ -373,16 +587,60 @@ class WallReporter:
         return self
 
     def position(self, time: float) -> float:
+        """z(t) = z0 + v (t - t0).
+
+        Parameters
+        ----------
+        time : float
+            Time, in tau.
+
+        Returns
+        -------
+        float
+            z of the moving wall, in sigma.
+        """
         return self.z0 + self.v * (time - self.t0)
 
     def describeNextReport(self, simulation):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner), for its current step.
+
+        Returns
+        -------
+        dict
+            Steps to the next report and what the State must hold.
+        """
         steps = self.interval - simulation.currentStep % self.interval
         return {"steps": steps, "periodic": False, "include": []}
 
     def report(self, simulation, state):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner).
+        state : openmm.State
+            The state at this step, holding what :meth:`describeNextReport` asked for.
+        """
         self.apply(simulation.context, simulation.integrator.getStepSize(), state.getTime())
 
     def apply(self, context: openmm.Context, dt, time) -> None:
+        """Set ``wall_moving_z`` to its value at the middle of the chunk starting at ``time``.
+
+        Parameters
+        ----------
+        context : openmm.Context
+            The live context.
+        dt : float or openmm.unit.Quantity
+            The time step, in tau (ps) when a float.
+        time : float or openmm.unit.Quantity
+            The chunk's start time, in tau (ps) when a float.
+        """
         dt = _ps(dt)
         context.setParameter("wall_moving_z", self.position(_ps(time) + 0.5 * self.interval * dt))
 
@@ -397,12 +655,27 @@ class PermanentSetReporter:
 
     Parameters
     ----------
-    built : BuiltSystem whose scene has ``shell.plasticity = "permanent_set"``
-    interval : steps between updates
-    theta0 : starting rest angles, shape=(n_angles,) radians (default: the built ones)
+    built : BuiltSystem
+        The system; its scene has ``shell.plasticity = "permanent_set"``.
+    interval : int, default PERMANENT_SET_INTERVAL
+        Steps between updates.
+    theta0 : ndarray, shape (n_angles,), optional
+        Starting rest angles in radians (default: the built ones).
 
-    Attributes: ``theta0`` (the rest angles the Context holds), ``n_updates``
-    (updates that changed something), ``n_set`` (angle updates in all)."""
+    Attributes
+    ----------
+    theta0 : ndarray, shape (n_angles,)
+        The rest angles the Context holds, in radians.
+    n_updates : int
+        Updates that changed something.
+    n_set : int
+        Angle updates in all.
+
+    Raises
+    ------
+    ValueError
+        If the shell's plasticity is not "permanent_set".
+    """
 
     def __init__(self, built, interval: int = PERMANENT_SET_INTERVAL, theta0: np.ndarray | None = None):
         shell = built.scene.shell
@@ -418,14 +691,48 @@ class PermanentSetReporter:
 
     # OpenMM's reporter protocol
     def describeNextReport(self, simulation):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner), for its current step.
+
+        Returns
+        -------
+        dict
+            Steps to the next report and what the State must hold.
+        """
         steps = self.interval - simulation.currentStep % self.interval
         return {"steps": steps, "periodic": False, "include": ["positions"]}
 
     def report(self, simulation, state):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner).
+        state : openmm.State
+            The state at this step, holding what :meth:`describeNextReport` asked for.
+        """
         self.update(simulation.context, state.getPositions(asNumpy=True)._value)
 
     def update(self, context: openmm.Context, positions: np.ndarray) -> int:
-        """Apply the set at ``positions`` (shape=(n_beads, 3), sigma); return how many angles moved."""
+        """Apply the set at ``positions``; return how many angles moved.
+
+        Parameters
+        ----------
+        context : openmm.Context
+            The live context; the changed rest angles are pushed into it.
+        positions : ndarray, shape (n_beads, 3)
+            Bead positions in sigma.
+
+        Returns
+        -------
+        int
+            The number of rest angles that moved.
+        """
         theta = angles_of(np.asarray(positions, dtype=float), self.triples)
         new = permanent_set(theta, self.theta0, self.yield_angle)
         changed = np.flatnonzero(new != self.theta0)
@@ -436,7 +743,20 @@ class PermanentSetReporter:
         return int(changed.size)
 
     def set_rest_angles(self, context: openmm.Context | None, theta0: np.ndarray) -> None:
-        """Replace every rest angle (shape=(n_angles,), radians), in the force and in ``context``."""
+        """Replace every rest angle, in the force and in ``context``.
+
+        Parameters
+        ----------
+        context : openmm.Context or None
+            The live context, or None to change the force only.
+        theta0 : ndarray, shape (n_angles,)
+            The rest angles, in radians.
+
+        Raises
+        ------
+        ValueError
+            If ``theta0`` has the wrong shape.
+        """
         theta0 = np.asarray(theta0, dtype=float)
         if theta0.shape != self.theta0.shape:
             raise ValueError(f"expected {self.theta0.shape[0]} rest angles, got shape {theta0.shape}")
@@ -449,14 +769,31 @@ class PermanentSetReporter:
         self.theta0 = new.copy()
 
     def close(self) -> None:
+        """Nothing to close (for the reporters' common interface)."""
         pass
 
     # A companion of the CheckpointReporter: the set rest angles are not part of an OpenMM checkpoint
     def save_beside(self, checkpoint: Path, step: int) -> None:
-        """Write the rest angles of ``step`` beside ``checkpoint`` (before the checkpoint itself)."""
+        """Write the rest angles of ``step`` beside ``checkpoint`` (before the checkpoint itself).
+
+        Parameters
+        ----------
+        checkpoint : Path
+            The checkpoint's path; the rest angles go to REST_ANGLES_FILE in its folder.
+        step : int
+            The checkpoint's step.
+        """
         save_rest_angles(Path(checkpoint).with_name(REST_ANGLES_FILE), step, self.theta0)
 
     def load_beside(self, checkpoint: Path, context: openmm.Context) -> None:
-        """Load the rest angles of the step ``context`` was restored to from beside ``checkpoint``."""
+        """Load the rest angles of the step ``context`` was restored to from beside ``checkpoint``.
+
+        Parameters
+        ----------
+        checkpoint : Path
+            The checkpoint's path.
+        context : openmm.Context
+            The context, restored from the checkpoint; its rest angles are replaced.
+        """
         rest = load_rest_angles(Path(checkpoint).with_name(REST_ANGLES_FILE), context.getStepCount())
         self.set_rest_angles(context, rest)
