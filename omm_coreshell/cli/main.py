@@ -21,6 +21,13 @@ SUBCOMMANDS = {
         "Build the shell of SCENE and compress it (Langevin dynamics), writing report.csv, trajectory.dcd, "
         "topology.pdb, system.xml, scene.toml, checkpoint.chk and status.json into --out.",
     ),
+    "info": (
+        "info",
+        "what a run of a scene will cost here: counts, memory, steps/s, wall time",
+        "Build the System and a Context of SCENE on its platform, time a few steps there and print the "
+        "bead, bond and angle counts, the steps to run, the memory of the System and the Context "
+        "(measured), the rate in steps/s and the wall time the run will take on this machine.",
+    ),
     "sweep": (
         "sweep",
         "run every point of a sweep file on Dask (resumable)",

@@ -335,3 +335,26 @@ def test_sweep_point_stops_at_the_deadline_and_resumes(tmp_path, monkeypatch):
     assert not (folder / "error.txt").exists()
     done = run_point(str(folder), scene_to_dict(scene))
     assert done["status"] == "finished" and read_status(folder)["step"] == 900
+
+
+# 6. info -----------------------------------------------------------------------------------------
+def test_info_reports_counts_and_a_rate(tmp_path):
+    from omm_coreshell.run.estimate import estimate
+
+    scene = small(**{"run.steps": 1234})
+    built = build_system(scene)
+    est = estimate(scene, timed=20, warmup=5)
+    assert (est.n_beads, est.n_bonds, est.n_angles) == (
+        built.lattice.n_beads,
+        len(built.lattice.bonds),
+        len(built.lattice.angles),
+    )
+    assert est.steps == 1234 and est.platform == scene.run.platform
+    assert est.rate > 0 and est.seconds > 0 and est.n_reports == 1234 // 50
+    assert estimate(scene, steps=500, platform="Reference", timed=10, warmup=0).steps == 500
+    path = tmp_path / "scene.toml"
+    path.write_text(dump_scene(scene))
+    res = subprocess.run(CLI + ["info", str(path), "--timed-steps", "20"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"beads: {built.lattice.n_beads:,}" in res.stdout and "steps to run: 1,234" in res.stdout
+    assert "steps/s" in res.stdout and "memory" in res.stdout and not (tmp_path / "o").exists()

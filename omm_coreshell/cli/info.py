@@ -1,0 +1,29 @@
+"""``omm-coreshell info SCENE``: what a run of SCENE will cost here (run/estimate.py)."""
+
+from __future__ import annotations
+
+from .errors import guarded
+
+
+def add_arguments(p) -> None:
+    """The ``omm-coreshell info`` arguments."""
+    p.add_argument("scene", help="scene file (TOML)")
+    p.add_argument("--steps", type=int, help="steps the run would take (default: until walls.target)")
+    p.add_argument("--platform", help="OpenMM platform to time (default: the scene's run.platform)")
+    p.add_argument("--timed-steps", type=int, default=200, help="steps timed for the rate (default 200)")
+    p.add_argument("--warmup", type=int, default=50, help="steps run before timing (default 50)")
+
+
+def main(args) -> int:
+    from ..model.scene import load_scene
+    from ..run.estimate import estimate
+
+    def action():
+        scene = load_scene(args.scene)
+        est = estimate(
+            scene, steps=args.steps, platform=args.platform, timed=args.timed_steps, warmup=args.warmup
+        )
+        print(f"scene: {args.scene}")
+        print(est.summary())
+
+    return guarded("omm-coreshell info", None, "", action, bad_input=(ValueError,))

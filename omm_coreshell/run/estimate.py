@@ -1,0 +1,177 @@
+"""What a run of a scene will cost here, before it runs (``omm-coreshell info SCENE``).
+
+:func:`estimate` builds the scene's System and a Context on its platform, as the runner does, and
+times a few steps there: the counts (beads, bonds, angles, steps to run), the memory the System and
+the Context take (measured: the growth of this process's resident set while they are built, so an
+estimate from below where freed memory is reused), and the wall time the run will take here, from
+the rate of ``timed`` steps after ``warmup`` steps (the moving wall advanced in its chunks, as in a
+run) plus the time of one report row (the energy of each force group and the walls' forces) for each
+row the run writes.  It writes nothing.
+
+The rate is this machine's at this moment: on a machine shared with other work it moves with the
+load (``load_average`` says what it was).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass
+
+from ..model.forces import build_system
+from ..model.scene import Scene
+from .platform import get_platform, kelvin, make_integrator, on_platform
+from .reporters import WallReporter, sample
+
+__all__ = ["Estimate", "estimate", "resident_bytes"]
+
+
+@dataclass
+class Estimate:
+    """The cost of a run (:func:`estimate`).
+
+    n_beads, n_bonds, n_angles; steps: the steps to run; platform; forces: "compiled" (the plugin's
+    shell force) or "custom" (OpenMM's Custom forces); memory_bytes: System + Context, measured
+    (``memory_method`` says how; None where it cannot be measured); build_seconds: building the
+    System and the Context; rate: steps/s of the timed steps; report_seconds: one report row;
+    n_reports: rows the run writes; seconds: the run's estimated wall time here (build + steps /
+    rate + rows); timed, warmup: the steps timed and run before; load_average: the 1-minute load
+    average while timing (None where the OS has none)."""
+
+    n_beads: int
+    n_bonds: int
+    n_angles: int
+    steps: int
+    platform: str
+    forces: str
+    memory_bytes: int | None
+    memory_method: str
+    build_seconds: float
+    rate: float
+    report_seconds: float
+    n_reports: int
+    seconds: float
+    timed: int
+    warmup: int
+    load_average: float | None
+
+    def summary(self) -> str:
+        """The estimate as lines of text (what ``omm-coreshell info`` prints)."""
+        mem = (
+            "unknown (no /proc/self/statm here)"
+            if self.memory_bytes is None
+            else f"{self.memory_bytes / 2**20:.1f} MiB ({self.memory_method})"
+        )
+        load = "" if self.load_average is None else f"; load average {self.load_average:.2f}"
+        return "\n".join(
+            [
+                f"beads: {self.n_beads:,}   bonds: {self.n_bonds:,}   angles: {self.n_angles:,}",
+                f"steps to run: {self.steps:,}",
+                f"platform: {self.platform} ({self.forces} forces)",
+                f"memory, System + Context: {mem}",
+                f"speed here: {self.rate:,.0f} steps/s ({self.timed} steps timed after {self.warmup} of "
+                f"warm-up{load}); one report row {1e3 * self.report_seconds:.1f} ms",
+                f"wall time here: about {format_seconds(self.seconds)} ({self.steps:,} steps, "
+                f"{self.n_reports:,} report rows, {self.build_seconds:.1f} s to build)",
+            ]
+        )
+
+
+def format_seconds(seconds: float) -> str:
+    """``seconds`` as "3 h 25 min", "12 min 5 s" or "42 s"."""
+    s = int(round(seconds))
+    if s >= 86400:
+        return f"{s // 86400} d {s % 86400 // 3600} h"
+    if s >= 3600:
+        return f"{s // 3600} h {s % 3600 // 60} min"
+    if s >= 60:
+        return f"{s // 60} min {s % 60} s"
+    return f"{seconds:.1f} s" if seconds < 10 else f"{s} s"
+
+
+def resident_bytes() -> int | None:
+    """This process's resident set size in bytes (Linux: /proc/self/statm), or None."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def estimate(
+    scene: Scene,
+    steps: int | None = None,
+    platform: str | None = None,
+    timed: int = 200,
+    warmup: int = 50,
+) -> Estimate:
+    """Estimate the run of ``scene`` here (see the module docstring).
+
+    steps: the steps to run (default: the scene's, until walls.target or run.steps); platform:
+    overrides run.platform; timed: steps timed, after ``warmup`` steps."""
+    import openmm
+
+    if steps is not None and steps <= 0:
+        raise ValueError(f"steps must be a positive number of steps, got {steps}")
+    if timed <= 0 or warmup < 0:
+        raise ValueError(f"timed must be positive and warmup not negative, got {timed} and {warmup}")
+    scene = on_platform(scene, platform)
+    r, d = scene.run, scene.dynamics
+    n_steps = scene.n_steps if steps is None else int(steps)
+    rss0 = resident_bytes()
+    t0 = time.perf_counter()
+    built = build_system(scene)
+    plat, props = get_platform(r.platform, r.precision, r.threads)
+    context = openmm.Context(built.system, make_integrator(scene), plat, props)
+    context.setPositions(built.positions)
+    if d.temperature > 0:
+        context.setVelocitiesToTemperature(kelvin(d.temperature), d.seed)
+    context.getState(energy=True)  # the first force evaluation (kernels compiled, lists built)
+    build_seconds = time.perf_counter() - t0
+    rss1 = resident_bytes()
+    integrator = context.getIntegrator()
+    wall = WallReporter.for_scene(built) if "wall_moving" in built.groups and scene.walls.v != 0 else None
+    chunk = wall.interval if wall is not None else timed
+
+    def advance(n: int) -> None:
+        done = 0
+        while done < n:
+            k = min(chunk, n - done)
+            if wall is not None:
+                wall.apply(context, integrator.getStepSize(), context.getState().getTime())
+            integrator.step(k)
+            done += k
+
+    advance(warmup)
+    context.getState(positions=True)  # wait for the device
+    t1 = time.perf_counter()
+    advance(timed)
+    context.getState(positions=True)
+    step_seconds = (time.perf_counter() - t1) / timed
+    t2 = time.perf_counter()
+    state = context.getState(positions=True, energy=True)
+    sample(context, built, state, context.getStepCount())
+    report_seconds = time.perf_counter() - t2
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    n_reports = n_steps // r.report_interval
+    seconds = build_seconds + n_steps * step_seconds + n_reports * report_seconds
+    del context
+    return Estimate(
+        n_beads=built.lattice.n_beads,
+        n_bonds=len(built.lattice.bonds),
+        n_angles=len(built.lattice.angles),
+        steps=n_steps,
+        platform=r.platform,
+        forces="compiled" if getattr(built, "compiled", False) else "custom",
+        memory_bytes=None if rss0 is None or rss1 is None else max(rss1 - rss0, 0),
+        memory_method="measured: growth of the resident set while building them",
+        build_seconds=build_seconds,
+        rate=1.0 / step_seconds if step_seconds > 0 else math.inf,
+        report_seconds=report_seconds,
+        n_reports=n_reports,
+        seconds=seconds,
+        timed=timed,
+        warmup=warmup,
+        load_average=load,
+    )
