@@ -70,17 +70,35 @@ class Run:
 
     Parameters
     ----------
-    scene : Scene, or None with ``resume`` (the folder's scene.toml is used)
-    out : the run folder
-    resume : continue the run in ``out`` from its checkpoint
-    overwrite : replace a run that ``out`` already holds
-    steps : run this many steps in all (overrides the scene's target)
-    platform : OpenMM platform name (overrides run.platform)
-    progress : show a progress bar
-    max_hours : stop cleanly before this many hours (a batch job's limit), counted from now: at the
+    scene : Scene or None
+        The scene; None with ``resume`` (the folder's scene.toml is used).
+    out : str or Path
+        The run folder.
+    resume : bool, default False
+        Continue the run in ``out`` from its checkpoint.
+    overwrite : bool, default False
+        Replace a run that ``out`` already holds.
+    steps : int, optional
+        Run this many steps in all (overrides the scene's target).
+    platform : str, optional
+        OpenMM platform name (overrides run.platform).
+    progress : bool, default True
+        Show a progress bar.
+    max_hours : float, optional
+        Stop cleanly before this many hours (a batch job's limit), counted from now: at the
         first report step past it the run checkpoints, records ``interrupted`` in status.json and
         :meth:`run` raises :class:`~.restart.TimeLimitReached`; resume it to go on.  The overshoot is
         at most one report interval.
+
+    Raises
+    ------
+    RunFolderError
+        If ``out`` holds no run to resume, a resume is given a different scene, or ``out`` holds a run
+        and neither ``resume`` nor ``overwrite`` is given.
+    RunArgumentError
+        On an unusable ``out``, ``steps`` or ``max_hours``.
+    ValueError
+        If no scene is given without ``resume``.
 
     Subclasses (a release) change what is built and how a fresh run starts through the hooks
     ``_build``, ``_fresh``, ``_report``, ``_postfix`` and :meth:`reporters`, and the class
@@ -152,7 +170,18 @@ class Run:
         self._platform_moved = False  # scene.toml to be rewritten with the next checkpoint
 
     def set_time_limit(self, max_hours: float | None) -> None:
-        """Stop cleanly ``max_hours`` from now (None: no limit); see the class docstring."""
+        """Stop cleanly ``max_hours`` from now (None: no limit); see the class docstring.
+
+        Parameters
+        ----------
+        max_hours : float or None
+            Hours from now; None for no limit.
+
+        Raises
+        ------
+        RunArgumentError
+            If ``max_hours`` is not a positive number.
+        """
         if max_hours is not None and not (isinstance(max_hours, (int, float)) and max_hours > 0):
             raise RunArgumentError(f"max_hours must be a positive number of hours, got {max_hours}")
         self.max_hours = max_hours
@@ -248,7 +277,20 @@ class Run:
         The report and frames read the state the last chunk ran with; the wall then moves for the
         next chunk (:class:`WallReporter`), the rest angles of a permanent_set shell are set
         (:class:`PermanentSetReporter`, a companion of the checkpoint: its rest angles are saved
-        beside each checkpoint and loaded on resume), and the checkpoint holds the moved wall."""
+        beside each checkpoint and loaded on resume), and the checkpoint holds the moved wall.
+        With a time limit, a reporter that stops the run at the first report step past it comes last.
+
+        Parameters
+        ----------
+        append_dcd : bool
+            Continue trajectory.dcd (a resume) instead of starting it anew.
+
+        Returns
+        -------
+        list
+            The report, the DCDReporter, the wall driver (a moving wall), the permanent set (a
+            permanent_set shell), the checkpointer and the progress bar, then the time limit if any.
+        """
         sim, built, scene, out = self.simulation, self.built, self.scene, self.out
         listed = [
             self.report,
@@ -290,8 +332,24 @@ class Run:
         )
 
     def run(self) -> Path:
-        """Run to the end; return the run folder.  Raises SimulationBlowup (with the last good
-        checkpoint kept) or KeyboardInterrupt (after saving a checkpoint)."""
+        """Run to the end; return the run folder.
+
+        status.json says "running", then "finished", "interrupted" or "failed".
+
+        Returns
+        -------
+        Path
+            The run folder.
+
+        Raises
+        ------
+        SimulationBlowup
+            With the last good checkpoint kept (an OpenMM error during the steps is raised as one too).
+        KeyboardInterrupt
+            After saving a checkpoint (when every row and frame due is on disk).
+        TimeLimitReached
+            When ``max_hours`` ran out, after checkpointing.
+        """
         self._start()
         sim = self.simulation
         if self._resumed is not None:
@@ -372,7 +430,22 @@ def _physics(scene: Scene) -> dict:
 
 
 def run_scene(scene: Scene | str | Path, out: str | Path, **kwargs) -> Path:
-    """Run a scene (object or file) into ``out``; see :class:`Run` for the options."""
+    """Run a scene (object or file) into ``out``; see :class:`Run` for the options.
+
+    Parameters
+    ----------
+    scene : Scene, str or Path
+        The scene, or the path of a scene file.
+    out : str or Path
+        The run folder.
+    **kwargs
+        The options of :class:`Run`.
+
+    Returns
+    -------
+    Path
+        The run folder.
+    """
     if isinstance(scene, (str, Path)):
         scene = load_scene(scene)
     return Run(scene, out, **kwargs).run()
