@@ -312,15 +312,42 @@ SIMILAR_POINTS = {
 
 
 def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
-    """The shortest (axisymmetric, classical) buckling wavelength of a cylinder, sigma:
-    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice)."""
+    """The shortest (axisymmetric, classical) buckling wavelength of a cylinder.
+
+    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice).
+
+    Parameters
+    ----------
+    R0 : float
+        Radius, in sigma.
+    t : float
+        Thickness, in sigma.
+    nu : float, default 1/3
+        Poisson's ratio.
+
+    Returns
+    -------
+    float
+        The wavelength, in sigma.
+    """
     return 2 * math.pi * math.sqrt(R0 * t) / (12 * (1 - nu**2)) ** 0.25
 
 
 def groups(scene) -> dict:
-    """The dimensionless groups that select the modes (MODEL.md, "Proportions"): R0/t, gap/t
-    (NaN without a core), L0/R0 and the Euler-to-local ratio R0^3/(L0^2 t), with L0 the requested
-    length; and the shortest buckling wavelength in lattice spacings, lambda/a0."""
+    """The dimensionless groups that select the modes (MODEL.md, "Proportions").
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    dict
+        "R0/t", "gap/t" (NaN without a core), "L0/R0" and the Euler-to-local ratio "R0^3/(L0^2 t)",
+        with L0 the requested length; and the shortest buckling wavelength in lattice spacings,
+        "lambda/a0".
+    """
     sh = scene.shell
     gap = sh.R0 - scene.core.R_in if scene.core is not None else float("nan")
     return {
@@ -342,9 +369,29 @@ def _full_point_tables(name: str) -> list[tuple[str, dict, dict]]:
 
 
 def similar_factor(name: str, factor: float | None = None) -> float:
-    """The factor of experiment ``name`` at the similar size: ``factor`` (default SIMILAR's),
-    raised where needed so that every point's shortest wavelength stays >= SIMILAR["lambda_min"] a0
-    (one factor for all the points of an experiment, so its comparisons keep their proportions)."""
+    """The factor of experiment ``name`` at the similar size.
+
+    ``factor`` (default SIMILAR's), raised where needed so that every point's shortest wavelength
+    stays >= SIMILAR["lambda_min"] a0 (one factor for all the points of an experiment, so its
+    comparisons keep their proportions); at most 1.
+
+    Parameters
+    ----------
+    name : str
+        The experiment.
+    factor : float, optional
+        The factor asked for, in (0, 1]; default ``SIMILAR["factor"]``.
+
+    Returns
+    -------
+    float
+        The factor used.
+
+    Raises
+    ------
+    ValueError
+        If ``factor`` is not in (0, 1].
+    """
     f = SIMILAR["factor"] if factor is None else float(factor)
     if not 0 < f <= 1:
         raise ValueError(f"similar factor must be in (0, 1], got {f}")
@@ -358,9 +405,26 @@ def similar_factor(name: str, factor: float | None = None) -> float:
 
 
 def similar_entry(name: str, factor: float | None = None) -> dict:
-    """TABLE[name]["similar"]: the full size's points with R0, t, the gap and L0 times
-    :func:`similar_factor`, the rate, time step and depth of :data:`SIMILAR` (a full-size
-    variation of v or dt kept as a ratio), as dotted changes over STUDY."""
+    """TABLE[name]["similar"]: the full size's points shrunk by :func:`similar_factor`.
+
+    R0, t, the gap and L0 times the factor, the rate, time step and depth of :data:`SIMILAR` (a
+    full-size variation of v or dt kept as a ratio), as dotted changes over STUDY; only the points of
+    :data:`SIMILAR_POINTS` where it names the experiment.
+
+    Parameters
+    ----------
+    name : str
+        The experiment.
+    factor : float, optional
+        As for :func:`similar_factor`.
+
+    Returns
+    -------
+    dict
+        An entry like TABLE's: "scene" ({}), "points" ((label, changes) each), "factor" and, for
+        releases, "release" (the full size's ``at`` values no shallower than the depth, and
+        SIMILAR's time).
+    """
     f = similar_factor(name, factor)
     full = TABLE[name]["full"]
     base = scene_tables(full["scene"])
@@ -412,7 +476,18 @@ def _set(tables: dict, key: str, value) -> None:
 
 
 def scene_tables(changes: dict) -> dict:
-    """STUDY with dotted ``changes`` applied (``gap`` sets core.R_in = shell.R0 - gap, last)."""
+    """STUDY with dotted ``changes`` applied (``gap`` sets core.R_in = shell.R0 - gap, last).
+
+    Parameters
+    ----------
+    changes : dict
+        Dotted scene key (or ``gap``, sigma) -> value.
+
+    Returns
+    -------
+    dict
+        The scene tables (a deep copy of STUDY), unvalidated.
+    """
     tables = copy.deepcopy(STUDY)
     for key, value in changes.items():
         _set(tables, key, value)
@@ -423,8 +498,24 @@ def scene_tables(changes: dict) -> dict:
 
 
 def intervals(tables: dict, size: str) -> dict:
-    """run.report_interval, trajectory_interval and checkpoint_interval (steps) from the size's
-    spacings in L/L0: interval = dx L0 / (|v| dt), at least 1."""
+    """run.report_interval, trajectory_interval and checkpoint_interval (steps) from the size's spacings.
+
+    interval = dx L0 / (|v| dt), at least 1, with dx the size's spacing in L/L0 (:data:`SAMPLING`);
+    the trajectory interval is a multiple of the report interval, the checkpoint interval a multiple
+    of the trajectory interval.
+
+    Parameters
+    ----------
+    tables : dict
+        The scene tables (with moving walls).
+    size : str
+        One of :data:`SIZES`.
+
+    Returns
+    -------
+    dict
+        The three dotted keys -> steps.
+    """
     s = SAMPLING[size]
     scene = scene_from_dict(tables)
     step_dx = abs(scene.walls.v) * scene.dynamics.dt / scene.shell.length  # L/L0 per step
@@ -439,7 +530,17 @@ def intervals(tables: dict, size: str) -> dict:
 
 @dataclass
 class PointSpec:
-    """One scene of an experiment: its label, its dotted changes over STUDY, its tables."""
+    """One scene of an experiment: its label, its dotted changes over STUDY, its tables.
+
+    Parameters
+    ----------
+    label : str
+        The point's label.
+    changes : dict
+        Its dotted changes over STUDY.
+    tables : dict
+        Its scene tables (:func:`scene_tables` of ``changes``).
+    """
 
     label: str
     changes: dict
@@ -447,7 +548,22 @@ class PointSpec:
 
 
 def entry_of(name: str, size: str, factor: float | None = None) -> dict:
-    """TABLE[name][size], or for ``similar`` :func:`similar_entry` (``factor``: its scale factor)."""
+    """TABLE[name][size], or for ``similar`` :func:`similar_entry`.
+
+    Parameters
+    ----------
+    name : str
+        The experiment.
+    size : str
+        One of :data:`SIZES`.
+    factor : float, optional
+        The similar size's scale factor.
+
+    Returns
+    -------
+    dict
+        The entry: "scene", "points" and, for releases, "release".
+    """
     return similar_entry(name, factor) if size == "similar" else TABLE[name][size]
 
 
@@ -461,7 +577,26 @@ def points(
     """The scenes of experiment ``name`` at ``size``: TABLE's scene and point changes over STUDY
     (:func:`similar_entry` for ``similar``, with its ``factor``), then ``extra`` (dotted changes for
     every point: a less-scaled check, ``--set``), with the size's report, frame and checkpoint
-    intervals, and ``run.platform`` if given."""
+    intervals, and ``run.platform`` if given.
+
+    Parameters
+    ----------
+    name : str
+        The experiment.
+    size : str
+        One of :data:`SIZES`.
+    platform : str, optional
+        OpenMM platform for every point.
+    extra : dict, optional
+        Dotted changes for every point.
+    factor : float, optional
+        The similar size's scale factor.
+
+    Returns
+    -------
+    list of PointSpec
+        One per point, in TABLE's order.
+    """
     entry = entry_of(name, size, factor)
     out = []
     for label, more in entry["points"]:
@@ -475,7 +610,18 @@ def points(
 
 
 def cost(specs: list[PointSpec]) -> dict:
-    """Beads, steps and bead-steps of each scene (release time not included)."""
+    """Beads, steps and bead-steps of each scene (release time not included).
+
+    Parameters
+    ----------
+    specs : list of PointSpec
+        The scenes.
+
+    Returns
+    -------
+    dict
+        "points": one dict per scene (label, n_beads, n_steps, bead_steps); "bead_steps": their sum.
+    """
     rows = []
     for p in specs:
         s = scene_from_dict(p.tables)
@@ -496,7 +642,29 @@ def cost(specs: list[PointSpec]) -> dict:
 
 @dataclass
 class Context:
-    """Where and how to run: the size, the output root, the Dask client or scheduler, the log."""
+    """Where and how to run: the size, the output root, the Dask client or scheduler, the log.
+
+    Parameters
+    ----------
+    size : str
+        One of :data:`SIZES`.
+    out : Path
+        The output root.
+    client : dask.distributed.Client, optional
+        The Dask client to run on.
+    scheduler : str, optional
+        A Dask scheduler address or file (when there is no client).
+    platform : str, optional
+        OpenMM platform for every point.
+    extra : dict, optional
+        Dotted changes for every point.
+    pictures : bool, default True
+        Shell pictures in the response experiments.
+    log : callable, default print
+        Where progress lines go.
+    factor : float, optional
+        The similar size's scale factor.
+    """
 
     size: str
     out: Path
@@ -510,17 +678,49 @@ class Context:
 
     @property
     def pool(self) -> Path:
+        """The shared sweep folder, OUT/runs."""
         return self.out / "runs"
 
     def folder(self, name: str) -> Path:
+        """OUT/<name>, made if missing.
+
+        Parameters
+        ----------
+        name : str
+            The experiment.
+
+        Returns
+        -------
+        Path
+            The folder.
+        """
         d = self.out / name
         d.mkdir(parents=True, exist_ok=True)
         return d
 
 
 def run_points(name: str, ctx: Context) -> list[tuple[PointSpec, Path]]:
-    """Run (or skip, or resume) the points of an experiment in the shared sweep folder; link them
-    under OUT/<name>/points/.  Returns (spec, point folder) per point; raises if any failed."""
+    """Run (or skip, or resume) the points of an experiment in the shared sweep folder.
+
+    The points are linked under OUT/<name>/points/ and listed in OUT/<name>/points.json.
+
+    Parameters
+    ----------
+    name : str
+        The experiment.
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    list of tuple (PointSpec, Path)
+        (spec, point folder) per point.
+
+    Raises
+    ------
+    RuntimeError
+        If any point failed, naming them.
+    """
     specs = points(name, ctx.size, ctx.platform, ctx.extra, ctx.factor)
     base = copy.deepcopy(STUDY)
     data = {"base": base, "points": [_flat_point(p.changes) for p in specs]}
@@ -555,8 +755,27 @@ def _flat_point(changes: dict) -> dict:
 
 
 def analyse_point(folder: Path, pictures: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """(report, modes, transitions) of a point folder; analyze_run is called only when modes.csv
-    is older than the trajectory or the report (or pictures are wanted and missing)."""
+    """(report, modes, transitions) of a point folder.
+
+    analyze_run is called only when modes.csv is older than the trajectory or the report (or
+    pictures are wanted and missing).
+
+    Parameters
+    ----------
+    folder : Path
+        The point's run folder.
+    pictures : bool, default True
+        Want the shell pictures.
+
+    Returns
+    -------
+    report : DataFrame
+        report.csv.
+    modes : DataFrame
+        modes.csv (an empty set of modes as "").
+    transitions : DataFrame
+        transitions.csv.
+    """
     from ..analysis.pipeline import analyze_run
 
     modes_csv, tr_csv = folder / "modes.csv", folder / "transitions.csv"
@@ -581,10 +800,18 @@ def analyse_point(folder: Path, pictures: bool = True) -> tuple[pd.DataFrame, pd
 def mode_onsets(modes: pd.DataFrame) -> pd.DataFrame:
     """The order of the modes: one row per mode seen, in order of appearance.
 
-    modes: modes.csv (columns L_over_L0, modes ';'-separated, <mode>_Eb_Es).  Columns:
-    mode, L_first (L/L0 of the first analysed frame showing it), L_last, n_frames,
-    Eb_Es_median (median over those frames of E_b/E_s on the mode's own region; NaN if the
-    analysis gives none) and Eb_Es_shell (median of the whole shell's E_b/E_s there)."""
+    Parameters
+    ----------
+    modes : DataFrame
+        modes.csv (columns L_over_L0, modes ';'-separated, Eb_Es, <mode>_Eb_Es).
+
+    Returns
+    -------
+    DataFrame
+        Columns mode, L_first (L/L0 of the first analysed frame showing it), L_last, n_frames,
+        Eb_Es_median (median over those frames of E_b/E_s on the mode's own region; NaN if the
+        analysis gives none) and Eb_Es_shell (median of the whole shell's E_b/E_s there).
+    """
     rows = {}
     x = modes["L_over_L0"].to_numpy(float)
     labels = modes["modes"].fillna("").astype(str).to_numpy()
@@ -611,7 +838,22 @@ def mode_onsets(modes: pd.DataFrame) -> pd.DataFrame:
 
 
 def value_at(x: np.ndarray, y: np.ndarray, at) -> np.ndarray:
-    """y linearly interpolated at ``at`` (x in any order; NaN outside the range of x)."""
+    """y linearly interpolated at ``at`` (x in any order; NaN outside the range of x).
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        Abscissae, any order.
+    y : array_like, shape (n,)
+        Ordinates.
+    at : array_like
+        Where to read y.
+
+    Returns
+    -------
+    ndarray
+        y at ``at``, shape of ``at``.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     order = np.argsort(x)
     return np.interp(np.asarray(at, float), x[order], y[order], left=np.nan, right=np.nan)
@@ -620,7 +862,22 @@ def value_at(x: np.ndarray, y: np.ndarray, at) -> np.ndarray:
 def transitions_with_force(
     transitions: pd.DataFrame, report: pd.DataFrame, curves: pd.DataFrame
 ) -> pd.DataFrame:
-    """transitions.csv with the wall force F, F/F_0 and E_b/E_s at each transition's L/L0."""
+    """transitions.csv with the wall force F, F/F_0 and E_b/E_s at each transition's L/L0.
+
+    Parameters
+    ----------
+    transitions : DataFrame
+        transitions.csv.
+    report : DataFrame
+        report.csv (L_over_L0, F_wall).
+    curves : DataFrame
+        :func:`~omm_coreshell.analysis.response.response_curves` (L_over_L0, F_over_F0, Eb_Es).
+
+    Returns
+    -------
+    DataFrame
+        A copy of ``transitions`` with the columns F (epsilon/sigma), F_over_F0 and Eb_Es.
+    """
     tr = transitions.copy()
     at = tr["L_over_L0"].to_numpy(float)
     tr["F"] = value_at(report["L_over_L0"], report["F_wall"], at)
@@ -648,7 +905,31 @@ def force_summary(
     (the shell's own length, not the walls', so the walls' soft indentation is left out),
     ``Y_initial = k L0 / A`` with A = 2 pi R0 t, next to the lattice's continuum value
     ``Y_lattice = 2 ks / (sqrt(3) t)`` (Y2D / t, MODEL.md).  Forces in epsilon/sigma, moduli in
-    epsilon/sigma^3."""
+    epsilon/sigma^3.
+
+    Parameters
+    ----------
+    report : DataFrame
+        report.csv (columns L, L_shell, F_wall, and L_over_L0 if present).
+    transitions : DataFrame
+        transitions.csv (its ``jump_F`` rows).
+    L0 : float
+        Built length, in sigma.
+    R0 : float
+        Radius, in sigma.
+    t : float
+        Thickness, in sigma.
+    ks : float
+        Stretching stiffness, in epsilon/sigma^2.
+    band : tuple of float, default (0.2, 0.6)
+        The fraction of the loading branch's largest F fitted.
+
+    Returns
+    -------
+    dict
+        F_max, dL_at_F_max, dL_first_jump, F_before_jump, F_after_jump (NaN without a jump),
+        Y_initial (NaN with fewer than 3 rows in the band) and Y_lattice.
+    """
     d = L0 - report["L"].to_numpy(float)
     d_shell = L0 - report["L_shell"].to_numpy(float)
     F = report["F_wall"].to_numpy(float)
@@ -681,6 +962,18 @@ EXPERIMENTS = {}
 
 
 def experiment(fn):
+    """Register ``fn`` in :data:`EXPERIMENTS` under its name (a decorator).
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(ctx: Context) -> dict``.
+
+    Returns
+    -------
+    callable
+        ``fn`` itself.
+    """
     EXPERIMENTS[fn.__name__] = fn
     return fn
 
@@ -720,19 +1013,52 @@ def _save(name: str, ctx: Context, fig, tables: dict) -> dict:
 
 @experiment
 def modemap_thin(ctx: Context) -> dict:
-    """Mode against L/L0 and the gap, thin shell (t = 0.23)."""
+    """Mode against L/L0 and the gap, thin shell (t = 0.23).
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _mode_map("modemap_thin", ctx, y="gap", title=f"thin shell (t = 0.23), {ctx.size}")
 
 
 @experiment
 def modemap_thick(ctx: Context) -> dict:
-    """Mode against L/L0 and the gap, thick shell (t = 2.3)."""
+    """Mode against L/L0 and the gap, thick shell (t = 2.3).
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _mode_map("modemap_thick", ctx, y="gap", title=f"thick shell (t = 2.3), {ctx.size}")
 
 
 @experiment
 def hardness(ctx: Context) -> dict:
-    """Mode against L/L0 and ks at fixed t (R_in/R0 = 0.8)."""
+    """Mode against L/L0 and ks at fixed t (R_in/R0 = 0.8).
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _mode_map("hardness", ctx, y="ks", log_y=True, title=f"hardness, thin shell, {ctx.size}")
 
 
@@ -790,13 +1116,35 @@ def _shell_montage(run_dir: Path, transitions: pd.DataFrame, path: Path, n: int 
 
 @experiment
 def response_thin(ctx: Context) -> dict:
-    """E_b/E_s, E_tot/E_0, F/F_0 and Y against L/L0 of the thin shell (study: R0 = 10, R_in = 9, L0 = 200)."""
+    """E_b/E_s, E_tot/E_0, F/F_0 and Y against L/L0 of the thin shell (study: R0 = 10, R_in = 9, L0 = 200).
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _response("response_thin", ctx)
 
 
 @experiment
 def response_thick(ctx: Context) -> dict:
-    """The same for the thick shell (study: R0 = 20, R_in = 18, L0 = 300, t = 2.3)."""
+    """The same for the thick shell (study: R0 = 20, R_in = 18, L0 = 300, t = 2.3).
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _response("response_thick", ctx)
 
 
@@ -892,13 +1240,35 @@ def _mark_jumps(ax, transitions: pd.DataFrame, L0: float, color) -> None:
 
 @experiment
 def force_curves(ctx: Context) -> dict:
-    """F against L0 - L at R0 = 20, varying L0, R_in, v and t one at a time from the base."""
+    """F against L0 - L at R0 = 20, varying L0, R_in, v and t one at a time from the base.
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _force("force_curves", ctx, groups=True)
 
 
 @experiment
 def force_plastic(ctx: Context) -> dict:
-    """F against L0 - L with the study's plasticity (softening), next to the same elastic shell."""
+    """F against L0 - L with the study's plasticity (softening), next to the same elastic shell.
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _force("force_plastic", ctx, groups=False)
 
 
@@ -951,13 +1321,35 @@ def _release(name: str, ctx: Context) -> dict:
 
 @experiment
 def release_elastic(ctx: Context) -> dict:
-    """Release the elastic shell at L/L0 = at; recoil and E_tot/E_0 = a exp(-t/tau) + E_min."""
+    """Release the elastic shell at L/L0 = at; recoil and E_tot/E_0 = a exp(-t/tau) + E_min.
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _release("release_elastic", ctx)
 
 
 @experiment
 def release_plastic(ctx: Context) -> dict:
-    """The same with the study's plasticity (softening)."""
+    """The same with the study's plasticity (softening).
+
+    Parameters
+    ----------
+    ctx : Context
+        Where and how to run.
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files"}: the figure and tables written into OUT/<experiment>/.
+    """
     return _release("release_plastic", ctx)
 
 
@@ -990,8 +1382,43 @@ def run_experiment(
     log=print,
     factor: float | None = None,
 ) -> dict:
-    """Run, analyse and draw one experiment; returns {"name", "size", "files", ...}.  ``factor``: the
-    scale factor of the similar size (default SIMILAR's)."""
+    """Run, analyse and draw one experiment.
+
+    Parameters
+    ----------
+    name : str
+        The experiment (one of :data:`ORDER`).
+    size : str, default "scaled"
+        One of :data:`SIZES`.
+    out : str or Path, optional
+        The output root; default ``runs/reproduce/<size>``.
+    client : dask.distributed.Client, optional
+        The Dask client to run on.
+    scheduler : str, optional
+        A Dask scheduler address or file.
+    platform : str, optional
+        OpenMM platform for every point.
+    publish : str or Path, optional
+        Copy the figure and tables here.
+    pictures : bool, default True
+        Shell pictures in the response experiments.
+    extra : dict, optional
+        Dotted changes for every point.
+    log : callable, default print
+        Where progress lines go.
+    factor : float, optional
+        The scale factor of the similar size (default SIMILAR's).
+
+    Returns
+    -------
+    dict
+        {"name", "size", "files", "wall_s"}: the files written and the wall-clock seconds taken.
+
+    Raises
+    ------
+    KeyError
+        For an unknown experiment.
+    """
     if name not in EXPERIMENTS:
         raise KeyError(f"unknown experiment {name!r}; known: {', '.join(ORDER)}")
     ctx = Context(
@@ -1018,8 +1445,16 @@ def run_experiment(
 
 @contextmanager
 def local_client():
-    """A Dask client on a local cluster of one worker process (one run at a time, using every
-    core): what every experiment of one call shares, so the cluster starts once."""
+    """A Dask client on a local cluster of one worker process (a context manager).
+
+    One run at a time, using every core: what every experiment of one call shares, so the cluster
+    starts once; client and cluster are closed on exit.
+
+    Yields
+    ------
+    distributed.Client
+        The client.
+    """
     from distributed import Client, LocalCluster
 
     cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0")
