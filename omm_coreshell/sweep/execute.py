@@ -30,7 +30,13 @@ __all__ = ["point_status", "point_error", "run_point", "run_sweep", "dask_client
 
 
 def cpu_cores() -> int:
-    """The cores this process may run on (its CPU affinity, e.g. a SLURM allocation)."""
+    """The cores this process may run on (its CPU affinity, e.g. a SLURM allocation).
+
+    Returns
+    -------
+    int
+        The number of cores (``os.cpu_count()`` where there is no affinity, at least 1).
+    """
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
@@ -38,8 +44,19 @@ def cpu_cores() -> int:
 
 
 def point_status(folder: str | Path) -> str:
-    """ "absent", "running", "interrupted", "finished" or "failed" for a point folder:
-    the run's status.json, except that an error.txt beside an unfinished run means failed."""
+    """The status of a point folder: the run's status.json, but failed where error.txt says so.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The point folder.
+
+    Returns
+    -------
+    str
+        "absent", "running", "interrupted", "finished" or "failed": the run's status.json, except that
+        an error.txt beside an unfinished run means failed.
+    """
     from ..run.folder import read_status
 
     folder = Path(folder)
@@ -50,7 +67,18 @@ def point_status(folder: str | Path) -> str:
 
 
 def point_error(folder: str | Path) -> str:
-    """The first line of a failed point's error (error.txt, else status.json's message)."""
+    """The first line of a failed point's error (error.txt, else status.json's message).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The point folder.
+
+    Returns
+    -------
+    str
+        The first line of error.txt, or status.json's message when its status is "failed", else "".
+    """
     from ..run.folder import read_status
 
     folder = Path(folder)
@@ -61,7 +89,22 @@ def point_error(folder: str | Path) -> str:
 
 
 def write_error(folder: Path, exc: BaseException | str, tb: str = "") -> str:
-    """Write error.txt (first line ``Type: message``, then the traceback); return the first line."""
+    """Write error.txt (first line ``Type: message``, then the traceback); return the first line.
+
+    Parameters
+    ----------
+    folder : Path
+        The point folder; made if missing.
+    exc : BaseException or str
+        The error (its type and the first line of its message), or the first line itself.
+    tb : str, default ""
+        The traceback, after a blank line.
+
+    Returns
+    -------
+    str
+        The first line written.
+    """
     if isinstance(exc, BaseException):
         first = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
     else:
@@ -131,8 +174,27 @@ def run_point(
     to error.txt and the result.  ``deadline`` (``time.time()``, seconds; the sweep's --max-hours):
     the run stops cleanly there, checkpointed ("interrupted"); a point not started by then is not.
 
-    Returns {"name", "status" ("finished" | "failed" | "skipped" | "interrupted"), "error",
-    "threads"}."""
+    Parameters
+    ----------
+    folder : str
+        The point's run folder; made if missing.  Held under an exclusive lock (.lock) while the point
+        runs.
+    tables : dict
+        The resolved scene as plain tables.
+    threads : int, optional
+        OpenMM CPU threads of a new run (default: cores divided by the task slots of this host).
+    host_slots : dict, optional
+        Host -> Dask task slots, for the default thread count.
+    retry_failed : bool, default True
+        Run a failed point again (else it is skipped).
+    deadline : float, optional
+        ``time.time()`` at which to stop, in seconds.
+
+    Returns
+    -------
+    dict
+        {"name", "status" ("finished" | "failed" | "skipped" | "interrupted"), "error", "threads"}.
+    """
     import time
 
     from ..run.restart import TimeLimitReached
@@ -248,8 +310,45 @@ def run_sweep(
     (unless ``retry_failed`` is False); a point that fails records its error in
     its folder and the others go on.  ``max_hours``: stop cleanly before this many hours from now
     (a batch job's limit): running points checkpoint and stop ("interrupted"), points not started
-    wait; the same call again resumes them.  Each result: {"name", "params", "status" ("finished",
-    "failed", "skipped", "interrupted"), "error"}."""
+    wait; the same call again resumes them.  A point whose scene is the same as an earlier one's is run
+    once.  ``out`` also gets sweep.toml (the file's text) and points.csv (an index of the points).
+
+    Parameters
+    ----------
+    sweep : Sweep, str or Path
+        The sweep, or the path of a sweep file.
+    out : str or Path
+        The sweep folder; made if missing.
+    client : distributed.Client, optional
+        The cluster to run on.
+    scheduler : str, optional
+        A scheduler address or scheduler file (when there is no client).
+    n_workers : int, optional
+        Worker processes of the LocalCluster.
+    threads_per_run : int, optional
+        OpenMM CPU threads of each run.
+    retry_failed : bool, default True
+        Retry points that failed before.
+    progress : bool, default True
+        A tqdm bar over points.
+    log : callable, default print
+        Where progress lines go.
+    max_hours : float, optional
+        The time limit, in hours from now.
+
+    Returns
+    -------
+    list of dict
+        One result per distinct point, in the sweep's order: {"name", "params", "status" ("finished",
+        "failed", "skipped", "interrupted"), "error"}.
+
+    Raises
+    ------
+    ValueError
+        If ``max_hours`` is not positive.
+    SweepError
+        If ``sweep`` is a path to a malformed sweep file.
+    """
     import time
 
     deadline = None
@@ -319,8 +418,23 @@ def run_sweep(
 
 @contextmanager
 def dask_client(scheduler: str | None = None, n_workers: int | None = None):
-    """A distributed.Client to ``scheduler`` (address or scheduler file), or to a new LocalCluster
-    of ``n_workers`` processes of one thread (default: one per core); closed on exit."""
+    """A distributed.Client (a context manager), closed on exit.
+
+    To ``scheduler`` (address or scheduler file), or to a new LocalCluster of ``n_workers`` processes
+    of one thread (default: one per core), closed on exit too.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        A scheduler address or scheduler file.
+    n_workers : int, optional
+        Worker processes of the LocalCluster.
+
+    Yields
+    ------
+    distributed.Client
+        The client.
+    """
     with _cluster(None, scheduler, n_workers, n_workers or cpu_cores(), lambda *a: None) as (c, _, _d):
         yield c
 
