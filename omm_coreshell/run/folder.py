@@ -73,8 +73,21 @@ class RunFolderError(RuntimeError):
 def write_description(
     out: Path, scene: Scene, system: openmm.System, topology: app.Topology, positions: np.ndarray
 ) -> None:
-    """Write the files that describe a run: scene.toml, system.xml and topology.pdb (at ``positions``,
-    shape=(n_beads, 3), sigma)."""
+    """Write the files that describe a run: scene.toml, system.xml and topology.pdb.
+
+    Parameters
+    ----------
+    out : Path
+        The run folder (it must exist).
+    scene : Scene
+        Written as scene.toml (:func:`~omm_coreshell.model.scene.dump_scene`).
+    system : openmm.System
+        Written as system.xml (XmlSerializer).
+    topology : openmm.app.Topology
+        Written as topology.pdb.
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma, the coordinates of topology.pdb.
+    """
     (out / "scene.toml").write_text(dump_scene(scene))
     (out / "system.xml").write_text(openmm.XmlSerializer.serialize(system))
     with open(out / "topology.pdb", "w") as fh:
@@ -82,7 +95,23 @@ def write_description(
 
 
 def truncate_report(path: Path, last_step: int) -> int:
-    """Keep the header and the rows of report.csv with step <= last_step; return the rows kept."""
+    """Keep the header and the rows of report.csv with step <= last_step.
+
+    Reading stops at a row cut short (no newline, as a kill leaves it); an empty file is deleted.  The
+    file is rewritten through a temporary file.
+
+    Parameters
+    ----------
+    path : Path
+        report.csv.
+    last_step : int
+        The last step kept.
+
+    Returns
+    -------
+    int
+        The rows kept (0 when the file is absent or empty).
+    """
     if not path.exists():
         return 0
     lines = path.read_text().splitlines(keepends=True)
@@ -102,12 +131,23 @@ def truncate_report(path: Path, last_step: int) -> int:
 
 
 def dcd_layout(path: Path) -> dict | None:
-    """The layout of an OpenMM DCD file: n_frames (whole frames on disk), first_step, interval,
-    header and frame (bytes).  None if the file is absent or shorter than a header.
+    """The layout of an OpenMM DCD file.
 
     ``first_step`` and ``interval`` are the header's and say nothing reliable about steps: OpenMM
     rewrites them (to 1 and 1, the time step scaled by the interval) once a trajectory passes 2^31
-    steps.  The step of a frame is :func:`frame_step`'s."""
+    steps.  The step of a frame is :func:`frame_step`'s.
+
+    Parameters
+    ----------
+    path : Path
+        The DCD file.
+
+    Returns
+    -------
+    dict or None
+        n_frames (whole frames on disk), first_step, interval (at least 1), header and frame (sizes in
+        bytes).  None if the file is absent or shorter than a header.
+    """
     if not path.exists() or path.stat().st_size < 104:
         return None
     with open(path, "rb") as fh:
@@ -130,16 +170,43 @@ def dcd_layout(path: Path) -> dict | None:
 
 
 def frame_step(k: int, interval: int, first_step: int = 0) -> int:
-    """The step of frame ``k`` (0-based) of a run's trajectory.dcd, from the run itself: OpenMM's
-    DCDReporter writes a frame at each multiple of ``interval`` (run.trajectory_interval) after the
-    run's ``first_step`` (0 for a compression run; the release step for a release), so frame k is
-    at (first_step // interval + 1 + k) * interval.  Never from the DCD header (:func:`dcd_layout`)."""
+    """The step of frame ``k`` (0-based) of a run's trajectory.dcd, from the run itself.
+
+    OpenMM's DCDReporter writes a frame at each multiple of ``interval`` (run.trajectory_interval) after
+    the run's ``first_step`` (0 for a compression run; the release step for a release), so frame k is
+    at (first_step // interval + 1 + k) * interval.  Never from the DCD header (:func:`dcd_layout`).
+
+    Parameters
+    ----------
+    k : int
+        Frame index, 0-based.
+    interval : int
+        The trajectory interval, in steps.
+    first_step : int, default 0
+        The step the run started from (:func:`run_first_step`).
+
+    Returns
+    -------
+    int
+        The step of frame k.
+    """
     interval = int(interval)
     return (int(first_step) // interval + 1 + int(k)) * interval
 
 
 def run_first_step(out: str | Path) -> int:
-    """The step the run in folder ``out`` started from: a release's step (release.toml), else 0."""
+    """The step the run in folder ``out`` started from: a release's step (release.toml), else 0.
+
+    Parameters
+    ----------
+    out : str or Path
+        The run folder.
+
+    Returns
+    -------
+    int
+        ``release.step`` of release.toml, or 0 when the folder has none.
+    """
     path = Path(out) / RELEASE_FILE
     if not path.exists():
         return 0
@@ -156,7 +223,20 @@ def _int32(value: int) -> int:
 def truncate_dcd(path: Path, n_frames: int) -> int:
     """Cut an OpenMM DCD file to its first n_frames frames, fixing the header.
 
-    Returns the frames kept (fewer if the file holds fewer)."""
+    The header's frame count and last step are rewritten; a file shorter than a header is emptied.
+
+    Parameters
+    ----------
+    path : Path
+        The DCD file.
+    n_frames : int
+        Frames to keep.
+
+    Returns
+    -------
+    int
+        The frames kept (fewer if the file holds fewer).
+    """
     layout = dcd_layout(path)
     if layout is None:
         if path.exists():
@@ -175,9 +255,25 @@ def truncate_dcd(path: Path, n_frames: int) -> int:
 
 
 def write_status(out: Path, status: str, step: int, message: str = "", resumed: dict | None = None) -> None:
-    """Write status.json: the status, the step, a message and the time.  ``resumes``, the list of
-    resumes that continued from state.xml (another platform or machine: step, from, to, reason), is
-    carried over from the status.json already there; ``resumed`` adds one."""
+    """Write status.json: the status, the step, a message and the time.
+
+    ``resumes``, the list of resumes that continued from state.xml (another platform or machine: step,
+    from, to, reason), is carried over from the status.json already there; ``resumed`` adds one.  The
+    file is written through a temporary file; the time is local.
+
+    Parameters
+    ----------
+    out : Path
+        The run folder.
+    status : str
+        "running", "finished", "interrupted" or "failed".
+    step : int
+        The step (while running: the step of the last checkpoint, where a resume starts).
+    message : str, default ""
+        A message (e.g. the error of a failed run).
+    resumed : dict, optional
+        One more resume from state.xml (step, from, to, reason) for ``resumes``.
+    """
     out = Path(out)
     resumes = read_status(out).get("resumes", []) if (out / "status.json").exists() else []
     if resumed is not None:
@@ -193,19 +289,55 @@ def write_status(out: Path, status: str, step: int, message: str = "", resumed: 
 def not_a_run_folder(
     out: str | Path, needs=("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd")
 ) -> str:
-    """Why ``out`` cannot be read as a run folder ("" if it can): the files it lacks."""
+    """Why ``out`` cannot be read as a run folder ("" if it can): the files it lacks.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder.
+    needs : sequence of str, default ("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd")
+        The files a run folder must hold.
+
+    Returns
+    -------
+    str
+        "<out> is not a run folder (missing ...)", or "" if it has every file.
+    """
     missing = [f for f in needs if not (Path(out) / f).exists()]
     return f"{out} is not a run folder (missing {', '.join(missing)})" if missing else ""
 
 
 def read_status(out: str | Path) -> dict:
-    """The run folder's status.json, or {"status": "absent"}."""
+    """The run folder's status.json, or {"status": "absent"}.
+
+    Parameters
+    ----------
+    out : str or Path
+        The run folder.
+
+    Returns
+    -------
+    dict
+        status.json's content (status, step, message, time, and resumes if any), or {"status":
+        "absent", "step": 0, "message": ""} when there is none.
+    """
     path = Path(out) / "status.json"
     return json.loads(path.read_text()) if path.exists() else {"status": "absent", "step": 0, "message": ""}
 
 
 def comparable_scene(scene: Scene) -> dict:
-    """The scene as a dict, less what may change between a run and its resume (run.steps)."""
+    """The scene as a dict, less what may change between a run and its resume (run.steps).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    dict
+        :func:`~omm_coreshell.model.scene.scene_to_dict` of the scene without ``run.steps``.
+    """
     d = scene_to_dict(scene)
     d.get("run", {}).pop("steps", None)
     return d
@@ -215,7 +347,17 @@ def save_rest_angles(path: str | Path, step: int, theta0: np.ndarray) -> None:
     """Write (step, theta0) as the current pair of ``path``, keeping the current one as previous.
 
     The file is an npz with ``steps`` shape=(2,) and ``theta0`` shape=(2, n_angles), radians;
-    it is written to a temporary file, then renamed."""
+    it is written to a temporary file, then renamed.  A new (or unreadable) file holds the pair twice.
+
+    Parameters
+    ----------
+    path : str or Path
+        The npz file (:data:`REST_ANGLES_FILE` beside checkpoint.chk).
+    step : int
+        The checkpoint's step.
+    theta0 : ndarray, shape (n_angles,)
+        The rest angles at that step, in radians.
+    """
     path = Path(path)
     steps = [int(step), int(step)]
     arrays = [np.asarray(theta0, dtype=float)] * 2
@@ -234,9 +376,27 @@ def save_rest_angles(path: str | Path, step: int, theta0: np.ndarray) -> None:
 
 
 def load_rest_angles(path: str | Path, step: int) -> np.ndarray:
-    """The rest angles stored in ``path`` for ``step`` (shape=(n_angles,), radians).
+    """The rest angles stored in ``path`` for ``step``.
 
-    Raises FileNotFoundError or ValueError (naming the steps it holds) if it has none for that step."""
+    Parameters
+    ----------
+    path : str or Path
+        The npz file written by :func:`save_rest_angles`.
+    step : int
+        The checkpoint's step.
+
+    Returns
+    -------
+    ndarray, shape (n_angles,)
+        The rest angles, in radians.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        Naming the steps it holds, if it has none for that step.
+    """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(
