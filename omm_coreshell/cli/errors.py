@@ -13,10 +13,30 @@ EX_TEMPFAIL = 75
 
 
 def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
-    """Run ``action()`` for the subcommand ``name`` and turn its failures into messages and exit
-    codes: 2 bad input (a scene, a run folder, a platform, a step count), 3 a blow-up (the last good
-    checkpoint kept in ``out``), 75 the time limit (--max-hours) reached, checkpointed, 130 Ctrl-C
-    (``resume`` is the command that continues)."""
+    """Run ``action()`` for the subcommand ``name`` and turn its failures into messages and exit codes.
+
+    A PortableResumeWarning (a resume on other hardware) is printed as a plain note on stderr.
+
+    Parameters
+    ----------
+    name : str
+        The subcommand, the prefix of every message.
+    out : str or Path
+        The run folder (named in the blow-up message).
+    resume : str
+        The command that continues the run (named after a stop).
+    action : callable
+        ``action()``, run with no arguments.
+    bad_input : tuple of type, default ()
+        More exception types that mean bad input.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 bad input (a scene, a run folder, a platform, a step count),
+        3 a blow-up (the last good checkpoint kept in ``out``), 75 the time limit (--max-hours)
+        reached, checkpointed, 130 Ctrl-C (``resume`` is the command that continues).
+    """
     from ..model.scene import SceneError
     from ..run.folder import RunFolderError
     from ..run.reporters import SimulationBlowup
