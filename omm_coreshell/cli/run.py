@@ -56,8 +56,8 @@ def main(args) -> int:
     -------
     int
         The exit status: 0 on success, 2 on bad input (no SCENE without --resume, an invalid scene, a run
-        folder that cannot be used, a missing platform), 3 on a blow-up, 130 on Ctrl-C
-        (:func:`~omm_coreshell.cli.errors.guarded`).
+        folder that cannot be used, a missing platform), 3 on a blow-up, 75 at the time limit (--max-hours,
+        checkpointed), 130 on Ctrl-C (:func:`~omm_coreshell.cli.errors.guarded`).
     """
     from ..model.scene import load_scene
     from ..run.runner import Run
