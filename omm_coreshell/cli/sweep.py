@@ -67,7 +67,8 @@ def main(args) -> int:
     -------
     int
         The exit status: 0 when every point finished (or after --dry-run), 1 when some failed, 2 on a bad
-        sweep file or an unreachable Dask cluster, 130 on Ctrl-C.
+        sweep file, a bad --max-hours or an unreachable Dask cluster, 75 when the time limit stopped
+        points (run the same command again to resume), 130 on Ctrl-C.
     """
     try:
         sweep = load_sweep(args.sweep)
