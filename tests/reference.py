@@ -1,4 +1,4 @@
-"""An independent numpy implementation of the model's energies (MODEL.md), for tests.
+"""An independent numpy implementation of the model's energies (docs/model.md), for tests.
 
 Written from the formulas, not from the package's expressions: angles by
 arccos of the normalised dot product, walls and core by their distances.

@@ -1,6 +1,6 @@
 """Release runs: compress, remove the moving wall at once, watch the shell recoil and relax.
 
-A release starts from a state of a compression run (MODEL.md, experiment 4):
+A release starts from a state of a compression run (docs/model.md, experiment 4):
 
 - from a **run folder** at a chosen L/L0: the nearest saved state, which is
   either the folder's checkpoint (positions and velocities, exact) or a frame

@@ -1,4 +1,4 @@
-"""Reproduce the study's experiments (MODEL.md) at four sizes: tiny, scaled, similar and full.
+"""Reproduce the study's experiments (docs/model.md) at four sizes: tiny, scaled, similar and full.
 
     omm-coreshell reproduce EXPERIMENT [--size tiny|scaled|similar|full] [--factor F] [--out DIR]
                                        [--publish DIR]
@@ -6,7 +6,7 @@
     omm-coreshell reproduce list                     # experiments, sizes and their cost
     omm-coreshell reproduce EXPERIMENT --dry-run     # the scenes of a size, nothing run
 
-Experiments (MODEL.md, "Experiments the study runs"):
+Experiments (docs/model.md, "The study's experiments"):
 
 - ``modemap_thin``, ``modemap_thick``: modes against L/L0 and the gap R0 - R_in (t = 0.23, 2.3);
 - ``hardness``: modes against L/L0 and ks at R0 = 20, R_in = 16;
@@ -67,7 +67,7 @@ from ..sweep.spec import GAP, sweep_from_dict  # noqa: E402
 
 SIZES = ("tiny", "scaled", "similar", "full")
 
-#: The study's scene (MODEL.md): R0 = 20, L0 = 200, ks = 2e5, v = -1e-4, T* = 0.01.
+#: The study's scene (docs/model.md): R0 = 20, L0 = 200, ks = 2e5, v = -1e-4, T* = 0.01.
 STUDY = {
     "shell": {
         "R0": 20.0,
@@ -314,7 +314,7 @@ SIMILAR_POINTS = {
 def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
     """The shortest (axisymmetric, classical) buckling wavelength of a cylinder.
 
-    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice).
+    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (docs/model.md; nu = 1/3 for the triangular lattice).
 
     Parameters
     ----------
@@ -334,7 +334,7 @@ def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
 
 
 def groups(scene) -> dict:
-    """The dimensionless groups that select the modes (MODEL.md, "Proportions").
+    """The dimensionless groups that select the modes (docs/model.md, "The study's experiments").
 
     Parameters
     ----------
@@ -904,7 +904,7 @@ def force_summary(
     between ``band`` times the largest F there
     (the shell's own length, not the walls', so the walls' soft indentation is left out),
     ``Y_initial = k L0 / A`` with A = 2 pi R0 t, next to the lattice's continuum value
-    ``Y_lattice = 2 ks / (sqrt(3) t)`` (Y2D / t, MODEL.md).  Forces in epsilon/sigma, moduli in
+    ``Y_lattice = 2 ks / (sqrt(3) t)`` (Y2D / t, docs/model.md).  Forces in epsilon/sigma, moduli in
     epsilon/sigma^3.
 
     Parameters

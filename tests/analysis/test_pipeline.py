@@ -7,7 +7,7 @@ its pictures): it shortens as a plain cylinder, buckles at L/L0 ~ 0.955
 (the wall force drops) into rings of diamonds, inward facets on the core and
 outward ridges between them, which spread over the whole shell.  So the test
 expects: smooth frames, then diamond frames, the change at the force drop;
-no sagging, spiral or groove (a thin shell over a close core, MODEL.md) and
+no sagging, spiral or groove (a thin shell over a close core, docs/model.md) and
 checks each classification against the frame's own geometry with plain numpy.
 """
 

@@ -48,7 +48,7 @@ def test_yield_continuity_and_halved_stiffness(side):
     for centre, expected in ((theta0 + side * dy / 2, kb), (theta0 + side * 2 * dy, kb / 2)):
         e3 = one_angle_energy("softening", [centre - 1e-3, centre, centre + 1e-3], theta0, kb)
         assert (e3[0] - 2 * e3[1] + e3[2]) / 1e-6 == pytest.approx(expected, rel=1e-4)
-    # and the formula of MODEL.md beyond yield
+    # and the formula of docs/model.md beyond yield
     far = theta0 + side * 3 * dy
     u = 2 * dy
     assert one_angle_energy("softening", far, theta0, kb)[0] == pytest.approx(

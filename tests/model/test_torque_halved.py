@@ -1,4 +1,4 @@
-"""plasticity = "torque_halved" (MODEL.md's second reading of "kb halved beyond a yield angle"):
+"""plasticity = "torque_halved" (docs/model.md's second reading of "kb halved beyond a yield angle"):
 the torque is -kb d below the yield angle and -(kb/2) d beyond (a step of the torque, not of its
 slope), the energy its integral, kb d^2/2 inside and kb (d^2 + d_y^2)/4 beyond.  Checked against
 a numpy computation (tests/reference.py) and a central finite difference, on both branches, for

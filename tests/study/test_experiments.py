@@ -25,7 +25,7 @@ from omm_coreshell.study import experiments as rp
 end_to_end = pytest.mark.slow
 
 # ---------------------------------------------------------------------------------------------
-# The sizes as data: full = the study (MODEL.md), scaled = what fits here
+# The sizes as data: full = the study (docs/model.md), scaled = what fits here
 
 
 def _scenes(name, size):
@@ -33,7 +33,7 @@ def _scenes(name, size):
 
 
 def test_full_size_is_the_study():
-    """Every full-size scene validates and carries MODEL.md's parameters."""
+    """Every full-size scene validates and carries the study's parameters (docs/model.md)."""
     for name in rp.ORDER:
         for p, s in zip(rp.points(name, "full"), _scenes(name, "full")):
             assert s.walls.v == -1e-4 or p.label.startswith("v:")
@@ -101,7 +101,7 @@ def test_scaled_keeps_what_selects_the_modes():
 
 
 def test_similar_keeps_the_dimensionless_groups_of_full():
-    """--size similar: every point has the full size's R0/t, gap/t, L0/R0 and R0^3/(L0^2 t) (MODEL.md,
+    """--size similar: every point has the full size's R0/t, gap/t, L0/R0 and R0^3/(L0^2 t) (docs/model.md,
     "Proportions"), one factor per experiment (0.5 for the thick shells by default, raised for the
     thin ones so the shortest buckling wavelength stays at 5 a0), the similar rate and depth."""
     for name in rp.ORDER:
@@ -280,7 +280,7 @@ def test_force_curves(name, out, client):
         assert row["F_max"] == pytest.approx(report["F_wall"].max())
         assert row["L0"] == pytest.approx(sc.shell.length) and row["plasticity"] == sc.shell.plasticity
         # before buckling the shell is a uniformly compressed cylinder: its modulus is the lattice's
-        # Y = Y2D / t = 2 ks / (sqrt(3) t) (MODEL.md), within 10% at this size and rate
+        # Y = Y2D / t = 2 ks / (sqrt(3) t) (docs/model.md), within 10% at this size and rate
         assert row["Y_initial"] == pytest.approx(
             2 * sc.shell.ks / (math.sqrt(3) * sc.shell.thickness), rel=0.1
         )

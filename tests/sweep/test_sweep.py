@@ -201,7 +201,7 @@ def test_point_hash_is_the_resolved_content(tmp_path):
 
 
 def test_study_sweep_files():
-    """The study's maps at its parameters (MODEL.md, experiment 1)."""
+    """The study's maps at its parameters (docs/model.md, experiment 1)."""
     folder = ROOT / "systems" / "sweeps"
     for name, t in (("modemap_thin.toml", 0.23), ("modemap_thick.toml", 2.3)):
         sweep = load_sweep(folder / name)

@@ -55,7 +55,7 @@ def test_lammps_energies_and_forces_match_openmm(tmp_path, plasticity):
 
 
 def test_bend_table_is_the_softening_energy():
-    """The table rows against the closed form beyond yield (MODEL.md), and F = -dE/dtheta per degree."""
+    """The table rows against the closed form beyond yield (docs/model.md), and F = -dE/dtheta per degree."""
     kb, y, t0 = 100.0, np.deg2rad(10), 2.9
     rows = np.loadtxt(lammps_model.bend_table(t0, kb, y, 1801).splitlines()[2:])
     d = np.abs(np.deg2rad(rows[:, 1]) - t0)
