@@ -67,7 +67,13 @@ _warned = False
 
 
 def available() -> bool:
-    """Whether the compiled shell force can be used (warns once, with the reason, where not)."""
+    """Whether the compiled shell force can be used (warns once, with the reason, where not).
+
+    Returns
+    -------
+    bool
+        :data:`AVAILABLE`; a RuntimeWarning is issued the first time it is False.
+    """
     global _warned
     if not AVAILABLE and not _warned:
         _warned = True
@@ -81,7 +87,13 @@ def available() -> bool:
 
 
 def reason() -> str:
-    """Why the compiled shell force is unavailable ("" where it is available)."""
+    """Why the compiled shell force is unavailable ("" where it is available).
+
+    Returns
+    -------
+    str
+        :data:`REASON`.
+    """
     return REASON
 
 
@@ -97,10 +109,28 @@ def require() -> None:
 def make_force(kind: str, particles, rest=None, parameters: dict | None = None, plasticity: str = "none"):
     """A ShellForce (an openmm.Force) of ``kind`` holding every term.
 
-    particles : int array, shape=(n_terms, k) with k = 2 (stretch), 3 (bend) or 1 (core, walls)
-    rest : float array, shape=(n_terms,): r0 or theta0 (radians); zeros where None
-    parameters : global parameter name -> default value (the kind's names, see plugin/include/ShellForce.h)
-    plasticity : for "bend": "none", "softening", "permanent_set" or "torque_halved"
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    particles : array_like of int, shape (n_terms, k)
+        The particles of each term, k = 2 (stretch), 3 (bend) or 1 (core, walls).
+    rest : array_like of float, shape (n_terms,), optional
+        r0 (sigma) or theta0 (radians); zeros where None.
+    parameters : dict, optional
+        Global parameter name -> default value (the kind's names, see plugin/include/ShellForce.h).
+    plasticity : str, default "none"
+        For "bend": "none", "softening", "permanent_set" or "torque_halved".
+
+    Returns
+    -------
+    ShellForce
+        The force, not yet added to a System.
+
+    Raises
+    ------
+    PluginUnavailable
+        If the compiled shell force cannot be used.
     """
     require()
     force = _module.ShellForce(kind, plasticity)
@@ -114,10 +144,32 @@ def make_force(kind: str, particles, rest=None, parameters: dict | None = None, 
 
 
 def is_shell_force(force: openmm.Force) -> bool:
-    """Whether ``force`` (as System.getForce returns it) is a ShellForce."""
+    """Whether ``force`` (as System.getForce returns it) is a ShellForce.
+
+    Parameters
+    ----------
+    force : openmm.Force
+        A force of a System.
+
+    Returns
+    -------
+    bool
+        True for a ShellForce (always False where the compiled force is unavailable).
+    """
     return AVAILABLE and bool(_module.ShellForce.isinstance(force))
 
 
 def as_shell_force(force: openmm.Force):
-    """``force`` as a ShellForce (System.getForce returns a plain openmm.Force for it)."""
+    """``force`` as a ShellForce (System.getForce returns a plain openmm.Force for it).
+
+    Parameters
+    ----------
+    force : openmm.Force
+        A ShellForce as System.getForce returns it (:func:`is_shell_force`).
+
+    Returns
+    -------
+    ShellForce
+        The same force, with the ShellForce methods (setRestValues, ...).
+    """
     return _module.ShellForce.cast(force)
