@@ -65,9 +65,23 @@ TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving", "clamp")
 
 
 class ExportFrame:
-    """One exported frame: ``step``, ``time`` (tau), ``L_over_L0``, ``positions`` shape=(n_beads, 3)
-    sigma, ``fields`` (name -> shape=(n_beads,) array, in the order they are written) and
-    ``modes`` (the frame's modes, ';'-separated)."""
+    """One exported frame.
+
+    Parameters
+    ----------
+    step : int
+        The frame's step.
+    time : float
+        Its time, in tau.
+    L_over_L0 : float
+        L/L0 at the frame.
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    fields : dict
+        Name -> shape=(n_beads,) array, in the order they are written.
+    modes : str
+        The frame's modes, ';'-separated.
+    """
 
     def __init__(self, step, time, L_over_L0, positions, fields, modes):
         self.step, self.time, self.L_over_L0 = int(step), float(time), float(L_over_L0)
@@ -87,8 +101,23 @@ def _require(module: str, fmt: str):
 
 
 def mode_fields(frame_modes, n_beads: int) -> tuple[np.ndarray, np.ndarray]:
-    """(mode, mode_bits) per bead, shape=(n_beads,) int32 each, from a FrameModes (see the module
-    docstring)."""
+    """(mode, mode_bits) per bead from a FrameModes (see the module docstring).
+
+    Parameters
+    ----------
+    frame_modes : FrameModes
+        The frame's modes (:func:`~omm_coreshell.analysis.modes.detect_modes`); modes without a bead
+        mask are left out.
+    n_beads : int
+        Number of beads.
+
+    Returns
+    -------
+    mode : ndarray of int32, shape (n_beads,)
+        Index in MODES of the last mode whose region holds the bead; 0 where none does.
+    mode_bits : ndarray of int32, shape (n_beads,)
+        Sum of ``2**index`` over every mode whose region holds the bead.
+    """
     mode = np.zeros(n_beads, np.int32)
     bits = np.zeros(n_beads, np.int32)
     for k, name in enumerate(MODES):
@@ -103,7 +132,27 @@ def mode_fields(frame_modes, n_beads: int) -> tuple[np.ndarray, np.ndarray]:
 def export_frames(run_dir: str | Path, every: int = 1, built=None):
     """Yield an :class:`ExportFrame` for every ``every``-th frame of the run's trajectory.
 
-    built: the run's BuiltSystem, if the caller has it (default: built from scene.toml)."""
+    L/L0 is report.csv's at the frame's step, else the walls' L0 + v t (NaN without walls).
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The run folder.
+    every : int, default 1
+        Export every n-th frame.
+    built : BuiltSystem, optional
+        The run's BuiltSystem, if the caller has it (default: built from scene.toml).
+
+    Yields
+    ------
+    ExportFrame
+        One per exported frame, in order.
+
+    Raises
+    ------
+    RunFolderError
+        If ``run_dir`` is not a run folder.
+    """
     run_dir = Path(run_dir)
     problem = not_a_run_folder(run_dir)
     if problem:
@@ -137,11 +186,33 @@ def export_frames(run_dir: str | Path, every: int = 1, built=None):
 
 
 def export_run(run_dir: str | Path, fmt: str, every: int = 1, out: str | Path | None = None) -> list[Path]:
-    """Export a run folder's trajectory (every ``every``-th frame) as ``fmt`` ("xyz", "vtk" or
-    "gsd") into ``out`` (default ``run_dir/export``); return the files written.
+    """Export a run folder's trajectory (every ``every``-th frame) as ``fmt`` into ``out``.
 
-    Raises RunFolderError if ``run_dir`` is not a run folder, RuntimeError naming the viewers extra
-    if the format's package is not installed."""
+    Parameters
+    ----------
+    run_dir : str or Path
+        The run folder.
+    fmt : str
+        "xyz", "vtk" or "gsd" (:data:`FORMATS`).
+    every : int, default 1
+        Export every n-th frame.
+    out : str or Path, optional
+        The folder written into; made if missing; default ``run_dir/export``.
+
+    Returns
+    -------
+    list of Path
+        The files written (vtk: shell.pvd first, then the .vtu files).
+
+    Raises
+    ------
+    ValueError
+        For an unknown format, or ``every`` below 1.
+    RunFolderError
+        If ``run_dir`` is not a run folder.
+    RuntimeError
+        Naming the viewers extra, if the format's package is not installed.
+    """
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
     if every < 1:
