@@ -28,7 +28,23 @@ __all__ = ["RunData", "open_run"]
 
 
 def open_run(run_dir: str | Path) -> "RunData":
-    """The run folder ``run_dir`` as a :class:`RunData`."""
+    """The run folder ``run_dir`` as a :class:`RunData`.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The run folder; it must hold scene.toml.
+
+    Returns
+    -------
+    RunData
+        The folder, read lazily.
+
+    Raises
+    ------
+    RunFolderError
+        If ``run_dir`` has no scene.toml.
+    """
     return RunData(run_dir)
 
 
@@ -37,19 +53,33 @@ class RunData:
 
     Parameters
     ----------
-    run_dir : the folder; it must hold scene.toml (RunFolderError otherwise)
+    run_dir : str or Path
+        The folder; it must hold scene.toml (RunFolderError otherwise).
 
-    Attributes and properties
-    -------------------------
+    Attributes
+    ----------
     path : Path
-    scene : Scene (scene.toml)
-    built : BuiltSystem of the scene (its lattice, groups, rest angles), built once
-    status : dict, status.json read now ({"status": "absent", ...} without one)
-    report : pandas.DataFrame, report.csv (one row per report, reduced units)
-    trajectory : mdtraj.Trajectory (positions in nm = sigma)
-    n_frames : frames in trajectory.dcd; frame k holds step ``steps[k]`` (``(k + 1)
-        trajectory_interval`` for a compression run)
-    modes : pandas.DataFrame, modes.csv (analysis.pipeline.analyze_run)
+        The folder.
+    scene : Scene
+        scene.toml.
+    built : BuiltSystem
+        Of the scene (its lattice, groups, rest angles), built once.
+    status : dict
+        status.json read now ({"status": "absent", ...} without one).
+    report : pandas.DataFrame
+        report.csv (one row per report, reduced units).
+    trajectory : mdtraj.Trajectory
+        Positions in nm = sigma.
+    n_frames : int
+        Frames in trajectory.dcd; frame k holds step ``steps[k]`` (``(k + 1) trajectory_interval`` for
+        a compression run).
+    modes : pandas.DataFrame
+        modes.csv (analysis.pipeline.analyze_run).
+
+    Raises
+    ------
+    RunFolderError
+        If ``run_dir`` has no scene.toml.
     """
 
     def __init__(self, run_dir: str | Path):
@@ -64,16 +94,19 @@ class RunData:
     # The folder's files ------------------------------------------------------------------------
     @cached_property
     def scene(self) -> Scene:
+        """scene.toml, read once."""
         return load_scene(self.path / "scene.toml")
 
     @cached_property
     def built(self):
+        """The BuiltSystem of the scene (its lattice, groups, rest angles), built once."""
         from ..model.forces import build_system
 
         return build_system(self.scene)
 
     @property
     def status(self) -> dict:
+        """status.json, read now ({"status": "absent", "step": 0, "message": ""} without one)."""
         return read_status(self.path)
 
     def _file(self, name: str) -> Path:
@@ -109,6 +142,7 @@ class RunData:
 
     @property
     def n_frames(self) -> int:
+        """Frames in trajectory.dcd (from its header); RunFolderError without the file."""
         from .pipeline import frame_count
 
         return frame_count(self._file("trajectory.dcd"))
@@ -122,8 +156,23 @@ class RunData:
         return np.array([frame_step(k, interval, first) for k in range(self.n_frames)], dtype=np.int64)
 
     def positions(self, frame: int = -1) -> np.ndarray:
-        """Bead positions of trajectory frame ``frame`` (negative counts from the end), shape=(n_beads,
-        3), sigma, float64."""
+        """Bead positions of trajectory frame ``frame``.
+
+        Parameters
+        ----------
+        frame : int, default -1
+            Frame index; negative counts from the end.
+
+        Returns
+        -------
+        ndarray, shape (n_beads, 3)
+            Bead positions in sigma, float64.
+
+        Raises
+        ------
+        IndexError
+            If the trajectory has no such frame.
+        """
         n = self.n_frames
         k = frame + n if frame < 0 else frame
         if not 0 <= k < n:
@@ -136,7 +185,18 @@ class RunData:
         return x.xyz[0].astype(float)
 
     def L_over_L0(self, frame: int = -1) -> float:
-        """L/L0 at trajectory frame ``frame``: report.csv's value at its step, else L0 + v t."""
+        """L/L0 at trajectory frame ``frame``: report.csv's value at its step, else L0 + v t.
+
+        Parameters
+        ----------
+        frame : int, default -1
+            Frame index; negative counts from the end.
+
+        Returns
+        -------
+        float
+            L/L0.
+        """
         step = int(self.steps[frame])
         rows = self.report
         hit = rows.loc[rows["step"] == step, "L_over_L0"]
@@ -146,7 +206,13 @@ class RunData:
 
     # Modes -------------------------------------------------------------------------------------
     def modes_up_to_date(self) -> bool:
-        """Whether modes.csv exists and is newer than the trajectory and the report it was read from."""
+        """Whether modes.csv exists and is newer than the trajectory and the report it was read from.
+
+        Returns
+        -------
+        bool
+            True if modes.csv is no older than trajectory.dcd, report.csv and scene.toml (those present).
+        """
         modes = self.path / "modes.csv"
         if not modes.exists():
             return False
@@ -173,8 +239,31 @@ class RunData:
 
     # Plots (freud style: they take an ax and return it) -----------------------------------------
     def plot_report(self, y: str = "F_wall", ax=None, x: str | None = None, **kwargs):
-        """Column ``y`` of report.csv against L/L0 (against time without walls), or against column
-        ``x``; ``kwargs`` go to ``ax.plot``.  Returns the Axes."""
+        """Column ``y`` of report.csv against L/L0 (against time without walls), or against column ``x``.
+
+        A compression's L/L0 axis runs from 1 down.
+
+        Parameters
+        ----------
+        y : str, default "F_wall"
+            The column drawn.
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; default a new bare Figure's Axes.
+        x : str, optional
+            The column along x; default L_over_L0 (time without walls).
+        **kwargs
+            Go to ``ax.plot``.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The Axes drawn on.
+
+        Raises
+        ------
+        KeyError
+            If report.csv has no column ``y``.
+        """
         from .plot import new_figure
 
         rows = self.report
@@ -198,8 +287,21 @@ class RunData:
 
     def plot_shell(self, frame: int = -1, ax=None, **kwargs):
         """The shell of trajectory frame ``frame`` in 3D, its triangles coloured by r - R0 (sigma).
-        ``ax`` must be a 3D Axes (``fig.add_subplot(projection="3d")``); ``kwargs`` go to
-        analysis.plot.plot_shell_3d (vmax, cmap).  Returns the Axes."""
+
+        Parameters
+        ----------
+        frame : int, default -1
+            Frame index; negative counts from the end.
+        ax : mpl_toolkits.mplot3d.Axes3D, optional
+            Must be a 3D Axes (``fig.add_subplot(projection="3d")``); default a new one.
+        **kwargs
+            Go to analysis.plot.plot_shell_3d (vmax, cmap).
+
+        Returns
+        -------
+        mpl_toolkits.mplot3d.Axes3D
+            The Axes drawn on.
+        """
         from .plot import new_figure, plot_shell_3d
 
         if ax is None:
@@ -210,9 +312,22 @@ class RunData:
         return ax
 
     def plot_unrolled(self, frame: int = -1, ax=None, **kwargs):
-        """The unrolled shell of trajectory frame ``frame``: azimuth against z, coloured by r - R0
-        (sigma); ``kwargs`` go to analysis.plot.plot_unrolled (vmax, cmap, regions).  Returns the
-        Axes."""
+        """The unrolled shell of trajectory frame ``frame``: azimuth against z, coloured by r - R0 (sigma).
+
+        Parameters
+        ----------
+        frame : int, default -1
+            Frame index; negative counts from the end.
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; default a new bare Figure's Axes.
+        **kwargs
+            Go to analysis.plot.plot_unrolled (vmax, cmap, regions).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The Axes drawn on.
+        """
         from .plot import new_figure, plot_unrolled
 
         if ax is None:
