@@ -50,13 +50,29 @@ class PortableResumeWarning(UserWarning):
 
 
 class StateCompanion:
-    """Writes ``state.xml`` beside each checkpoint (``save_beside``, the CheckpointReporter's
-    companion hook, called before the checkpoint itself): the state of ``context`` at that step."""
+    """Writes ``state.xml`` beside each checkpoint: the state of ``context`` at that step.
+
+    ``save_beside`` is the CheckpointReporter's companion hook, called before the checkpoint itself.
+
+    Parameters
+    ----------
+    context : openmm.Context
+        The run's live context.
+    """
 
     def __init__(self, context: openmm.Context):
         self.context = context
 
     def save_beside(self, checkpoint: Path, step: int) -> None:
+        """Write state.xml (positions, velocities, parameters, integrator parameters) atomically.
+
+        Parameters
+        ----------
+        checkpoint : Path
+            The checkpoint's path; state.xml goes beside it.
+        step : int
+            The checkpoint's step (the state holds its own step count).
+        """
         state = self.context.getState(
             positions=True, velocities=True, parameters=True, integratorParameters=True
         )
@@ -70,14 +86,36 @@ class StateCompanion:
 
 
 def load_state(path: str | Path) -> openmm.State:
-    """The openmm.State of a state.xml."""
+    """The openmm.State of a state.xml.
+
+    Parameters
+    ----------
+    path : str or Path
+        The state.xml.
+
+    Returns
+    -------
+    openmm.State
+        The deserialized state.
+    """
     return openmm.XmlSerializer.deserialize(Path(path).read_text())
 
 
 @dataclass
 class Restored:
-    """How a resume restored its Context: ``source`` "checkpoint" or "state.xml", the ``step``, and
-    for state.xml the ``reason`` and the ``note`` (the sentence a user is told)."""
+    """How a resume restored its Context.
+
+    Parameters
+    ----------
+    source : str
+        "checkpoint" or "state.xml".
+    step : int
+        The step restored.
+    reason : str, default ""
+        For state.xml: why the checkpoint was not used.
+    note : str, default ""
+        For state.xml: the sentence a user is told.
+    """
 
     source: str
     step: int
@@ -92,8 +130,29 @@ def restore(
     (the platform asked for, ``platform``, is not the run's, ``ran_on``) or the checkpoint does not
     load here; then from state.xml, with a :class:`PortableResumeWarning`.
 
-    Raises FileNotFoundError (a RunFolderError's message is the caller's) when state.xml is needed
-    and absent."""
+    Parameters
+    ----------
+    context : openmm.Context
+        The new context to restore.
+    folder : str or Path
+        The run folder (checkpoint.chk, state.xml).
+    ran_on : str
+        The platform the run ran on.
+    platform : str
+        The platform of ``context``.
+    switched : bool
+        Whether ``platform`` is not the run's (then the checkpoint is not tried).
+
+    Returns
+    -------
+    Restored
+        Where the state came from and its step.
+
+    Raises
+    ------
+    FileNotFoundError
+        When state.xml is needed and absent (a RunFolderError's message is the caller's).
+    """
     folder = Path(folder)
     if switched:
         reason = (
@@ -127,7 +186,17 @@ def restore(
 
 
 class TimeLimitReached(Exception):
-    """A run stopped at its time limit (``max_hours``), checkpointed: resume it to go on."""
+    """A run stopped at its time limit (``max_hours``), checkpointed: resume it to go on.
+
+    Parameters
+    ----------
+    step : int
+        The step it stopped at.
+    max_hours : float
+        The time limit, in hours.
+    message : str, default ""
+        The message; default "stopped at step ...: the time limit of ... h was reached".
+    """
 
     def __init__(self, step: int, max_hours: float, message: str = ""):
         self.step, self.max_hours = step, max_hours
@@ -137,12 +206,34 @@ class TimeLimitReached(Exception):
 class TimeLimitReporter:
     """An OpenMM reporter that raises :class:`TimeLimitReached` at the first of its steps (every
     ``interval``) at which ``deadline`` (``time.time()``, seconds) has passed.  Listed last, so that
-    every row, frame and checkpoint due at that step is written first."""
+    every row, frame and checkpoint due at that step is written first.
+
+    Parameters
+    ----------
+    deadline : float
+        ``time.time()`` of the limit, in seconds.
+    interval : int
+        Steps between looks at the clock.
+    max_hours : float
+        The limit in hours, for the message.
+    """
 
     def __init__(self, deadline: float, interval: int, max_hours: float):
         self.deadline, self.interval, self.max_hours = float(deadline), int(interval), float(max_hours)
 
     def describeNextReport(self, simulation):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner), for its current step.
+
+        Returns
+        -------
+        dict
+            Steps to the next report and what the State must hold (nothing).
+        """
         return {
             "steps": self.interval - simulation.currentStep % self.interval,
             "periodic": False,
@@ -150,8 +241,18 @@ class TimeLimitReporter:
         }
 
     def report(self, simulation, state):
+        """OpenMM's reporter protocol: raise :class:`TimeLimitReached` once the deadline has passed.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner).
+        state : openmm.State
+            The state at this step (unused).
+        """
         if time.time() >= self.deadline:
             raise TimeLimitReached(simulation.currentStep, self.max_hours)
 
     def close(self) -> None:
+        """Nothing to close (for the reporters' common interface)."""
         pass
