@@ -6,7 +6,13 @@ from .errors import guarded
 
 
 def add_arguments(p) -> None:
-    """The ``omm-coreshell info`` arguments."""
+    """The ``omm-coreshell info`` arguments.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser; the arguments are added to it.
+    """
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("--steps", type=int, help="steps the run would take (default: until walls.target)")
     p.add_argument("--platform", help="OpenMM platform to time (default: the scene's run.platform)")
@@ -15,6 +21,19 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
+    """``omm-coreshell info SCENE``: print what a run of SCENE will cost here (it writes nothing).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (:func:`add_arguments`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 on bad input (an invalid scene, bad step counts, a missing
+        platform) (:func:`~omm_coreshell.cli.errors.guarded`).
+    """
     from ..model.scene import load_scene
     from ..run.estimate import estimate
 
