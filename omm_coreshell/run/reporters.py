@@ -375,8 +375,9 @@ def _fmt(value) -> str:
 
 
 class CheckpointReporter(_Reporter):
-    """Writes ``context.createCheckpoint()`` to ``path`` every ``interval`` steps,
-    atomically: a run killed mid-write keeps the previous checkpoint whole.
+    """Writes ``context.createCheckpoint()`` to ``path`` every ``interval`` steps, atomically.
+
+    A run killed mid-write keeps the previous checkpoint whole.
 
     The checkpoint holds positions, velocities, time, step count, every context
     parameter (the wall position included) and the thermostat's random state,
