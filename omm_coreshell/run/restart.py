@@ -126,9 +126,11 @@ class Restored:
 def restore(
     context: openmm.Context, folder: str | Path, ran_on: str, platform: str, switched: bool
 ) -> Restored:
-    """Restore ``context`` from the run folder ``folder``: from checkpoint.chk unless ``switched``
-    (the platform asked for, ``platform``, is not the run's, ``ran_on``) or the checkpoint does not
-    load here; then from state.xml, with a :class:`PortableResumeWarning`.
+    """Restore ``context`` from the run folder ``folder``: from checkpoint.chk, else from state.xml.
+
+    From checkpoint.chk unless ``switched`` (the platform asked for, ``platform``, is not the run's,
+    ``ran_on``) or the checkpoint does not load here; then from state.xml, with a
+    :class:`PortableResumeWarning`.
 
     Parameters
     ----------
@@ -204,9 +206,11 @@ class TimeLimitReached(Exception):
 
 
 class TimeLimitReporter:
-    """An OpenMM reporter that raises :class:`TimeLimitReached` at the first of its steps (every
-    ``interval``) at which ``deadline`` (``time.time()``, seconds) has passed.  Listed last, so that
-    every row, frame and checkpoint due at that step is written first.
+    """An OpenMM reporter that raises :class:`TimeLimitReached` once ``deadline`` has passed.
+
+    It raises at the first of its steps (every ``interval``) at which ``deadline`` (``time.time()``,
+    seconds) has passed.  Listed last, so that every row, frame and checkpoint due at that step is
+    written first.
 
     Parameters
     ----------
