@@ -574,10 +574,11 @@ def points(
     extra: dict | None = None,
     factor: float | None = None,
 ) -> list[PointSpec]:
-    """The scenes of experiment ``name`` at ``size``: TABLE's scene and point changes over STUDY
-    (:func:`similar_entry` for ``similar``, with its ``factor``), then ``extra`` (dotted changes for
-    every point: a less-scaled check, ``--set``), with the size's report, frame and checkpoint
-    intervals, and ``run.platform`` if given.
+    """The scenes of experiment ``name`` at ``size``.
+
+    TABLE's scene and point changes over STUDY (:func:`similar_entry` for ``similar``, with its
+    ``factor``), then ``extra`` (dotted changes for every point: a less-scaled check, ``--set``), with
+    the size's report, frame and checkpoint intervals, and ``run.platform`` if given.
 
     Parameters
     ----------
