@@ -66,6 +66,7 @@ from .folder import (
 )
 from .platform import get_platform, kelvin, make_integrator, on_platform
 from .reporters import COLUMNS, CSVReporter
+from .restart import STATE_FILE, load_state
 from .runner import Run
 
 __all__ = [
@@ -311,10 +312,24 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
             ck_state = _checkpoint_state(run_dir, scene)
             candidates.append((abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None))
         except (openmm.OpenMMException, RuntimeError) as exc:
-            notes.append(
+            why = (
                 f"the checkpoint could not be read on the {scene.run.platform} platform here "
-                f"({str(exc).splitlines()[0]}), so frames only were considered"
+                f"({str(exc).splitlines()[0]})"
             )
+            if (run_dir / STATE_FILE).exists():  # the same step's state, portable
+                st = load_state(run_dir / STATE_FILE)
+                ck_state = (
+                    int(st.getStepCount()),
+                    st.getTime()._value,
+                    st.getPositions(asNumpy=True)._value.copy(),
+                    st.getVelocities(asNumpy=True)._value.copy(),
+                )
+                candidates.append(
+                    (abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None)
+                )
+                notes.append(f"{why}, so its {STATE_FILE} (the same step, portable) was used")
+            else:
+                notes.append(f"{why}, so frames only were considered")
     lo, hi, last = reached_range(run_dir, None if ck_state is None else ck_state[0])
     if not (lo - AT_TOLERANCE <= at <= hi + AT_TOLERANCE):
         raise ReleaseError(

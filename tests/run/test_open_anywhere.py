@@ -358,3 +358,20 @@ def test_info_reports_counts_and_a_rate(tmp_path):
     assert res.returncode == 0, res.stderr
     assert f"beads: {built.lattice.n_beads:,}" in res.stdout and "steps to run: 1,234" in res.stdout
     assert "steps/s" in res.stdout and "memory" in res.stdout and not (tmp_path / "o").exists()
+
+
+def test_release_from_a_checkpoint_of_other_hardware_uses_state_xml(tmp_path):
+    """A compression run whose checkpoint does not load here is released from its state.xml (the
+    same step, exact positions and velocities), not from a frame."""
+    from omm_coreshell.run.platform import make_context
+    from omm_coreshell.run.release import find_start
+    from omm_coreshell.run.restart import load_state
+
+    scene = small(**{"run.steps": 600, "run.platform": "CPU"})
+    out = Run(scene, tmp_path / "r", progress=False).run()
+    (out / "checkpoint.chk").write_bytes(make_context(build_system(scene), "Reference").createCheckpoint())
+    start = find_start(out, scene.L_over_L0(600 * scene.dynamics.dt))
+    saved = load_state(out / "state.xml")
+    assert (start.kind, start.step) == ("checkpoint", 600) and "state.xml" in start.describe()
+    assert np.array_equal(start.positions, saved.getPositions(asNumpy=True)._value)
+    assert np.array_equal(start.velocities, saved.getVelocities(asNumpy=True)._value)
