@@ -28,8 +28,8 @@ Formats (``FORMATS``):
   as a VTK XML unstructured grid of triangles with the fields as point data (float64), and
   ``shell.pvd``, the collection ParaView opens as a time series (time in tau).  Needs meshio;
 - ``gsd``: ``shell.gsd``, one frame per exported frame (HOOMD schema: positions float32,
-  diameter 1, the bonds), the fields as ``log/particles/<name>`` and ``log/L_over_L0``,
-  ``log/time``.  Needs gsd.
+  one type "bead", a sphere of diameter 1, the bonds), the fields as ``log/particles/<name>``
+  and ``log/L_over_L0``, ``log/time``.  Needs gsd.
 
 meshio and gsd are the ``viewers`` extra (``pip install 'omm_coreshell[viewers]'``); extended XYZ
 needs nothing beyond the package.
@@ -337,9 +337,11 @@ class _GSDWriter:
         frame.configuration.dimensions = 3
         frame.particles.N = n
         frame.particles.position = pos
-        frame.particles.types = ["B"]
+        frame.particles.types = ["bead"]
         frame.particles.typeid = np.zeros(n, np.uint32)
         frame.particles.diameter = np.full(n, 2 * BEAD_RADIUS, np.float32)
+        # OVITO takes the type's radius from its shape (the diameter above is GSD's default, not stored)
+        frame.particles.type_shapes = [{"type": "Sphere", "diameter": 2 * BEAD_RADIUS}]
         frame.bonds.N = len(self.bonds)
         frame.bonds.types = ["shell"]
         frame.bonds.typeid = np.zeros(len(self.bonds), np.uint32)

@@ -149,6 +149,7 @@ def test_gsd_read_by_gsd_hoomd(run):
             np.testing.assert_array_equal(g.particles.position, f["x32"])
             assert (np.abs(g.particles.position) < np.asarray(g.configuration.box[:3]) / 2).all()
             np.testing.assert_array_equal(g.bonds.group, built.lattice.bonds)
+            assert g.particles.type_shapes == [{"type": "Sphere", "diameter": 1.0}]  # radius 0.5
             fields = {k.split("/", 1)[1]: v for k, v in g.log.items() if k.startswith("particles/")}
             _check_fields(fields, f, built)
             assert float(g.log["L_over_L0"][0]) == pytest.approx(f["L_over_L0"], rel=1e-15)
