@@ -156,7 +156,6 @@ def estimate(
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     n_reports = n_steps // r.report_interval
     seconds = build_seconds + n_steps * step_seconds + n_reports * report_seconds
-    del context
     return Estimate(
         n_beads=built.lattice.n_beads,
         n_bonds=len(built.lattice.bonds),
