@@ -392,6 +392,30 @@ def test_killed_sweep_resumes(baseline, client, grid_file, tmp_path):
     pd.testing.assert_frame_equal(collect(out, analysis=False), base_summary)
 
 
+def test_time_limit_stops_the_sweep_and_the_next_call_resumes(baseline, client, grid_file, tmp_path):
+    """--max-hours past at once: no point runs, each is 'interrupted' and the command exits with 75
+    (EX_TEMPFAIL); the same sweep again runs them all, to the uninterrupted sweep's summary.  (A point
+    stopped mid-run: tests/run/test_open_anywhere.py.)"""
+    from omm_coreshell.cli import main as cli
+
+    _, _, base_summary = baseline
+    out = tmp_path / "limited"
+    results = run_sweep(
+        grid_file, out, client=client, threads_per_run=1, progress=False, log=lambda *a: None, max_hours=1e-12
+    )
+    assert results and all(r["status"] == "interrupted" for r in results)
+    assert not any((out / r["name"] / "error.txt").exists() for r in results)
+    code = cli.main(
+        cli.parse_args(["sweep", str(grid_file), "--out", str(out), "--quiet", "--max-hours", "1e-12"])
+    )
+    assert code == 75
+    with pytest.raises(ValueError, match="max_hours must be a positive"):
+        run_sweep(grid_file, out, client=client, max_hours=0, log=lambda *a: None)
+    results = run_sweep(grid_file, out, client=client, threads_per_run=1, progress=False, log=lambda *a: None)
+    assert all(r["status"] == "finished" for r in results)
+    pd.testing.assert_frame_equal(collect(out, analysis=False), base_summary)
+
+
 def test_external_scheduler_gives_the_same_summary(baseline, grid_file, tmp_path):
     from distributed import Client
 
