@@ -1,4 +1,4 @@
-"""Which modes are on the shell: smooth, groove, spiral, ladder, diamond, wrinkle, sagging.
+"""Which modes are on the shell: smooth, groove, bend, spiral, ladder, diamond, wrinkle, sagging.
 
 Everything is read in the shell's lattice (material) coordinates (shape.py):
 ring j at reference height ``s_j = j h`` and bead azimuth ``phi_ref``, so a
@@ -16,7 +16,35 @@ docs/analysis.md says the same with examples.  Per frame:
    length.  Using the ring *mean* makes it axisymmetric by construction: a
    crease that folds a few columns does not reverse the mean.
    ``sag_step = 0.05``: the thermal noise of a ring mean is far below 5% of h,
-   and a real fold reverses by about a whole ring spacing.
+   and a real fold reverses by about a whole ring spacing.  A run counts only
+   if the ring mean falls back by ``sag_overlap = 1`` h or more in all (the
+   shell turned back over itself by at least one ring): the end ring of a
+   thick shell pressed flat on a wall tucks under its neighbour by 0.05-0.1 h,
+   which is no fold.
+1b. **The whole shell bent sideways (bend, spiral).**  A thick shell first
+   buckles as a column: it bends sideways onto the core, an outward bulge on
+   one side along much of its length, longer than any window.  Its trace is
+   the m = 1 part of each ring, ``c_j = 2 mean_i (r_ji - rbar_j) exp(-i
+   phi_ji)`` (phi the actual azimuth), averaged along the shell with a Hann
+   weight over a window's length (crooked rings have an m = 1 part that
+   changes sign every half period; it averages out): |c_j| the ring's
+   sideways offset, arg c_j the azimuth of the bulge.  A bulge is there when
+   the largest |c_j| (folds left out) is ``>= a_min`` (the unbuckled frames
+   of the thick runs of docs/results.md read 0.008 sigma at most) and the
+   rings within ``envelope_fraction`` of it span at least two windows (a
+   circumference: longer than any pattern the windows see; a short shell
+   pushed off its axis by diamonds on one side is no bend).  Its
+   winding is the change of arg c_j along those rings (a weighted line per
+   connected stretch, so a node, where the phase jumps by pi, adds nothing):
+   ``>= wind_min = pi/2`` (the bulge's crest crosses a quarter of the
+   circumference on the unrolled map) makes it a **spiral** of m = 1 whose
+   handedness is the sign; less, a **bend** (the whole shell bent sideways,
+   not one of the study's modes).  Its whole shape is then taken out of the
+   residual (the same Hann mean along s of every bead column: m = 1 and the
+   harmonics of a shell flattened onto the core on one side), and m = 1 left
+   out of the windows' spectra, for the steps below (a bulge crossed by rings
+   reads there as a lattice of both handednesses, a "diamond", and its slow
+   change along s as long-wave m = 2, 3).
 2. **Windows.**  The rest runs in axial windows of ``window`` rings (default
    ``max(12, round(pi R0 / h))``, half a circumference), a quarter window
    apart; the rings of a fold (with two rings' margin) are left out.  In each
@@ -56,16 +84,26 @@ docs/analysis.md says the same with examples.  Per frame:
      signs of k, main lobe) holding ``>= ring_concentration = 0.4`` of the
      profile's spectral power (a single dip spreads over all k, a train of
      rings does not);
-   - ladder: a spiral with rings (the rungs);  rings without a spiral are
-     circumferential grooves and are reported as groove;
+   - ladder: a spiral with rings (the rungs), or rings across a whole-shell
+     bulge (bend or spiral: its two edges are the rails);  rings without a
+     spiral are short axisymmetric waves, **wrinkle**, when the shell's
+     thickness t is given and their wavelength is at most ``rings_short = 2``
+     times the shell's shortest buckling wavelength ``2 pi sqrt(R0 t) /
+     (12 (1 - nu^2))^(1/4)`` (nu = 1/3; the axisymmetric rings of a thick
+     shell come at about that wavelength); otherwise (longer, or t unknown)
+     circumferential grooves, reported as groove;
    - wrinkle: short-wave amplitude ``>= a_wrinkle = 0.05 sigma`` (wrinkles are
      small by definition; half of a_min, still 5 times the thermal roughness).
 6. **End groove.**  An axisymmetric inward dip near an end: within
    ``end_zone = 8 a0`` (reference length) of an end ring the ring-mean radius
    falls ``>= groove_depth = 0.15 sigma`` below the median of the rings just
    beyond (``end_zone`` to ``2 end_zone`` from the end), at a ring whose
-   non-axisymmetric rms is below half the dip, and not as a trough of a
-   periodic ring train.  (An outward axisymmetric bulge is the onset of a
+   non-axisymmetric rms (the bulge's long-wave part left out) is below half
+   the dip or ``groove_cover = 3/4`` of its beads lie the groove depth or
+   more inward of the rings beyond (a band inward around most of the
+   circumference: a sinusoid puts half of the ring inward), and not as a trough of a periodic ring train (unless deeper than
+   twice the train's amplitude: a trough of a train of amplitude a lies
+   about a below the train's mean).  (An outward axisymmetric bulge is the onset of a
    sagging and is reported when it folds.)
 7. **Smooth.**  None of the above.
 
@@ -86,10 +124,18 @@ import numpy as np
 from ..model.lattice import ShellLattice
 from .shape import lattice_coordinates, material_axial, reference_azimuth
 
-__all__ = ["MODES", "ModeCriteria", "FrameModes", "detect_modes", "find_folds", "window_spectrum"]
+__all__ = [
+    "MODES",
+    "ModeCriteria",
+    "FrameModes",
+    "detect_modes",
+    "find_folds",
+    "window_spectrum",
+    "shortest_wavelength",
+]
 
 #: Every mode name, in the order they are reported.
-MODES = ("smooth", "groove", "spiral", "ladder", "diamond", "wrinkle", "sagging")
+MODES = ("smooth", "groove", "bend", "spiral", "ladder", "diamond", "wrinkle", "sagging")
 
 
 @dataclass(frozen=True)
@@ -116,6 +162,16 @@ class ModeCriteria:
         Reach of an end groove from an end ring, in sigma of reference length.
     sag_step : float, default 0.05
         Reversed ring-mean step of a fold, in units of h.
+    sag_overlap : float, default 1.0
+        A fold's total fall of the ring mean, in units of h.
+    wind_min : float, default pi/2
+        Winding (radians) from which a whole-shell bulge is a spiral rather than a bend.
+    rings_short : float, default 2.0
+        Rings without a spiral whose wavelength is at most this times the shell's shortest buckling
+        wavelength are wrinkles (when t is known), not grooves.
+    groove_cover : float, default 0.75
+        An end dip is axisymmetric also when this share of its ring's beads lies at least the
+        groove depth inward of the rings beyond (a groove pressed onto the core beside a bulge).
     envelope_fraction : float, default 0.3
         Rings of a long-wave mode: envelope >= this times its largest.
     window : int, optional
@@ -131,6 +187,10 @@ class ModeCriteria:
     groove_depth: float = 0.15  # sigma
     end_zone: float = 8.0  # sigma of reference length from an end ring
     sag_step: float = 0.05  # reversed ring-mean step, in units of h
+    sag_overlap: float = 1.0  # a fold's total fall of the ring mean, in units of h
+    wind_min: float = float(np.pi / 2)  # radians: a whole-shell bulge winding this much is a spiral
+    rings_short: float = 2.0  # rings without a spiral at most this times the shortest wavelength: wrinkle
+    groove_cover: float = 0.75  # or: this share of the groove's ring lies inward of the rings beyond
     envelope_fraction: float = 0.3  # rings of a long-wave mode: envelope >= this times its largest
     window: int | None = None  # rings per window (default max(12, round(pi R0 / h)))
 
@@ -160,6 +220,10 @@ class FrameModes:
         Per-window diagnostics.
     fraction : dict, default {}
         Mode -> fraction of the rings in its region.
+    bulge : dict or None, default None
+        The whole-shell m = 1 bulge: amplitude (sigma, the largest sideways offset), winding
+        (radians, signed: + where the bulge's azimuth grows with s), rings (bool per ring, its
+        extent), offset (|c_j| per ring, sigma); None without one.
     """
 
     modes: frozenset
@@ -171,6 +235,7 @@ class FrameModes:
     masks: dict = field(default_factory=dict)
     windows: list = field(default_factory=list)
     fraction: dict = field(default_factory=dict)
+    bulge: dict | None = None
 
     def label(self) -> str:
         """The modes ';'-separated, in MODES order.
@@ -310,8 +375,9 @@ def _kappa(W: int, pad: int = 2) -> float:
     return pad * W * float((win**2).sum()) / float(win.sum()) ** 2
 
 
-def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
-    """Spectral features of one window: res shape=(W, N) (r minus ring mean), rbar shape=(W,)."""
+def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria, m_min: int = 1) -> dict:
+    """Spectral features of one window: res shape=(W, N) (r minus ring mean), rbar shape=(W,);
+    m_min: the smallest m of the long-wave and short-wave bands (2 where a whole-shell bulge owns m = 1)."""
     Wn = res.shape[0]
     k, A = window_spectrum(res, phase, h)
     m = np.arange(A.shape[1])
@@ -322,7 +388,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     lam = 2 * np.pi / np.where(q > 0, q, 1e-12)
     floor = float(np.median(A[:, 1:]))
     sig = A >= crit.noise_factor * floor
-    handed = sig & (m[None, :] >= 1) & (np.abs(k[:, None]) >= kmin)
+    handed = sig & (m[None, :] >= m_min) & (np.abs(k[:, None]) >= kmin)
 
     def band_amp(mask):
         return float(np.sqrt((A[mask] ** 2).sum() / kappa))
@@ -368,7 +434,7 @@ def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria) -> dict:
     out["rings"] = a_rings >= crit.a_min and conc >= crit.ring_concentration
 
     # wrinkles: short waves, without the harmonics and combination tones of the long-wave peaks
-    short = sig & (lam < lam_cut) & (m[None, :] >= 1)
+    short = sig & (lam < lam_cut) & (m[None, :] >= m_min)
     peaks = [
         (pk, pm) for amp, pk, pm in ((ap, kp, mp), (am, km, mm)) if amp > 0 and amp >= crit.handed_ratio * hi
     ]
@@ -406,6 +472,7 @@ def detect_modes(
     R0: float,
     R_in: float | None = None,
     criteria: ModeCriteria | None = None,
+    t: float | None = None,
 ) -> FrameModes:
     """Classify one frame.
 
@@ -424,6 +491,10 @@ def detect_modes(
         centroid; with a core it is the z axis).
     criteria : ModeCriteria, optional
         The thresholds; default ``ModeCriteria()``.
+    t : float, optional
+        The shell's thickness in sigma: it sets the shortest buckling wavelength
+        (:func:`shortest_wavelength`), at about which rings without a spiral are wrinkles; without
+        it such rings are grooves.
 
     Returns
     -------
@@ -442,7 +513,11 @@ def detect_modes(
     modes, regions, amplitude, wavenumbers, masks, fraction = set(), {}, {}, {}, {}, {}
 
     # 1. folds
-    folds_idx = find_folds(zbar, h, crit.sag_step)
+    folds_idx = [
+        (ja, jb)
+        for ja, jb in find_folds(zbar, h, crit.sag_step)
+        if zbar[ja] - zbar[jb] >= crit.sag_overlap * h
+    ]
     folded = np.zeros(M, bool)
     folds = []
     fold_mask = np.zeros(lattice.n_beads, bool)
@@ -462,9 +537,19 @@ def detect_modes(
         masks["sagging"] = fold_mask
         fraction["sagging"] = float(np.unique(ring_of_bead[fold_mask]).size / M)
 
-    # 2-4. windows
     W = crit.window or max(12, int(round(np.pi * R0 / h)))
     W = min(W, M)
+
+    # 1b. the whole shell bent sideways: the m = 1 part of each ring
+    bulge = _whole_shell_bulge(res, sh.phi, s, folded, W, crit)
+    if bulge is not None:
+        # the bulge's whole shape (m = 1 and the harmonics of a shell flattened on the core on one
+        # side) varies over more than a window: its long-wave part, the same Hann mean along s of
+        # every column, is taken out, and m = 1 (crooked rungs) left out of the windows
+        res = res - _along_shell_mean(np.where(folded[:, None], 0.0, res), folded, W)
+    m_min = 2 if bulge is not None else 1
+
+    # 2-4. windows
     phase = _phase(lattice)
     starts = list(range(0, max(M - W, 0) + 1, max(W // 4, 1)))
     if starts[-1] != M - W:
@@ -485,7 +570,7 @@ def detect_modes(
             if b - a < max(8, W // 2):
                 continue
             rings = rings[a:b]
-        info = _analyse_window(res[rings], rbar[rings], phase[rings], h, R0, crit)
+        info = _analyse_window(res[rings], rbar[rings], phase[rings], h, R0, crit, m_min)
         core_lo = rings[0] if j0 == starts[0] else rings[0] + len(rings) // 4
         core_hi = rings[-1] if j0 == starts[-1] else rings[0] + (3 * len(rings)) // 4
         info.update(
@@ -496,20 +581,52 @@ def detect_modes(
             core=(int(core_lo), int(core_hi)),
         )
         windows.append(info)
+        # rings across the bulge are its rungs: at least half of the window's core on the bulge
+        on_bulge = bulge is not None and bool(bulge["rings"][core_lo : core_hi + 1].mean() >= 0.5)
+        info["on_bulge"] = on_bulge
         if info["diamond"]:
             found.setdefault("diamond", []).append((info, float(np.hypot(info["A_plus"], info["A_minus"]))))
         if info["spiral"] and info["rings"]:
             found.setdefault("ladder", []).append((info, max(info["A_plus"], info["A_minus"])))
         elif info["spiral"]:
             found.setdefault("spiral", []).append((info, max(info["A_plus"], info["A_minus"])))
+        elif info["rings"] and on_bulge:
+            found.setdefault("rungs", []).append((info, info["A_rings"]))
         elif info["rings"] and not info["diamond"]:
-            found.setdefault("groove", []).append((info, info["A_rings"]))
+            lam_rings = 2 * np.pi / max(info["k_rings"], 1e-12)
+            if t is not None and lam_rings <= crit.rings_short * shortest_wavelength(R0, t):
+                found.setdefault("rings_short", []).append((info, info["A_rings"]))
+            else:
+                found.setdefault("groove", []).append((info, info["A_rings"]))
         if info["wrinkle"]:
             found.setdefault("wrinkle", []).append((info, info["A_wrinkle"]))
 
     # per-ring envelope of the non-axisymmetric part, sqrt(2) rms over the ring, smoothed over 3 rings
     env = np.sqrt(2.0) * res.std(axis=1)
     env = np.convolve(np.pad(env, 1, mode="edge"), np.ones(3) / 3, mode="valid")
+    # the whole-shell bulge: a spiral or a bend, a ladder where rings cross it (its edges the rails)
+    if bulge is not None:
+        rungs = found.pop("rungs", [])
+        name = "ladder" if rungs else ("spiral" if abs(bulge["winding"]) >= crit.wind_min else "bend")
+        modes.add(name)
+        ring_in = bulge["rings"].copy()
+        for i, _ in rungs:
+            ring_in[i["core"][0] : i["core"][1] + 1] = True
+        regions[name] = (float(zbar[ring_in].min()), float(zbar[ring_in].max()))
+        fraction[name] = float(ring_in.mean())
+        masks[name] = ring_in[ring_of_bead]
+        amplitude[name] = bulge["amplitude"]
+        span = float(np.ptp(s[bulge["rings"]])) or h
+        wn = {"k": abs(bulge["winding"]) / span, "m": 1, "hand": "+" if bulge["winding"] >= 0 else "-"}
+        wn["winding"] = bulge["winding"]
+        if rungs:
+            wn["k_rungs"] = max(rungs, key=lambda t_: t_[1])[0]["k_rings"]
+        wavenumbers[name] = wn
+    # rings without a spiral, at about the shell's shortest wavelength: axisymmetric wrinkles
+    short_rings = found.pop("rings_short", [])
+    if short_rings:
+        found.setdefault("wrinkle", []).extend(short_rings)
+
     for mode, hits in found.items():
         modes.add(mode)
         best, a = max(hits, key=lambda t: t[1])
@@ -543,7 +660,10 @@ def detect_modes(
                 "m_minus": best["m_minus"],
             }
         elif mode == "wrinkle":
-            wavenumbers[mode] = {"k": best["k_wrinkle"], "m": best["m_wrinkle"]}
+            if best.get("wrinkle"):
+                wavenumbers[mode] = {"k": best["k_wrinkle"], "m": best["m_wrinkle"]}
+            else:  # axisymmetric rings at the shell's shortest wavelength
+                wavenumbers[mode] = {"k": best["k_rings"], "m": 0}
         elif mode == "groove":
             wavenumbers[mode] = {"k": best["k_rings"], "m": 0}
 
@@ -555,13 +675,20 @@ def detect_modes(
             dist = np.abs(s - s[end])
             zone = unfolded & (dist <= crit.end_zone)
             beyond = unfolded & (dist > crit.end_zone) & (dist <= 2 * crit.end_zone)
-            # a trough of a periodic ring train (ladder rungs, circumferential grooves) is not an end groove
-            if not zone.any() or any(w["rings"] and w["j_lo"] <= end <= w["j_hi"] for w in windows):
+            if not zone.any():
                 continue
+            # a trough of a periodic ring train (ladder rungs, circumferential grooves) is not an end
+            # groove, unless deeper than twice the train's amplitude
+            train = max(
+                (w["A_rings"] for w in windows if w["rings"] and w["j_lo"] <= end <= w["j_hi"]), default=0.0
+            )
             base = float(np.median(rbar[beyond])) if beyond.sum() >= 3 else float(np.median(rbar[unfolded]))
             dev = rbar - base
             j = np.flatnonzero(zone)[np.argmin(dev[zone])]
-            if -dev[j] >= crit.groove_depth and nonax[j] < 0.5 * abs(dev[j]):
+            deep = -dev[j] >= max(crit.groove_depth, 2.0 * train)
+            # measured on the ring less the bulge's shape (a groove on a shell bent sideways)
+            cover = float((rbar[j] + res[j] <= base - crit.groove_depth).mean())
+            if deep and (nonax[j] < 0.5 * abs(dev[j]) or cover >= crit.groove_cover):
                 sig = dev <= 0.5 * dev[j]
                 # the connected stretch of rings around j that dips by at least half as much
                 a = j
@@ -600,4 +727,53 @@ def detect_modes(
         masks=masks,
         windows=windows,
         fraction=fraction,
+        bulge=None if bulge is None else {k: v for k, v in bulge.items() if k != "c"},
     )
+
+
+def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
+    """The shortest (axisymmetric, classical) buckling wavelength of a cylinder, in sigma:
+    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice)."""
+    return float(2 * np.pi * np.sqrt(R0 * t) / (12 * (1 - nu**2)) ** 0.25)
+
+
+def _along_shell_mean(values, folded, W: int):
+    """A Hann-weighted mean over W rings along the shell of values (shape=(M,) or (M, N)), the rings
+    of folds (bool, shape=(M,)) given no weight."""
+    hann = np.hanning(W + 2)[1:-1]
+    weight = np.convolve((~folded).astype(float), hann, mode="same")
+    weight = np.where(weight > 0, weight, 1.0)
+    if values.ndim == 1:
+        return np.convolve(values, hann, mode="same") / weight
+    out = np.empty_like(values)
+    for i in range(values.shape[1]):
+        out[:, i] = np.convolve(values[:, i], hann, mode="same") / weight
+    return out
+
+
+def _whole_shell_bulge(res, phi, s, folded, W, crit: ModeCriteria) -> dict | None:
+    """The m = 1 part of each ring and whether it is a whole-shell bulge (step 1b of the module
+    docstring).  res, phi: shape=(M, N) (r minus ring mean, actual azimuth); s: shape=(M,);
+    folded: bool per ring.  Returns None, or a dict: c (complex per ring, sigma), offset (|c| per
+    ring, 3-ring mean), amplitude, rings (its extent), winding (radians)."""
+    raw = 2 * (res * np.exp(-1j * phi)).mean(axis=1)
+    # the long-wave part: a Hann-weighted mean over a window (W rings), so that crooked rings, whose
+    # m = 1 part changes sign every half ring period, average out and a bulge longer than W stays
+    c = _along_shell_mean(np.where(folded, 0.0, raw), folded, W)
+    e = np.abs(c)
+    emax = float(e.max()) if e.size else 0.0
+    if emax < crit.a_min:
+        return None
+    ring_in = e >= crit.envelope_fraction * emax
+    if ring_in.sum() < 2 * W:  # longer than a circumference: the windows see patterns up to W rings
+        return None
+    # winding: per connected stretch, a line through the unwrapped phase weighted by |c|^2
+    winding = 0.0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ring_in.astype(int), [0]])))
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a < 3:
+            continue
+        psi = np.unwrap(np.angle(c[a:b]))
+        slope = np.polyfit(s[a:b], psi, 1, w=e[a:b])[0]
+        winding += float(slope * (s[b - 1] - s[a]))
+    return {"c": c, "offset": e, "amplitude": emax, "rings": ring_in, "winding": winding}

@@ -130,7 +130,9 @@ def make_movie(
             plot_shell_3d(pos, lat, ax=ax3, vmax=vmax, center=center)
             ax3.set_zlim(lo_z, hi_z)
             ax2 = fig.add_subplot(gs[1])
-            fm = detect_modes(pos, lat, scene.shell.R0, R_in) if label_modes else None
+            fm = (
+                detect_modes(pos, lat, scene.shell.R0, R_in, t=scene.shell.thickness) if label_modes else None
+            )
             plot_unrolled(pos, lat, ax=ax2, vmax=vmax, center=center, regions=fm.regions if fm else None)
             ax2.set_ylim(lo_z, hi_z)
             axf = fig.add_subplot(gs[2])

@@ -221,7 +221,7 @@ def analyze_run(
     prev = None
     bar = tqdm(total=len(analysed), unit="frame", disable=not progress, desc="analyse")
     for k, step, pos in iter_frames(run_dir, every, chunk):
-        fm = detect_modes(pos, lat, R0, R_in, criteria)
+        fm = detect_modes(pos, lat, R0, R_in, criteria, t=sh.thickness)
         zm = wall_position(built, step) if scene.walls is not None else None
         e = bead_energies(pos, built, wall_moving_z=zm)
         whole = region_energies(e, np.ones(lat.n_beads, bool))

@@ -44,6 +44,7 @@ __all__ = [
 MODE_COLORS = {
     "smooth": "#dddddd",
     "groove": "#8dd3c7",
+    "bend": "#bc80bd",
     "spiral": "#fdb462",
     "ladder": "#b3de69",
     "diamond": "#80b1d3",

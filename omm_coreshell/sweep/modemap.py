@@ -33,10 +33,11 @@ __all__ = [
 ]
 
 #: The modes of MODEL.md, in the order they are stacked in a split cell.
-MODE_ORDER = ("smooth", "groove", "spiral", "ladder", "diamond", "wrinkle", "sagging")
+MODE_ORDER = ("smooth", "groove", "bend", "spiral", "ladder", "diamond", "wrinkle", "sagging")
 MODE_COLORS = {
     "smooth": "#d9d9d9",
     "groove": "#8c564b",
+    "bend": "#9467bd",
     "spiral": "#1f77b4",
     "ladder": "#17becf",
     "diamond": "#d62728",
@@ -45,7 +46,7 @@ MODE_COLORS = {
 }
 #: The label of frames without mode analysis.
 UNANALYSED = "not analysed"
-_EXTRA_COLORS = ("#9467bd", "#e377c2", "#bcbd22", "#7f7f7f", "#aec7e8", "#98df8a")
+_EXTRA_COLORS = ("#e377c2", "#bcbd22", "#7f7f7f", "#aec7e8", "#98df8a")
 
 
 @dataclass(frozen=True)
