@@ -101,9 +101,10 @@ docs/analysis.md says the same with examples.  Per frame:
    non-axisymmetric rms (the bulge's long-wave part left out) is below half
    the dip or ``groove_cover = 3/4`` of its beads lie the groove depth or
    more inward of the rings beyond (a band inward around most of the
-   circumference: a sinusoid puts half of the ring inward), and not as a trough of a periodic ring train (unless deeper than
-   twice the train's amplitude: a trough of a train of amplitude a lies
-   about a below the train's mean).  (An outward axisymmetric bulge is the onset of a
+   circumference: a sinusoid puts half of the ring inward), and not as a
+   trough of a periodic ring train (unless deeper than twice the train's
+   amplitude: a trough of a train of amplitude a lies about a below the
+   train's mean).  (An outward axisymmetric bulge is the onset of a
    sagging and is reported when it folds.)
 7. **Smooth.**  None of the above.
 
