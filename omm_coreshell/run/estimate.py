@@ -31,13 +31,36 @@ __all__ = ["Estimate", "estimate", "resident_bytes"]
 class Estimate:
     """The cost of a run (:func:`estimate`).
 
-    n_beads, n_bonds, n_angles; steps: the steps to run; platform; forces: "compiled" (the plugin's
-    shell force) or "custom" (OpenMM's Custom forces); memory_bytes: System + Context, measured
-    (``memory_method`` says how; None where it cannot be measured); build_seconds: building the
-    System and the Context; rate: steps/s of the timed steps; report_seconds: one report row;
-    n_reports: rows the run writes; seconds: the run's estimated wall time here (build + steps /
-    rate + rows); timed, warmup: the steps timed and run before; load_average: the 1-minute load
-    average while timing (None where the OS has none)."""
+    Parameters
+    ----------
+    n_beads, n_bonds, n_angles : int
+        The counts of the System.
+    steps : int
+        The steps to run.
+    platform : str
+        The OpenMM platform timed.
+    forces : str
+        "compiled" (the plugin's shell force) or "custom" (OpenMM's Custom forces).
+    memory_bytes : int or None
+        System + Context, measured, in bytes (``memory_method`` says how; None where it cannot be
+        measured).
+    memory_method : str
+        How ``memory_bytes`` was measured.
+    build_seconds : float
+        Building the System and the Context, in seconds.
+    rate : float
+        Steps/s of the timed steps.
+    report_seconds : float
+        One report row, in seconds.
+    n_reports : int
+        Rows the run writes.
+    seconds : float
+        The run's estimated wall time here (build + steps / rate + rows), in seconds.
+    timed, warmup : int
+        The steps timed and run before.
+    load_average : float or None
+        The 1-minute load average while timing (None where the OS has none).
+    """
 
     n_beads: int
     n_bonds: int
@@ -57,7 +80,13 @@ class Estimate:
     load_average: float | None
 
     def summary(self) -> str:
-        """The estimate as lines of text (what ``omm-coreshell info`` prints)."""
+        """The estimate as lines of text (what ``omm-coreshell info`` prints).
+
+        Returns
+        -------
+        str
+            Six lines: counts, steps, platform, memory, speed, wall time.
+        """
         mem = (
             "unknown (no /proc/self/statm here)"
             if self.memory_bytes is None
@@ -79,7 +108,19 @@ class Estimate:
 
 
 def format_seconds(seconds: float) -> str:
-    """``seconds`` as "3 h 25 min", "12 min 5 s" or "42 s"."""
+    """``seconds`` as "3 h 25 min", "12 min 5 s" or "42 s".
+
+    Parameters
+    ----------
+    seconds : float
+        A duration, in seconds.
+
+    Returns
+    -------
+    str
+        Days and hours from a day, hours and minutes from an hour, minutes and seconds from a minute,
+        else seconds (one decimal below 10 s).
+    """
     s = int(round(seconds))
     if s >= 86400:
         return f"{s // 86400} d {s % 86400 // 3600} h"
@@ -91,7 +132,13 @@ def format_seconds(seconds: float) -> str:
 
 
 def resident_bytes() -> int | None:
-    """This process's resident set size in bytes (Linux: /proc/self/statm), or None."""
+    """This process's resident set size in bytes (Linux: /proc/self/statm), or None.
+
+    Returns
+    -------
+    int or None
+        The resident set size in bytes; None where /proc/self/statm cannot be read.
+    """
     try:
         with open("/proc/self/statm") as fh:
             return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
@@ -108,8 +155,29 @@ def estimate(
 ) -> Estimate:
     """Estimate the run of ``scene`` here (see the module docstring).
 
-    steps: the steps to run (default: the scene's, until walls.target or run.steps); platform:
-    overrides run.platform; timed: steps timed, after ``warmup`` steps."""
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    steps : int, optional
+        The steps to run (default: the scene's, until walls.target or run.steps).
+    platform : str, optional
+        Overrides run.platform.
+    timed : int, default 200
+        Steps timed, after ``warmup`` steps.
+    warmup : int, default 50
+        Steps run before timing.
+
+    Returns
+    -------
+    Estimate
+        The counts, memory, rate and estimated wall time; nothing is written.
+
+    Raises
+    ------
+    ValueError
+        If ``steps`` or ``timed`` is not positive, or ``warmup`` is negative.
+    """
     import openmm
 
     if steps is not None and steps <= 0:
