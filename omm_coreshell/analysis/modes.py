@@ -733,8 +733,24 @@ def detect_modes(
 
 
 def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
-    """The shortest (axisymmetric, classical) buckling wavelength of a cylinder, in sigma:
-    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice)."""
+    """The shortest (axisymmetric, classical) buckling wavelength of a cylinder.
+
+    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice).
+
+    Parameters
+    ----------
+    R0 : float
+        Radius, in sigma.
+    t : float
+        Thickness, in sigma.
+    nu : float, default 1/3
+        Poisson's ratio.
+
+    Returns
+    -------
+    float
+        The wavelength, in sigma.
+    """
     return float(2 * np.pi * np.sqrt(R0 * t) / (12 * (1 - nu**2)) ** 0.25)
 
 
