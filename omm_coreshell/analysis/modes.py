@@ -735,7 +735,7 @@ def detect_modes(
 def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
     """The shortest (axisymmetric, classical) buckling wavelength of a cylinder.
 
-    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (MODEL.md; nu = 1/3 for the triangular lattice).
+    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (docs/model.md; nu = 1/3 for the triangular lattice).
 
     Parameters
     ----------

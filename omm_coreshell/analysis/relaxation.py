@@ -15,7 +15,7 @@ units: time in tau, energies in epsilon, speeds in sigma/tau.
   ``fits`` is False, with the reason, when R^2 is below ``r2_min``, the fit
   does not converge, or its parameters are not determined.
 - :func:`sagging_counts`: the number of saggings per trajectory frame, from
-  :func:`omm_coreshell.modes.detect_modes` when that module is importable
+  :func:`omm_coreshell.analysis.modes.detect_modes` when that module is importable
   (the untying shows as the count falling); None otherwise.
 - :func:`analyze_release`: all of it for a release folder, writing
   ``relax.csv`` (the fit and the recoil, one row), ``energy_steps.csv`` and
@@ -597,7 +597,9 @@ def analyze_release(
             notes.append(f"the mode analysis failed: {exc}")
             sag = None
         if sag is None and not notes:
-            notes.append("omm_coreshell.modes is not importable: untying read from the energy steps only")
+            notes.append(
+                "omm_coreshell.analysis.modes is not importable: untying read from the energy steps only"
+            )
         elif sag is not None:
             from ..model.scene import load_scene
 

@@ -31,7 +31,7 @@ A release folder holds what a run folder holds (``scene.toml``,
 ``system.xml`` of the release System, ``topology.pdb`` at the release,
 ``report.csv``, ``trajectory.dcd``, ``checkpoint.chk``, ``status.json``) and
 ``release.toml`` (where the start came from).  report.csv has the columns of
-a compression run (:data:`omm_coreshell.reporters.COLUMNS`; ``L`` and
+a compression run (:data:`omm_coreshell.run.reporters.COLUMNS`; ``L`` and
 ``L_over_L0`` hold their values at the release, the wall being gone;
 ``F_wall`` is 0) and three more: ``t_release`` (tau since the release),
 ``z_free`` (sigma, mean z of the top ring, the free end) and ``v_recoil``
@@ -408,7 +408,7 @@ RELEASE_COLUMN_NAMES = [c[0] for c in RELEASE_COLUMNS]
 # --------------------------------------------------------------------------------------------
 # The run
 def _write_release_toml(out: Path, table: dict) -> None:
-    lines = ["# Where this release started from (omm_coreshell.release). Reduced LJ units.", "[release]"]
+    lines = ["# Where this release started from (omm_coreshell.run.release). Reduced LJ units.", "[release]"]
     for key, value in table.items():
         if value is None:
             continue

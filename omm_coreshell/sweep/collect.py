@@ -18,7 +18,7 @@ and analysed frame, with the columns
 - ``modes`` (the set of modes, ';'-separated), ``n_sagging`` and whatever else
   the mode analysis gives per frame.
 
-Rows are the analysed frames of ``omm_coreshell.analyze.analyze_run(run_dir)``
+Rows are the analysed frames of ``omm_coreshell.analysis.pipeline.analyze_run(run_dir)``
 (modes.csv), joined with report.csv at the same step (or the nearest one).
 Without the mode analysis (the module missing, or ``analysis=False``) the rows
 are report.csv's, and ``modes`` and ``n_sagging`` are empty.  A point with no

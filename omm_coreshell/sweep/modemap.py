@@ -32,7 +32,7 @@ __all__ = [
     "parse_modes",
 ]
 
-#: The modes of MODEL.md, in the order they are stacked in a split cell.
+#: The modes of docs/model.md, in the order they are stacked in a split cell.
 MODE_ORDER = ("smooth", "groove", "bend", "spiral", "ladder", "diamond", "wrinkle", "sagging")
 MODE_COLORS = {
     "smooth": "#d9d9d9",

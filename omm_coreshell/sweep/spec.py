@@ -26,10 +26,10 @@ work too.  A key that is no scene key fails the whole sweep at once; a bad
 
 Each point is a run folder ``DIR/<hash>`` named by :func:`scene_hash`, the
 first 12 hex digits of the SHA-256 of the point's resolved scene (the content
-of :func:`~omm_coreshell.scene.dump_scene`, read back and written canonically;
+of :func:`~omm_coreshell.model.scene.dump_scene`, read back and written canonically;
 comments, ``[derived]`` and ``run.threads`` left out).  The same point is never
 run twice, a changed point never takes an old folder.  Beside the run files
-(see :mod:`omm_coreshell.run`) a point folder holds ``point.json`` (its axis
+(see :mod:`omm_coreshell.run.folder`) a point folder holds ``point.json`` (its axis
 values) and, if it failed, ``error.txt`` (the error's first line, then the
 traceback).  A point whose values make no valid scene gets a folder
 ``invalid-<hash>`` holding only those two files.
