@@ -24,7 +24,7 @@ docs/analysis.md says the same with examples.  Per frame:
 1b. **The whole shell bent sideways (bend, spiral).**  A thick shell first
    buckles as a column: it bends sideways onto the core, an outward bulge on
    one side along much of its length, longer than any window.  Its trace is
-   the m = 1 part of each ring, ``c_j = 2 mean_i (r_ji - rbar_j) exp(-i
+   the m = 1 part of each ring, ``c_j = 2 mean_i (r_ji - rbar_j) exp(i
    phi_ji)`` (phi the actual azimuth), averaged along the shell with a Hann
    weight over a window's length (crooked rings have an m = 1 part that
    changes sign every half period; it averages out): |c_j| the ring's
@@ -773,7 +773,7 @@ def _whole_shell_bulge(res, phi, s, folded, W, crit: ModeCriteria) -> dict | Non
     docstring).  res, phi: shape=(M, N) (r minus ring mean, actual azimuth); s: shape=(M,);
     folded: bool per ring.  Returns None, or a dict: c (complex per ring, sigma), offset (|c| per
     ring, 3-ring mean), amplitude, rings (its extent), winding (radians)."""
-    raw = 2 * (res * np.exp(-1j * phi)).mean(axis=1)
+    raw = 2 * (res * np.exp(1j * phi)).mean(axis=1)
     # the long-wave part: a Hann-weighted mean over a window (W rings), so that crooked rings, whose
     # m = 1 part changes sign every half ring period, average out and a bulge longer than W stays
     c = _along_shell_mean(np.where(folded, 0.0, raw), folded, W)

@@ -232,3 +232,51 @@ def test_no_core_uses_the_shells_own_axis():
     x = shell(helix_ridges()) + np.array([1.5, -0.7, 0.0])
     assert detect_modes(x, LAT, R0, R_in=None).modes == {"spiral"}
     assert modes_of(x).modes != {"spiral"}  # measured from the wrong axis it is not a spiral
+
+
+# -- the whole shell bent sideways (thick shells; tests/analysis/test_modes_real.py has real frames) --
+
+
+def whole_shell_bulge(amp=0.4, turns=0.5, hand=+1):
+    """The shell's rings pushed sideways by amp toward the azimuth hand * 2 pi turns s / TOP: a bulge
+    along the whole shell whose crest winds by `turns` turns end to end (0: a plain sideways bend)."""
+    return amp * np.cos(PHI - hand * 2 * np.pi * turns * S / TOP)
+
+
+@pytest.mark.parametrize("hand", [+1, -1])
+def test_a_winding_whole_shell_bulge_is_an_m1_spiral(hand):
+    fm = modes_of(shell(whole_shell_bulge(hand=hand)))
+    assert fm.modes == {"spiral"}
+    wn = fm.wavenumbers["spiral"]
+    assert wn["m"] == 1 and wn["hand"] == ("+" if hand > 0 else "-")
+    # half a turn over the rings of the bulge (all of them): pi, less the smoothing at the ends
+    assert fm.bulge["winding"] == pytest.approx(hand * np.pi, rel=0.15)
+    assert fm.amplitude["spiral"] == pytest.approx(0.4, rel=0.1)
+
+
+def test_a_whole_shell_bulge_that_does_not_wind_is_a_bend():
+    fm = modes_of(shell(whole_shell_bulge(turns=0.0)))
+    assert fm.modes == {"bend"} and abs(fm.bulge["winding"]) < 0.1
+
+
+def test_rings_across_a_bend_are_a_ladder():
+    fm = modes_of(shell(whole_shell_bulge(turns=0.0) + rings()))
+    assert fm.modes == {"ladder"}
+    assert fm.wavenumbers["ladder"]["k_rungs"] == pytest.approx(2 * np.pi / 6.0, rel=0.15)
+
+
+def test_rings_at_the_shortest_wavelength_are_wrinkles_when_t_is_known():
+    # rings 6 sigma apart: grooves without t (above); with t = 0.7 the shortest buckling wavelength
+    # is 2 pi sqrt(6 * 0.7) / (12 * 8 / 9)^(1/4) = 7.1 sigma, so they are axisymmetric wrinkles
+    fm = modes_of(shell(rings()), t=0.7)
+    assert fm.modes == {"wrinkle"} and fm.wavenumbers["wrinkle"]["m"] == 0
+    # and rings much longer than that are still grooves (t = 0.05: 1.9 sigma)
+    assert modes_of(shell(rings()), t=0.05).modes == {"groove"}
+
+
+def test_an_end_ring_tucked_under_its_neighbour_is_no_sagging():
+    # the end ring flattened on the wall, 0.1 h below its neighbour: reversed, but by far less than a
+    # ring spacing in all
+    z = S * 0.97
+    z[LAT.ring == 0] = 0.97 * H * 1.1
+    assert modes_of(shell(z=z)).n_sagging == 0

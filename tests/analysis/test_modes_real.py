@@ -92,12 +92,14 @@ def test_two_saggings_at_the_ends():
 
 
 def test_the_spiral_winds_and_the_bend_does_not():
-    """The bulge's winding: about -150 degrees over the tilted one, near 0 for the bent shell; its
+    """The bulge's winding: about +150 degrees over the tilted one, near 0 for the bent shell; its
     amplitude (the largest sideways offset) is what the rings' m = 1 part says."""
     x, lat, R0, R_in, t = frame("similar_028")
     spiral = detect_modes(x, lat, R0, R_in, t=t)
-    assert spiral.wavenumbers["spiral"]["m"] == 1
-    assert abs(spiral.bulge["winding"]) >= np.pi / 2
+    # its crest, seen on the unrolled map, goes from ~340 degrees at the bottom through ~60 in the
+    # middle to ~220 at the top: the azimuth grows with z, handedness "+"
+    assert spiral.wavenumbers["spiral"]["m"] == 1 and spiral.wavenumbers["spiral"]["hand"] == "+"
+    assert np.radians(100) <= spiral.bulge["winding"] <= np.radians(250)
     x, lat, R0, R_in, t = frame("similar_020")
     bend = detect_modes(x, lat, R0, R_in, t=t)
     assert abs(bend.bulge["winding"]) < 0.5
