@@ -18,8 +18,12 @@ function(shellforce_skip reason)
     message(WARNING "omm_coreshell: the compiled shell force is not built (${reason}); the package "
                     "will use OpenMM's Custom forces, which run single-threaded on the CPU platform. "
                     "Install a C++ compiler and reinstall (pip install -e .) to build it.")
-    # Recorded for the Python side (omm_coreshell.model.plugin reports it).
-    set(SHELLFORCE_SKIPPED "${reason}" PARENT_SCOPE)
+    # Recorded for the Python side: omm_coreshell.model.plugin reports the reason.
+    file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/shellforce_build.py"
+         "# Written by plugin/CMakeLists.txt: the compiled shell force was not built.\n"
+         "OPENMM_VERSION = None\n"
+         "SKIPPED = \"${reason}\"\n")
+    install(FILES "${CMAKE_CURRENT_BINARY_DIR}/shellforce_build.py" DESTINATION "${SHELLFORCE_INSTALL_DIR}")
 endfunction()
 
 include(CheckLanguage)
@@ -116,7 +120,8 @@ set_target_properties(_shellforce PROPERTIES
 # The version compiled against, readable without loading the extension.
 file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/shellforce_build.py"
      "# Written by plugin/CMakeLists.txt when the compiled shell force was built.\n"
-     "OPENMM_VERSION = \"${OPENMM_VERSION}\"\n")
+     "OPENMM_VERSION = \"${OPENMM_VERSION}\"\n"
+     "SKIPPED = \"\"\n")
 
 install(TARGETS ShellForce _shellforce LIBRARY DESTINATION "${SHELLFORCE_INSTALL_DIR}")
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/shellforce.py" "${CMAKE_CURRENT_BINARY_DIR}/shellforce_build.py"

@@ -48,6 +48,9 @@ def _load():
             "the compiled shell force is not built (no omm_coreshell/model/shellforce_build.py: "
             "the install found no C++ compiler or SWIG, or predates it)"
         )
+    skipped = getattr(shellforce_build, "SKIPPED", "")
+    if skipped:
+        return None, f"the compiled shell force is not built ({skipped})"
     if shellforce_build.OPENMM_VERSION != openmm.__version__:
         return None, (
             f"the compiled shell force was built against OpenMM {shellforce_build.OPENMM_VERSION}, "

@@ -448,3 +448,14 @@ def test_auto_chooses_by_platform():
 def test_scene_refuses_an_unknown_forces_value():
     with pytest.raises(SceneError, match="run.forces"):
         scene_of("fast")
+
+
+@needs_plugin
+def test_a_plugin_built_against_another_openmm_counts_as_absent(monkeypatch):
+    from omm_coreshell.model import shellforce_build
+
+    monkeypatch.setattr(shellforce_build, "OPENMM_VERSION", "0.0.1")
+    module, reason = plugin._load()
+    assert module is None and "built against OpenMM 0.0.1" in reason and openmm.__version__ in reason
+    monkeypatch.setattr(shellforce_build, "SKIPPED", "no C++ compiler found")
+    assert plugin._load() == (None, "the compiled shell force is not built (no C++ compiler found)")
