@@ -161,7 +161,9 @@ inline double wca(double d, double eps, double sigma, double& dEdd) {
 // in t^2 (a short dependency chain); the first term left out, t^19/19, is below 1e-18 |t|.
 inline double smallAtan(double t) {
     const double z = t * t, z2 = z * z, z4 = z2 * z2, z8 = z4 * z4;
-    const double p01 = 1.0 - z / 3, p23 = 1.0 / 5 - z / 7, p45 = 1.0 / 9 - z / 11, p67 = 1.0 / 13 - z / 15;
+    // (multiplications by the reciprocals: a division by a constant is not turned into one)
+    const double p01 = 1.0 - z * (1.0 / 3), p23 = 1.0 / 5 - z * (1.0 / 7);
+    const double p45 = 1.0 / 9 - z * (1.0 / 11), p67 = 1.0 / 13 - z * (1.0 / 15);
     const double q0 = p01 + z2 * p23, q1 = p45 + z2 * p67;
     return t * ((q0 + z4 * q1) + z8 * (1.0 / 17));
 }
