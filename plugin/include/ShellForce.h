@@ -77,6 +77,11 @@ public:
      *  platform always uses its "Threads" property. */
     int getNumThreads() const { return numThreads; }
     void setNumThreads(int n);
+    /** Below this many terms the force is evaluated on the calling thread, whatever the thread count
+     *  (the hand-over to the pool costs more than such a force).  Default by kind: 4096 (bend),
+     *  16384 (stretch), 65536 (core, walls: a few ns per particle). */
+    int getParallelThreshold() const { return parallelThreshold; }
+    void setParallelThreshold(int n);
 
     /** Copy the rest values into a Context (parameter values are set with Context::setParameter).
      *  The particles and the number of terms cannot change. */
@@ -91,7 +96,7 @@ protected:
     OpenMM::ForceImpl* createImpl() const;
 
 private:
-    int kind, plasticity, numThreads;
+    int kind, plasticity, numThreads, parallelThreshold;
     std::vector<int> particles;
     std::vector<double> rest;
     std::vector<std::string> paramNames;

@@ -132,6 +132,8 @@ public:
     void setParameterDefault(const std::string& name, double value);
     int getNumThreads() const;
     void setNumThreads(int n);
+    int getParallelThreshold() const;
+    void setParallelThreshold(int n);
     void updateParametersInContext(OpenMM::Context& context);
     bool usesPeriodicBoundaryConditions() const;
 

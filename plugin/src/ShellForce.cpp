@@ -37,6 +37,7 @@ static int indexOf(const vector<string>& names, const string& name, const char* 
 ShellForce::ShellForce(const string& kindName, const string& plasticityName) : numThreads(0) {
     kind = indexOf(kindNames(), kindName, "kind");
     plasticity = indexOf(plasticityNames(), plasticityName, "plasticity");
+    parallelThreshold = kind == Bend ? 4096 : kind == Stretch ? 16384 : 65536;
     if (kind != Bend && plasticity != None)
         throw OpenMMException("ShellForce: plasticity applies to the bend kind only");
     switch (kind) {
@@ -136,6 +137,12 @@ void ShellForce::setNumThreads(int n) {
     numThreads = n;
 }
 
+void ShellForce::setParallelThreshold(int n) {
+    if (n < 0)
+        throw OpenMMException("ShellForce::setParallelThreshold: the threshold must be >= 0");
+    parallelThreshold = n;
+}
+
 void ShellForce::updateParametersInContext(Context& context) {
     dynamic_cast<ShellForceImpl&>(getImplInContext(context)).updateParametersInContext(getContextImpl(context));
 }
@@ -148,8 +155,6 @@ ForceImpl* ShellForce::createImpl() const { return new ShellForceImpl(*this); }
 namespace {
 
 const double WCA_RANGE = std::pow(2.0, 1.0 / 6.0);  // the same double as the package's 2.0 ** (1/6)
-// Below this many terms a force is evaluated on the calling thread.
-const int MIN_PARALLEL_TERMS = 2048;
 
 inline double wca(double d, double eps, double sigma, double& dEdd) {
     double inv = sigma / d, s2 = inv * inv, s6 = s2 * s2 * s2;
@@ -290,7 +295,7 @@ void ShellForceImpl::setUpThreads(ContextImpl& context) {
     else
         n = std::max(1u, std::thread::hardware_concurrency());
     const int nTerms = (int) rest.size();
-    if (nTerms < MIN_PARALLEL_TERMS)
+    if (nTerms < owner.getParallelThreshold())
         n = 1;
     threads = std::max(1, n);
     pool.reset();

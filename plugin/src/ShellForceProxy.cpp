@@ -22,6 +22,7 @@ public:
         node.setIntProperty("forceGroup", force.getForceGroup());
         node.setStringProperty("name", force.getName());
         node.setIntProperty("threads", force.getNumThreads());
+        node.setIntProperty("parallelThreshold", force.getParallelThreshold());
         SerializationNode& params = node.createChildNode("GlobalParameters");
         for (int i = 0; i < force.getNumGlobalParameters(); i++)
             params.createChildNode("Parameter")
@@ -48,6 +49,7 @@ public:
             force->setForceGroup(node.getIntProperty("forceGroup", 0));
             force->setName(node.getStringProperty("name", force->getName()));
             force->setNumThreads(node.getIntProperty("threads", 0));
+            force->setParallelThreshold(node.getIntProperty("parallelThreshold", force->getParallelThreshold()));
             for (const SerializationNode& p : node.getChildNode("GlobalParameters").getChildren())
                 force->setParameterDefault(p.getStringProperty("name"), p.getDoubleProperty("default"));
             const int per = force->getParticlesPerTerm();

@@ -34,12 +34,21 @@ RTOL = 1e-10
 def scene_of(forces, plasticity="softening", big=False, **changes):
     d = copy.deepcopy(BASE)
     d["shell"]["plasticity"] = plasticity
-    if big:  # enough terms (> 2048) for the threaded path
+    if big:  # thousands of terms: with threaded(), every term takes the threaded path
         # (a small yield angle: at R0 = 8 the ring angles are within 10 degrees of straight)
         d["shell"].update({"R0": 8.0, "L0": 40.0, "yield_angle": 4.0})
         d["core"]["R_in"] = 7.0
     d.setdefault("run", {})["forces"] = forces
     return replace(scene_from_dict(d), **changes) if changes else scene_from_dict(d)
+
+
+def threaded(built):
+    """Every compiled force of ``built`` split over the threads whatever its size (by default small
+    forces run on the calling thread: ShellForce.setParallelThreshold)."""
+    for f in built.system.getForces():
+        if plugin.is_shell_force(f):
+            plugin.as_shell_force(f).setParallelThreshold(0)
+    return built
 
 
 def context(system, platform, threads):
@@ -181,6 +190,8 @@ def test_builder_uses_the_plugin_with_the_same_groups_names_and_parameters():
 def test_every_term_equals_the_custom_forces(plasticity, platform, threads):
     big = platform == "CPU" and threads == 2
     custom, compiled = both_builts(plasticity, big)
+    if big:
+        threaded(compiled)
     x, params = contact_configuration(custom)
     assert_branches(custom, x, params)
     a = per_term(context(custom.system, platform, threads), custom, x, params)
@@ -191,7 +202,7 @@ def test_every_term_equals_the_custom_forces(plasticity, platform, threads):
 @needs_plugin
 def test_threaded_and_serial_agree_and_repeat_bitwise():
     built = build_system(scene_of("plugin", big=True))
-    assert built.lattice.n_angles if hasattr(built.lattice, "n_angles") else len(built.lattice.angles) > 2048
+    threaded(built)
     x, params = contact_configuration(built)
     one = per_term(context(built.system, "CPU", 1), built, x, params)
     two = per_term(context(built.system, "CPU", 2), built, x, params)
@@ -345,6 +356,7 @@ def test_system_xml_round_trip_copies_and_pickles():
         assert dup.getForceGroup() == sf.getForceGroup() and dup.getName() == "bend"
         assert dup.getRestValues() == sf.getRestValues() and dup.getParticles() == sf.getParticles()
         assert dup.getPlasticity() == sf.getPlasticity()
+        assert dup.getParallelThreshold() == sf.getParallelThreshold() == 4096
 
 
 @needs_plugin
@@ -387,7 +399,7 @@ SMALL = {
     [
         {"shell.plasticity": "softening"},
         {"shell.plasticity": "permanent_set"},
-        # the threaded path (> 2048 terms, 2 threads); without the WCA, whose CPU kernel hands out
+        # the bend's threaded path (> 4096 angles, 2 threads); without the WCA, whose CPU kernel hands out
         # work to its threads dynamically, so that its sums are not bitwise repeatable on 2 threads
         {
             "shell.R0": 8.0,
