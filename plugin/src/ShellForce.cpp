@@ -197,31 +197,59 @@ inline double bendEnergy(double d, double kb, double dy, double& dEdd) {
     return kb * e;
 }
 
+// Angles are done in blocks: first the geometry of every angle of the block into short arrays, then
+// the angle differences (the series, vectorised by the compiler; atan2 only where it does not
+// apply), then the energies and forces.  Each angle's arithmetic is the same as one loop over
+// angles would do, in the same order of the sums; split this way the long dependency chain of one
+// angle (cross product, sqrt, division, series, force) no longer limits the throughput.
 template <int PLASTICITY>
 double bendRange(const Vec3* x, Vec3* f, int begin, int end, const int* a, const double* cos0, const double* sin0,
                  double kb, double dy) {
+    const int B = 128;
+    alignas(64) double ux[B], uy[B], uz[B], wx[B], wy[B], wz[B], uu[B], ww[B], cn[B], sy[B], sx[B], d[B];
     double energy = 0;
-    for (int i = begin; i < end; i++) {
-        const int ia = a[3 * i], ib = a[3 * i + 1], ic = a[3 * i + 2];
-        const Vec3 u = x[ia] - x[ib], w = x[ic] - x[ib];
-        const double uu = u.dot(u), ww = w.dot(w), uw = u.dot(w);
-        const Vec3 c = u.cross(w);
-        const double cn = std::sqrt(c.dot(c));
-        // theta = atan2(|u x w|, u.w); d = theta - theta0 = atan2 of the pair rotated by -theta0 (both
-        // scaled by |u||w|), which keeps d exact near straight angles and needs no atan2 call below 7 degrees.
-        const double sy = cn * cos0[i] - uw * sin0[i], sx = uw * cos0[i] + cn * sin0[i];
-        const double d = (sx > 0 && std::fabs(sy) <= 0.125 * sx) ? smallAtan(sy / sx) : std::atan2(sy, sx);
-        double de;
-        energy += bendEnergy<PLASTICITY>(d, kb, dy, de);
-        if (cn > 0) {
-            // -dtheta/dx_a = (c x u) / (|u|^2 |c|), -dtheta/dx_c = (w x c) / (|w|^2 |c|): exact down to
-            // |c| = 0, where the direction of the torque is undefined and the force is left at 0.
-            const double g = de / (uu * ww * cn);
-            const Vec3 fa = c.cross(u) * (g * ww);
-            const Vec3 fc = w.cross(c) * (g * uu);
-            f[ia] += fa;
-            f[ic] += fc;
-            f[ib] -= fa + fc;
+    for (int b0 = begin; b0 < end; b0 += B) {
+        const int m = std::min(B, end - b0);
+        for (int k = 0; k < m; k++) {
+            const int i = b0 + k, ia = a[3 * i], ib = a[3 * i + 1], ic = a[3 * i + 2];
+            const Vec3 u = x[ia] - x[ib], w = x[ic] - x[ib];
+            ux[k] = u[0], uy[k] = u[1], uz[k] = u[2];
+            wx[k] = w[0], wy[k] = w[1], wz[k] = w[2];
+        }
+        for (int k = 0; k < m; k++) {
+            const double cx = uy[k] * wz[k] - uz[k] * wy[k], cy = uz[k] * wx[k] - ux[k] * wz[k],
+                         cz = ux[k] * wy[k] - uy[k] * wx[k];
+            const double c = std::sqrt(cx * cx + cy * cy + cz * cz), uw = ux[k] * wx[k] + uy[k] * wy[k] + uz[k] * wz[k];
+            uu[k] = ux[k] * ux[k] + uy[k] * uy[k] + uz[k] * uz[k];
+            ww[k] = wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k];
+            cn[k] = c;
+            // theta = atan2(|u x w|, u.w); d = theta - theta0 = atan2 of the pair rotated by -theta0 (both
+            // scaled by |u||w|), which keeps d exact near straight angles and needs no atan2 call below
+            // 7 degrees.
+            sy[k] = c * cos0[b0 + k] - uw * sin0[b0 + k];
+            sx[k] = uw * cos0[b0 + k] + c * sin0[b0 + k];
+        }
+        for (int k = 0; k < m; k++)
+            d[k] = smallAtan(sy[k] / sx[k]);
+        for (int k = 0; k < m; k++)
+            if (!(sx[k] > 0 && std::fabs(sy[k]) <= 0.125 * sx[k]))
+                d[k] = std::atan2(sy[k], sx[k]);
+        for (int k = 0; k < m; k++) {
+            double de;
+            energy += bendEnergy<PLASTICITY>(d[k], kb, dy, de);
+            if (cn[k] > 0) {
+                // -dtheta/dx_a = (c x u) / (|u|^2 |c|), -dtheta/dx_c = (w x c) / (|w|^2 |c|): exact down
+                // to |c| = 0, where the direction of the torque is undefined and the force is left at 0.
+                const int i = b0 + k, ia = a[3 * i], ib = a[3 * i + 1], ic = a[3 * i + 2];
+                const Vec3 u(ux[k], uy[k], uz[k]), w(wx[k], wy[k], wz[k]);
+                const Vec3 c = u.cross(w);
+                const double g = de / (uu[k] * ww[k] * cn[k]);
+                const Vec3 fa = c.cross(u) * (g * ww[k]);
+                const Vec3 fc = w.cross(c) * (g * uu[k]);
+                f[ia] += fa;
+                f[ic] += fc;
+                f[ib] -= fa + fc;
+            }
         }
     }
     return energy;
