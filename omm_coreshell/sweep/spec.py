@@ -80,8 +80,9 @@ GAP = "gap"
 POINT_FILE = "point.json"
 ERROR_FILE = "error.txt"
 LOCK_FILE = ".lock"
-#: Scene keys that do not change what a point computes and so stay out of its hash.
-UNHASHED = (("run", "threads"),)
+#: Scene keys that do not change what a point computes and so stay out of its hash (run.forces:
+#: the compiled and the Custom forces have the same energies; sweeps hashed before it stay valid).
+UNHASHED = (("run", "threads"), ("run", "forces"))
 
 
 class SweepError(ValueError):
