@@ -60,6 +60,12 @@ def _load():
         from . import shellforce
     except ImportError as exc:
         return None, f"the compiled shell force cannot be loaded ({exc})"
+    try:  # its SWIG runtime must share OpenMM's type table, or a System refuses the force
+        system = openmm.System()
+        system.addParticle(1.0)
+        system.addForce(shellforce.ShellForce("core"))
+    except Exception as exc:
+        return None, f"the compiled shell force's Python module does not work with this openmm ({exc})"
     return shellforce, ""
 
 
