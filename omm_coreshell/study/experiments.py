@@ -61,6 +61,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from ..analysis.modes import shortest_wavelength  # noqa: E402
 from ..model.scene import scene_from_dict  # noqa: E402
 from ..sweep.execute import run_sweep  # noqa: E402
 from ..sweep.spec import GAP, sweep_from_dict  # noqa: E402
@@ -309,28 +310,6 @@ SIMILAR_POINTS = {
     "modemap_thin": ("gap = 2", "gap = 5", "gap = 10"),
     "modemap_thick": ("gap = 2", "gap = 5", "gap = 10"),
 }
-
-
-def shortest_wavelength(R0: float, t: float, nu: float = 1.0 / 3.0) -> float:
-    """The shortest (axisymmetric, classical) buckling wavelength of a cylinder.
-
-    ``2 pi sqrt(R0 t) / (12 (1 - nu^2))^(1/4)`` (docs/model.md; nu = 1/3 for the triangular lattice).
-
-    Parameters
-    ----------
-    R0 : float
-        Radius, in sigma.
-    t : float
-        Thickness, in sigma.
-    nu : float, default 1/3
-        Poisson's ratio.
-
-    Returns
-    -------
-    float
-        The wavelength, in sigma.
-    """
-    return 2 * math.pi * math.sqrt(R0 * t) / (12 * (1 - nu**2)) ** 0.25
 
 
 def groups(scene) -> dict:
