@@ -376,7 +376,7 @@ def _kappa(W: int, pad: int = 2) -> float:
     return pad * W * float((win**2).sum()) / float(win.sum()) ** 2
 
 
-def _analyse_window(res, rbar, phase, h, R0, crit: ModeCriteria, m_min: int = 1) -> dict:
+def _analyze_window(res, rbar, phase, h, R0, crit: ModeCriteria, m_min: int = 1) -> dict:
     """Spectral features of one window: res shape=(W, N) (r minus ring mean), rbar shape=(W,);
     m_min: the smallest m of the long-wave and short-wave bands (2 where a whole-shell bulge owns m = 1)."""
     Wn = res.shape[0]
@@ -571,7 +571,7 @@ def detect_modes(
             if b - a < max(8, W // 2):
                 continue
             rings = rings[a:b]
-        info = _analyse_window(res[rings], rbar[rings], phase[rings], h, R0, crit, m_min)
+        info = _analyze_window(res[rings], rbar[rings], phase[rings], h, R0, crit, m_min)
         core_lo = rings[0] if j0 == starts[0] else rings[0] + len(rings) // 4
         core_hi = rings[-1] if j0 == starts[-1] else rings[0] + (3 * len(rings)) // 4
         info.update(

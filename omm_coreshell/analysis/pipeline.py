@@ -3,7 +3,7 @@
 ``analyze_run(DIR)`` reads ``scene.toml``, ``report.csv``, ``topology.pdb``
 and ``trajectory.dcd`` and writes beside them:
 
-- ``modes.csv``: one row per analysed frame: ``step``, ``L_over_L0``,
+- ``modes.csv``: one row per analyzed frame: ``step``, ``L_over_L0``,
   ``modes`` (';'-separated, MODES order), ``n_sagging``, ``Eb_Es`` (whole
   shell, from the per-bead energies), then for every mode ``<mode>_z_lo``,
   ``<mode>_z_hi`` (sigma), ``<mode>_fraction`` (of the rings),
@@ -14,12 +14,12 @@ and ``trajectory.dcd`` and writes beside them:
   ``step``, ``modes_before``, ``modes_after``.  Kinds: ``jump_E_tot`` and
   ``jump_F`` (before/after: the fitted values either side), ``kink_Eb_Es``
   (before/after: the slopes d(E_b/E_s)/d(L/L0) either side), ``modes`` (the
-  set of modes changed between two analysed frames; before/after: the sets,
+  set of modes changed between two analyzed frames; before/after: the sets,
   with the number of saggings as ``sagging x2``).  modes_before/modes_after
-  are the sets of the analysed frames on either side;
+  are the sets of the analyzed frames on either side;
 - ``response.png``: the four panels (plot.plot_response);
 - ``pictures/shell_<step>.png``: the shell at each transition (the first
-  analysed frame at or after it) and at the chosen frames.
+  analyzed frame at or after it) and at the chosen frames.
 
 Frame k of trajectory.dcd holds step ``(k + 1) * run.trajectory_interval`` (``run.folder.frame_step``;
 never the DCD header, which OpenMM rewrites past 2^31 steps).
@@ -134,7 +134,7 @@ def analyze_run(
     criteria: ModeCriteria | None = None,
     chunk: int = 50,
 ) -> pd.DataFrame:
-    """Analyse a run folder (see the module docstring); returns modes.csv as a DataFrame.
+    """Analyze a run folder (see the module docstring); returns modes.csv as a DataFrame.
 
     Writes modes.csv, transitions.csv and response.png into ``run_dir`` and, with ``pictures``,
     pictures/shell_<step>.png (at most :data:`MAX_PICTURES`; old pictures there are removed).
@@ -144,13 +144,13 @@ def analyze_run(
     run_dir : str or Path
         The run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd).
     every : int, default 1
-        Analyse every n-th frame.
+        Analyze every n-th frame.
     progress : bool, default False
         A tqdm bar over frames.
     pictures : bool, default True
-        Write pictures/ (transitions and ``picture_at``, plus the first and last analysed frames).
+        Write pictures/ (transitions and ``picture_at``, plus the first and last analyzed frames).
     picture_at : sequence of float, default ()
-        L/L0 values; the analysed frame nearest each is pictured.
+        L/L0 values; the analyzed frame nearest each is pictured.
     criteria : ModeCriteria, optional
         The mode thresholds; default ``ModeCriteria()``.
     chunk : int, default 50
@@ -159,7 +159,7 @@ def analyze_run(
     Returns
     -------
     DataFrame
-        modes.csv: one row per analysed frame, columns :func:`mode_columns`.
+        modes.csv: one row per analyzed frame, columns :func:`mode_columns`.
     """
     from tqdm.auto import tqdm
 
@@ -195,10 +195,10 @@ def analyze_run(
     interval = scene.run.trajectory_interval
     n_frames = frame_count(run_dir / "trajectory.dcd")
     frame_steps = (np.arange(n_frames) + 1) * interval
-    analysed = np.arange(0, n_frames, every)
+    analyzed = np.arange(0, n_frames, every)
     want = set()
     for t in curve_tr:
-        later = analysed[frame_steps[analysed] >= t["step"]]
+        later = analyzed[frame_steps[analyzed] >= t["step"]]
         if len(later):
             want.add(int(later[0]))
     step_to_x = dict(zip(report["step"].to_numpy(), x))
@@ -210,16 +210,16 @@ def analyze_run(
             return float("nan")
         return 1.0 + scene.walls.v * scene.dynamics.dt * step / L0
 
-    if len(analysed):
-        want |= {int(analysed[0]), int(analysed[-1])}
-        ax_ = np.array([l_over_l0(int(frame_steps[k])) for k in analysed])
+    if len(analyzed):
+        want |= {int(analyzed[0]), int(analyzed[-1])}
+        ax_ = np.array([l_over_l0(int(frame_steps[k])) for k in analyzed])
         for target in picture_at:
             if np.isfinite(ax_).any():
-                want.add(int(analysed[np.nanargmin(np.abs(ax_ - target))]))
+                want.add(int(analyzed[np.nanargmin(np.abs(ax_ - target))]))
 
     rows, kept, mode_tr = [], {}, []
     prev = None
-    bar = tqdm(total=len(analysed), unit="frame", disable=not progress, desc="analyse")
+    bar = tqdm(total=len(analyzed), unit="frame", disable=not progress, desc="analyze")
     for k, step, pos in iter_frames(run_dir, every, chunk):
         fm = detect_modes(pos, lat, R0, R_in, criteria, t=sh.thickness)
         zm = wall_position(built, step) if scene.walls is not None else None
@@ -275,7 +275,7 @@ def analyze_run(
     def around(step):
         if not len(msteps):
             return "", ""
-        i = np.searchsorted(msteps, step)  # first analysed frame at or after step
+        i = np.searchsorted(msteps, step)  # first analyzed frame at or after step
         before = labels[i - 1] if i - 1 >= 0 else ""
         after = labels[min(i, len(labels) - 1)]
         return before, after

@@ -79,7 +79,7 @@ def new_figure(**kwargs) -> Figure:
 
 
 def mode_bands(x: np.ndarray, labels) -> list[tuple[float, float, str]]:
-    """Contiguous runs of the same mode label, with the edges half-way between analysed frames.
+    """Contiguous runs of the same mode label, with the edges half-way between analyzed frames.
 
     Parameters
     ----------

@@ -552,7 +552,7 @@ def release_figure(df, fit, steps, untyings=None, path=None):
 def analyze_release(
     release_dir: str | Path, *, r2_min: float = 0.9, modes: bool = True, write: bool = True
 ) -> dict:
-    """Analyse a release folder: recoil peak, fit, energy steps and (if available) untyings.
+    """Analyze a release folder: recoil peak, fit, energy steps and (if available) untyings.
 
     The energy steps are found against the fitted exponential when it fits.
 

@@ -225,7 +225,7 @@ class RunData:
     @property
     def modes(self):
         """modes.csv as a DataFrame: read if it is up to date (:meth:`modes_up_to_date`; as it was
-        analysed, ``--every`` included), otherwise computed with analysis.pipeline.analyze_run
+        analyzed, ``--every`` included), otherwise computed with analysis.pipeline.analyze_run
         (every frame, no pictures), which writes it (and transitions.csv, response.png) into the
         folder for the next time."""
         import pandas as pd

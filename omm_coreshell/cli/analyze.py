@@ -21,7 +21,7 @@ def add_arguments(p) -> None:
     p.add_argument(
         "run_dir", metavar="DIR", help="a run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd)"
     )
-    p.add_argument("--every", type=int, default=1, help="analyse every n-th trajectory frame (default 1)")
+    p.add_argument("--every", type=int, default=1, help="analyze every n-th trajectory frame (default 1)")
     p.add_argument(
         "--at",
         type=float,
@@ -73,7 +73,7 @@ def main(args) -> int:
         return 2
     tr = pd.read_csv(run_dir / "transitions.csv")
     print(
-        f"{len(df)} frames analysed; modes seen: "
+        f"{len(df)} frames analyzed; modes seen: "
         f"{', '.join(sorted({m for s in df['modes'].fillna('') for m in s.split(';') if m})) or 'none'}; "
         f"{len(tr)} transitions"
     )

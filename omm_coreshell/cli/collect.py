@@ -21,26 +21,27 @@ def add_arguments(p) -> None:
         "--no-modes", action="store_true", help="skip the mode analysis: rows are report.csv's, modes empty"
     )
     p.add_argument(
-        "--reanalyse",
+        "--reanalyze",
+        "--reanalyse",  # the spelling of 0.1, kept so that scripts keep working
         action="store_true",
-        help="analyse every point again, even where its modes.csv is up to date",
+        help="analyze every point again, even where its modes.csv is up to date",
     )
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="analyse the points on this Dask cluster (address or scheduler file)",
+        help="analyze the points on this Dask cluster (address or scheduler file)",
     )
     p.add_argument(
         "--workers",
         type=int,
-        help="analyse the points on a LocalCluster of this many processes (default: here, one by one)",
+        help="analyze the points on a LocalCluster of this many processes (default: here, one by one)",
     )
 
 
 def main(args) -> int:
     """``omm-coreshell collect DIR``: write DIR/summary.parquet and DIR/summary.csv.
 
-    With ``--scheduler`` or more than one ``--workers`` the points are analysed on Dask.
+    With ``--scheduler`` or more than one ``--workers`` the points are analyzed on Dask.
 
     Parameters
     ----------
@@ -59,7 +60,7 @@ def main(args) -> int:
     try:
         parallel = args.scheduler or (args.workers or 1) > 1
         with dask_client(args.scheduler, args.workers) if parallel else nullcontext() as client:
-            df = collect(args.dir, analysis=not args.no_modes, reanalyse=args.reanalyse, client=client)
+            df = collect(args.dir, analysis=not args.no_modes, reanalyze=args.reanalyze, client=client)
     except FileNotFoundError as exc:
         print(f"omm-coreshell collect: {exc}", file=sys.stderr)
         return 2

@@ -38,7 +38,7 @@ SUBCOMMANDS = {
     "collect": (
         "collect",
         "tabulate a sweep folder into summary.parquet and summary.csv",
-        "One row per point and analysed frame: the point's parameters, L/L0, modes, n_sagging, "
+        "One row per point and analyzed frame: the point's parameters, L/L0, modes, n_sagging, "
         "energies and the wall force.",
     ),
     "modemap": (

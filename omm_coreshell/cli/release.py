@@ -43,7 +43,7 @@ def add_arguments(p) -> None:
 
 
 def main(args) -> int:
-    """Run ``omm-coreshell release``, then (unless --no-analysis) analyse the release.
+    """Run ``omm-coreshell release``, then (unless --no-analysis) analyze the release.
 
     Parameters
     ----------

@@ -734,7 +734,7 @@ def _flat_point(changes: dict) -> dict:
     return dict(changes)
 
 
-def analyse_point(folder: Path, pictures: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+def analyze_point(folder: Path, pictures: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """(report, modes, transitions) of a point folder.
 
     analyze_run is called only when modes.csv is older than the trajectory or the report (or
@@ -788,7 +788,7 @@ def mode_onsets(modes: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     DataFrame
-        Columns mode, L_first (L/L0 of the first analysed frame showing it), L_last, n_frames,
+        Columns mode, L_first (L/L0 of the first analyzed frame showing it), L_last, n_frames,
         Eb_Es_median (median over those frames of E_b/E_s on the mode's own region; NaN if the
         analysis gives none) and Eb_Es_shell (median of the whole shell's E_b/E_s there).
     """
@@ -966,12 +966,12 @@ def _mode_map(name: str, ctx: Context, y: str, log_y: bool = False, title: str =
     folder = ctx.folder(name)
     rows = []
     for spec, d in runs:
-        _, modes, _ = analyse_point(d, pictures=False)
+        _, modes, _ = analyze_point(d, pictures=False)
         on = mode_onsets(modes)
         on.insert(0, "point", d.name)
         on.insert(0, "label", spec.label)
         rows.append(on)
-    summary = collect(folder / "points", reanalyse=False)
+    summary = collect(folder / "points", reanalyze=False)
     fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
     plot_modemap(summary, x="L_over_L0", y=y, ax=ax, log_y=log_y, title=title)
     return _save(name, ctx, fig, {"": pd.concat(rows, ignore_index=True)})
@@ -1048,7 +1048,7 @@ def _response(name: str, ctx: Context) -> dict:
     from ..model.scene import load_scene
 
     ((spec, d),) = run_points(name, ctx)
-    report, modes, tr = analyse_point(d, pictures=ctx.pictures)
+    report, modes, tr = analyze_point(d, pictures=ctx.pictures)
     scene = load_scene(d / "scene.toml")
     sh = scene.shell
     curves = response_curves(report, sh.length, sh.R0, sh.thickness)
@@ -1134,7 +1134,7 @@ def _force(name: str, ctx: Context, groups: bool) -> dict:
     runs = run_points(name, ctx)
     rows, curves, onsets = [], [], []
     for spec, d in runs:
-        report, modes, tr = analyse_point(d, pictures=False)
+        report, modes, tr = analyze_point(d, pictures=False)
         sc = load_scene(d / "scene.toml")
         sh = sc.shell
         variable = spec.label.split(":")[0] if ":" in spec.label else "base"
@@ -1362,7 +1362,7 @@ def run_experiment(
     log=print,
     factor: float | None = None,
 ) -> dict:
-    """Run, analyse and draw one experiment.
+    """Run, analyze and draw one experiment.
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 :func:`collect` reads every point folder of ``DIR`` (each holds a ``point.json``)
 and writes ``DIR/summary.parquet`` and ``DIR/summary.csv``: one row per point
-and analysed frame, with the columns
+and analyzed frame, with the columns
 
 - ``point``, ``status`` (finished, failed, running, interrupted, absent), ``error``
   (the first line of a failed point's error, else empty);
@@ -18,7 +18,7 @@ and analysed frame, with the columns
 - ``modes`` (the set of modes, ';'-separated), ``n_sagging`` and whatever else
   the mode analysis gives per frame.
 
-Rows are the analysed frames of ``omm_coreshell.analysis.pipeline.analyze_run(run_dir)``
+Rows are the analyzed frames of ``omm_coreshell.analysis.pipeline.analyze_run(run_dir)``
 (modes.csv), joined with report.csv at the same step (or the nearest one).
 Without the mode analysis (the module missing, or ``analysis=False``) the rows
 are report.csv's, and ``modes`` and ``n_sagging`` are empty.  A point with no
@@ -131,7 +131,7 @@ def point_parameters(folder: str | Path) -> dict:
     return out
 
 
-def _analysis_function(analysis, reanalyse: bool = False) -> Callable | None:
+def _analysis_function(analysis, reanalyze: bool = False) -> Callable | None:
     if callable(analysis):
         return analysis
     if not analysis:
@@ -141,13 +141,13 @@ def _analysis_function(analysis, reanalyse: bool = False) -> Callable | None:
     except ImportError:
         return None
 
-    def analyse(folder: Path) -> pd.DataFrame:
+    def analyze(folder: Path) -> pd.DataFrame:
         """modes.csv if it is newer than the trajectory and the report, else a fresh analysis
         (without pictures: a sweep has many points)."""
         cached = folder / "modes.csv"
         inputs = [folder / "trajectory.dcd", folder / "report.csv"]
         if (
-            not reanalyse
+            not reanalyze
             and cached.exists()
             and all(cached.stat().st_mtime >= f.stat().st_mtime for f in inputs if f.exists())
         ):
@@ -155,10 +155,10 @@ def _analysis_function(analysis, reanalyse: bool = False) -> Callable | None:
         else:
             df = analyze_run(folder, pictures=False)
         if "modes" in df:
-            df["modes"] = df["modes"].fillna("")  # analysed: an empty set, not a missing one
+            df["modes"] = df["modes"].fillna("")  # analyzed: an empty set, not a missing one
         return df
 
-    return analyse
+    return analyze
 
 
 def _report(folder: Path) -> pd.DataFrame | None:
@@ -170,7 +170,7 @@ def _report(folder: Path) -> pd.DataFrame | None:
 
 
 def _frames(folder: Path, report: pd.DataFrame | None, analyze: Callable | None) -> pd.DataFrame | None:
-    """The rows of one point: analysed frames joined with report rows, or report rows alone."""
+    """The rows of one point: analyzed frames joined with report rows, or report rows alone."""
     if analyze is None or report is None or not (folder / "trajectory.dcd").exists():
         if report is not None:
             report = report.copy()
@@ -201,7 +201,7 @@ def _frames(folder: Path, report: pd.DataFrame | None, analyze: Callable | None)
 
 
 def point_table(
-    folder: str | Path, analysis: bool | Callable = True, reanalyse: bool = False
+    folder: str | Path, analysis: bool | Callable = True, reanalyze: bool = False
 ) -> pd.DataFrame:
     """The rows of one point folder (see the module docstring), unsorted columns.
 
@@ -211,8 +211,8 @@ def point_table(
         The point folder.
     analysis : bool or callable, default True
         As in :func:`collect`.
-    reanalyse : bool, default False
-        Analyse again even when the point's modes.csv is up to date.
+    reanalyze : bool, default False
+        Analyze again even when the point's modes.csv is up to date.
 
     Returns
     -------
@@ -221,7 +221,7 @@ def point_table(
         row, then the frame columns; one row with ``step`` NaN when the point has no rows.
     """
     folder = Path(folder)
-    analyze = _analysis_function(analysis, reanalyse)
+    analyze = _analysis_function(analysis, reanalyze)
     head = {"point": folder.name, "status": point_status(folder), "error": ""}
     if head["status"] == "failed":
         head["error"] = point_error(folder)
@@ -239,7 +239,7 @@ def collect(
     out: str | Path,
     *,
     analysis: bool | Callable = True,
-    reanalyse: bool = False,
+    reanalyze: bool = False,
     write: bool = True,
     client=None,
 ) -> pd.DataFrame:
@@ -253,13 +253,13 @@ def collect(
         True uses :func:`omm_coreshell.analysis.pipeline.analyze_run` when it can be imported (without
         pictures), False skips the mode analysis, a callable ``f(run_dir) -> DataFrame`` (columns step,
         modes, n_sagging, ...) replaces it.
-    reanalyse : bool, default False
+    reanalyze : bool, default False
         A point's modes.csv is reused while it is newer than its trajectory and report, unless
-        ``reanalyse``.
+        ``reanalyze``.
     write : bool, default True
         Save ``out/summary.parquet`` and ``out/summary.csv``.
     client : dask.distributed.Client, optional
-        With a Dask ``client`` the points are analysed on its workers, in parallel.
+        With a Dask ``client`` the points are analyzed on its workers, in parallel.
 
     Returns
     -------
@@ -277,9 +277,9 @@ def collect(
     if not folders:
         raise FileNotFoundError(f"{out}: holds no sweep points (no */{POINT_FILE})")
     if client is None:
-        tables = [point_table(f, analysis, reanalyse) for f in folders]
+        tables = [point_table(f, analysis, reanalyze) for f in folders]
     else:
-        futures = [client.submit(point_table, str(f), analysis, reanalyse, pure=False) for f in folders]
+        futures = [client.submit(point_table, str(f), analysis, reanalyze, pure=False) for f in folders]
         tables = client.gather(futures)
     df = pd.concat(tables, ignore_index=True, sort=False)
     params = [c for c in df.columns if c not in _HEAD and c in _param_order(tables)]

@@ -2,11 +2,11 @@
 (``omm-coreshell modemap DIR --x L_over_L0 --y gap``).
 
 Each point of a sweep is a horizontal band at its ``y`` value (gap, ks, ...);
-along the band, each analysed frame is a cell spanning ``x`` (L/L0) half-way
+along the band, each analyzed frame is a cell spanning ``x`` (L/L0) half-way
 to its neighbouring frames, filled with the colour of its mode.  A cell where
 several modes coexist is split into stripes, one per mode, in the order of
 :data:`MODE_ORDER`, so coexistence reads as a striped band.  Frames without
-mode analysis are drawn hatched grey ("not analysed"); failed points are
+mode analysis are drawn hatched grey ("not analyzed"); failed points are
 labelled.
 
 :func:`mode_cells` computes the cells (plain data, tested on its own);
@@ -24,7 +24,7 @@ import pandas as pd
 __all__ = [
     "MODE_ORDER",
     "MODE_COLORS",
-    "UNANALYSED",
+    "UNANALYZED",
     "Cell",
     "band_edges",
     "mode_cells",
@@ -45,7 +45,7 @@ MODE_COLORS = {
     "sagging": "#2ca02c",
 }
 #: The label of frames without mode analysis.
-UNANALYSED = "not analysed"
+UNANALYZED = "not analyzed"
 _EXTRA_COLORS = ("#e377c2", "#bcbd22", "#7f7f7f", "#aec7e8", "#98df8a")
 
 
@@ -60,7 +60,7 @@ class Cell:
     y0, y1 : float
         The cell's (or stripe's) extent along y, in the units of the y column.
     mode : str
-        A mode name or :data:`UNANALYSED`.
+        A mode name or :data:`UNANALYZED`.
     point : str
         The sweep point the cell belongs to.
     band0, band1 : float, default nan
@@ -88,8 +88,8 @@ def parse_modes(value) -> tuple[str, ...] | None:
     Returns
     -------
     tuple of str or None
-        The names in :data:`MODE_ORDER`, unknown names after it alphabetically; '' -> () (analysed, no
-        mode named: drawn as smooth); None or NaN -> None (not analysed).
+        The names in :data:`MODE_ORDER`, unknown names after it alphabetically; '' -> () (analyzed, no
+        mode named: drawn as smooth); None or NaN -> None (not analyzed).
     """
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return None
@@ -147,7 +147,7 @@ def mode_cells(
     ----------
     summary : DataFrame
         The sweep's table (:func:`omm_coreshell.sweep.collect.collect`): columns ``point``, ``x``, ``y``
-        and optionally ``modes`` (without it every row is :data:`UNANALYSED`).
+        and optionally ``modes`` (without it every row is :data:`UNANALYZED`).
     x : str, default "L_over_L0"
         The column along x.
     y : str, default "gap"
@@ -187,7 +187,7 @@ def mode_cells(
             xs = rows[x].to_numpy(dtype=float)
             x_edges = band_edges(xs) if len(np.unique(xs)) == len(xs) else _edges_with_repeats(xs)
             sets = [parse_modes(m) for m in modes_col.loc[rows.index]]
-            stripes = [(UNANALYSED,) if s is None else (s or ("smooth",)) for s in sets]
+            stripes = [(UNANALYZED,) if s is None else (s or ("smooth",)) for s in sets]
             start = 0
             for i in range(1, len(rows) + 1):
                 if i < len(rows) and stripes[i] == stripes[start]:
@@ -215,7 +215,7 @@ def _edges_with_repeats(xs: np.ndarray) -> np.ndarray:
 def _color(mode: str, extra: dict) -> str:
     if mode in MODE_COLORS:
         return MODE_COLORS[mode]
-    if mode == UNANALYSED:
+    if mode == UNANALYZED:
         return "#f2f2f2"
     if mode not in extra:
         extra[mode] = _EXTRA_COLORS[len(extra) % len(_EXTRA_COLORS)]
@@ -276,7 +276,7 @@ def plot_modemap(
     present = []
     for c in cells:
         color = _color(c.mode, extra)
-        hatch = "//" if c.mode == UNANALYSED else None
+        hatch = "//" if c.mode == UNANALYZED else None
         ax.add_patch(
             Rectangle(
                 (c.x0, c.y0),
@@ -325,7 +325,7 @@ def plot_modemap(
     ax.set_ylabel(_LABELS.get(y, y))
     order = [m for m in MODE_ORDER if m in present] + [m for m in present if m not in MODE_ORDER]
     handles = [
-        Patch(facecolor=_color(m, extra), hatch="//" if m == UNANALYSED else None, label=m) for m in order
+        Patch(facecolor=_color(m, extra), hatch="//" if m == UNANALYZED else None, label=m) for m in order
     ]
     if handles:
         ax.legend(

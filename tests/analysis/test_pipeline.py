@@ -1,4 +1,4 @@
-"""One real compression, analysed end to end.
+"""One real compression, analyzed end to end.
 
 The scene: a thin shell (t = 0.23, R0 = 4, L0 = 20, 475 beads) with a 1-sigma
 gap to its core, compressed at v = -0.2 (2000 times the study's rate) to

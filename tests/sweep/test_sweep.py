@@ -29,7 +29,7 @@ from omm_coreshell.sweep.execute import cpu_cores, run_sweep
 from omm_coreshell.sweep.modemap import (
     MODE_COLORS,
     MODE_ORDER,
-    UNANALYSED,
+    UNANALYZED,
     Cell,
     band_edges,
     mode_cells,
@@ -547,7 +547,7 @@ def test_mode_cells_split_coexisting_modes():
         Cell(0.75, 0.95, 0.0, 1.0, "diamond", "a"),
         Cell(0.75, 0.95, 1.0, 2.0, "wrinkle", "a"),
         Cell(0.95, 1.05, 0.0, 2.0, "smooth", "a"),
-        Cell(0.75, 0.85, 2.0, 4.0, UNANALYSED, "b"),
+        Cell(0.75, 0.85, 2.0, 4.0, UNANALYZED, "b"),
         Cell(0.85, 0.95, 2.0, 4.0, "sagging", "b"),
         Cell(0.95, 1.05, 2.0, 4.0, "smooth", "b"),
     ]
@@ -583,7 +583,7 @@ def test_plot_modemap_draws_cells_and_legend():
         if c.mode in MODE_COLORS:
             assert r.get_facecolor() == pytest.approx(to_rgba(MODE_COLORS[c.mode]))
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels == ["smooth", "diamond", "wrinkle", "sagging", UNANALYSED]
+    assert labels == ["smooth", "diamond", "wrinkle", "sagging", UNANALYZED]
     assert ax.xaxis_inverted()
     plt.close(ax.figure)
 
