@@ -99,8 +99,8 @@ docs/analysis.md says the same with examples.  Per frame:
    falls ``>= groove_depth = 0.15 sigma`` below the median of the rings just
    beyond (``end_zone`` to ``2 end_zone`` from the end), at a ring whose
    non-axisymmetric rms (the bulge's long-wave part left out) is below half
-   the dip or ``groove_cover = 3/4`` of its beads lie the groove depth or
-   more inward of the rings beyond (a band inward around most of the
+   the dip or, on a shell with a whole-shell bulge, ``groove_cover = 3/4`` of
+   its beads lie the groove depth or more inward of the rings beyond (a band inward around most of the
    circumference: a sinusoid puts half of the ring inward), and not as a
    trough of a periodic ring train (unless deeper than twice the train's
    amplitude: a trough of a train of amplitude a lies about a below the
@@ -171,8 +171,9 @@ class ModeCriteria:
         Rings without a spiral whose wavelength is at most this times the shell's shortest buckling
         wavelength are wrinkles (when t is known), not grooves.
     groove_cover : float, default 0.75
-        An end dip is axisymmetric also when this share of its ring's beads lies at least the
-        groove depth inward of the rings beyond (a groove pressed onto the core beside a bulge).
+        On a shell with a whole-shell bulge, an end dip is axisymmetric also when this share of its
+        ring's beads lies at least the groove depth inward of the rings beyond (a groove pressed
+        onto the core beside the bulge; without a bulge a ring of deep dimples would pass).
     envelope_fraction : float, default 0.3
         Rings of a long-wave mode: envelope >= this times its largest.
     window : int, optional
@@ -689,7 +690,8 @@ def detect_modes(
             deep = -dev[j] >= max(crit.groove_depth, 2.0 * train)
             # measured on the ring less the bulge's shape (a groove on a shell bent sideways)
             cover = float((rbar[j] + res[j] <= base - crit.groove_depth).mean())
-            if deep and (nonax[j] < 0.5 * abs(dev[j]) or cover >= crit.groove_cover):
+            beside_bulge = bulge is not None and cover >= crit.groove_cover
+            if deep and (nonax[j] < 0.5 * abs(dev[j]) or beside_bulge):
                 sig = dev <= 0.5 * dev[j]
                 # the connected stretch of rings around j that dips by at least half as much
                 a = j
