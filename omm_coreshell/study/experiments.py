@@ -310,6 +310,14 @@ SIMILAR_POINTS = {
     "modemap_thin": ("gap = 2", "gap = 5", "gap = 10"),
     "modemap_thick": ("gap = 2", "gap = 5", "gap = 10"),
 }
+#: Points the similar size adds, as copies of a full-size point with more changes: the plastic force
+#: curve with the three readings of "kb halved beyond a yield angle" side by side (docs/model.md).
+SIMILAR_EXTRA = {
+    "force_plastic": (
+        ("torque_halved", "softening", {"shell.plasticity": "torque_halved"}),
+        ("permanent_set", "softening", {"shell.plasticity": "permanent_set"}),
+    ),
+}
 
 
 def groups(scene) -> dict:
@@ -429,6 +437,9 @@ def similar_entry(name: str, factor: float | None = None) -> dict:
             if t[section][k] != STUDY[section][k]:
                 ch[key] = t[section][k]
         pts.append((label, ch))
+    by_label = dict(pts)
+    for label, like, more in SIMILAR_EXTRA.get(name, ()):
+        pts.append((label, {**by_label[like], **more}))
     out = {"scene": {}, "points": pts, "factor": f}
     if "release" in full:
         depth = max(SIMILAR["target"], *(ch["walls.target"] for _, ch in pts))

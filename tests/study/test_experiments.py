@@ -106,6 +106,8 @@ def test_similar_keeps_the_dimensionless_groups_of_full():
     thin ones so the shortest buckling wavelength stays at 5 a0), the similar rate and depth."""
     for name in rp.ORDER:
         full = {p.label: scene_from_dict(p.tables) for p in rp.points(name, "full")}
+        for label, like, _ in rp.SIMILAR_EXTRA.get(name, ()):
+            full[label] = full[like]  # an added point: a full-size point with more changes
         sim = rp.points(name, "similar")
         assert sim and {p.label for p in sim} <= set(full)
         f = rp.similar_factor(name)
@@ -129,6 +131,9 @@ def test_similar_keeps_the_dimensionless_groups_of_full():
     assert rp.similar_factor("response_thin") == pytest.approx(5.0 / 5.27, rel=0.01)
     assert rp.similar_factor("response_thick", 0.3) == pytest.approx(0.3)
     assert [round(s.gap, 9) for s in _scenes("modemap_thick", "similar")] == [1.0, 2.5, 5.0]
+    # the plastic force curve: the elastic shell and the three readings of the study's plasticity
+    plastic = {s.shell.plasticity for s in _scenes("force_plastic", "similar")}
+    assert plastic == {"none", "softening", "torque_halved", "permanent_set"}
     with pytest.raises(ValueError):
         rp.similar_factor("response_thick", 1.5)
 
