@@ -291,15 +291,16 @@ TABLE = {
 #: t = 0.23.  5 a0 is the analysis' wrinkle wavelength (modes.ModeCriteria.lambda_wrinkle).
 #: The rate is the scaled sizes' (|v| = 0.05: onsets converged there, docs/results.md), doubled
 #: (-0.1, the rate of the first similar run; the rate is not a group the factor keeps: ks rho / v^2
-#: is not kept at any size but full), dt 5e-4 for the thick shells (t = 2.3 at full) and 1e-3 for
-#: the thin ones (as scaled), to L/L0 = 0.6 (or the full size's target where shallower); a
+#: is not kept at any size but full), dt 5e-4 for thick and thin shells alike (the thin response
+#: shell at 0.95 blew up at dt = 1e-3, the scaled thin dt, in its second fold at L/L0 = 0.886,
+#: docs/results.md), to L/L0 = 0.6 (or the full size's target where shallower); a
 #: variation of v or dt in the full size is kept as a ratio.  Release times are the scaled size's.
 SIMILAR = {
     "factor": 0.5,
     "lambda_min": 5.0,
     "v": -0.1,
     "dt_thick": 5e-4,
-    "dt_thin": 1e-3,
+    "dt_thin": 5e-4,
     "target": 0.6,
     "release_time": 20.0,
 }

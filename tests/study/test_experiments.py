@@ -121,7 +121,7 @@ def test_similar_keeps_the_dimensionless_groups_of_full():
             lam = 2 * math.pi * math.sqrt(s.shell.R0 * s.shell.t) / (12 * (8 / 9)) ** 0.25
             assert got["lambda/a0"] == pytest.approx(lam) and lam >= 5.0 - 1e-9
             assert s.walls.v == pytest.approx(-0.1 * g.walls.v / -1e-4) and s.walls.target >= 0.6
-            assert s.dynamics.dt == pytest.approx((5e-4 if g.shell.t > 1 else 1e-3) * g.dynamics.dt / 5e-4)
+            assert s.dynamics.dt == pytest.approx(g.dynamics.dt)  # 5e-4 (the thin shells' 1e-3 blew up)
     (thick,) = _scenes("response_thick", "similar")
     assert (thick.shell.R0, thick.shell.t, thick.core.R_in, thick.shell.L0) == pytest.approx(
         (10, 1.15, 9, 150)
