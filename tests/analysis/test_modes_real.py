@@ -7,6 +7,7 @@ tests/data/thick_frames.npz holds positions rounded to 0.01 sigma (int16, x 100)
 - ``small_*``: R0 = 6, t = 0.69, R_in = 5.4, L0 = 90 (3,990 beads), v = -0.2, dt = 5e-4, T* = 0.01;
 - ``similar_*``: R0 = 10, t = 1.15, R_in = 9, L0 = 150 (10,962 beads), v = -0.1, the study's thick
   response shell at half size;
+- ``slow_*``: the small shell at v = -0.1;
 
 with ``<key>_meta`` = (n_per_ring, n_rings, R0, R_in, t, L/L0).  Rounding adds 0.003 sigma rms, below
 the thermal roughness; the labels are those of the unrounded frames.
@@ -49,6 +50,16 @@ SEEN = {
         {"sagging"},
         {"groove", "bend", "spiral", "ladder", "diamond", "wrinkle"},
     ),
+    "slow_016": (
+        "the bulge tilted: its crest runs from ~300 degrees at the bottom to ~90 at the top",
+        {"spiral"},
+        {"diamond", "sagging", "bend", "groove"},
+    ),
+    "slow_033": (
+        "two parallel helical bands up the shell, rising to the right (one handedness); end grooves",
+        {"spiral", "groove"},
+        {"sagging", "ladder", "bend"},
+    ),
     "similar_020": (
         "the whole shell bent sideways onto the core, no winding (the frame the issue found 'diamond')",
         {"bend"},
@@ -80,6 +91,12 @@ def test_what_a_person_sees(key):
     fm = detect_modes(x, lat, R0, R_in, t=t)
     assert required <= fm.modes, (key, seen, fm.label())
     assert not (forbidden & fm.modes), (key, seen, fm.label())
+
+
+def test_the_helical_bands_are_an_m2_spiral_rising_to_the_right():
+    x, lat, R0, R_in, t = frame("slow_033")
+    wn = detect_modes(x, lat, R0, R_in, t=t).wavenumbers["spiral"]
+    assert (wn["m"], wn["hand"]) == (2, "+")
 
 
 def test_two_saggings_at_the_ends():
