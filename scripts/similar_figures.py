@@ -74,6 +74,27 @@ def shells_at_onsets(run: Path, modes: pd.DataFrame, path: Path, most: int = 8) 
     return [steps[i] for i in pick]
 
 
+def where_it_starts(modes: pd.DataFrame, mode: str, L0: float) -> str:
+    """Where a mode first shows: its region (z_lo, z_hi of modes.csv) in the first frame showing it,
+    against the shell's length there (z from 0 at the fixed wall to L at the moving one): "moving
+    end" (the region within the top 40%), "fixed end" (the bottom 40%), "whole length" (reaching
+    within 10% of both ends; two regions at the two ends read so too, since modes.csv keeps one
+    extent per mode), or "middle"."""
+    rows = modes[modes["modes"].fillna("").str.split(";").apply(lambda ms: mode in ms)]
+    if not len(rows) or f"{mode}_z_lo" not in rows:
+        return ""
+    r = rows.iloc[0]
+    L = float(r["L_over_L0"]) * L0
+    lo, hi = float(r[f"{mode}_z_lo"]) / L, float(r[f"{mode}_z_hi"]) / L
+    if lo >= 0.6:
+        return "moving end"
+    if hi <= 0.4:
+        return "fixed end"
+    if lo <= 0.1 and hi >= 0.9:
+        return "whole length"
+    return "middle"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("out")
@@ -101,6 +122,7 @@ def main() -> None:
         report = pd.read_csv(run / "report.csv")
         on = mode_onsets(modes)
         on.insert(0, "run", name)
+        on["starts_at"] = [where_it_starts(modes, m, sh.length) for m in on["mode"]]
         g = groups(scene)
         for k, v in g.items():
             on[k] = v
