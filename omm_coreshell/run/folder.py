@@ -20,6 +20,7 @@ Nothing here runs dynamics; the runner (``runner``) and the reporters write thes
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import struct
@@ -33,6 +34,7 @@ from openmm import app, unit
 from ..model.scene import Scene, dump_scene, scene_to_dict
 
 __all__ = [
+    "atomic_write",
     "RUN_FILES",
     "REST_ANGLES_FILE",
     "RunFolderError",
@@ -64,6 +66,27 @@ RUN_FILES = (
 REST_ANGLES_FILE = "checkpoint.rest_angles.npz"
 #: File of a release folder that says where the release started (run/release.py writes it).
 RELEASE_FILE = "release.toml"
+
+
+def atomic_write(path: str | Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` so that a kill at any moment leaves the old file or the new one whole.
+
+    The data goes to ``path`` + ".tmp", is flushed and fsynced, then renamed over ``path``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    data : bytes or str
+        Its whole content (str is written as UTF-8).
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data.encode() if isinstance(data, str) else data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
 
 
 class RunFolderError(RuntimeError):
@@ -367,12 +390,9 @@ def save_rest_angles(path: str | Path, step: int, theta0: np.ndarray) -> None:
                 steps[1], arrays[1] = int(old["steps"][0]), old["theta0"][0]
         except (OSError, ValueError, KeyError):
             pass
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, steps=np.array(steps), theta0=np.stack(arrays))
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    buffer = io.BytesIO()
+    np.savez(buffer, steps=np.array(steps), theta0=np.stack(arrays))
+    atomic_write(path, buffer.getvalue())
 
 
 def load_rest_angles(path: str | Path, step: int) -> np.ndarray:

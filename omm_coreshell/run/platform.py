@@ -18,6 +18,7 @@ __all__ = [
     "on_platform",
     "make_integrator",
     "make_context",
+    "set_initial_state",
 ]
 
 #: Boltzmann's constant in kJ/(mol K): a reduced temperature T* is T*/KB kelvin.
@@ -167,8 +168,22 @@ def make_context(
         threads if platform else run.threads,
     )
     context = openmm.Context(built.system, make_integrator(built.scene), plat, props)
+    set_initial_state(context, built)
+    return context
+
+
+def set_initial_state(context: openmm.Context, built) -> None:
+    """Put ``context`` at the built shell: its positions, and velocities drawn at the scene's
+    temperature (seed ``dynamics.seed``) when it is above 0 (else left as they are).
+
+    Parameters
+    ----------
+    context : openmm.Context
+        A Context of ``built.system``.
+    built : BuiltSystem
+        The system, its positions and its scene.
+    """
     context.setPositions(built.positions)
     d = built.scene.dynamics
     if d.temperature > 0:
         context.setVelocitiesToTemperature(kelvin(d.temperature), d.seed)
-    return context

@@ -20,7 +20,6 @@ Energy components are read once per report, one ``getState`` per force group
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +29,7 @@ import openmm
 from ..model.forces import BuiltSystem
 from ..model.lattice import angles_of
 from ..model.plasticity import PERMANENT_SET_INTERVAL, bend_force, permanent_set, set_bend_rest_angles
-from .folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
+from .folder import REST_ANGLES_FILE, atomic_write, load_rest_angles, save_rest_angles
 
 __all__ = [
     "Sample",
@@ -443,13 +442,7 @@ class CheckpointReporter(_Reporter):
         step = context.getStepCount()
         for companion in self.companions:
             companion.save_beside(self.path, step)
-        data = context.createCheckpoint()
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
+        atomic_write(self.path, context.createCheckpoint())
         if self.on_save is not None:
             self.on_save(step)
 

@@ -21,13 +21,14 @@ the overshoot is at most one report interval.
 
 from __future__ import annotations
 
-import os
 import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import openmm
+
+from .folder import atomic_write
 
 __all__ = [
     "STATE_FILE",
@@ -76,13 +77,7 @@ class StateCompanion:
         state = self.context.getState(
             positions=True, velocities=True, parameters=True, integratorParameters=True
         )
-        path = Path(checkpoint).with_name(STATE_FILE)
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w") as fh:
-            fh.write(openmm.XmlSerializer.serialize(state))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        atomic_write(Path(checkpoint).with_name(STATE_FILE), openmm.XmlSerializer.serialize(state))
 
 
 def load_state(path: str | Path) -> openmm.State:

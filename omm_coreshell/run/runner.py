@@ -29,7 +29,7 @@ from .folder import (
     write_description,
     write_status,
 )
-from .platform import get_platform, kelvin, make_integrator, on_platform
+from .platform import get_platform, make_integrator, on_platform, set_initial_state
 from .reporters import (
     CheckpointReporter,
     CSVReporter,
@@ -63,6 +63,11 @@ def _check_out(out: Path) -> None:
 def _check_steps(steps) -> None:
     if steps is not None and (isinstance(steps, bool) or int(steps) != steps or steps <= 0):
         raise RunArgumentError(f"steps must be a positive number of steps, got {steps}")
+
+
+def _check_hours(max_hours) -> None:
+    if max_hours is not None and not (isinstance(max_hours, (int, float)) and max_hours > 0):
+        raise RunArgumentError(f"max_hours must be a positive number of hours, got {max_hours}")
 
 
 class Run:
@@ -128,7 +133,7 @@ class Run:
         self.out = Path(out)
         _check_out(self.out)
         _check_steps(steps)
-        self.set_time_limit(max_hours)
+        _check_hours(max_hours)
         holds_run = (self.out / "scene.toml").exists()
         if resume:
             if not holds_run or not (self.out / "checkpoint.chk").exists():
@@ -153,6 +158,7 @@ class Run:
         self._setup(
             scene, resume, progress, first_step=0, total_steps=steps if steps is not None else scene.n_steps
         )
+        self.set_time_limit(max_hours)
 
     def _setup(self, scene: Scene, resume: bool, progress: bool, first_step: int, total_steps: int) -> None:
         """The state every run starts with (a release's ``__init__`` calls this too)."""
@@ -168,6 +174,7 @@ class Run:
         self.restored = None  # a resume's restart.Restored: from the checkpoint or state.xml
         self._resumed = None  # a resume from state.xml, for status.json
         self._platform_moved = False  # scene.toml to be rewritten with the next checkpoint
+        self.max_hours = self.deadline = None  # set_time_limit sets them
 
     def set_time_limit(self, max_hours: float | None) -> None:
         """Stop cleanly ``max_hours`` from now (None: no limit); see the class docstring.
@@ -182,8 +189,7 @@ class Run:
         RunArgumentError
             If ``max_hours`` is not a positive number.
         """
-        if max_hours is not None and not (isinstance(max_hours, (int, float)) and max_hours > 0):
-            raise RunArgumentError(f"max_hours must be a positive number of hours, got {max_hours}")
+        _check_hours(max_hours)
         self.max_hours = max_hours
         self.deadline = None if max_hours is None else time.time() + 3600.0 * max_hours
 
@@ -195,9 +201,7 @@ class Run:
         """Write the run's description and set the initial state."""
         scene, built = self.scene, self.built
         write_description(self.out, scene, built.system, built.topology, built.positions)
-        sim.context.setPositions(built.positions)
-        if scene.dynamics.temperature > 0:
-            sim.context.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), scene.dynamics.seed)
+        set_initial_state(sim.context, built)
 
     def _report(self, append: bool) -> CSVReporter:
         return CSVReporter(self.out / "report.csv", self.built, self.scene.run.report_interval, append=append)
@@ -312,7 +316,7 @@ class Run:
             self.checkpointer.companions.append(self.plastic)
             listed.append(self.plastic)
         listed = [*listed, self.checkpointer, self.bar]
-        if getattr(self, "deadline", None) is not None:
+        if self.deadline is not None:
             listed.append(TimeLimitReporter(self.deadline, scene.run.report_interval, self.max_hours))
         return listed
 

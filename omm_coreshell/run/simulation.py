@@ -21,7 +21,7 @@ from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene
-from .platform import get_platform, kelvin, make_integrator, on_platform
+from .platform import get_platform, make_integrator, on_platform, set_initial_state
 from .reporters import PermanentSetReporter, WallReporter
 
 __all__ = ["make_simulation"]
@@ -54,12 +54,10 @@ def make_simulation(scene: Scene | BuiltSystem, platform: str | None = None) -> 
     else:
         built = build_system(on_platform(scene, platform))
     scene = built.scene
-    r, d = scene.run, scene.dynamics
+    r = scene.run
     plat, props = get_platform(r.platform, r.precision, r.threads)
     sim = app.Simulation(built.topology, built.system, make_integrator(scene), plat, props)
-    sim.context.setPositions(built.positions)
-    if d.temperature > 0:
-        sim.context.setVelocitiesToTemperature(kelvin(d.temperature), d.seed)
+    set_initial_state(sim.context, built)
     if "wall_moving" in built.groups and scene.walls.v != 0:
         WallReporter.for_scene(built).attach(sim)
     if scene.shell.plasticity == "permanent_set":
