@@ -422,15 +422,8 @@ def _build_system(scene: Scene) -> BuiltSystem:
     if scene.core is not None:
         c = scene.core
         core_params = {"core_radius": c.R_in, "core_eps": c.epsilon, "core_sigma": c.sigma}
-        if compiled:
-            core = plugin.make_force("core", np.arange(lattice.n_beads), None, core_params)
-        else:
-            core = openmm.CustomExternalForce(
-                wca_expression("sqrt(x*x + y*y) - core_radius", "core_eps", "core_sigma")
-            )
-            for name, value in core_params.items():
-                core.addGlobalParameter(name, value)
-            _add_all_particles(core, lattice.n_beads)
+        distance = "sqrt(x*x + y*y) - core_radius"
+        core = _external("core", distance, "core", core_params, lattice.n_beads, compiled)
         _add(system, core, "core", groups)
 
     # End walls
@@ -443,13 +436,7 @@ def _build_system(scene: Scene) -> BuiltSystem:
             ("wall_moving", "wall_moving_z - z", wall_z0[1]),
         ):
             wall_params = {f"{name}_z": z0, "wall_eps": w.epsilon, "wall_sigma": w.sigma}
-            if compiled:
-                wall = plugin.make_force(name, np.arange(lattice.n_beads), None, wall_params)
-            else:
-                wall = openmm.CustomExternalForce(wca_expression(distance, "wall_eps", "wall_sigma"))
-                for pname, value in wall_params.items():
-                    wall.addGlobalParameter(pname, value)
-                _add_all_particles(wall, lattice.n_beads)
+            wall = _external(name, distance, "wall", wall_params, lattice.n_beads, compiled)
             _add(system, wall, name, groups)
         if w.ends == "clamped":
             clamp = openmm.CustomExternalForce("0.5*clamp_k*((x - x0)^2 + (y - y0)^2)")
@@ -472,6 +459,20 @@ def _build_system(scene: Scene) -> BuiltSystem:
         rest_angles=theta0,
         compiled=compiled,
     )
+
+
+def _external(
+    term: str, distance: str, prefix: str, params: dict, n_beads: int, compiled: bool
+) -> openmm.Force:
+    """The core or a wall: the WCA form on ``distance`` for every bead, with the global parameters
+    ``params`` (``{prefix}_eps`` and ``{prefix}_sigma`` among them), compiled or Custom."""
+    if compiled:
+        return plugin.make_force(term, np.arange(n_beads), None, params)
+    force = openmm.CustomExternalForce(wca_expression(distance, f"{prefix}_eps", f"{prefix}_sigma"))
+    for name, value in params.items():
+        force.addGlobalParameter(name, value)
+    _add_all_particles(force, n_beads)
+    return force
 
 
 def _add(system: openmm.System, force: openmm.Force, name: str, groups: dict) -> None:
