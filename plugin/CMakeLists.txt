@@ -84,9 +84,10 @@ endif()
 message(STATUS "ShellForce: OpenMM ${OPENMM_VERSION} at ${OPENMM_DIR}; SWIG ${SWIG_EXECUTABLE}")
 
 # The C++ library: the Force, its CustomCPPForceImpl and the serialization proxy.
-add_library(ShellForce SHARED src/ShellForce.cpp src/ShellForceProxy.cpp)
+add_library(ShellForce SHARED src/ShellForce.cpp src/ShellForceProxy.cpp src/ShellIntegrator.cpp src/SpinPool.cpp)
 target_include_directories(ShellForce PUBLIC include "${OPENMM_DIR}/include" PRIVATE src)
-target_link_libraries(ShellForce PUBLIC "${OPENMM_LIBRARY}")
+find_package(Threads REQUIRED)
+target_link_libraries(ShellForce PUBLIC "${OPENMM_LIBRARY}" Threads::Threads)
 target_compile_options(ShellForce PRIVATE -O3 -Wall -Wno-unused-function)
 if(SHELLFORCE_NATIVE)
     target_compile_options(ShellForce PRIVATE -march=native)
@@ -106,7 +107,7 @@ add_custom_command(
     COMMAND "${SWIG_EXECUTABLE}" -python -c++ -o "${_wrap}" -outdir "${CMAKE_CURRENT_BINARY_DIR}"
             "-I${OPENMM_DIR}/include" "-I${CMAKE_CURRENT_SOURCE_DIR}/include"
             "${CMAKE_CURRENT_SOURCE_DIR}/python/shellforce.i"
-    DEPENDS python/shellforce.i include/ShellForce.h
+    DEPENDS python/shellforce.i include/ShellForce.h include/ShellIntegrator.h
     COMMENT "SWIG: shellforce.i")
 Python_add_library(_shellforce MODULE WITH_SOABI "${_wrap}")
 target_link_libraries(_shellforce PRIVATE ShellForce)

@@ -25,7 +25,9 @@ __all__ = [
     "reason",
     "require",
     "make_force",
+    "make_integrator",
     "is_shell_force",
+    "is_shell_integrator",
     "as_shell_force",
     "PluginUnavailable",
 ]
@@ -150,6 +152,56 @@ def make_force(kind: str, particles, rest=None, parameters: dict | None = None, 
     for name, value in (parameters or {}).items():
         force.setParameterDefault(name, float(value))
     return force
+
+
+def make_integrator(temperature: float, friction: float, dt: float, seed: int = 0):
+    """The compiled Langevin integrator (``ShellIntegrator``, an openmm.Integrator; Reference and CPU only).
+
+    LangevinMiddleIntegrator's scheme, one threaded pass over the beads per step, with noise that
+    depends only on (seed, step count, bead): the same for any thread count, and continued exactly by
+    a Context restored from a State (see plugin/include/ShellIntegrator.h).
+
+    Parameters
+    ----------
+    temperature : float
+        Kelvin (OpenMM's units).
+    friction : float
+        1/ps.
+    dt : float
+        The time step, ps.
+    seed : int, default 0
+        The noise's seed; 0 picks a new one when the integrator is bound to a Context.
+
+    Returns
+    -------
+    ShellIntegrator
+        The integrator.
+
+    Raises
+    ------
+    PluginUnavailable
+        If the compiled shell force cannot be used.
+    """
+    require()
+    integrator = _module.ShellIntegrator(float(temperature), float(friction), float(dt))
+    integrator.setRandomNumberSeed(int(seed))
+    return integrator
+
+
+def is_shell_integrator(integrator: openmm.Integrator) -> bool:
+    """Whether ``integrator`` is the compiled ShellIntegrator.
+
+    Parameters
+    ----------
+    integrator : openmm.Integrator
+        An integrator.
+
+    Returns
+    -------
+    bool
+        True for a ShellIntegrator.
+    """
+    return AVAILABLE and isinstance(integrator, _module.ShellIntegrator)
 
 
 def is_shell_force(force: openmm.Force) -> bool:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import openmm
 
+from ..model import plugin
+from ..model.forces import PLUGIN_PLATFORMS, uses_plugin
 from ..model.scene import Scene, replace
 
 __all__ = [
@@ -119,20 +121,28 @@ def on_platform(scene: Scene, platform: str | None) -> Scene:
 
 
 def make_integrator(scene: Scene) -> openmm.Integrator:
-    """LangevinMiddleIntegrator at the scene's temperature, friction and time step.
+    """The Langevin integrator at the scene's temperature, friction and time step.
+
+    Where the scene's System gets the compiled shell force (:func:`~omm_coreshell.model.forces.uses_plugin`)
+    and runs on Reference or CPU, the compiled ``ShellIntegrator`` of plugin/
+    (:func:`omm_coreshell.model.plugin.make_integrator`): the scheme of OpenMM's
+    LangevinMiddleIntegrator, whose CPU kernel does not gain from a second thread (its random
+    numbers share a cache line between threads).  Otherwise OpenMM's LangevinMiddleIntegrator.
 
     Parameters
     ----------
     scene : Scene
         Its dynamics give the temperature (reduced, converted with :func:`kelvin`), friction (1/tau),
-        time step (tau) and random seed.
+        time step (tau) and random seed; its run.forces and run.platform choose the integrator.
 
     Returns
     -------
-    openmm.LangevinMiddleIntegrator
-        The integrator, seeded with ``dynamics.seed``.
+    openmm.Integrator
+        ShellIntegrator or LangevinMiddleIntegrator, seeded with ``dynamics.seed``.
     """
     d = scene.dynamics
+    if scene.run.platform in PLUGIN_PLATFORMS and uses_plugin(scene):
+        return plugin.make_integrator(kelvin(d.temperature), d.friction, d.dt, d.seed)
     integrator = openmm.LangevinMiddleIntegrator(kelvin(d.temperature), d.friction, d.dt)
     integrator.setRandomNumberSeed(d.seed)
     return integrator

@@ -22,6 +22,7 @@ static bool isNumpyAvailable() {
 
 %{
 #include "ShellForce.h"
+#include "ShellIntegrator.h"
 #include "OpenMM.h"
 #include "OpenMMAmoeba.h"
 #include "OpenMMDrude.h"
@@ -94,6 +95,11 @@ static int shellforce_to_vector_int(PyObject* obj, std::vector<int>& out) {
     $result = PyList_New($1.size());
     for (size_t i = 0; i < $1.size(); i++)
         PyList_SET_ITEM($result, i, PyLong_FromLong($1[i]));
+}
+%typemap(out) std::vector<double> {
+    $result = PyList_New($1.size());
+    for (size_t i = 0; i < $1.size(); i++)
+        PyList_SET_ITEM($result, i, PyFloat_FromDouble($1[i]));
 }
 %typemap(out) const std::vector<double>& {
     $result = PyList_New($1->size());
@@ -186,6 +192,38 @@ public:
 
     def __repr__(self):
         return f"<ShellForce {self.getKind()!r} name={self.getName()!r} terms={self.getNumTerms()}>"
+    %}
+};
+
+
+class ShellIntegrator : public OpenMM::Integrator {
+public:
+    ShellIntegrator(double temperature, double frictionCoeff, double stepSize);
+    double getTemperature() const;
+    void setTemperature(double temp);
+    double getFriction() const;
+    void setFriction(double coeff);
+    int getRandomNumberSeed() const;
+    void setRandomNumberSeed(int seed);
+    int getParallelThreshold() const;
+    void setParallelThreshold(int n);
+    void step(int steps);
+
+    %extend {
+        /** The standard normals that particles [first, first + count) draw at a step, 3 each, flat. */
+        static std::vector<double> sampleNormals(int seed, long long step, int first, int count) {
+            std::vector<double> out(3 * (size_t) count);
+            const uint64_t key = OmmCoreShell::ShellIntegrator::keyOf(seed);
+            for (int i = 0; i < count; i++)
+                OmmCoreShell::ShellIntegrator::normals(key, step, first + i, &out[3 * (size_t) i]);
+            return out;
+        }
+    }
+
+    %pythoncode %{
+    def __repr__(self):
+        return (f"<ShellIntegrator T={self.getTemperature()!r} K friction={self.getFriction()!r} "
+                f"dt={self.getStepSize()!r} seed={self.getRandomNumberSeed()}>")
     %}
 };
 

@@ -2,6 +2,7 @@
 #include "ShellForceImpl.h"
 #include "openmm/OpenMMException.h"
 #include "openmm/Platform.h"
+#include "openmm/reference/ReferencePlatform.h"
 #include <algorithm>
 #include <cmath>
 #include <thread>
@@ -263,6 +264,8 @@ ShellForceImpl::ShellForceImpl(const ShellForce& owner)
 
 void ShellForceImpl::initialize(ContextImpl& context) {
     CustomCPPForceImpl::initialize(context);
+    const string& platform = context.getPlatform().getName();
+    direct = platform == "Reference" || platform == "CPU";
     numParticles = context.getSystem().getNumParticles();
     atoms = owner.getParticles();
     for (int p : atoms)
@@ -330,7 +333,7 @@ void ShellForceImpl::setUpThreads(ContextImpl& context) {
     buffers.clear();
     if (threads == 1)
         return;
-    pool.reset(new ThreadPool(threads));
+    pool = SpinPool::of(&context, threads);
     termBegin.resize(threads + 1);
     partBegin.resize(threads + 1);
     for (int t = 0; t <= threads; t++) {
@@ -415,36 +418,54 @@ double ShellForceImpl::evaluate(const Vec3* x, Vec3* f, int begin, int end, cons
     return energy;
 }
 
+double ShellForceImpl::calcForcesAndEnergy(ContextImpl& context, bool includeForces, bool includeEnergy,
+                                           int groups) {
+    if (!direct)
+        return CustomCPPForceImpl::calcForcesAndEnergy(context, includeForces, includeEnergy, groups);
+    if ((groups & (1 << owner.getForceGroup())) == 0)
+        return 0.0;
+    auto* data = reinterpret_cast<ReferencePlatform::PlatformData*>(context.getPlatformData());
+    const Vec3* x = data->positions->data();
+    if (includeForces)
+        return compute(context, x, data->forces->data(), false);
+    scratch.resize(numParticles);
+    return compute(context, x, scratch.data(), true);
+}
+
 double ShellForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {
+    return compute(context, positions.data(), forces.data(), true);
+}
+
+double ShellForceImpl::compute(ContextImpl& context, const Vec3* x, Vec3* f, bool store) {
     if (threads == 0)
         setUpThreads(context);
     double p[3] = {0, 0, 0};
     for (size_t i = 0; i < names.size(); i++)
         p[i] = context.getParameter(names[i]);
-    const Vec3* x = positions.data();
-    Vec3* f = forces.data();
     const int nTerms = (int) rest.size();
     if (threads == 1) {
-        std::fill(forces.begin(), forces.end(), Vec3());  // the kernel adds this array to the total: store it
+        if (store)
+            std::fill(f, f + numParticles, Vec3());
         return evaluate(x, f, 0, nTerms, p);
     }
-    pool->execute([&](ThreadPool& pool, int t) {
+    pool->run([&](int t) {
         Vec3* b = buffers[t].data();
         for (int k = lo[t]; k <= hi[t]; k++)
             b[k] = Vec3();
         threadEnergy[t] = evaluate(x, b, termBegin[t], termBegin[t + 1], p);
-        pool.syncThreads();
+    });
+    pool->run([&](int t) {
         for (int k = partBegin[t]; k < partBegin[t + 1]; k++) {
             Vec3 s;
             for (int u = 0; u < threads; u++)
                 if (k >= lo[u] && k <= hi[u])
                     s += buffers[u][k];
-            f[k] = s;
+            if (store)
+                f[k] = s;
+            else
+                f[k] += s;
         }
     });
-    pool->waitForThreads();
-    pool->resumeThreads();
-    pool->waitForThreads();
     double energy = 0;
     for (int t = 0; t < threads; t++)
         energy += threadEnergy[t];

@@ -5,7 +5,7 @@
 #include "openmm/Vec3.h"
 #include "openmm/internal/ContextImpl.h"
 #include "openmm/internal/CustomCPPForceImpl.h"
-#include "openmm/internal/ThreadPool.h"
+#include "SpinPool.h"
 #include <map>
 #include <memory>
 #include <string>
@@ -22,12 +22,18 @@ public:
     std::map<std::string, double> getDefaultParameters() override;
     std::vector<std::pair<int, int>> getBondedParticles() const override;
     void updateParametersInContext(OpenMM::ContextImpl& context);
+    // On the Reference and CPU platforms the forces are added straight into the platform's force
+    // array on the Context's thread pool; elsewhere CustomCPPForceImpl's kernel calls computeForce.
+    double calcForcesAndEnergy(OpenMM::ContextImpl& context, bool includeForces, bool includeEnergy,
+                               int groups) override;
     double computeForce(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
                         std::vector<OpenMM::Vec3>& forces) override;
 
 private:
     void copyRestValues();
     void setUpThreads(OpenMM::ContextImpl& context);
+    // The energy of every term, their forces stored into f (store) or added to it.
+    double compute(OpenMM::ContextImpl& context, const OpenMM::Vec3* x, OpenMM::Vec3* f, bool store);
     // Adds the forces of terms [begin, end) into f; returns their energy.
     double evaluate(const OpenMM::Vec3* x, OpenMM::Vec3* f, int begin, int end, const double* p) const;
 
@@ -40,7 +46,9 @@ private:
     // Threads: term chunk [termBegin[t], termBegin[t+1]) adds into buffer t over particles [lo[t], hi[t]];
     // particle chunk [partBegin[t], partBegin[t+1]) is reduced by thread t.
     int threads = 0;
-    std::unique_ptr<OpenMM::ThreadPool> pool;
+    bool direct = false;                      // Reference or CPU platform: add into its force array
+    std::vector<OpenMM::Vec3> scratch;        // forces of an energy-only evaluation
+    std::shared_ptr<SpinPool> pool;           // the Context's, with threads > 1
     std::vector<int> termBegin, partBegin, lo, hi;
     std::vector<std::vector<OpenMM::Vec3>> buffers;
     std::vector<double> threadEnergy;
