@@ -28,6 +28,7 @@ from pathlib import Path
 
 import openmm
 
+from ..model import plugin
 from .folder import atomic_write
 
 __all__ = [
@@ -174,9 +175,16 @@ def restore(
     context.setState(state)
     step = int(state.getStepCount())
     context.setStepCount(step)
+    if plugin.is_shell_integrator(context.getIntegrator()):
+        why = (
+            "the thermostat's noise, which depends on the step, goes on as it would have, but the "
+            "arithmetic of another platform or build differs in its last bits"
+        )
+    else:
+        why = "the thermostat's random stream restarts"
     note = (
         f"resumed at step {step} on {platform} from {STATE_FILE} ({reason}): this run is not bitwise "
-        "identical to an uninterrupted one (the thermostat's random stream restarts)"
+        f"identical to an uninterrupted one ({why})"
     )
     warnings.warn(note, PortableResumeWarning, stacklevel=3)
     return Restored(STATE_FILE, step, reason, note)
