@@ -84,7 +84,7 @@ endif()
 message(STATUS "ShellForce: OpenMM ${OPENMM_VERSION} at ${OPENMM_DIR}; SWIG ${SWIG_EXECUTABLE}")
 
 # The C++ library: the Force, its CustomCPPForceImpl and the serialization proxy.
-add_library(ShellForce SHARED src/ShellForce.cpp src/ShellForceProxy.cpp src/ShellIntegrator.cpp src/SpinPool.cpp)
+add_library(ShellForce SHARED src/ShellForce.cpp src/ShellForceWca.cpp src/ShellForceProxy.cpp src/ShellIntegrator.cpp src/SpinPool.cpp)
 target_include_directories(ShellForce PUBLIC include "${OPENMM_DIR}/include" PRIVATE src)
 find_package(Threads REQUIRED)
 target_link_libraries(ShellForce PUBLIC "${OPENMM_LIBRARY}" Threads::Threads)

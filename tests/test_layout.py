@@ -1,6 +1,7 @@
 """The package's layers, read from its imports: no module imports a layer below it in this list
 (model, run, analysis, sweep, study/validation, cli), nothing outside cli/ parses command lines,
 and no import cycle."""
+
 import ast
 from pathlib import Path
 
@@ -69,7 +70,7 @@ def test_no_import_cycle():
         stack.append(u)
         for v in sorted(graph[u]):
             if state.get(v) == 1:
-                cycles.append(stack[stack.index(v):] + [v])
+                cycles.append(stack[stack.index(v) :] + [v])
             elif not state.get(v):
                 visit(v, stack)
         stack.pop()

@@ -30,8 +30,9 @@ How the stretching, bending, core and wall terms are computed is ``run.forces``
 multithreaded on the CPU platform) or by OpenMM's Custom forces (expressions,
 compiled into device kernels on GPU platforms, single-threaded Reference
 kernels on the CPU platform).  Both have the same energies, force groups,
-force names and global parameters.  The WCA is a CustomNonbondedForce either
-way (the CPU platform already runs it multithreaded).
+force names and global parameters.  The excluded volume (WCA) is a ShellForce
+over a Verlet list where the compiled force is used, a CustomNonbondedForce
+otherwise.
 """
 
 from __future__ import annotations
@@ -407,15 +408,24 @@ def _build_system(scene: Scene) -> BuiltSystem:
 
     # Excluded volume between non-bonded beads
     if s.excluded_volume:
-        wca = openmm.CustomNonbondedForce(
-            f"wca_eps*(4*wca_s6*(wca_s6 - 1) + 1); wca_s6 = ({s.wca_sigma!r}/r)^6"
-        )
-        wca.addGlobalParameter("wca_eps", s.wca_epsilon)
-        wca.setNonbondedMethod(openmm.CustomNonbondedForce.CutoffNonPeriodic)
-        wca.setCutoffDistance(WCA_RANGE * s.wca_sigma)
-        for _ in range(lattice.n_beads):
-            wca.addParticle([])
-        wca.createExclusionsFromBonds(bonds.tolist(), 1)
+        if compiled:
+            wca = plugin.make_force(
+                "wca",
+                np.arange(lattice.n_beads)[:, None],
+                np.full(lattice.n_beads, s.wca_sigma),
+                {"wca_eps": s.wca_epsilon},
+                exclusions=bonds,
+            )
+        else:
+            wca = openmm.CustomNonbondedForce(
+                f"wca_eps*(4*wca_s6*(wca_s6 - 1) + 1); wca_s6 = ({s.wca_sigma!r}/r)^6"
+            )
+            wca.addGlobalParameter("wca_eps", s.wca_epsilon)
+            wca.setNonbondedMethod(openmm.CustomNonbondedForce.CutoffNonPeriodic)
+            wca.setCutoffDistance(WCA_RANGE * s.wca_sigma)
+            for _ in range(lattice.n_beads):
+                wca.addParticle([])
+            wca.createExclusionsFromBonds(bonds.tolist(), 1)
         _add(system, wca, "wca", groups)
 
     # Rigid core

@@ -35,7 +35,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 #: The term kinds of the compiled force, by the package's force names.
-KINDS = ("stretch", "bend", "core", "wall_fixed", "wall_moving")
+KINDS = ("stretch", "bend", "core", "wall_fixed", "wall_moving", "wca")
 
 
 class PluginUnavailable(RuntimeError):
@@ -117,7 +117,9 @@ def require() -> None:
         )
 
 
-def make_force(kind: str, particles, rest=None, parameters: dict | None = None, plasticity: str = "none"):
+def make_force(
+    kind: str, particles, rest=None, parameters: dict | None = None, plasticity: str = "none", exclusions=None
+):
     """A ShellForce (an openmm.Force) of ``kind`` holding every term.
 
     Parameters
@@ -125,13 +127,15 @@ def make_force(kind: str, particles, rest=None, parameters: dict | None = None, 
     kind : str
         One of :data:`KINDS`.
     particles : array_like of int, shape (n_terms, k)
-        The particles of each term, k = 2 (stretch), 3 (bend) or 1 (core, walls).
+        The particles of each term, k = 2 (stretch), 3 (bend) or 1 (core, walls, wca).
     rest : array_like of float, shape (n_terms,), optional
-        r0 (sigma) or theta0 (radians); zeros where None.
+        r0 (sigma), theta0 (radians) or, for "wca", each particle's sigma; zeros where None.
     parameters : dict, optional
         Global parameter name -> default value (the kind's names, see plugin/include/ShellForce.h).
     plasticity : str, default "none"
         For "bend": "none", "softening", "permanent_set" or "torque_halved".
+    exclusions : array_like of int, shape (n_pairs, 2), optional
+        For "wca": the pairs that do not interact (the stretching bonds).
 
     Returns
     -------
@@ -149,6 +153,8 @@ def make_force(kind: str, particles, rest=None, parameters: dict | None = None, 
     n = p.size // force.getParticlesPerTerm()
     r = np.zeros(n) if rest is None else np.ascontiguousarray(rest, dtype=np.float64).reshape(-1)
     force.addTerms(p.tolist(), r)
+    if exclusions is not None:
+        force.addExclusions(np.ascontiguousarray(exclusions, dtype=np.int64).reshape(-1).tolist())
     for name, value in (parameters or {}).items():
         force.setParameterDefault(name, float(value))
     return force

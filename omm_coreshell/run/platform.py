@@ -177,7 +177,8 @@ def make_context(
         precision if platform else run.precision,
         threads if platform else run.threads,
     )
-    context = openmm.Context(built.system, make_integrator(built.scene), plat, props)
+    integrator = make_integrator(on_platform(built.scene, platform))
+    context = openmm.Context(built.system, integrator, plat, props)
     set_initial_state(context, built)
     return context
 

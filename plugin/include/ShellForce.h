@@ -15,12 +15,17 @@
 //   core         1 particle/term:  WCA on d = sqrt(x^2 + y^2) - core_radius
 //   wall_fixed   1 particle/term:  WCA on d = z - wall_fixed_z
 //   wall_moving  1 particle/term:  WCA on d = wall_moving_z - z
+//   wca          1 particle/term, rest sigma_i:  WCA between every two of the force's particles that
+//                are not an exclusion (the stretching bonds), on their distance r, with sigma the
+//                mean of the two sigma_i; found through a Verlet list (cells of the cutoff plus
+//                getSkin(), rebuilt when a particle has moved half the skin since the last build)
 //   WCA: E = eps (4 s6 (s6 - 1) + 1), s6 = (sigma/d)^6, for d <= 2^(1/6) sigma, else 0.
 //
 // Global parameters (read from the Context at every evaluation, so Context::setParameter works):
 //   stretch: shell_ks;  bend: shell_kb (+ shell_yield unless plasticity is "none");
 //   core: core_radius, core_eps, core_sigma;
-//   wall_fixed: wall_fixed_z, wall_eps, wall_sigma;  wall_moving: wall_moving_z, wall_eps, wall_sigma.
+//   wall_fixed: wall_fixed_z, wall_eps, wall_sigma;  wall_moving: wall_moving_z, wall_eps, wall_sigma;
+//   wca: wca_eps.
 //
 // The forces are computed by a CustomCPPForceImpl, so they run on every platform (positions are
 // copied to the host on GPU platforms).  On the CPU platform the work is split over as many threads
@@ -37,10 +42,10 @@ namespace OmmCoreShell {
 
 class ShellForce : public OpenMM::Force {
 public:
-    enum Kind { Stretch = 0, Bend = 1, Core = 2, WallFixed = 3, WallMoving = 4 };
+    enum Kind { Stretch = 0, Bend = 1, Core = 2, WallFixed = 3, WallMoving = 4, Wca = 5 };
     enum Plasticity { None = 0, Softening = 1, PermanentSet = 2, TorqueHalved = 3 };
 
-    /** A force of the given kind ("stretch", "bend", "core", "wall_fixed" or "wall_moving"), no terms.
+    /** A force of the given kind ("stretch", "bend", "core", "wall_fixed", "wall_moving" or "wca"), no terms.
      *  plasticity applies to "bend" only ("none", "softening", "permanent_set", "torque_halved").
      *  The global parameters of the kind are created with default 0; set them with setParameterDefault. */
     explicit ShellForce(const std::string& kind, const std::string& plasticity = "none");
@@ -66,6 +71,14 @@ public:
     /** Replace every rest value (as many as terms). */
     void setRestValues(const std::vector<double>& values);
 
+    /** wca: pairs that do not interact (flat, two particles per pair). */
+    void addExclusions(const std::vector<int>& pairs);
+    const std::vector<int>& getExclusions() const { return exclusions; }
+    int getNumExclusions() const { return (int) exclusions.size() / 2; }
+    /** wca: the Verlet list's skin (length units, default 0.3). */
+    double getSkin() const { return skin; }
+    void setSkin(double value);
+
     int getNumGlobalParameters() const { return (int) paramNames.size(); }
     const std::string& getGlobalParameterName(int index) const;
     double getGlobalParameterDefaultValue(int index) const;
@@ -79,7 +92,7 @@ public:
     void setNumThreads(int n);
     /** Below this many terms the force is evaluated on the calling thread, whatever the thread count
      *  (the hand-over to the pool costs more than such a force).  Default by kind: 4096 (bend),
-     *  16384 (stretch), 65536 (core, walls: a few ns per particle). */
+     *  16384 (stretch), 65536 (core, walls: a few ns per particle), 2048 (wca). */
     int getParallelThreshold() const { return parallelThreshold; }
     void setParallelThreshold(int n);
 
@@ -97,7 +110,8 @@ protected:
 
 private:
     int kind, plasticity, numThreads, parallelThreshold;
-    std::vector<int> particles;
+    double skin = 0.3;
+    std::vector<int> particles, exclusions;
     std::vector<double> rest;
     std::vector<std::string> paramNames;
     std::vector<double> paramDefaults;

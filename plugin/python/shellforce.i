@@ -131,6 +131,11 @@ public:
     const std::vector<int>& getParticles() const;
     const std::vector<double>& getRestValues() const;
     void setRestValues(const std::vector<double>& values);
+    void addExclusions(const std::vector<int>& pairs);
+    const std::vector<int>& getExclusions() const;
+    int getNumExclusions() const;
+    double getSkin() const;
+    void setSkin(double value);
     int getNumGlobalParameters() const;
     const std::string& getGlobalParameterName(int index) const;
     double getGlobalParameterDefaultValue(int index) const;

@@ -16,7 +16,7 @@ namespace OmmCoreShell {
 // ShellForce
 
 const vector<string>& ShellForce::kindNames() {
-    static const vector<string> names = {"stretch", "bend", "core", "wall_fixed", "wall_moving"};
+    static const vector<string> names = {"stretch", "bend", "core", "wall_fixed", "wall_moving", "wca"};
     return names;
 }
 
@@ -38,7 +38,7 @@ static int indexOf(const vector<string>& names, const string& name, const char* 
 ShellForce::ShellForce(const string& kindName, const string& plasticityName) : numThreads(0) {
     kind = indexOf(kindNames(), kindName, "kind");
     plasticity = indexOf(plasticityNames(), plasticityName, "plasticity");
-    parallelThreshold = kind == Bend ? 4096 : kind == Stretch ? 16384 : 65536;
+    parallelThreshold = kind == Bend ? 4096 : kind == Stretch ? 16384 : kind == Wca ? 2048 : 65536;
     if (kind != Bend && plasticity != None)
         throw OpenMMException("ShellForce: plasticity applies to the bend kind only");
     switch (kind) {
@@ -50,6 +50,7 @@ ShellForce::ShellForce(const string& kindName, const string& plasticityName) : n
         break;
     case Core: paramNames = {"core_radius", "core_eps", "core_sigma"}; break;
     case WallFixed: paramNames = {"wall_fixed_z", "wall_eps", "wall_sigma"}; break;
+    case Wca: paramNames = {"wca_eps"}; break;
     default: paramNames = {"wall_moving_z", "wall_eps", "wall_sigma"};
     }
     paramDefaults.assign(paramNames.size(), 0.0);
@@ -77,6 +78,21 @@ void ShellForce::addTerms(const vector<int>& p, const vector<double>& restValues
                               " particles, got " + to_string(p.size()));
     particles.insert(particles.end(), p.begin(), p.end());
     rest.insert(rest.end(), restValues.begin(), restValues.end());
+}
+
+void ShellForce::addExclusions(const vector<int>& pairs) {
+    if (kind != Wca)
+        throw OpenMMException("ShellForce::addExclusions: only a wca force has exclusions, not a " + getKind());
+    if (pairs.size() % 2 != 0)
+        throw OpenMMException("ShellForce::addExclusions: pairs come two particles each, got " +
+                              to_string(pairs.size()) + " particles");
+    exclusions.insert(exclusions.end(), pairs.begin(), pairs.end());
+}
+
+void ShellForce::setSkin(double value) {
+    if (!(value > 0))
+        throw OpenMMException("ShellForce::setSkin: the skin must be positive, got " + to_string(value));
+    skin = value;
 }
 
 static void checkIndex(int index, int n, const char* what) {
@@ -276,10 +292,13 @@ void ShellForceImpl::initialize(ContextImpl& context) {
     for (int i = 0; i < owner.getNumGlobalParameters(); i++)
         names.push_back(owner.getGlobalParameterName(i));
     copyRestValues();
+    if (kind == ShellForce::Wca)
+        setUpWca();
 }
 
 void ShellForceImpl::copyRestValues() {
     rest = owner.getRestValues();
+    listBuilt = false;  // wca: the sigmas may have changed
     cos0.resize(rest.size());
     sin0.resize(rest.size());
     if (kind == ShellForce::Bend)
@@ -347,8 +366,11 @@ void ShellForceImpl::setUpThreads(ContextImpl& context) {
             lo[t] = std::min(lo[t], atoms[k]);
             hi[t] = std::max(hi[t], atoms[k]);
         }
-    buffers.assign(threads, vector<Vec3>(numParticles));
     threadEnergy.assign(threads, 0.0);
+    threadStale.assign(threads, 0);
+    if (kind == ShellForce::Wca)  // writes each particle's force from one thread: no buffers
+        return;
+    buffers.assign(threads, vector<Vec3>(numParticles));
 }
 
 double ShellForceImpl::evaluate(const Vec3* x, Vec3* f, int begin, int end, const double* p) const {
@@ -437,6 +459,8 @@ double ShellForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
 }
 
 double ShellForceImpl::compute(ContextImpl& context, const Vec3* x, Vec3* f, bool store) {
+    if (kind == ShellForce::Wca)
+        return computeWca(context, x, f, store);
     if (threads == 0)
         setUpThreads(context);
     double p[3] = {0, 0, 0};

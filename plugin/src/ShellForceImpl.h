@@ -37,6 +37,13 @@ private:
     // Adds the forces of terms [begin, end) into f; returns their energy.
     double evaluate(const OpenMM::Vec3* x, OpenMM::Vec3* f, int begin, int end, const double* p) const;
 
+    // wca: a Verlet list over the force's particles (ShellForceWca.cpp).
+    void setUpWca();
+    double computeWca(OpenMM::ContextImpl& context, const OpenMM::Vec3* x, OpenMM::Vec3* f, bool store);
+    bool wcaListStale(const OpenMM::Vec3* x, int begin, int end) const;
+    void buildWcaList(const OpenMM::Vec3* x);
+    double wcaRange(const OpenMM::Vec3* x, OpenMM::Vec3* f, int begin, int end, double eps, bool store) const;
+
     const ShellForce& owner;
     int kind, plasticity, per, numParticles = 0;
     std::vector<int> atoms;          // per particles per term, contiguous
@@ -52,6 +59,15 @@ private:
     std::vector<int> termBegin, partBegin, lo, hi;
     std::vector<std::vector<OpenMM::Vec3>> buffers;
     std::vector<double> threadEnergy;
+    std::vector<char> threadStale;
+    // wca
+    std::vector<int> exclStart, excl;  // per particle (CSR), sorted
+    std::vector<double> sigmaOf;       // per particle
+    std::vector<int> nbStart, nb;      // the Verlet list of each term's particle (both directions)
+    std::vector<OpenMM::Vec3> xBuilt;  // each term's particle at the last build
+    bool listBuilt = false;
+    double maxSigma = 0, skin = 0;
+    long long builds = 0;
 };
 
 } // namespace OmmCoreShell

@@ -39,6 +39,13 @@ public:
                 term.setIntProperty(keys[k], p[per * i + k]);
             term.setDoubleProperty("rest", r[i]);
         }
+        if (force.getKindIndex() == ShellForce::Wca) {
+            node.setDoubleProperty("skin", force.getSkin());
+            SerializationNode& excl = node.createChildNode("Exclusions");
+            const vector<int>& e = force.getExclusions();
+            for (size_t k = 0; k + 1 < e.size(); k += 2)
+                excl.createChildNode("Exclusion").setIntProperty("p1", e[k]).setIntProperty("p2", e[k + 1]);
+        }
     }
 
     void* deserialize(const SerializationNode& node) const override {
@@ -65,6 +72,15 @@ public:
                 rest.push_back(term.getDoubleProperty("rest"));
             }
             force->addTerms(particles, rest);
+            if (force->getKindIndex() == ShellForce::Wca) {
+                force->setSkin(node.getDoubleProperty("skin", force->getSkin()));
+                vector<int> pairs;
+                for (const SerializationNode& e : node.getChildNode("Exclusions").getChildren()) {
+                    pairs.push_back(e.getIntProperty("p1"));
+                    pairs.push_back(e.getIntProperty("p2"));
+                }
+                force->addExclusions(pairs);
+            }
         } catch (...) {
             delete force;
             throw;

@@ -26,7 +26,7 @@ from omm_coreshell.model.plasticity import bend_force, permanent_set
 from omm_coreshell.model.scene import SceneError
 
 needs_plugin = pytest.mark.skipif(not plugin.AVAILABLE, reason=plugin.REASON or "plugin unavailable")
-TERMS = ("stretch", "bend", "core", "wall_fixed", "wall_moving")
+TERMS = ("stretch", "bend", "core", "wall_fixed", "wall_moving", "wca")
 PLATFORMS = [("Reference", None), ("CPU", 1), ("CPU", 2)]
 RTOL = 1e-10
 
@@ -180,8 +180,6 @@ def test_builder_uses_the_plugin_with_the_same_groups_names_and_parameters():
                 for i in range(sf.getNumGlobalParameters())
             }
             assert got == names
-        else:
-            assert type(g) is type(f)  # the WCA stays a CustomNonbondedForce
 
 
 @needs_plugin
@@ -194,8 +192,10 @@ def test_every_term_equals_the_custom_forces(plasticity, platform, threads):
         threaded(compiled)
     x, params = contact_configuration(custom)
     assert_branches(custom, x, params)
-    a = per_term(context(custom.system, platform, threads), custom, x, params)
+    # The Custom forces in double precision (the CPU platform runs a CustomNonbondedForce in single)
+    a = per_term(context(custom.system, "Reference", None), custom, x, params)
     b = per_term(context(compiled.system, platform, threads), compiled, x, params)
+    assert a["wca"][0] > 0  # beads within each other's WCA range
     assert_same(a, b)
 
 
@@ -208,8 +208,44 @@ def test_threaded_and_serial_agree_and_repeat_bitwise():
     two = per_term(context(built.system, "CPU", 2), built, x, params)
     again = per_term(context(built.system, "CPU", 2), built, x, params)
     assert_same(one, two, 1e-12)
-    for name in TERMS:  # (not the WCA: OpenMM's CPU nonbonded kernel hands out work dynamically)
+    for name in TERMS:
         assert two[name][0] == again[name][0] and np.array_equal(two[name][1], again[name][1]), name
+
+
+@needs_plugin
+@pytest.mark.parametrize("threads", [1, 2])
+def test_wca_verlet_list_follows_the_beads(threads):
+    """One Context through a sequence of configurations (every bead drifting past half the skin, then a
+    single bead jumping into another's range): its WCA equals a fresh Custom evaluation at each."""
+    custom = build_system(scene_of("custom", big=True))
+    compiled = threaded(build_system(scene_of("plugin", big=True)))
+    x, params = contact_configuration(custom)
+    ref = context(custom.system, "Reference", None)
+    ctx = context(compiled.system, "CPU", threads)
+    g = {compiled.groups["wca"]}
+    rng = np.random.default_rng(3)
+    wca = [f for f in compiled.system.getForces() if f.getName() == "wca"][0]
+    skin = plugin.as_shell_force(wca).getSkin()
+    start = x.copy()
+    for step in range(12):
+        if step < 10:
+            x = x + rng.normal(scale=0.04, size=x.shape)
+        else:  # one bead onto a non-bonded neighbour's position, 0.8 sigma off
+            i = 17
+            others = np.linalg.norm(x - x[i], axis=1)
+            others[i] = np.inf
+            j = int(np.argsort(others)[8])
+            x = x.copy()
+            x[i] = x[j] + np.array([0.8, 0.0, 0.0])
+        out = []
+        for c in (ref, ctx):
+            c.setPositions(x)
+            st = c.getState(getEnergy=True, getForces=True, groups=g)
+            out.append((st.getPotentialEnergy()._value, st.getForces(asNumpy=True)._value))
+        (ea, fa), (eb, fb) = out
+        assert abs(ea - eb) <= RTOL * abs(ea), (step, ea, eb)
+        assert np.abs(fa - fb).max() <= RTOL * np.abs(fa).max(), step
+    assert np.abs(x - start).max(axis=1).mean() > skin / 2  # the beads did move past half the skin
 
 
 def _three_beads(h, kb=50.0, theta0=math.pi, plasticity="softening", dy=math.radians(10)):
@@ -283,8 +319,9 @@ def test_parameters_are_read_from_the_context():
         core_sigma=1.1,
         wall_eps=0.5,
         wall_sigma=0.9,
+        wca_eps=1.7,
     )
-    a = per_term(context(custom.system, "CPU", 1), custom, x, changed)
+    a = per_term(context(custom.system, "Reference", None), custom, x, changed)
     b = per_term(context(compiled.system, "CPU", 1), compiled, x, changed)
     assert_same(a, b)
     base = per_term(context(compiled.system, "CPU", 1), compiled, x, params)
@@ -372,6 +409,21 @@ def test_bad_input_is_a_clear_error():
     s.addForce(f)
     with pytest.raises(openmm.OpenMMException, match="out of range"):
         context(s, "Reference", None)
+    with pytest.raises(openmm.OpenMMException, match="only a wca force"):
+        plugin.make_force("stretch", [[0, 1]], [1.0], exclusions=[[0, 1]])
+    for particles, message in (([[0], [1], [1]], "twice"), ([[0], [1]], "non-finite")):
+        s = openmm.System()
+        for _ in range(2):
+            s.addParticle(1.0)
+        s.addForce(plugin.make_force("wca", particles, np.ones(len(particles)), {"wca_eps": 1.0}))
+        if message == "twice":  # refused when the Context is made
+            with pytest.raises(openmm.OpenMMException, match=message):
+                context(s, "Reference", None)
+        else:
+            ctx = context(s, "Reference", None)
+            ctx.setPositions(np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]]))
+            with pytest.raises(openmm.OpenMMException, match=message):
+                ctx.getState(getEnergy=True)
 
 
 # ---------------------------------------------------------------------------------------------

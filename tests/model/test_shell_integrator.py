@@ -89,7 +89,8 @@ def test_normals_are_standard_normal():
     expected = n * p_tail
     assert abs((np.abs(z) > ZIGGURAT_R).sum() - expected) < 5 * math.sqrt(expected)
     # Chi-square over 40 bins of equal normal probability (edges from the normal quantiles)
-    edges = np.interp(np.linspace(0, 1, 41)[1:-1], _normal_cdf(np.linspace(-6, 6, 4001)), np.linspace(-6, 6, 4001))
+    grid = np.linspace(-6, 6, 4001)
+    edges = np.interp(np.linspace(0, 1, 41)[1:-1], _normal_cdf(grid), grid)
     counts = np.bincount(np.searchsorted(edges, z), minlength=40)
     chi2 = ((counts - n / 40) ** 2 / (n / 40)).sum()
     assert chi2 < 39 + 5 * math.sqrt(2 * 39)
@@ -257,7 +258,7 @@ def test_refuses_gpu_platforms():
     [("auto", "CPU", True), ("auto", "Reference", True), ("plugin", "CPU", True), ("custom", "CPU", False)]
     + ([("auto", "OpenCL", False), ("plugin", "OpenCL", False)] if "OpenCL" in available_platforms() else []),
 )
-def test_make_integrator_picks_it_where_the_compiled_force_runs_on_reference_or_cpu(forces, platform, compiled):
+def test_make_integrator_picks_it_where_the_compiled_force_runs_on_cpu(forces, platform, compiled):
     scene = _shell_scene(temperature=0.02, forces=forces, platform=platform)
     integrator = make_integrator(scene)
     assert plugin.is_shell_integrator(integrator) == compiled

@@ -10,10 +10,13 @@ from shells import BASE, deformed  # noqa: E402
 from omm_coreshell import build_system, make_context, replace, scene_from_dict  # noqa: E402
 from omm_coreshell.validation import lammps_model  # noqa: E402
 
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(
-    lammps_model.lammps_available() is not None,
-    reason=f"LAMMPS unavailable: {lammps_model.lammps_available()}",
-)]
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        lammps_model.lammps_available() is not None,
+        reason=f"LAMMPS unavailable: {lammps_model.lammps_available()}",
+    ),
+]
 
 
 def _openmm(built, x, wall_z):
