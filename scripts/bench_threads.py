@@ -1,13 +1,14 @@
-"""Does OpenMM's CPU platform gain from a second thread on this machine?
+"""Does a step gain from a second thread on this machine?
 
     python scripts/bench_threads.py [--sizes 7308,200000] [--steps 300] [--repeats 3]
 
-For each size, interleaved over the repeats: the LangevinMiddle integrator alone (a System of
-free particles, no force) and the package's default System (the benchmark shell of
-bench_throughput.py, run.forces = "auto"), on the CPU platform at Threads = 1 and 2.  Prints wall
-and CPU ms per step (median), the 2-thread/1-thread speed ratio, and the load average.  A ratio
-below 1 means the second thread costs more than it gives: the thread pool's hand-over and the
-cores' contention, not the shell's forces (the integrator-alone line has none).
+For each size, interleaved over the repeats, on the CPU platform at Threads = 1 and 2: OpenMM's
+LangevinMiddleIntegrator alone and the package's ShellIntegrator alone (a System of free
+particles, no force), and the package's default System (the benchmark shell of
+bench_throughput.py, run.forces = "auto": compiled forces and ShellIntegrator).  Prints wall and
+CPU ms per step (median), the 2-thread/1-thread speed ratio, and the load average.  A ratio below
+1 means the second thread costs more than it gives (LangevinMiddleIntegrator's CPU kernel: its
+threads write one cache line for every random number, see plugin/include/ShellIntegrator.h).
 """
 
 from __future__ import annotations
@@ -24,9 +25,21 @@ from omm_coreshell import build_system
 from omm_coreshell.run.platform import kelvin, make_integrator
 
 
-def _context(system, scene, positions, threads: int) -> openmm.Context:
+def _integrator(scene, which: str) -> openmm.Integrator:
+    if which == "openmm":
+        d = scene.dynamics
+        integrator = openmm.LangevinMiddleIntegrator(kelvin(d.temperature), d.friction, d.dt)
+        integrator.setRandomNumberSeed(d.seed)
+        return integrator
+    return make_integrator(scene)
+
+
+def _context(system, scene, positions, threads: int, which: str = "auto") -> openmm.Context:
     ctx = openmm.Context(
-        system, make_integrator(scene), openmm.Platform.getPlatformByName("CPU"), {"Threads": str(threads)}
+        system,
+        _integrator(scene, which),
+        openmm.Platform.getPlatformByName("CPU"),
+        {"Threads": str(threads)},
     )
     ctx.setPositions(positions)
     ctx.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), 1)
@@ -39,6 +52,15 @@ def _time(ctx: openmm.Context, steps: int) -> tuple[float, float]:
     wall, cpu = time.perf_counter(), time.process_time()
     ctx.getIntegrator().step(steps)
     return (time.perf_counter() - wall) / steps * 1e3, (time.process_time() - cpu) / steps * 1e3
+
+
+def CASES(free, system):
+    """(label, System, integrator) of each timing."""
+    return (
+        ("LangevinMiddleIntegrator alone", free, "openmm"),
+        ("ShellIntegrator alone", free, "auto"),
+        ("default System (ShellIntegrator)", system, "auto"),
+    )
 
 
 def main(argv=None) -> int:
@@ -56,20 +78,20 @@ def main(argv=None) -> int:
             free.addParticle(scene.dynamics.mass)
         runs: dict = {}
         for _ in range(args.repeats):
-            for what, system in (("integrator alone", free), ("default System", built.system)):
+            for what, system, which in CASES(free, built.system):
                 for threads in (1, 2):
-                    ctx = _context(system, scene, built.positions, threads)
+                    ctx = _context(system, scene, built.positions, threads, which)
                     runs.setdefault((what, threads), []).append(_time(ctx, args.steps))
                     del ctx
         print(f"\n{built.lattice.n_beads} beads, {args.steps} steps x {args.repeats} repeats (median):")
-        print(f"{'':18s} {'threads':>7s} {'wall ms/step':>12s} {'CPU ms/step':>11s} {'2T/1T speed':>11s}")
-        for what in ("integrator alone", "default System"):
+        print(f"{'':34s} {'threads':>7s} {'wall ms/step':>12s} {'CPU ms/step':>11s} {'2T/1T speed':>11s}")
+        for what, _, _ in CASES(None, None):
             one = np.median([w for w, _ in runs[what, 1]])
             for threads in (1, 2):
                 w = np.median([w for w, _ in runs[what, threads]])
                 c = np.median([c for _, c in runs[what, threads]])
                 ratio = f"{one / w:11.2f}" if threads == 2 else ""
-                print(f"{what:18s} {threads:7d} {w:12.3f} {c:11.3f} {ratio}")
+                print(f"{what:34s} {threads:7d} {w:12.3f} {c:11.3f} {ratio}")
     print(f"\nload average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
