@@ -310,7 +310,7 @@ class ReleaseParams(_Section):
 
 @dataclass(frozen=True)
 class DynamicsParams(_Section):
-    """Langevin dynamics (OpenMM's LangevinMiddleIntegrator)."""
+    """Langevin dynamics (LangevinMiddleIntegrator's scheme; compiled on Reference and CPU)."""
 
     _name = "dynamics"
     temperature: float = _param(0.01, doc="reduced temperature kB T / epsilon")
@@ -339,9 +339,10 @@ class RunParams(_Section):
     threads: int | None = _param(None, doc="CPU threads (CPU platform only; default: all cores)", kind=int)
     forces: str = _param(
         "auto",
-        doc="'auto': the compiled shell force (plugin/) on Reference and CPU where it is built, OpenMM's "
-        "Custom forces otherwise (GPU platforms); 'plugin': the compiled force (an error if it is not "
-        "built); 'custom': the Custom forces.  The energies, groups and parameters are the same",
+        doc="'auto': the compiled shell force and integrator (plugin/) on Reference and CPU where they "
+        "are built, OpenMM's Custom forces and LangevinMiddleIntegrator otherwise (GPU platforms); "
+        "'plugin': the compiled force (an error if it is not built); 'custom': the Custom forces and "
+        "LangevinMiddleIntegrator.  The energies, groups and parameters are the same",
         kind=FORCES,
     )
     steps: int | None = _param(None, doc="number of steps (default: until walls.target)", kind=int)

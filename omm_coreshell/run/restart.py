@@ -10,8 +10,10 @@ atomically: temporary file, then rename).
 A resume (:func:`restore`) loads ``checkpoint.chk`` when it can; when the platform asked for is not
 the run's, or the checkpoint does not load here (``OpenMMException``), it continues from
 ``state.xml`` (``Context.setState``, then the step count of the state).  Such a resume is not
-bitwise identical to an uninterrupted run: the thermostat's random stream restarts.  It says so
-(a :class:`PortableResumeWarning`, and the run's status.json).
+bitwise identical to an uninterrupted run: another platform's arithmetic differs in the last bits,
+and with OpenMM's LangevinMiddleIntegrator the thermostat's random stream restarts (the compiled
+ShellIntegrator's noise depends on the seed and the step, so it goes on).  It says so (a
+:class:`PortableResumeWarning`, and the run's status.json).
 
 A run with a time limit (``max_hours``, a batch job's) stops cleanly before it:
 :class:`TimeLimitReporter` looks at the clock at each report step and raises
