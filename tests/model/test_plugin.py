@@ -24,6 +24,7 @@ from omm_coreshell.model import plugin
 from omm_coreshell.model.lattice import angles_of
 from omm_coreshell.model.plasticity import bend_force, permanent_set
 from omm_coreshell.model.scene import SceneError
+from omm_coreshell.run.platform import make_integrator
 
 needs_plugin = pytest.mark.skipif(not plugin.AVAILABLE, reason=plugin.REASON or "plugin unavailable")
 TERMS = ("stretch", "bend", "core", "wall_fixed", "wall_moving", "wca")
@@ -489,8 +490,13 @@ def test_auto_uses_custom_forces_where_the_plugin_is_absent(monkeypatch):
     built = build_system(scene_of("auto"))
     assert isinstance(bend_force(built.system)[1], openmm.CustomAngleForce)
     assert not any(plugin.is_shell_force(f) for f in built.system.getForces())
+    assert any(isinstance(f, openmm.CustomNonbondedForce) for f in built.system.getForces())
+    integrator = make_integrator(built.scene)
+    assert isinstance(integrator, openmm.LangevinMiddleIntegrator)
     with pytest.raises(plugin.PluginUnavailable, match=r"not built \(test\)"):
         build_system(scene_of("plugin"))
+    with pytest.raises(plugin.PluginUnavailable, match=r"not built \(test\)"):
+        plugin.make_integrator(1.0, 1.0, 0.001)
 
 
 def test_auto_warns_once_with_the_reason(monkeypatch):
