@@ -88,7 +88,7 @@ add_library(ShellForce SHARED src/ShellForce.cpp src/ShellForceWca.cpp src/Shell
 target_include_directories(ShellForce PUBLIC include "${OPENMM_DIR}/include" PRIVATE src)
 find_package(Threads REQUIRED)
 target_link_libraries(ShellForce PUBLIC "${OPENMM_LIBRARY}" Threads::Threads)
-target_compile_options(ShellForce PRIVATE -O3 -Wall -Wno-unused-function)
+target_compile_options(ShellForce PRIVATE -O3 -fno-math-errno -Wall -Wno-unused-function)
 if(SHELLFORCE_NATIVE)
     target_compile_options(ShellForce PRIVATE -march=native)
 endif()

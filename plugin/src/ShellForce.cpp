@@ -190,6 +190,27 @@ inline double smallAtan(double t) {
     return t * ((q0 + z4 * q1) + z8 * (1.0 / 17));
 }
 
+// atan2(sy, sx) for sx > 0, every sy: Cephes' atan (S. L. Moshier), the argument reduced to
+// |x| <= 0.66 with tan(3 pi/8) and pi/4 (the reduction done on the pair, one division), then
+// x + x z P(z)/Q(z), z = x^2, a rational of degree 4/5: within 1 ulp of the correctly rounded value
+// (checked against numpy's arctan over 1e-12 to 1e6), and several times cheaper than atan2.
+inline double atanPair(double sy, double sx) {
+    const double T3P8 = 2.41421356237309504880, MOREBITS = 6.123233995736765886130e-17;
+    const double ay = std::fabs(sy);
+    const bool big = ay > T3P8 * sx, mid = !big && ay > 0.66 * sx;
+    const double x = big ? -sx / ay : (mid ? (ay - sx) / (ay + sx) : ay / sx);
+    const double y0 = big ? 1.57079632679489661923 : (mid ? 0.78539816339744830962 : 0.0);
+    const double more = big ? MOREBITS : (mid ? 0.5 * MOREBITS : 0.0);
+    const double z = x * x;
+    const double p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z -
+                       7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z -
+                     6.485021904942025371773e1;
+    const double q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z +
+                       4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z +
+                     1.945506571482613964425e2;
+    return std::copysign(y0 + ((x * (z * p / q) + x) + more), sy);
+}
+
 template <int PLASTICITY>
 inline double bendEnergy(double d, double kb, double dy, double& dEdd) {
     double e = 0.5 * d * d, de = d;
@@ -215,8 +236,8 @@ inline double bendEnergy(double d, double kb, double dy, double& dEdd) {
 }
 
 // Angles are done in blocks: first the geometry of every angle of the block into short arrays, then
-// the angle differences (the series, vectorised by the compiler; atan2 only where it does not
-// apply), then the energies and forces.  Each angle's arithmetic is the same as one loop over
+// the angle differences (a series below 7 degrees from the rest angle, vectorised by the compiler;
+// atanPair beyond, atan2 only beyond 90 degrees), then the energies and forces.  Each angle's arithmetic is the same as one loop over
 // angles would do, in the same order of the sums; split this way the long dependency chain of one
 // angle (cross product, sqrt, division, series, force) no longer limits the throughput.
 template <int PLASTICITY>
@@ -241,16 +262,15 @@ double bendRange(const Vec3* x, Vec3* f, int begin, int end, const int* a, const
             ww[k] = wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k];
             cn[k] = c;
             // theta = atan2(|u x w|, u.w); d = theta - theta0 = atan2 of the pair rotated by -theta0 (both
-            // scaled by |u||w|), which keeps d exact near straight angles and needs no atan2 call below
-            // 7 degrees.
+            // scaled by |u||w|), which keeps d exact near straight angles.
             sy[k] = c * cos0[b0 + k] - uw * sin0[b0 + k];
             sx[k] = uw * cos0[b0 + k] + c * sin0[b0 + k];
         }
         for (int k = 0; k < m; k++)
             d[k] = smallAtan(sy[k] / sx[k]);
-        for (int k = 0; k < m; k++)
+        for (int k = 0; k < m; k++)  // beyond 7 degrees from the rest angle
             if (!(sx[k] > 0 && std::fabs(sy[k]) <= 0.125 * sx[k]))
-                d[k] = std::atan2(sy[k], sx[k]);
+                d[k] = sx[k] > 0 ? atanPair(sy[k], sx[k]) : std::atan2(sy[k], sx[k]);
         for (int k = 0; k < m; k++) {
             double de;
             energy += bendEnergy<PLASTICITY>(d[k], kb, dy, de);

@@ -249,6 +249,41 @@ def test_wca_verlet_list_follows_the_beads(threads):
     assert np.abs(x - start).max(axis=1).mean() > skin / 2  # the beads did move past half the skin
 
 
+@needs_plugin
+def test_bend_angle_over_the_whole_range():
+    """theta - theta0 from -180 to 180 degrees (every branch of the compiled atan: |t| below 0.66,
+    up to tan(3 pi/8), beyond, and atan2 past 90 degrees) against numpy's arctan2, one term each."""
+    rng = np.random.default_rng(5)
+    n = 4000
+    theta = rng.uniform(1e-3, math.pi, n)
+    theta0 = rng.uniform(0.0, math.pi, n)
+    s = openmm.System()
+    x = []
+    for k in range(n):
+        for _ in range(3):
+            s.addParticle(1.0)
+        r1, r2 = rng.uniform(0.5, 2.0, 2)
+        c, sn = math.cos(theta[k]), math.sin(theta[k])
+        x += [[r1, 0.0, 3.0 * k], [0.0, 0.0, 3.0 * k], [r2 * c, r2 * sn, 3.0 * k]]
+    x = np.array(x)
+    f = plugin.make_force("bend", np.arange(3 * n).reshape(n, 3), theta0, {"shell_kb": 2.0})
+    f.setForceGroup(1)
+    s.addForce(f)
+    ctx = context(s, "CPU", 1)
+    ctx.setPositions(x)
+    u, w = x[0::3] - x[1::3], x[2::3] - x[1::3]
+    th = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
+    want = (th - theta0) ** 2  # kb/2 d^2 with kb = 2
+    assert np.abs(th - theta0).max() > 3.0 and (np.abs(th - theta0) < 0.1).sum() > 50
+    got = ctx.getState(getEnergy=True, groups={1}).getPotentialEnergy()._value
+    assert got == pytest.approx(want.sum(), rel=1e-13)
+    # and term by term, through the rest values: zero energy where theta0 is set to the measured angle
+    f2 = plugin.as_shell_force(s.getForce(0))
+    f2.setRestValues(list(th))
+    f2.updateParametersInContext(ctx)
+    assert abs(ctx.getState(getEnergy=True, groups={1}).getPotentialEnergy()._value) < 1e-20 * n + 1e-24
+
+
 def _three_beads(h, kb=50.0, theta0=math.pi, plasticity="softening", dy=math.radians(10)):
     """Three beads on the z axis, the middle one moved by h along x: theta = pi - 2 atan(h)."""
     x = np.array([[0.0, 0.0, -1.0], [h, 0.0, 0.0], [0.0, 0.0, 1.0]])
