@@ -237,9 +237,10 @@ inline double bendEnergy(double d, double kb, double dy, double& dEdd) {
 
 // Angles are done in blocks: first the geometry of every angle of the block into short arrays, then
 // the angle differences (a series below 7 degrees from the rest angle, vectorised by the compiler;
-// atanPair beyond, atan2 only beyond 90 degrees), then the energies and forces.  Each angle's arithmetic is the same as one loop over
-// angles would do, in the same order of the sums; split this way the long dependency chain of one
-// angle (cross product, sqrt, division, series, force) no longer limits the throughput.
+// atanPair beyond, atan2 only beyond 90 degrees), then the energies and forces.  Each angle's
+// arithmetic is the same as one loop over angles would do, in the same order of the sums; split this
+// way the long dependency chain of one angle (cross product, sqrt, division, series, force) no longer
+// limits the throughput.
 template <int PLASTICITY>
 double bendRange(const Vec3* x, Vec3* f, int begin, int end, const int* a, const double* cos0, const double* sin0,
                  double kb, double dy) {

@@ -66,8 +66,7 @@ private:
     std::vector<int> nbStart, nb;      // the Verlet list of each term's particle (both directions)
     std::vector<OpenMM::Vec3> xBuilt;  // each term's particle at the last build
     bool listBuilt = false;
-    double maxSigma = 0, skin = 0;
-    long long builds = 0;
+    double skin = 0;
 };
 
 } // namespace OmmCoreShell

@@ -57,7 +57,7 @@ bool ShellForceImpl::wcaListStale(const Vec3* x, int begin, int end) const {
 void ShellForceImpl::buildWcaList(const Vec3* x) {
     const int M = (int) atoms.size();
     sigmaOf.assign(numParticles, 0.0);
-    maxSigma = 0;
+    double maxSigma = 0;
     for (int m = 0; m < M; m++) {
         sigmaOf[atoms[m]] = rest[m];
         maxSigma = max(maxSigma, rest[m]);
@@ -135,7 +135,6 @@ void ShellForceImpl::buildWcaList(const Vec3* x) {
     for (int m = 0; m < M; m++)
         xBuilt[m] = x[atoms[m]];
     listBuilt = true;
-    builds++;
 }
 
 double ShellForceImpl::wcaRange(const Vec3* x, Vec3* f, int begin, int end, double eps, bool store) const {
@@ -176,27 +175,16 @@ double ShellForceImpl::computeWca(ContextImpl& context, const Vec3* x, Vec3* f, 
             buildWcaList(x);
         return wcaRange(x, f, 0, M, eps, store);
     }
-    auto chunk = [&](int t, int& b, int& e) {
-        b = (int) ((long long) M * t / threads);
-        e = (int) ((long long) M * (t + 1) / threads);
-    };
+    // thread t: the terms (particles) [termBegin[t], termBegin[t + 1]), as for the other kinds
     bool stale = !listBuilt;
     if (!stale) {
-        pool->run([&](int t) {
-            int b, e;
-            chunk(t, b, e);
-            threadStale[t] = wcaListStale(x, b, e);
-        });
+        pool->run([&](int t) { threadStale[t] = wcaListStale(x, termBegin[t], termBegin[t + 1]); });
         for (int t = 0; t < threads; t++)
             stale = stale || threadStale[t];
     }
     if (stale)
         buildWcaList(x);
-    pool->run([&](int t) {
-        int b, e;
-        chunk(t, b, e);
-        threadEnergy[t] = wcaRange(x, f, b, e, eps, store);
-    });
+    pool->run([&](int t) { threadEnergy[t] = wcaRange(x, f, termBegin[t], termBegin[t + 1], eps, store); });
     double energy = 0;
     for (int t = 0; t < threads; t++)
         energy += threadEnergy[t];
