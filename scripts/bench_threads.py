@@ -21,25 +21,13 @@ import numpy as np
 import openmm
 from bench_throughput import shell_scene
 
-from omm_coreshell import build_system
+from omm_coreshell import build_system, replace
 from omm_coreshell.run.platform import kelvin, make_integrator
 
 
-def _integrator(scene, which: str) -> openmm.Integrator:
-    if which == "openmm":
-        d = scene.dynamics
-        integrator = openmm.LangevinMiddleIntegrator(kelvin(d.temperature), d.friction, d.dt)
-        integrator.setRandomNumberSeed(d.seed)
-        return integrator
-    return make_integrator(scene)
-
-
-def _context(system, scene, positions, threads: int, which: str = "auto") -> openmm.Context:
+def _context(system, scene, positions, threads: int) -> openmm.Context:
     ctx = openmm.Context(
-        system,
-        _integrator(scene, which),
-        openmm.Platform.getPlatformByName("CPU"),
-        {"Threads": str(threads)},
+        system, make_integrator(scene), openmm.Platform.getPlatformByName("CPU"), {"Threads": str(threads)}
     )
     ctx.setPositions(positions)
     ctx.setVelocitiesToTemperature(kelvin(scene.dynamics.temperature), 1)
@@ -54,13 +42,13 @@ def _time(ctx: openmm.Context, steps: int) -> tuple[float, float]:
     return (time.perf_counter() - wall) / steps * 1e3, (time.process_time() - cpu) / steps * 1e3
 
 
-def CASES(free, system):
-    """(label, System, integrator) of each timing."""
-    return (
-        ("LangevinMiddleIntegrator alone", free, "openmm"),
-        ("ShellIntegrator alone", free, "auto"),
-        ("default System (ShellIntegrator)", system, "auto"),
-    )
+#: (label, run.forces of the integrator's scene, on free particles?) of each timing: run.forces =
+#: "custom" gives OpenMM's LangevinMiddleIntegrator, "auto" the ShellIntegrator.
+CASES = (
+    ("LangevinMiddleIntegrator alone", "custom", True),
+    ("ShellIntegrator alone", "auto", True),
+    ("default System (ShellIntegrator)", "auto", False),
+)
 
 
 def main(argv=None) -> int:
@@ -78,14 +66,15 @@ def main(argv=None) -> int:
             free.addParticle(scene.dynamics.mass)
         runs: dict = {}
         for _ in range(args.repeats):
-            for what, system, which in CASES(free, built.system):
+            for what, forces, alone in CASES:
+                system = free if alone else built.system
                 for threads in (1, 2):
-                    ctx = _context(system, scene, built.positions, threads, which)
+                    ctx = _context(system, replace(scene, **{"run.forces": forces}), built.positions, threads)
                     runs.setdefault((what, threads), []).append(_time(ctx, args.steps))
                     del ctx
         print(f"\n{built.lattice.n_beads} beads, {args.steps} steps x {args.repeats} repeats (median):")
         print(f"{'':34s} {'threads':>7s} {'wall ms/step':>12s} {'CPU ms/step':>11s} {'2T/1T speed':>11s}")
-        for what, _, _ in CASES(None, None):
+        for what, _, _ in CASES:
             one = np.median([w for w, _ in runs[what, 1]])
             for threads in (1, 2):
                 w = np.median([w for w, _ in runs[what, threads]])
