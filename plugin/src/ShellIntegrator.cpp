@@ -93,11 +93,17 @@ inline Stream streamOf(uint64_t key, long long step, int particle) {
 
 uint64_t ShellIntegrator::keyOf(int s) { return mix64((uint64_t) (uint32_t) s + 0x5DEECE66DULL); }
 
-void ShellIntegrator::normals(uint64_t key, long long step, int particle, double out[3]) {
-    const Ziggurat& z = ziggurat();
+// The three normals of a bead at a step: the one definition that the step and the tests share.
+static inline Vec3 beadNormals(const Ziggurat& z, uint64_t key, long long step, int particle) {
     Stream st = streamOf(key, step, particle);
+    const double r0 = z.normal(st), r1 = z.normal(st), r2 = z.normal(st);
+    return Vec3(r0, r1, r2);
+}
+
+void ShellIntegrator::normals(uint64_t key, long long step, int particle, double out[3]) {
+    const Vec3 r = beadNormals(ziggurat(), key, step, particle);
     for (int k = 0; k < 3; k++)
-        out[k] = z.normal(st);
+        out[k] = r[k];
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -203,11 +209,10 @@ void ShellIntegrator::advance() {
         for (int i = begin; i < end; i++) {
             if (im[i] == 0.0)
                 continue;
-            Stream st = streamOf(k, stepIndex, i);
-            const double r0 = zig.normal(st), r1 = zig.normal(st), r2 = zig.normal(st);
+            const Vec3 r = beadNormals(zig, k, stepIndex, i);
             Vec3 vi = v[i] + (dt * im[i]) * f[i];
             Vec3 xp = x[i] + vi * halfdt;
-            vi = vscale * vi + (noisescale * nf[i]) * Vec3(r0, r1, r2);
+            vi = vscale * vi + (noisescale * nf[i]) * r;
             xp = xp + vi * halfdt;
             v[i] = vi;
             x[i] = xp;
