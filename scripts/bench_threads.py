@@ -8,7 +8,7 @@ particles, no force), and the package's default System (the benchmark shell of
 bench_throughput.py, run.forces = "auto": compiled forces and ShellIntegrator).  Prints wall and
 CPU ms per step (median), the 2-thread/1-thread speed ratio, and the load average.  A ratio below
 1 means the second thread costs more than it gives (LangevinMiddleIntegrator's CPU kernel: its
-threads write one cache line for every random number, see plugin/include/ShellIntegrator.h).
+threads write one cache line for every random number, see plugin/openmmapi/include/ShellIntegrator.h).
 """
 
 from __future__ import annotations

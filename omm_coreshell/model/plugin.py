@@ -1,17 +1,25 @@
 """The compiled shell force (plugin/, built by pip with the package): is it there, and making its forces.
 
-The C++ class ``OmmCoreShell::ShellForce`` (plugin/include/ShellForce.h) computes one energy term of
-the model (stretch, bend, core, wall_fixed or wall_moving) with the same energies, global parameter
-names, force groups and names as the Custom forces of :mod:`omm_coreshell.model.forces`, compiled
-and multithreaded (the CPU platform's "Threads").  pip builds it when the package is installed
-(CMake, SWIG, a C++ compiler); where it could not be built, or was built against another OpenMM
-than the one imported, :data:`AVAILABLE` is False, :data:`REASON` says why, and the builder falls
-back to the Custom forces (``run.forces = "auto"``).
+The C++ class ``OmmCoreShell::ShellForce`` (plugin/openmmapi/include/ShellForce.h) computes one
+energy term of the model (one of :data:`KINDS`: stretch, bend, core, wall_fixed, wall_moving or
+wca) with the same energies, global parameter names, force groups and names as the Custom forces of
+:mod:`omm_coreshell.model.forces`, compiled and multithreaded (the CPU platform's "Threads");
+``ShellIntegrator`` is LangevinMiddleIntegrator's scheme with counter-based noise.  They are an
+OpenMM plugin in OpenMM's own layout: an API library, kernels for the Reference and CPU platforms
+registered through a KernelFactory (:data:`KERNELS`) from a library in OpenMM's plugins directory
+(:func:`plugin_library`, loaded by ``import openmm``), and XML serialization proxies.
+
+pip builds it when the package is installed (CMake, SWIG, a C++ compiler), against the exact OpenMM
+that the package then requires.  Where it could not be built, was built against another OpenMM than
+the one imported (warned at import, naming what to install) or its kernels are not loaded,
+:data:`AVAILABLE` is False, :data:`REASON` says why, and the builder falls back to the Custom forces
+(``run.forces = "auto"``).
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import warnings
 
 import numpy as np
@@ -21,6 +29,8 @@ __all__ = [
     "AVAILABLE",
     "REASON",
     "KINDS",
+    "KERNELS",
+    "plugin_library",
     "available",
     "reason",
     "require",
@@ -42,6 +52,61 @@ class PluginUnavailable(RuntimeError):
     """run.forces = "plugin" where the compiled shell force cannot be used."""
 
 
+#: The kernel names the plugin registers (plugin/openmmapi/include/ShellKernels.h).
+KERNELS = ("CalcShellForce", "IntegrateShellStep")
+
+
+def _mismatch(built: str) -> str:
+    """What to do where the plugin was built against OpenMM ``built`` but another is imported."""
+    return (
+        f"the compiled shell force was built against OpenMM {built}, but OpenMM {openmm.__version__} is "
+        f"imported (an OpenMM plugin loads only with the OpenMM it was compiled against); install that "
+        f"OpenMM: pip install openmm=={built} (conda: conda install -c conda-forge openmm={built}), "
+        "or rebuild omm_coreshell against this one from its source tree: "
+        "pip install --no-build-isolation --force-reinstall --no-deps ."
+    )
+
+
+def plugin_library() -> str | None:
+    """Where the plugin's kernel library is: OpenMM's plugins directory (None where it is not built).
+
+    ``import openmm`` loads every library of that directory, so a System holding a ShellForce is read
+    and run by plain OpenMM (see docs/model.md, "system.xml").
+
+    Returns
+    -------
+    str or None
+        The path of libOmmCoreShellReference.so.
+    """
+    try:
+        from . import shellforce_build
+    except ImportError:
+        return None
+    name = getattr(shellforce_build, "PLUGIN_LIBRARY", None)
+    return os.path.join(openmm.version.openmm_library_path, "plugins", name) if name else None
+
+
+def _register_kernels(path: str) -> str:
+    """Make sure the kernel library at ``path`` is loaded (by ``import openmm`` or here); "" or why not."""
+    loaded = {os.path.realpath(p) for p in getattr(openmm, "pluginLoadedLibNames", ())}
+    if os.path.realpath(path) not in loaded:
+        failures = [f for f in openmm.Platform.getPluginLoadFailures() if os.path.basename(path) in f]
+        if failures:
+            return f"OpenMM could not load the compiled shell force's kernels ({failures[0]})"
+        if not os.path.exists(path):
+            return (
+                f"the compiled shell force's kernel library {path} is missing from OpenMM's plugins "
+                "directory (reinstall omm_coreshell)"
+            )
+        try:  # OPENMM_PLUGIN_DIR points elsewhere: load it from OpenMM's own plugins directory
+            openmm.Platform.loadPluginLibrary(path)
+        except Exception as exc:
+            return f"OpenMM could not load the compiled shell force's kernels from {path} ({exc})"
+    if not openmm.Platform.getPlatformByName("Reference").supportsKernels(list(KERNELS)):
+        return f"the compiled shell force's kernels are not registered by {path}"
+    return ""
+
+
 def _load():
     try:
         from . import shellforce_build
@@ -54,10 +119,10 @@ def _load():
     if skipped:
         return None, f"the compiled shell force is not built ({skipped})"
     if shellforce_build.OPENMM_VERSION != openmm.__version__:
-        return None, (
-            f"the compiled shell force was built against OpenMM {shellforce_build.OPENMM_VERSION}, "
-            f"but OpenMM {openmm.__version__} is imported"
-        )
+        return None, _mismatch(shellforce_build.OPENMM_VERSION)
+    why = _register_kernels(plugin_library())
+    if why:
+        return None, why
     try:
         from . import shellforce
     except ImportError as exc:
@@ -75,6 +140,9 @@ _module, REASON = _load()
 #: Whether the compiled shell force can be used.
 AVAILABLE = _module is not None
 _warned = False
+if not AVAILABLE and "was built against OpenMM" in REASON:
+    # a broken install, not a choice: say it at import, with what to install
+    warnings.warn(REASON, RuntimeWarning, stacklevel=2)
 
 
 def available() -> bool:
@@ -88,9 +156,11 @@ def available() -> bool:
     global _warned
     if not AVAILABLE and not _warned:
         _warned = True
+        mismatch = "was built against OpenMM" in REASON  # REASON says what to install
+        fix = "" if mismatch else "; reinstall with a C++ compiler: pip install -e ."
         warnings.warn(
             f"{REASON}; the run uses OpenMM's Custom forces, which run single-threaded on the CPU "
-            "platform; reinstall with a C++ compiler: pip install -e .",
+            f"platform{fix}",
             RuntimeWarning,
             stacklevel=2,
         )
@@ -131,7 +201,7 @@ def make_force(
     rest : array_like of float, shape (n_terms,), optional
         r0 (sigma), theta0 (radians) or, for "wca", each particle's sigma; zeros where None.
     parameters : dict, optional
-        Global parameter name -> default value (the kind's names, see plugin/include/ShellForce.h).
+        Global parameter name -> default value (the kind's names, see plugin/openmmapi/include/ShellForce.h).
     plasticity : str, default "none"
         For "bend": "none", "softening", "permanent_set" or "torque_halved".
     exclusions : array_like of int, shape (n_pairs, 2), optional
@@ -165,7 +235,7 @@ def make_integrator(temperature: float, friction: float, dt: float, seed: int = 
 
     LangevinMiddleIntegrator's scheme, one threaded pass over the beads per step, with noise that
     depends only on (seed, step count, bead): the same for any thread count, and continued exactly by
-    a Context restored from a State (see plugin/include/ShellIntegrator.h).
+    a Context restored from a State (see plugin/openmmapi/include/ShellIntegrator.h).
 
     Parameters
     ----------

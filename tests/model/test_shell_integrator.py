@@ -248,9 +248,21 @@ def test_refuses_constraints_and_checkpoints_of_other_integrators():
 
 
 @pytest.mark.skipif("OpenCL" not in available_platforms(), reason="no OpenCL platform")
-def test_refuses_gpu_platforms():
-    with pytest.raises(openmm.OpenMMException, match="Reference and CPU"):
-        _context(_free_system(4), plugin.make_integrator(1.0, 1.0, 0.001), "OpenCL")
+def test_runs_where_its_kernels_are():
+    """The integrator's and the force's kernels exist for Reference and CPU only (KernelFactory of
+    plugin/platforms/reference): OpenMM refuses OpenCL for either, and picks CPU, not the faster
+    OpenCL, when no platform is named."""
+    params = {"core_radius": 1.0, "core_eps": 1.0, "core_sigma": 1.0}
+    force = plugin.make_force("core", [[0], [1]], None, params)
+    for integrator, system in (
+        (plugin.make_integrator(1.0, 1.0, 0.001), _free_system(4)),
+        (openmm.VerletIntegrator(0.001), _free_system(4)),
+    ):
+        if isinstance(integrator, openmm.VerletIntegrator):
+            system.addForce(copy.copy(force))
+        with pytest.raises(openmm.OpenMMException, match="does not support all required kernels"):
+            _context(system, integrator, "OpenCL")
+        assert openmm.Context(system, integrator).getPlatform().getName() == "CPU"
 
 
 @pytest.mark.parametrize(

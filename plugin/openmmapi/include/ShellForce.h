@@ -27,11 +27,12 @@
 //   wall_fixed: wall_fixed_z, wall_eps, wall_sigma;  wall_moving: wall_moving_z, wall_eps, wall_sigma;
 //   wca: wca_eps.
 //
-// The forces are computed by a CustomCPPForceImpl, so they run on every platform (positions are
-// copied to the host on GPU platforms).  On the CPU platform the work is split over as many threads
-// as the platform's "Threads" property; elsewhere over setNumThreads() threads, where 0 (the default)
-// means 1 on the Reference platform and the machine's cores on the others.  For a given thread count
-// the result is bitwise reproducible (fixed partition, fixed order of the sums).
+// The forces are computed by the platform's CalcShellForceKernel (ShellKernels.h; platforms/reference
+// for the Reference and CPU platforms: a Context on another platform is refused by OpenMM).  On the
+// CPU platform the work is split over as many threads as the platform's "Threads" property; on the
+// Reference platform over setNumThreads() threads (0, the default, means 1).  For a given thread
+// count the result is bitwise reproducible (fixed partition, fixed order of the sums).  XML: the
+// serialization proxy "OmmCoreShellForce" (serialization/).
 
 #include "openmm/Context.h"
 #include "openmm/Force.h"
@@ -86,8 +87,8 @@ public:
     /** Set the default of a global parameter by name (an error if this kind has no such parameter). */
     void setParameterDefault(const std::string& name, double value);
 
-    /** Threads used off the CPU platform (0: 1 on Reference, the machine's cores elsewhere); the CPU
-     *  platform always uses its "Threads" property. */
+    /** Threads used on the Reference platform (0: 1); the CPU platform always uses its "Threads"
+     *  property. */
     int getNumThreads() const { return numThreads; }
     void setNumThreads(int n);
     /** Below this many terms the force is evaluated on the calling thread, whatever the thread count

@@ -1,9 +1,10 @@
-// The wca kind of ShellForceImpl: WCA between the force's particles, excluded pairs left out, over a
+// The wca kind of ReferenceCalcShellForceKernel: WCA between the force's particles, excluded pairs left out, over a
 // Verlet list.  Each particle's list holds every neighbour (both directions), so a thread computes
 // the forces on its own particles only and writes them straight into the force array: no buffers,
 // no reduction, one hand-over per evaluation.  Each pair's energy is counted half from each side.
-#include "ShellForceImpl.h"
+#include "ReferenceShellKernels.h"
 #include "openmm/OpenMMException.h"
+#include "openmm/internal/ContextImpl.h"
 #include <algorithm>
 #include <cmath>
 
@@ -14,16 +15,16 @@ namespace OmmCoreShell {
 
 static const double RANGE2 = 1.2599210498948732;  // (2^(1/6))^2: the WCA's range over sigma, squared
 
-void ShellForceImpl::setUpWca() {
-    const vector<int>& e = owner.getExclusions();
+void ReferenceCalcShellForceKernel::setUpWca() {
+    const vector<int>& e = owner->getExclusions();
     for (int p : e)
         if (p < 0 || p >= numParticles)
-            throw OpenMMException("ShellForce '" + owner.getName() + "': exclusion particle " + to_string(p) +
+            throw OpenMMException("ShellForce '" + owner->getName() + "': exclusion particle " + to_string(p) +
                                   " out of range [0, " + to_string(numParticles) + ")");
     vector<char> seen(numParticles, 0);
     for (int p : atoms) {
         if (seen[p])
-            throw OpenMMException("ShellForce '" + owner.getName() + "': particle " + to_string(p) +
+            throw OpenMMException("ShellForce '" + owner->getName() + "': particle " + to_string(p) +
                                   " is in the wca force twice");
         seen[p] = 1;
     }
@@ -40,11 +41,11 @@ void ShellForceImpl::setUpWca() {
     }
     for (int i = 0; i < numParticles; i++)
         sort(excl.begin() + exclStart[i], excl.begin() + exclStart[i + 1]);
-    skin = owner.getSkin();
+    skin = owner->getSkin();
     listBuilt = false;
 }
 
-bool ShellForceImpl::wcaListStale(const Vec3* x, int begin, int end) const {
+bool ReferenceCalcShellForceKernel::wcaListStale(const Vec3* x, int begin, int end) const {
     const double limit = 0.25 * skin * skin;  // half the skin, squared
     for (int m = begin; m < end; m++) {
         const Vec3 d = x[atoms[m]] - xBuilt[m];
@@ -54,7 +55,7 @@ bool ShellForceImpl::wcaListStale(const Vec3* x, int begin, int end) const {
     return false;
 }
 
-void ShellForceImpl::buildWcaList(const Vec3* x) {
+void ReferenceCalcShellForceKernel::buildWcaList(const Vec3* x) {
     const int M = (int) atoms.size();
     sigmaOf.assign(numParticles, 0.0);
     double maxSigma = 0;
@@ -68,7 +69,7 @@ void ShellForceImpl::buildWcaList(const Vec3* x) {
         const Vec3& p = x[atoms[m]];
         for (int k = 0; k < 3; k++) {
             if (!std::isfinite(p[k]))
-                throw OpenMMException("ShellForce '" + owner.getName() + "': particle " + to_string(atoms[m]) +
+                throw OpenMMException("ShellForce '" + owner->getName() + "': particle " + to_string(atoms[m]) +
                                       " has a non-finite position (the simulation is unstable)");
             lo[k] = min(lo[k], p[k]);
             hi[k] = max(hi[k], p[k]);
@@ -137,7 +138,7 @@ void ShellForceImpl::buildWcaList(const Vec3* x) {
     listBuilt = true;
 }
 
-double ShellForceImpl::wcaRange(const Vec3* x, Vec3* f, int begin, int end, double eps, bool store) const {
+double ReferenceCalcShellForceKernel::wcaRange(const Vec3* x, Vec3* f, int begin, int end, double eps, bool store) const {
     double energy = 0;
     const double* sg = sigmaOf.data();
     for (int m = begin; m < end; m++) {
@@ -163,7 +164,7 @@ double ShellForceImpl::wcaRange(const Vec3* x, Vec3* f, int begin, int end, doub
     return 0.5 * energy;
 }
 
-double ShellForceImpl::computeWca(ContextImpl& context, const Vec3* x, Vec3* f, bool store) {
+double ReferenceCalcShellForceKernel::computeWca(ContextImpl& context, const Vec3* x, Vec3* f, bool store) {
     if (threads == 0)
         setUpThreads(context);
     const double eps = context.getParameter(names[0]);

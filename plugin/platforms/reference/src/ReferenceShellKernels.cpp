@@ -1,173 +1,16 @@
-#include "ShellForce.h"
-#include "ShellForceImpl.h"
+// The CalcShellForceKernel of the Reference and CPU platforms: stretch, bend, core and walls (the wca
+// kind is ReferenceShellWca.cpp).
+#include "ReferenceShellKernels.h"
 #include "openmm/OpenMMException.h"
-#include "openmm/Platform.h"
+#include "openmm/internal/ContextImpl.h"
 #include "openmm/reference/ReferencePlatform.h"
 #include <algorithm>
 #include <cmath>
-#include <thread>
 
 using namespace OpenMM;
 using namespace std;
 
 namespace OmmCoreShell {
-
-// ---------------------------------------------------------------------------------------------
-// ShellForce
-
-const vector<string>& ShellForce::kindNames() {
-    static const vector<string> names = {"stretch", "bend", "core", "wall_fixed", "wall_moving", "wca"};
-    return names;
-}
-
-const vector<string>& ShellForce::plasticityNames() {
-    static const vector<string> names = {"none", "softening", "permanent_set", "torque_halved"};
-    return names;
-}
-
-static int indexOf(const vector<string>& names, const string& name, const char* what) {
-    for (size_t i = 0; i < names.size(); i++)
-        if (names[i] == name)
-            return (int) i;
-    string known;
-    for (auto& n : names)
-        known += (known.empty() ? "" : ", ") + n;
-    throw OpenMMException("ShellForce: unknown " + string(what) + " '" + name + "' (known: " + known + ")");
-}
-
-ShellForce::ShellForce(const string& kindName, const string& plasticityName) : numThreads(0) {
-    kind = indexOf(kindNames(), kindName, "kind");
-    plasticity = indexOf(plasticityNames(), plasticityName, "plasticity");
-    parallelThreshold = kind == Bend ? 4096 : kind == Stretch ? 16384 : kind == Wca ? 2048 : 65536;
-    if (kind != Bend && plasticity != None)
-        throw OpenMMException("ShellForce: plasticity applies to the bend kind only");
-    switch (kind) {
-    case Stretch: paramNames = {"shell_ks"}; break;
-    case Bend:
-        paramNames = {"shell_kb"};
-        if (plasticity != None)
-            paramNames.push_back("shell_yield");
-        break;
-    case Core: paramNames = {"core_radius", "core_eps", "core_sigma"}; break;
-    case WallFixed: paramNames = {"wall_fixed_z", "wall_eps", "wall_sigma"}; break;
-    case Wca: paramNames = {"wca_eps"}; break;
-    default: paramNames = {"wall_moving_z", "wall_eps", "wall_sigma"};
-    }
-    paramDefaults.assign(paramNames.size(), 0.0);
-}
-
-const string& ShellForce::getKind() const { return kindNames()[kind]; }
-
-const string& ShellForce::getPlasticity() const { return plasticityNames()[plasticity]; }
-
-int ShellForce::getParticlesPerTerm() const { return kind == Stretch ? 2 : kind == Bend ? 3 : 1; }
-
-int ShellForce::addTerm(const vector<int>& p, double restValue) {
-    if ((int) p.size() != getParticlesPerTerm())
-        throw OpenMMException("ShellForce::addTerm: a " + getKind() + " term has " +
-                              to_string(getParticlesPerTerm()) + " particles, got " + to_string(p.size()));
-    particles.insert(particles.end(), p.begin(), p.end());
-    rest.push_back(restValue);
-    return (int) rest.size() - 1;
-}
-
-void ShellForce::addTerms(const vector<int>& p, const vector<double>& restValues) {
-    if (p.size() != restValues.size() * getParticlesPerTerm())
-        throw OpenMMException("ShellForce::addTerms: " + to_string(restValues.size()) + " " + getKind() +
-                              " terms need " + to_string(restValues.size() * getParticlesPerTerm()) +
-                              " particles, got " + to_string(p.size()));
-    particles.insert(particles.end(), p.begin(), p.end());
-    rest.insert(rest.end(), restValues.begin(), restValues.end());
-}
-
-void ShellForce::addExclusions(const vector<int>& pairs) {
-    if (kind != Wca)
-        throw OpenMMException("ShellForce::addExclusions: only a wca force has exclusions, not a " + getKind());
-    if (pairs.size() % 2 != 0)
-        throw OpenMMException("ShellForce::addExclusions: pairs come two particles each, got " +
-                              to_string(pairs.size()) + " particles");
-    exclusions.insert(exclusions.end(), pairs.begin(), pairs.end());
-}
-
-void ShellForce::setSkin(double value) {
-    if (!(value > 0))
-        throw OpenMMException("ShellForce::setSkin: the skin must be positive, got " + to_string(value));
-    skin = value;
-}
-
-static void checkIndex(int index, int n, const char* what) {
-    if (index < 0 || index >= n)
-        throw OpenMMException(string("ShellForce: ") + what + " index " + to_string(index) + " out of range [0, " +
-                              to_string(n) + ")");
-}
-
-vector<int> ShellForce::getTermParticles(int index) const {
-    checkIndex(index, getNumTerms(), "term");
-    int per = getParticlesPerTerm();
-    return vector<int>(particles.begin() + per * index, particles.begin() + per * (index + 1));
-}
-
-double ShellForce::getRestValue(int index) const {
-    checkIndex(index, getNumTerms(), "term");
-    return rest[index];
-}
-
-void ShellForce::setRestValue(int index, double value) {
-    checkIndex(index, getNumTerms(), "term");
-    rest[index] = value;
-}
-
-void ShellForce::setRestValues(const vector<double>& values) {
-    if (values.size() != rest.size())
-        throw OpenMMException("ShellForce::setRestValues: expected " + to_string(rest.size()) + " values, got " +
-                              to_string(values.size()));
-    rest = values;
-}
-
-const string& ShellForce::getGlobalParameterName(int index) const {
-    checkIndex(index, getNumGlobalParameters(), "global parameter");
-    return paramNames[index];
-}
-
-double ShellForce::getGlobalParameterDefaultValue(int index) const {
-    checkIndex(index, getNumGlobalParameters(), "global parameter");
-    return paramDefaults[index];
-}
-
-void ShellForce::setGlobalParameterDefaultValue(int index, double value) {
-    checkIndex(index, getNumGlobalParameters(), "global parameter");
-    paramDefaults[index] = value;
-}
-
-void ShellForce::setParameterDefault(const string& name, double value) {
-    for (size_t i = 0; i < paramNames.size(); i++)
-        if (paramNames[i] == name) {
-            paramDefaults[i] = value;
-            return;
-        }
-    throw OpenMMException("ShellForce: a " + getKind() + " force has no global parameter '" + name + "'");
-}
-
-void ShellForce::setNumThreads(int n) {
-    if (n < 0)
-        throw OpenMMException("ShellForce::setNumThreads: the thread count must be >= 0");
-    numThreads = n;
-}
-
-void ShellForce::setParallelThreshold(int n) {
-    if (n < 0)
-        throw OpenMMException("ShellForce::setParallelThreshold: the threshold must be >= 0");
-    parallelThreshold = n;
-}
-
-void ShellForce::updateParametersInContext(Context& context) {
-    dynamic_cast<ShellForceImpl&>(getImplInContext(context)).updateParametersInContext(getContextImpl(context));
-}
-
-ForceImpl* ShellForce::createImpl() const { return new ShellForceImpl(*this); }
-
-// ---------------------------------------------------------------------------------------------
-// ShellForceImpl
 
 namespace {
 
@@ -295,30 +138,27 @@ double bendRange(const Vec3* x, Vec3* f, int begin, int end, const int* a, const
 
 } // namespace
 
-ShellForceImpl::ShellForceImpl(const ShellForce& owner)
-    : CustomCPPForceImpl(owner), owner(owner), kind(owner.getKindIndex()), plasticity(owner.getPlasticityIndex()),
-      per(owner.getParticlesPerTerm()) {}
-
-void ShellForceImpl::initialize(ContextImpl& context) {
-    CustomCPPForceImpl::initialize(context);
-    const string& platform = context.getPlatform().getName();
-    direct = platform == "Reference" || platform == "CPU";
-    numParticles = context.getSystem().getNumParticles();
-    atoms = owner.getParticles();
+void ReferenceCalcShellForceKernel::initialize(const System& system, const ShellForce& force) {
+    owner = &force;
+    kind = force.getKindIndex();
+    plasticity = force.getPlasticityIndex();
+    per = force.getParticlesPerTerm();
+    numParticles = system.getNumParticles();
+    atoms = force.getParticles();
     for (int p : atoms)
         if (p < 0 || p >= numParticles)
-            throw OpenMMException("ShellForce '" + owner.getName() + "': particle index " + to_string(p) +
+            throw OpenMMException("ShellForce '" + force.getName() + "': particle index " + to_string(p) +
                                   " out of range [0, " + to_string(numParticles) + ")");
     names.clear();
-    for (int i = 0; i < owner.getNumGlobalParameters(); i++)
-        names.push_back(owner.getGlobalParameterName(i));
+    for (int i = 0; i < force.getNumGlobalParameters(); i++)
+        names.push_back(force.getGlobalParameterName(i));
     copyRestValues();
     if (kind == ShellForce::Wca)
         setUpWca();
 }
 
-void ShellForceImpl::copyRestValues() {
-    rest = owner.getRestValues();
+void ReferenceCalcShellForceKernel::copyRestValues() {
+    rest = owner->getRestValues();
     listBuilt = false;  // wca: the sigmas may have changed
     cos0.resize(rest.size());
     sin0.resize(rest.size());
@@ -329,44 +169,20 @@ void ShellForceImpl::copyRestValues() {
         }
 }
 
-map<string, double> ShellForceImpl::getDefaultParameters() {
-    map<string, double> out;
-    for (int i = 0; i < owner.getNumGlobalParameters(); i++)
-        out[owner.getGlobalParameterName(i)] = owner.getGlobalParameterDefaultValue(i);
-    return out;
-}
-
-vector<pair<int, int>> ShellForceImpl::getBondedParticles() const {
-    vector<pair<int, int>> out;
-    if (kind == ShellForce::Stretch) {
-        const vector<int>& p = owner.getParticles();
-        for (size_t i = 0; i + 1 < p.size(); i += 2)
-            out.emplace_back(p[i], p[i + 1]);
-    }
-    return out;
-}
-
-void ShellForceImpl::updateParametersInContext(ContextImpl& context) {
-    if (owner.getParticles() != atoms)
+void ReferenceCalcShellForceKernel::copyParametersToContext(ContextImpl& context, const ShellForce& force) {
+    if (force.getParticles() != atoms)
         throw OpenMMException("ShellForce::updateParametersInContext: the terms or their particles changed; "
                               "only rest values can be updated");
     copyRestValues();
-    context.systemChanged();
 }
 
-void ShellForceImpl::setUpThreads(ContextImpl& context) {
-    int n;
+void ReferenceCalcShellForceKernel::setUpThreads(ContextImpl& context) {
+    // The CPU platform's "Threads"; on the Reference platform the force's setNumThreads (0: 1 thread).
     const Platform& platform = context.getPlatform();
-    if (platform.getName() == "CPU")
-        n = std::stoi(platform.getPropertyValue(context.getOwner(), "Threads"));
-    else if (owner.getNumThreads() > 0)
-        n = owner.getNumThreads();
-    else if (platform.getName() == "Reference")
-        n = 1;
-    else
-        n = std::max(1u, std::thread::hardware_concurrency());
+    int n = platform.getName() == "CPU" ? std::stoi(platform.getPropertyValue(context.getOwner(), "Threads"))
+                                        : std::max(1, owner->getNumThreads());
     const int nTerms = (int) rest.size();
-    if (nTerms < owner.getParallelThreshold())
+    if (nTerms < owner->getParallelThreshold())
         n = 1;
     threads = std::max(1, n);
     pool.reset();
@@ -394,7 +210,7 @@ void ShellForceImpl::setUpThreads(ContextImpl& context) {
     buffers.assign(threads, vector<Vec3>(numParticles));
 }
 
-double ShellForceImpl::evaluate(const Vec3* x, Vec3* f, int begin, int end, const double* p) const {
+double ReferenceCalcShellForceKernel::evaluate(const Vec3* x, Vec3* f, int begin, int end, const double* p) const {
     const int* a = atoms.data();
     double energy = 0;
     switch (kind) {
@@ -461,12 +277,7 @@ double ShellForceImpl::evaluate(const Vec3* x, Vec3* f, int begin, int end, cons
     return energy;
 }
 
-double ShellForceImpl::calcForcesAndEnergy(ContextImpl& context, bool includeForces, bool includeEnergy,
-                                           int groups) {
-    if (!direct)
-        return CustomCPPForceImpl::calcForcesAndEnergy(context, includeForces, includeEnergy, groups);
-    if ((groups & (1 << owner.getForceGroup())) == 0)
-        return 0.0;
+double ReferenceCalcShellForceKernel::execute(ContextImpl& context, bool includeForces, bool includeEnergy) {
     auto* data = reinterpret_cast<ReferencePlatform::PlatformData*>(context.getPlatformData());
     const Vec3* x = data->positions->data();
     if (includeForces)
@@ -475,11 +286,7 @@ double ShellForceImpl::calcForcesAndEnergy(ContextImpl& context, bool includeFor
     return compute(context, x, scratch.data(), true);
 }
 
-double ShellForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {
-    return compute(context, positions.data(), forces.data(), true);
-}
-
-double ShellForceImpl::compute(ContextImpl& context, const Vec3* x, Vec3* f, bool store) {
+double ReferenceCalcShellForceKernel::compute(ContextImpl& context, const Vec3* x, Vec3* f, bool store) {
     if (kind == ShellForce::Wca)
         return computeWca(context, x, f, store);
     if (threads == 0)

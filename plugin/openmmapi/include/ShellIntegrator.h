@@ -1,9 +1,10 @@
 #ifndef OMM_CORESHELL_SHELLINTEGRATOR_H_
 #define OMM_CORESHELL_SHELLINTEGRATOR_H_
 
-// Langevin dynamics for the Reference and CPU platforms: the scheme of OpenMM's
-// LangevinMiddleIntegrator, compiled into one pass over the particles on the CPU platform's thread
-// pool, with noise that depends only on (seed, step, particle).
+// Langevin dynamics: the scheme of OpenMM's LangevinMiddleIntegrator, compiled into one pass over
+// the particles, with noise that depends only on (seed, step, particle).  The step is the platform's
+// IntegrateShellStepKernel (ShellKernels.h); platforms/reference implements it for the Reference and
+// CPU platforms (on the CPU platform's thread count), and a Context on any other platform is refused.
 //
 // Each step, for every particle of nonzero mass (forces f at positions x):
 //   v += dt f / m
@@ -20,14 +21,16 @@
 // over a hash of the seed, the Context's step count and the particle index, turned into normals by
 // a 128-layer ziggurat): nothing is shared between threads, the noise is the same for any thread
 // count, and a Context restored from a State (step count included) draws the same noise as one
-// that never stopped.
+// that never stopped.  The generator is internal/ShellNoise.h, shared by every kernel.
 //
 // No constraints and no virtual sites (the shell has neither): initialize() refuses a System with
-// either.  Temperature in kelvin, friction in 1/ps, step in ps, as OpenMM's integrators.
+// either.  Temperature in kelvin, friction in 1/ps, step in ps, as OpenMM's integrators.  XML: the
+// serialization proxy "OmmCoreShellIntegrator" (serialization/).
 
 #include "openmm/Integrator.h"
+#include "openmm/Kernel.h"
 #include <cstdint>
-#include <memory>
+#include <string>
 #include <vector>
 
 namespace OpenMM {
@@ -35,8 +38,6 @@ class ContextImpl;
 }
 
 namespace OmmCoreShell {
-
-class SpinPool;
 
 class ShellIntegrator : public OpenMM::Integrator {
 public:
@@ -60,11 +61,14 @@ public:
     static void normals(uint64_t key, long long step, int particle, double out[3]);
     /** The generator key of a seed. */
     static uint64_t keyOf(int seed);
+    /** The generator key in use: keyOf(the seed, or the one picked for seed 0), set when the
+     *  integrator is bound to a Context (or restored from a checkpoint). */
+    uint64_t getNoiseKey() const { return key; }
 
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
-    std::vector<std::string> getKernelNames() override { return {}; }
+    std::vector<std::string> getKernelNames() override;
     double computeKineticEnergy() override;
     bool kineticEnergyRequiresForce() const override { return false; }
     double getVelocityTimeOffset() const override { return getStepSize() / 2; }
@@ -72,14 +76,10 @@ protected:
     void loadCheckpoint(std::istream& stream) override;
 
 private:
-    void advance();
     double temperature, friction;
     int seed, parallelThreshold;
     uint64_t key = 0;
-    std::vector<double> inverseMass;
-    std::vector<double> noiseFactor;  // sqrt(kT / m) per particle, for the cached temperature
-    double cachedTemperature = -1;
-    std::shared_ptr<SpinPool> pool;  // the Context's (CPU platform, threads > 1)
+    OpenMM::Kernel kernel;
 };
 
 } // namespace OmmCoreShell
