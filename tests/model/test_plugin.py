@@ -562,5 +562,6 @@ def test_a_plugin_built_against_another_openmm_counts_as_absent(monkeypatch):
     monkeypatch.setattr(shellforce_build, "OPENMM_VERSION", "0.0.1")
     module, reason = plugin._load()
     assert module is None and "built against OpenMM 0.0.1" in reason and openmm.__version__ in reason
+    assert "pip install openmm==0.0.1" in reason  # says what to install
     monkeypatch.setattr(shellforce_build, "SKIPPED", "no C++ compiler found")
     assert plugin._load() == (None, "the compiled shell force is not built (no C++ compiler found)")
