@@ -1,6 +1,7 @@
 """The study's experiments at a size: ``python scripts/reproduce.py EXPERIMENT --size scaled``.
 
-The same as ``omm-coreshell reproduce``; the experiments live in omm_coreshell.study.experiments.
+The same as ``omm-coreshell reproduce``; the experiments live in omm_coreshell.study
+(tables, scaling, experiments, figures).
 """
 
 import sys

@@ -29,9 +29,10 @@ import pandas as pd  # noqa: E402
 from omm_coreshell.analysis.modes import detect_modes  # noqa: E402
 from omm_coreshell.analysis.pipeline import analyze_run, iter_frames  # noqa: E402
 from omm_coreshell.analysis.plot import plot_shell  # noqa: E402
+from omm_coreshell.analysis.summaries import mode_onsets  # noqa: E402
 from omm_coreshell.model.forces import lattice_of  # noqa: E402
 from omm_coreshell.model.scene import load_scene  # noqa: E402
-from omm_coreshell.study.experiments import groups, mode_onsets  # noqa: E402
+from omm_coreshell.study.scaling import groups  # noqa: E402
 from omm_coreshell.sweep.modemap import plot_modemap  # noqa: E402
 
 

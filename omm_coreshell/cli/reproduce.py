@@ -8,17 +8,9 @@ import time as _time
 from contextlib import nullcontext
 
 from ..model.scene import SceneError, TOMLDecodeError, parse_toml, scene_from_dict
-from ..study.experiments import (
-    EXPERIMENTS,
-    ORDER,
-    SIZES,
-    cost,
-    groups,
-    local_client,
-    points,
-    run_experiment,
-    similar_factor,
-)
+from ..study.experiments import EXPERIMENTS, ORDER, local_client, run_experiment
+from ..study.scaling import cost, groups, points, similar_factor
+from ..study.tables import SIZES
 
 
 def add_arguments(p) -> None:

@@ -1,14 +1,14 @@
-"""Scenes: the validated, frozen parameters of one simulation, read from TOML.
+"""The scene's schema: the validated, frozen parameters of one simulation, and changes to them.
 
-A scene file has the tables ``[shell]``, ``[core]``, ``[walls]``,
-``[dynamics]`` and ``[run]`` (see README.md for every key).  ``[core]`` and
-``[walls]`` are optional: a scene without them gets no force for them.
-Everything is in reduced Lennard-Jones units (sigma, epsilon, m, tau).
+A scene has the tables ``[shell]``, ``[core]``, ``[walls]``, ``[dynamics]``, ``[run]`` and
+``[release]`` (docs/scenes.md lists every key).  ``[core]``, ``[walls]`` and ``[release]`` are
+optional: a scene without them gets no force for them.  Everything is in reduced Lennard-Jones
+units (sigma, epsilon, m, tau).
 
-``load_scene(path)`` reads a file, ``scene_from_dict(d)`` a mapping, and
-``dump_scene(scene)`` writes the resolved scene back (every default filled in,
-derived quantities such as ``kb`` in a ``[derived]`` table), which
-``load_scene`` reads back to an equal scene.
+``scene_from_dict(d)`` validates a mapping of tables into a :class:`Scene`, ``scene_to_dict``
+gives the tables back, ``apply_changes(tables, changes)`` is the one way to change tables by
+dotted keys (the sweep's points, the study's sizes and :func:`replace` all go through it).  Files
+are :mod:`omm_coreshell.model.scene` (TOML in and out, the Markdown reference of the keys).
 
 Bad input fails at once with a :class:`SceneError` that names the key
 (``shell.t``) and the reason.
@@ -16,33 +16,26 @@ Bad input fails at once with a :class:`SceneError` that names the key
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
-import sys
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import Any, Mapping
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-#: The one TOML reader of the package (tomllib, or tomli before Python 3.11).
-parse_toml = tomllib.loads
-TOMLDecodeError = tomllib.TOMLDecodeError
 
 __all__ = [
     "SceneError",
     "ShellParams",
     "CoreParams",
     "WallParams",
+    "ReleaseParams",
     "DynamicsParams",
     "RunParams",
     "Scene",
-    "load_scene",
+    "SECTIONS",
+    "GAP",
     "scene_from_dict",
-    "dump_scene",
+    "scene_to_dict",
+    "apply_changes",
     "replace",
 ]
 
@@ -498,18 +491,89 @@ class Scene:
         }
 
 
-def replace(scene: Scene, **changes: Any) -> Scene:
-    """A copy of ``scene`` with dotted keys changed: ``replace(s, **{"core.R_in": 8.0})``.
+#: The derived key of a change: ``core.R_in = shell.R0 - gap``, set after every other change.
+GAP = "gap"
 
-    ``"core": None`` removes a section; a dotted key set to None removes the key (its default then
-    applies); setting ``shell.t`` removes ``shell.kb`` and the other way round.
+
+def apply_changes(tables: Mapping[str, Any], changes: Mapping[str, Any]) -> dict:
+    """Scene tables with ``changes`` applied: the one way the package changes a scene by keys.
+
+    The changes are applied in order:
+
+    - ``"<table>.<key>": value`` sets the key; ``None`` removes it (its default then applies);
+    - ``"<table>": mapping`` merges the mapping over the table (its keys replace those there);
+      ``"<table>": None`` removes the table;
+    - setting ``shell.t`` removes ``shell.kb`` and the other way round (a table that gives both
+      keeps both, which :func:`scene_from_dict` refuses);
+    - ``"gap"`` sets ``core.R_in = shell.R0 - gap``, after all the others (so ``shell.R0`` and
+      the gap may change together).
+
+    Parameters
+    ----------
+    tables : Mapping
+        Scene tables (table name -> {key: value}), as :func:`scene_to_dict` or a TOML file gives
+        them; not modified.
+    changes : Mapping
+        Dotted key, table name or ``gap`` -> value.
+
+    Returns
+    -------
+    dict
+        A deep copy of ``tables`` with the changes applied, not validated.
+
+    Raises
+    ------
+    SceneError
+        If ``gap`` is not a number, or ``shell.R0`` is not numeric when ``gap`` is given.
+    """
+    d = copy.deepcopy(dict(tables))
+    for key, value in changes.items():
+        if key == GAP:
+            continue
+        if "." not in key:
+            if value is None:
+                d.pop(key, None)
+                continue
+            table = dict(value)
+            d.setdefault(key, {}).update(copy.deepcopy(table))
+            if key == "shell":  # t and kb exclude each other: the one the table gives wins
+                for name, other in (("t", "kb"), ("kb", "t")):
+                    if name in table and other not in table:
+                        d["shell"].pop(other, None)
+            continue
+        section, name = key.split(".", 1)
+        d.setdefault(section, {})
+        if value is None:
+            d[section].pop(name, None)
+            continue
+        d[section][name] = value
+        if section == "shell" and name in ("t", "kb"):
+            d["shell"].pop("kb" if name == "t" else "t", None)
+    if GAP in changes:
+        gap = changes[GAP]
+        r0 = d.get("shell", {}).get("R0")
+        if isinstance(gap, bool) or not isinstance(gap, (int, float)):
+            raise SceneError(f"gap: expected a number, got {gap!r}")
+        if isinstance(r0, bool) or not isinstance(r0, (int, float)):
+            raise SceneError("gap: needs a numeric shell.R0 to set core.R_in = shell.R0 - gap")
+        d.setdefault("core", {})["R_in"] = float(r0) - float(gap)
+    return d
+
+
+def replace(scene: Scene, **changes: Any) -> Scene:
+    """A copy of ``scene`` with keys changed: ``replace(s, **{"core.R_in": 8.0})``.
+
+    The changes are those of :func:`apply_changes`: a dotted key set to None removes the key (its
+    default then applies), ``"core": None`` removes a table, a table name with a mapping merges it
+    over the table, ``gap`` sets ``core.R_in = shell.R0 - gap``; setting ``shell.t`` removes
+    ``shell.kb`` and the other way round.
 
     Parameters
     ----------
     scene : Scene
         The scene.
     **changes
-        Dotted key -> value, or section name -> table (a mapping) or None.
+        Dotted key -> value, table name -> mapping or None, or ``gap`` -> sigma.
 
     Returns
     -------
@@ -521,23 +585,7 @@ def replace(scene: Scene, **changes: Any) -> Scene:
     SceneError
         If the changed scene is invalid.
     """
-    d = scene_to_dict(scene)
-    for key, value in changes.items():
-        if "." not in key:
-            if value is None:
-                d.pop(key, None)
-            else:
-                d[key] = dict(value)
-            continue
-        section, name = key.split(".", 1)
-        d.setdefault(section, {})
-        if value is None:
-            d[section].pop(name, None)
-        else:
-            d[section][name] = value
-        if section == "shell" and name in ("t", "kb") and value is not None:
-            d["shell"].pop("kb" if name == "t" else "t", None)
-    return scene_from_dict(d)
+    return scene_from_dict(apply_changes(scene_to_dict(scene), changes))
 
 
 def scene_from_dict(data: Mapping[str, Any]) -> Scene:
@@ -608,59 +656,6 @@ def _check_derived(scene: Scene, derived: Mapping[str, Any]) -> None:
             )
 
 
-def read_toml(path: str | Path) -> dict:
-    """The tables of a TOML scene file, unvalidated.
-
-    Parameters
-    ----------
-    path : str or Path
-        The TOML file.
-
-    Returns
-    -------
-    dict
-        The parsed tables.
-
-    Raises
-    ------
-    SceneError
-        Naming the file, if it is absent or not TOML.
-    """
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise SceneError(f"{path}: no such scene file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path}: not valid TOML: {exc}") from None
-
-
-def load_scene(path: str | Path) -> Scene:
-    """Read a TOML scene file into a validated Scene.
-
-    Parameters
-    ----------
-    path : str or Path
-        The TOML scene file.
-
-    Returns
-    -------
-    Scene
-        The validated scene.
-
-    Raises
-    ------
-    SceneError
-        If the file is absent, not TOML, or not a valid scene (the message starts with the path).
-    """
-    data = read_toml(path)
-    try:
-        return scene_from_dict(data)
-    except SceneError as exc:
-        raise SceneError(f"{path}: {exc}") from None
-
-
 def scene_to_dict(scene: Scene, *, resolved: bool = False) -> dict[str, dict[str, Any]]:
     """The scene as plain tables.  With ``resolved``, add the [derived] table.
 
@@ -685,107 +680,3 @@ def scene_to_dict(scene: Scene, *, resolved: bool = False) -> dict[str, dict[str
     if resolved:
         out["derived"] = scene.derived()
     return out
-
-
-def toml_value(value: Any) -> str:
-    """One value as TOML text.
-
-    Parameters
-    ----------
-    value : bool, int, float or str
-        The value.
-
-    Returns
-    -------
-    str
-        ``true``/``false``, the integer, ``repr`` of the float, or the string quoted and escaped.
-
-    Raises
-    ------
-    TypeError
-        For any other type.
-    """
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    raise TypeError(f"cannot write {value!r} to TOML")
-
-
-def dump_scene(scene: Scene) -> str:
-    """The resolved scene as TOML text: every key, every default, and [derived].
-
-    Each key is followed by a comment giving its meaning and unit.
-
-    Parameters
-    ----------
-    scene : Scene
-        The scene.
-
-    Returns
-    -------
-    str
-        The TOML text; :func:`load_scene` reads it back to an equal scene.
-    """
-    lines = [
-        "# Resolved by omm_coreshell: every default filled in. Reduced LJ units.",
-        "# [derived] is computed from the rest and checked when read back.",
-        "",
-    ]
-    for name, table in scene_to_dict(scene, resolved=True).items():
-        cls = SECTIONS.get(name)
-        lines.append(f"[{name}]")
-        docs = {f.name: f.metadata for f in fields(cls)} if cls else {}
-        for key, value in table.items():
-            meta = docs.get(key, {})
-            comment = (
-                f"  # {meta['doc']}" + (f" [{meta['unit']}]" if meta.get("unit") else "") if meta else ""
-            )
-            lines.append(f"{key} = {toml_value(value)}{comment}")
-        lines.append("")
-    return "\n".join(lines)
-
-
-def reference_markdown() -> str:
-    """Every scene key with its default, unit and meaning, as Markdown (docs/scenes.md).
-
-    Returns
-    -------
-    str
-        The Markdown text: per table, the first line of its class docstring and a table of its keys.
-    """
-    out = [
-        "# Scene keys",
-        "",
-        "Generated from `omm_coreshell/model/scene.py` by "
-        "`python -m omm_coreshell.model.scene > docs/scenes.md`;",
-        "a test checks that it matches the code. Reduced Lennard-Jones units throughout.",
-        "`[core]` and `[walls]` are optional: a scene without them has no force for them.",
-    ]
-    for name, cls in SECTIONS.items():
-        out += [
-            "",
-            f"## [{name}]",
-            "",
-            (cls.__doc__ or "").strip().splitlines()[0],
-            "",
-            "| key | default | unit | meaning |",
-            "|---|---|---|---|",
-        ]
-        for f in fields(cls):
-            default = (
-                "required"
-                if f.default is dataclasses.MISSING
-                else ("none" if f.default is None else toml_value(f.default))
-            )
-            doc = f.metadata["doc"].replace("|", "\\|")
-            out.append(f"| `{f.name}` | {default} | {f.metadata.get('unit', '')} | {doc} |")
-    return "\n".join(out) + "\n"
-
-
-if __name__ == "__main__":
-    print(reference_markdown(), end="")

@@ -255,7 +255,7 @@ def plot_modemap(
     y : str, default "gap"
         The column along y; its distinct values are the y ticks.
     ax : matplotlib.axes.Axes, optional
-        Where to draw; a new 7.5 x 4.5 inch figure when None.
+        Where to draw; a new 7.5 x 4.5 inch bare Figure (no pyplot) when None.
     log_y : bool, default False
         A logarithmic y axis.
     title : str, optional
@@ -266,11 +266,12 @@ def plot_modemap(
     matplotlib.axes.Axes
         The Axes drawn on.
     """
-    import matplotlib.pyplot as plt
     from matplotlib.patches import Patch, Rectangle
 
+    from ..analysis.plot import new_figure
+
     if ax is None:
-        _, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
+        ax = new_figure(figsize=(7.5, 4.5), constrained_layout=True).subplots()
     cells = mode_cells(summary, x, y, log_y=log_y)
     extra: dict = {}
     present = []

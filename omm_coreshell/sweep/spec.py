@@ -39,7 +39,6 @@ Running the points is ``execute``; this module only reads sweep files and names 
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import hashlib
 import itertools
@@ -50,10 +49,12 @@ from typing import Any, Mapping
 
 # SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
 from ..model.scene import (
+    GAP,
     SECTIONS,
     Scene,
     SceneError,
     TOMLDecodeError,
+    apply_changes,
     dump_scene,
     parse_toml,
     read_toml,
@@ -66,7 +67,6 @@ __all__ = [
     "Point",
     "load_sweep",
     "sweep_from_dict",
-    "point_tables",
     "scene_hash",
     "canonical_scene",
     "GAP",
@@ -75,8 +75,6 @@ __all__ = [
     "LOCK_FILE",
 ]
 
-#: The derived axis: core.R_in = shell.R0 - gap.
-GAP = "gap"
 POINT_FILE = "point.json"
 ERROR_FILE = "error.txt"
 LOCK_FILE = ".lock"
@@ -108,7 +106,8 @@ class Point:
     error : str or None, default None
         The SceneError's message when ``scene`` is None.
     tables : dict or None, default None
-        The scene's tables before validation (:func:`point_tables`); None when building them failed.
+        The scene's tables before validation (:func:`~omm_coreshell.model.schema.apply_changes`
+        of the base and ``params``); None when building them failed.
     """
 
     params: dict
@@ -172,62 +171,6 @@ def _check_key(key: str, where: str) -> None:
         raise SweepError(f"{where}.{key}: unknown key; the [{section}] keys are {', '.join(sorted(known))}")
 
 
-def _merge(base: dict, over: Mapping[str, Any]) -> dict:
-    out = copy.deepcopy(base)
-    for section, table in over.items():
-        if not isinstance(table, Mapping):
-            raise SweepError(f"base.{section}: expected a table, got {table!r}")
-        out.setdefault(section, {}).update(copy.deepcopy(dict(table)))
-        if section == "shell":  # t and kb exclude each other: the table given wins
-            if "t" in table and "kb" not in table:
-                out["shell"].pop("kb", None)
-            elif "kb" in table and "t" not in table:
-                out["shell"].pop("t", None)
-    return out
-
-
-def point_tables(base: Mapping[str, Any], params: Mapping[str, Any]) -> dict:
-    """The scene tables of a point: ``base`` with the dotted keys of ``params`` set.
-
-    Then ``core.R_in = shell.R0 - gap`` if ``params`` has ``gap``.  Setting ``shell.t`` removes
-    ``shell.kb`` and the other way round.
-
-    Parameters
-    ----------
-    base : Mapping
-        The base scene as tables (table name -> {key: value}); not modified.
-    params : Mapping
-        The point's axis values: dotted key ``"<table>.<key>"`` or ``gap`` (in sigma) -> value.
-
-    Returns
-    -------
-    dict
-        A deep copy of ``base`` with the point's values set (not validated).
-
-    Raises
-    ------
-    SceneError
-        If ``gap`` is not a number, or ``shell.R0`` is not numeric when ``gap`` is given.
-    """
-    d = copy.deepcopy(dict(base))
-    for key, value in params.items():
-        if key == GAP:
-            continue
-        section, name = key.split(".", 1)
-        d.setdefault(section, {})[name] = value
-        if section == "shell" and name in ("t", "kb"):
-            d["shell"].pop("kb" if name == "t" else "t", None)
-    if GAP in params:
-        gap = params[GAP]
-        r0 = d.get("shell", {}).get("R0")
-        if isinstance(gap, bool) or not isinstance(gap, (int, float)):
-            raise SceneError(f"gap: expected a number, got {gap!r}")
-        if isinstance(r0, bool) or not isinstance(r0, (int, float)):
-            raise SceneError("gap: needs a numeric shell.R0 to set core.R_in = shell.R0 - gap")
-        d.setdefault("core", {})["R_in"] = float(r0) - float(gap)
-    return d
-
-
 def canonical_scene(scene: Scene) -> str:
     """The content of ``dump_scene(scene)`` as canonical JSON (sorted keys, no comments).
 
@@ -271,7 +214,7 @@ def scene_hash(scene: Scene, n: int = 12) -> str:
 def _resolve(base: dict, params: dict) -> Point:
     tables = None
     try:
-        tables = point_tables(base, params)
+        tables = apply_changes(base, params)
         scene = scene_from_dict(tables)
     except SceneError as exc:
         raw = json.dumps({"base": base, "params": params}, sort_keys=True, default=repr)
@@ -325,7 +268,11 @@ def sweep_from_dict(
         except SceneError as exc:
             raise SweepError(f"sweep.base: {exc}") from None
         base.pop("derived", None)  # a run's scene.toml may serve as a base
-    base = _merge(base, data.get("base", {}))
+    over = data.get("base", {})
+    for section, table in over.items():
+        if not isinstance(table, Mapping):
+            raise SweepError(f"base.{section}: expected a table, got {table!r}")
+    base = apply_changes(base, over)
     base.pop("derived", None)
     if "shell" not in base:
         raise SweepError("base: no [shell] table; give sweep.base = 'scene.toml' or an inline [base.shell]")

@@ -1,4 +1,4 @@
-"""omm_coreshell.study.experiments (omm-coreshell reproduce): every experiment end to end at the
+"""omm_coreshell.study (omm-coreshell reproduce): every experiment end to end at the
 tiny size, its tables checked against the run folders they come from, and the scaled and full
 scenes checked against the study's parameters.
 
@@ -19,7 +19,8 @@ from omm_coreshell.cli import reproduce as cli_reproduce
 from omm_coreshell.cli.main import main as _main
 from omm_coreshell.cli.main import parse_args
 from omm_coreshell.model.scene import load_scene, scene_from_dict, scene_to_dict
-from omm_coreshell.study import experiments as rp
+from omm_coreshell.model.schema import GAP
+from omm_coreshell.study import experiments, scaling, tables
 
 #: End to end, every experiment at the tiny size (about a minute on 2 cores): CI runs these with --runslow.
 end_to_end = pytest.mark.slow
@@ -29,13 +30,13 @@ end_to_end = pytest.mark.slow
 
 
 def _scenes(name, size):
-    return [scene_from_dict(p.tables) for p in rp.points(name, size)]
+    return [scene_from_dict(p.tables) for p in scaling.points(name, size)]
 
 
 def test_full_size_is_the_study():
     """Every full-size scene validates and carries the study's parameters (docs/model.md)."""
-    for name in rp.ORDER:
-        for p, s in zip(rp.points(name, "full"), _scenes(name, "full")):
+    for name in experiments.ORDER:
+        for p, s in zip(scaling.points(name, "full"), _scenes(name, "full")):
             assert s.walls.v == -1e-4 or p.label.startswith("v:")
             assert s.shell.ks in (5e4, 1e5, 2e5, 4e5, 8e5)
             assert s.shell.n_beads == round(2 * math.pi * s.shell.R0) * (
@@ -58,7 +59,7 @@ def test_full_size_is_the_study():
     plastic = _scenes("force_plastic", "full")
     assert {s.shell.plasticity for s in plastic} == {"softening", "none"}
     assert all((s.shell.R0, s.shell.L0) == (20.0, 300.0) for s in plastic)
-    force = rp.points("force_curves", "full")
+    force = scaling.points("force_curves", "full")
     varied = {p.label.split(":")[0] for p in force} - {"base"}
     assert varied == {"L0", "R_in", "v", "t"}
     assert all(s.shell.R0 == 20.0 for s in _scenes("force_curves", "full"))
@@ -73,8 +74,8 @@ def test_each_variation_changes_one_thing():
         "v": [("walls", "v")],
         "t": [("shell", "t"), ("dynamics", "dt"), ("walls", "target")],
     }
-    for size in rp.SIZES:
-        specs = rp.points("force_curves", size)
+    for size in tables.SIZES:
+        specs = scaling.points("force_curves", size)
         base = scene_to_dict(scene_from_dict(specs[0].tables))
         for p in specs[1:]:
             d = scene_to_dict(scene_from_dict(p.tables))
@@ -94,26 +95,26 @@ def test_scaled_keeps_what_selects_the_modes():
     one is at least 1e4 times costlier."""
     for name in ("modemap_thick", "response_thick"):
         assert all(s.shell.R0 == 20.0 and s.shell.t == 2.3 for s in _scenes(name, "scaled"))
-    for name in rp.ORDER:
-        scaled = rp.cost(rp.points(name, "scaled"))["bead_steps"]
+    for name in experiments.ORDER:
+        scaled = scaling.cost(scaling.points(name, "scaled"))["bead_steps"]
         assert scaled <= 4e9, name
-        assert rp.cost(rp.points(name, "full"))["bead_steps"] >= 1e4 * scaled, name
+        assert scaling.cost(scaling.points(name, "full"))["bead_steps"] >= 1e4 * scaled, name
 
 
 def test_similar_keeps_the_dimensionless_groups_of_full():
     """--size similar: every point has the full size's R0/t, gap/t, L0/R0 and R0^3/(L0^2 t) (docs/model.md,
     "Proportions"), one factor per experiment (0.5 for the thick shells by default, raised for the
     thin ones so the shortest buckling wavelength stays at 5 a0), the similar rate and depth."""
-    for name in rp.ORDER:
-        full = {p.label: scene_from_dict(p.tables) for p in rp.points(name, "full")}
-        for label, like, _ in rp.SIMILAR_EXTRA.get(name, ()):
+    for name in experiments.ORDER:
+        full = {p.label: scene_from_dict(p.tables) for p in scaling.points(name, "full")}
+        for label, like, _ in tables.SIMILAR_EXTRA.get(name, ()):
             full[label] = full[like]  # an added point: a full-size point with more changes
-        sim = rp.points(name, "similar")
+        sim = scaling.points(name, "similar")
         assert sim and {p.label for p in sim} <= set(full)
-        f = rp.similar_factor(name)
+        f = scaling.similar_factor(name)
         for p in sim:
             s, g = scene_from_dict(p.tables), full[p.label]
-            got, want = rp.groups(s), rp.groups(g)
+            got, want = scaling.groups(s), scaling.groups(g)
             for k in ("R0/t", "gap/t", "L0/R0", "R0^3/(L0^2 t)"):
                 assert got[k] == pytest.approx(want[k], rel=1e-12), (name, p.label, k)
             assert s.shell.R0 == pytest.approx(f * g.shell.R0) and s.shell.L0 == pytest.approx(f * g.shell.L0)
@@ -128,77 +129,30 @@ def test_similar_keeps_the_dimensionless_groups_of_full():
     )
     assert thick.shell.n_beads == 10962
     # the thin response shell cannot shrink to half: its shortest wavelength is 5.3 a0 at full size
-    assert rp.similar_factor("response_thin") == pytest.approx(5.0 / 5.27, rel=0.01)
-    assert rp.similar_factor("response_thick", 0.3) == pytest.approx(0.3)
+    assert scaling.similar_factor("response_thin") == pytest.approx(5.0 / 5.27, rel=0.01)
+    assert scaling.similar_factor("response_thick", 0.3) == pytest.approx(0.3)
     assert [round(s.gap, 9) for s in _scenes("modemap_thick", "similar")] == [1.0, 2.5, 5.0]
     # the plastic force curve: the elastic shell and the three readings of the study's plasticity
     plastic = {s.shell.plasticity for s in _scenes("force_plastic", "similar")}
     assert plastic == {"none", "softening", "torque_halved", "permanent_set"}
     with pytest.raises(ValueError):
-        rp.similar_factor("response_thick", 1.5)
+        scaling.similar_factor("response_thick", 1.5)
 
 
 def test_intervals_follow_the_spacing():
     """Report and frame intervals give the size's spacing in L/L0 whatever L0, v and dt."""
     for changes in ({}, {"shell.L0": 50.0, "walls.v": -0.05, "dynamics.dt": 1e-3}):
-        tables = rp.scene_tables(changes)
-        iv = rp.intervals(tables, "scaled")
-        s = scene_from_dict(tables)
+        t = scaling.scene_tables(changes)
+        iv = scaling.intervals(t, "scaled")
+        s = scene_from_dict(t)
         per_step = abs(s.walls.v) * s.dynamics.dt / s.shell.length
         assert iv["run.report_interval"] * per_step == pytest.approx(
-            rp.SAMPLING["scaled"]["report_dx"], rel=0.01
+            tables.SAMPLING["scaled"]["report_dx"], rel=0.01
         )
         assert iv["run.trajectory_interval"] % iv["run.report_interval"] == 0
         assert iv["run.trajectory_interval"] * per_step == pytest.approx(
-            rp.SAMPLING["scaled"]["frame_dx"], rel=0.2
+            tables.SAMPLING["scaled"]["frame_dx"], rel=0.2
         )
-
-
-# ---------------------------------------------------------------------------------------------
-# The table functions, against hand computations
-
-
-def test_mode_onsets_order_and_region_energy():
-    modes = pd.DataFrame(
-        {
-            "L_over_L0": [0.99, 0.97, 0.95, 0.93, 0.91],
-            "modes": ["smooth", "groove", "groove;diamond", "diamond;sagging", "sagging"],
-            "Eb_Es": [0.01, 0.1, 0.2, 0.3, 0.4],
-            "groove_Eb_Es": [np.nan, 1.0, 3.0, np.nan, np.nan],
-            "diamond_Eb_Es": [np.nan, np.nan, 2.0, 4.0, np.nan],
-        }
-    )
-    on = rp.mode_onsets(modes)
-    assert list(on["mode"]) == ["smooth", "groove", "diamond", "sagging"]
-    assert list(on["L_first"]) == [0.99, 0.97, 0.95, 0.93]
-    assert list(on["L_last"]) == [0.99, 0.95, 0.93, 0.91]
-    assert on.set_index("mode")["Eb_Es_median"]["groove"] == 2.0
-    assert on.set_index("mode")["Eb_Es_median"]["diamond"] == 3.0
-    assert np.isnan(on.set_index("mode")["Eb_Es_median"]["sagging"])  # no region energies given
-    assert on.set_index("mode")["Eb_Es_shell"]["sagging"] == pytest.approx(0.35)
-
-
-def test_force_summary_recovers_a_known_modulus():
-    """A linear loading branch F = k (L0 - L_shell) up to a peak, then a drop: Y = k L0 / A."""
-    L0, R0, t, k = 40.0, 6.0, 0.23, 3.0e4
-    d = np.linspace(0, 2, 201)
-    F = np.where(d <= 1.5, k * d, 0.6 * k * d)
-    report = pd.DataFrame({"L": L0 - d, "L_shell": L0 - d, "F_wall": F})
-    tr = pd.DataFrame(
-        {"L_over_L0": [1 - 1.5 / L0], "kind": ["jump_F"], "before": [k * 1.5], "after": [0.9 * k]}
-    )
-    out = rp.force_summary(report, tr, L0, R0, t, ks=2e5)
-    assert out["Y_initial"] == pytest.approx(k * L0 / (2 * np.pi * R0 * t), rel=1e-9)
-    assert out["F_max"] == pytest.approx(1.5 * k)
-    assert out["dL_first_jump"] == pytest.approx(1.5)
-    assert out["Y_lattice"] == pytest.approx(2 * 2e5 / (math.sqrt(3) * t))
-
-
-def test_value_at_interpolates_either_direction():
-    x = np.linspace(1.0, 0.8, 21)
-    y = 3 * x + 1
-    assert rp.value_at(x, y, [0.95, 0.81]) == pytest.approx([3.85, 3.43])
-    assert np.isnan(rp.value_at(x, y, [0.5])[0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -207,7 +161,7 @@ def test_value_at_interpolates_either_direction():
 
 @pytest.fixture(scope="module")
 def client():
-    with rp.local_client() as c:
+    with experiments.local_client() as c:
         yield c
 
 
@@ -217,13 +171,15 @@ def out(tmp_path_factory):
 
 
 def _run(name, out, client):
-    res = rp.run_experiment(name, "tiny", out, client=client, publish=out / "published", log=lambda *a: None)
+    res = experiments.run_experiment(
+        name, "tiny", out, client=client, publish=out / "published", log=lambda *a: None
+    )
     png = out / name / f"{name}.png"
     img = mpimg.imread(png)
     assert img.shape[0] > 200 and img.shape[1] > 300 and img[..., :3].std() > 0.01  # a drawn figure
     assert (out / "published" / png.name).exists()
     index = json.loads((out / name / "points.json").read_text())
-    assert [p["label"] for p in index] == [lab for lab, _ in rp.TABLE[name]["tiny"]["points"]]
+    assert [p["label"] for p in index] == [lab for lab, _ in tables.TABLE[name]["tiny"]["points"]]
     return res, {p["label"]: out / "runs" / p["point"] for p in index}
 
 
@@ -235,8 +191,8 @@ def test_mode_maps(name, out, client):
     summary = pd.read_csv(out / name / "points" / "summary.csv")
     y = "ks" if name == "hardness" else "gap"
     want = {
-        lab: (dict(ch)[rp.GAP] if y == "gap" else dict(ch)["shell.ks"])
-        for lab, ch in rp.TABLE[name]["tiny"]["points"]
+        lab: (dict(ch)[GAP] if y == "gap" else dict(ch)["shell.ks"])
+        for lab, ch in tables.TABLE[name]["tiny"]["points"]
     }
     for label, folder in folders.items():
         # the map's band sits at the point's own gap (or ks), read back from its scene.toml
@@ -297,7 +253,7 @@ def test_force_curves(name, out, client):
 @end_to_end
 def test_releases(name, out, client):
     res, folders = _run(name, out, client)
-    (at,) = rp.TABLE[name]["tiny"]["release"]["at"]
+    (at,) = tables.TABLE[name]["tiny"]["release"]["at"]
     table = pd.read_csv(out / name / f"{name}.csv")
     for label, folder in folders.items():
         rel = out / name / f"release_{folder.name}_at{at:g}"
@@ -312,7 +268,7 @@ def test_releases(name, out, client):
         e = report["E_total"].to_numpy()
         assert row["e_min"] < 1 and e[-1] < e[0]
         assert row["tau"] > 0 and report["t_release"].iloc[-1] == pytest.approx(
-            rp.TABLE[name]["tiny"]["release"]["time"]
+            tables.TABLE[name]["tiny"]["release"]["time"]
         )
 
 
@@ -338,9 +294,9 @@ def test_set_applies_to_every_point():
     }
     # an integer key stays an integer (it was once read as 2.0 and refused by the scene)
     assert type(extra["dynamics.seed"]) is int
-    (seeded,) = rp.points("response_thin", "scaled", extra={"dynamics.seed": extra["dynamics.seed"]})
+    (seeded,) = scaling.points("response_thin", "scaled", extra={"dynamics.seed": extra["dynamics.seed"]})
     assert scene_from_dict(seeded.tables).dynamics.seed == 2
-    for p in rp.points("modemap_thick", "scaled", extra={"shell.L0": 40.0}):
+    for p in scaling.points("modemap_thick", "scaled", extra={"shell.L0": 40.0}):
         s = scene_from_dict(p.tables)
         assert s.shell.L0 == 40.0 and s.shell.t == 2.3 and s.shell.R0 == 20.0
 

@@ -24,6 +24,7 @@ import pandas as pd
 import pytest
 
 from omm_coreshell import load_scene, replace
+from omm_coreshell.model.scene import apply_changes
 from omm_coreshell.sweep.collect import collect
 from omm_coreshell.sweep.execute import cpu_cores, run_sweep
 from omm_coreshell.sweep.modemap import (
@@ -35,7 +36,7 @@ from omm_coreshell.sweep.modemap import (
     mode_cells,
     plot_modemap,
 )
-from omm_coreshell.sweep.spec import GAP, SweepError, load_sweep, point_tables, scene_hash, sweep_from_dict
+from omm_coreshell.sweep.spec import GAP, SweepError, load_sweep, scene_hash, sweep_from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -140,7 +141,7 @@ def test_grid_points_and_the_gap_axis(grid_file):
 
 
 def test_gap_follows_R0_when_both_vary():
-    d = point_tables({"shell": {"R0": 5.0, "L0": 6.0}}, {"shell.R0": 8.0, GAP: 2.5})
+    d = apply_changes({"shell": {"R0": 5.0, "L0": 6.0}}, {"shell.R0": 8.0, GAP: 2.5})
     assert d["core"]["R_in"] == 5.5 and d["shell"]["R0"] == 8.0
 
 
