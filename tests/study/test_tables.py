@@ -29,7 +29,7 @@ SCENES = {
     "exp3_force_plastic.toml": ("force_plastic", "softening"),
 }
 #: Each sweep file of the study and the experiment whose full-size points it holds, in order.
-SWEEPS = {"modemap_thin.toml": "modemap_thin", "modemap_thick.toml": "modemap_thick", "hardness.toml": "hardness"}
+SWEEPS = {name + ".toml": name for name in ("modemap_thin", "modemap_thick", "hardness")}
 #: How often a run writes: not what it computes.
 OUTPUT = ("report_interval", "trajectory_interval", "checkpoint_interval")
 
@@ -56,7 +56,8 @@ def test_scene_file_is_its_full_size_point(file):
     scene, want = load_scene(SYSTEMS / file), _full(name)[label]
     assert _computed(scene) == _computed(want)
     # the comment's size and cost are the scene's
-    beads, steps = re.search(r"about ([\d,]+) beads and ([\d.e+]+) steps", (SYSTEMS / file).read_text()).groups()
+    said = re.search(r"about ([\d,]+) beads and ([\d.e+]+) steps", (SYSTEMS / file).read_text())
+    beads, steps = said.groups()
     assert int(beads.replace(",", "")) == scene.shell.n_beads
     assert float(steps) == pytest.approx(scene.n_steps, rel=0.005)
 
