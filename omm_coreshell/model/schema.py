@@ -1,0 +1,682 @@
+"""The scene's schema: the validated, frozen parameters of one simulation, and changes to them.
+
+A scene has the tables ``[shell]``, ``[core]``, ``[walls]``, ``[dynamics]``, ``[run]`` and
+``[release]`` (docs/scenes.md lists every key).  ``[core]``, ``[walls]`` and ``[release]`` are
+optional: a scene without them gets no force for them.  Everything is in reduced Lennard-Jones
+units (sigma, epsilon, m, tau).
+
+``scene_from_dict(d)`` validates a mapping of tables into a :class:`Scene`, ``scene_to_dict``
+gives the tables back, ``apply_changes(tables, changes)`` is the one way to change tables by
+dotted keys (the sweep's points, the study's sizes and :func:`replace` all go through it).  Files
+are :mod:`omm_coreshell.model.scene` (TOML in and out, the Markdown reference of the keys).
+
+Bad input fails at once with a :class:`SceneError` that names the key
+(``shell.t``) and the reason.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+__all__ = [
+    "SceneError",
+    "ShellParams",
+    "CoreParams",
+    "WallParams",
+    "ReleaseParams",
+    "DynamicsParams",
+    "RunParams",
+    "Scene",
+    "SECTIONS",
+    "GAP",
+    "scene_from_dict",
+    "scene_to_dict",
+    "apply_changes",
+    "replace",
+]
+
+#: WCA cutoff in units of its sigma: 2**(1/6).
+WCA_RANGE = 2.0 ** (1.0 / 6.0)
+#: Platforms OpenMM may offer, by name.
+PLATFORMS = ("Reference", "CPU", "CUDA", "OpenCL", "HIP")
+#: run.forces: how the stretching, bending, core and wall terms are computed.
+FORCES = ("auto", "plugin", "custom")
+#: The smallest number of rings a shell may have.
+MIN_RINGS = 4
+
+
+class SceneError(ValueError):
+    """A scene has an unknown key, a value of the wrong type, or an impossible value."""
+
+
+def _param(default=dataclasses.MISSING, *, doc: str, unit: str = "", kind: type | tuple = float):
+    return field(default=default, metadata={"doc": doc, "unit": unit, "kind": kind})
+
+
+def _check(cond: bool, key: str, reason: str) -> None:
+    if not cond:
+        raise SceneError(f"{key}: {reason}")
+
+
+class _Section:
+    """Type checking shared by every table of a scene."""
+
+    _name = ""
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            kind = f.metadata.get("kind", float)
+            key = f"{self._name}.{f.name}"
+            if value is None:
+                continue
+            if kind is float:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise SceneError(f"{key}: expected a number, got {value!r}")
+                value = float(value)
+                _check(math.isfinite(value), key, f"must be finite, got {value}")
+                object.__setattr__(self, f.name, value)
+            elif kind is int:
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise SceneError(f"{key}: expected an integer, got {value!r}")
+            elif kind is bool:
+                if not isinstance(value, bool):
+                    raise SceneError(f"{key}: expected true or false, got {value!r}")
+            elif isinstance(kind, tuple):
+                _check(value in kind, key, f"must be one of {', '.join(map(repr, kind))}; got {value!r}")
+        self._validate()
+
+    def _validate(self):  # pragma: no cover - overridden
+        pass
+
+
+@dataclass(frozen=True)
+class ShellParams(_Section):
+    """The shell: geometry and material.
+
+    Thickness enters only through ``kb/ks = 3 t^2 / 32`` (the study's mapping);
+    give ``t`` or ``kb``, never both.
+    """
+
+    _name = "shell"
+    R0: float = _param(doc="mid-surface radius", unit="sigma")
+    L0: float = _param(
+        doc="requested initial length (the built length is the nearest whole number of rings)", unit="sigma"
+    )
+    a0: float = _param(1.0, doc="mean bead spacing", unit="sigma")
+    ks: float = _param(2e5, doc="stretching stiffness", unit="epsilon/sigma^2")
+    t: float | None = _param(None, doc="thickness; kb = 3 t^2 ks / 32", unit="sigma")
+    kb: float | None = _param(None, doc="bending stiffness (instead of t)", unit="epsilon/rad^2")
+    plasticity: str = _param(
+        "none",
+        doc="'none', 'softening' (the study's: kb halved beyond the yield angle, the torque "
+        "continuous), 'torque_halved' (the study's words read literally: the torque -kb d halves "
+        "to -(kb/2) d beyond the yield angle, a step) "
+        "or 'permanent_set' (history-dependent: the rest angle follows beyond yield; "
+        "see plasticity.py)",
+        kind=("none", "softening", "permanent_set", "torque_halved"),
+    )
+    yield_angle: float = _param(10.0, doc="yield angle |theta - theta0|", unit="degrees")
+    rest_angles: str = _param(
+        "geometric",
+        doc="'geometric' (from the built lattice: zero energy undeformed) "
+        "or 'study' (pi along the length, (2 pi R - 2)/(2 pi R) pi around the ring)",
+        kind=("geometric", "study"),
+    )
+    excluded_volume: bool = _param(True, doc="WCA repulsion between non-bonded beads", kind=bool)
+    wca_epsilon: float = _param(1.0, doc="WCA energy scale between beads", unit="epsilon")
+    wca_sigma: float = _param(1.0, doc="WCA length scale between beads (cutoff 2^(1/6) of it)", unit="sigma")
+
+    def _validate(self):
+        _check(self.R0 > 0, "shell.R0", f"must be positive, got {self.R0}")
+        _check(self.a0 > 0, "shell.a0", f"must be positive, got {self.a0}")
+        _check(
+            round(2 * math.pi * self.R0 / self.a0) >= 6,
+            "shell.R0",
+            f"a ring of radius {self.R0} holds fewer than 6 beads of spacing a0 = {self.a0}",
+        )
+        min_len = (MIN_RINGS - 1) * self.a0 * math.sqrt(3) / 2
+        _check(
+            self.L0 >= min_len,
+            "shell.L0",
+            f"must be at least {MIN_RINGS} rings long ({min_len:.3g} sigma), got {self.L0}",
+        )
+        _check(self.ks > 0, "shell.ks", f"must be positive, got {self.ks}")
+        if self.t is not None and self.kb is not None:
+            raise SceneError(
+                "shell.t, shell.kb: give the thickness t or the bending stiffness kb, never both"
+            )
+        if self.t is None and self.kb is None:
+            object.__setattr__(self, "t", 0.23)
+        if self.t is not None:
+            _check(self.t > 0, "shell.t", f"must be positive, got {self.t}")
+        else:
+            _check(self.kb > 0, "shell.kb", f"must be positive, got {self.kb}")
+        _check(
+            0 < self.yield_angle < 180,
+            "shell.yield_angle",
+            f"must lie in (0, 180) degrees, got {self.yield_angle}",
+        )
+        _check(self.wca_epsilon > 0, "shell.wca_epsilon", f"must be positive, got {self.wca_epsilon}")
+        _check(self.wca_sigma > 0, "shell.wca_sigma", f"must be positive, got {self.wca_sigma}")
+
+    # Derived quantities -------------------------------------------------
+    @property
+    def bending_stiffness(self) -> float:
+        """kb in epsilon/rad^2, from t when t is given."""
+        return self.kb if self.kb is not None else 3.0 * self.t**2 * self.ks / 32.0
+
+    @property
+    def thickness(self) -> float:
+        """t in sigma, from kb when kb is given."""
+        return self.t if self.t is not None else math.sqrt(32.0 * self.kb / (3.0 * self.ks))
+
+    @property
+    def n_per_ring(self) -> int:
+        """Beads per ring, N = round(2 pi R0 / a0)."""
+        return int(round(2 * math.pi * self.R0 / self.a0))
+
+    @property
+    def ring_spacing(self) -> float:
+        """Axial distance between consecutive rings, a0 sqrt(3)/2, in sigma."""
+        return self.a0 * math.sqrt(3) / 2
+
+    @property
+    def n_rings(self) -> int:
+        """Number of rings, M = round(L0 / ring_spacing) + 1."""
+        return int(round(self.L0 / self.ring_spacing)) + 1
+
+    @property
+    def length(self) -> float:
+        """Built length: the axial distance between the two end rings."""
+        return (self.n_rings - 1) * self.ring_spacing
+
+    @property
+    def n_beads(self) -> int:
+        """Number of beads, N*M."""
+        return self.n_per_ring * self.n_rings
+
+
+@dataclass(frozen=True)
+class CoreParams(_Section):
+    """A rigid, frictionless coaxial cylinder of radius R_in inside the shell.
+
+    The wall is WCA-like on d = r - R_in, with length scale ``sigma``: it
+    acts only for d < 2^(1/6) sigma, so an undeformed shell whose gap
+    R0 - R_in exceeds that range feels no force.
+    """
+
+    _name = "core"
+    R_in: float = _param(doc="core radius", unit="sigma")
+    epsilon: float = _param(1.0, doc="core wall energy scale", unit="epsilon")
+    sigma: float = _param(0.5, doc="core wall length scale (range 2^(1/6) sigma)", unit="sigma")
+
+    def _validate(self):
+        _check(self.R_in > 0, "core.R_in", f"must be positive, got {self.R_in}")
+        _check(self.epsilon > 0, "core.epsilon", f"must be positive, got {self.epsilon}")
+        _check(self.sigma > 0, "core.sigma", f"must be positive, got {self.sigma}")
+
+    @property
+    def range(self) -> float:
+        """Range of the core wall, 2^(1/6) sigma, in sigma (the force acts for r - R_in below it)."""
+        return WCA_RANGE * self.sigma
+
+
+@dataclass(frozen=True)
+class WallParams(_Section):
+    """Two flat end walls normal to the axis; the one at the top moves at v.
+
+    Each is WCA-like on the z distance with length scale ``sigma`` and sits
+    2^(1/6) sigma beyond its end ring, so the undeformed shell feels no force.
+    L = (wall separation) - (initial offset) = L0 + v t.
+    """
+
+    _name = "walls"
+    v: float = _param(-1e-4, doc="velocity of the moving wall (negative compresses)", unit="sigma/tau")
+    target: float = _param(0.5, doc="stop when L/L0 reaches this", unit="")
+    epsilon: float = _param(1.0, doc="wall energy scale", unit="epsilon")
+    sigma: float = _param(0.5, doc="wall length scale (range 2^(1/6) sigma)", unit="sigma")
+    update_interval: int = _param(
+        10,
+        doc="steps between updates of the moving wall's position "
+        "(each chunk holds the wall at the chunk's mid-time)",
+        kind=int,
+    )
+    ends: str = _param(
+        "free",
+        doc="'free' (end rings slide radially on the walls) or 'clamped' "
+        "(end rings held at their initial x, y)",
+        kind=("free", "clamped"),
+    )
+    clamp_k: float = _param(
+        1e6,
+        doc="stiffness of the clamp of the end rings (ends = 'clamped'; as stiff as the lattice, "
+        "whose fastest vibration it does not outpace)",
+        unit="epsilon/sigma^2",
+    )
+
+    def _validate(self):
+        _check(self.epsilon > 0, "walls.epsilon", f"must be positive, got {self.epsilon}")
+        _check(self.sigma > 0, "walls.sigma", f"must be positive, got {self.sigma}")
+        _check(
+            self.update_interval >= 1, "walls.update_interval", f"must be >= 1, got {self.update_interval}"
+        )
+        _check(self.clamp_k > 0, "walls.clamp_k", f"must be positive, got {self.clamp_k}")
+        _check(self.target > 0, "walls.target", f"must be positive, got {self.target}")
+        if self.v < 0:
+            _check(
+                self.target < 1,
+                "walls.target",
+                f"a compression (v < 0) must stop below L/L0 = 1, got {self.target}",
+            )
+        elif self.v > 0:
+            _check(
+                self.target > 1,
+                "walls.target",
+                f"an extension (v > 0) must stop above L/L0 = 1, got {self.target}",
+            )
+
+    @property
+    def range(self) -> float:
+        """Range of each end wall, 2^(1/6) sigma, in sigma."""
+        return WCA_RANGE * self.sigma
+
+
+@dataclass(frozen=True)
+class ReleaseParams(_Section):
+    """A release (``omm-coreshell release SCENE``): compress to L/L0 = ``at``, remove the moving
+    wall at once, follow the shell for ``time``.  A plain run ignores this table."""
+
+    _name = "release"
+    time: float = _param(doc="how long the shell is followed after the release", unit="tau")
+    at: float | None = _param(None, doc="L/L0 at which the moving wall is removed (default: walls.target)")
+
+    def _validate(self):
+        if self.at is not None:
+            _check(0 < self.at < 1, "release.at", f"must lie in (0, 1), got {self.at}")
+        _check(self.time > 0, "release.time", f"must be positive, got {self.time}")
+
+
+@dataclass(frozen=True)
+class DynamicsParams(_Section):
+    """Langevin dynamics (LangevinMiddleIntegrator's scheme; compiled on Reference and CPU)."""
+
+    _name = "dynamics"
+    temperature: float = _param(0.01, doc="reduced temperature kB T / epsilon")
+    friction: float = _param(1.0, doc="Langevin friction", unit="1/tau")
+    dt: float = _param(0.0005, doc="time step", unit="tau")
+    mass: float = _param(1.0, doc="bead mass", unit="m")
+    seed: int = _param(1, doc="random seed of the thermostat (0: a different one every run)", kind=int)
+
+    def _validate(self):
+        _check(self.temperature >= 0, "dynamics.temperature", f"must be >= 0, got {self.temperature}")
+        _check(self.friction >= 0, "dynamics.friction", f"must be >= 0, got {self.friction}")
+        _check(self.dt > 0, "dynamics.dt", f"must be positive, got {self.dt}")
+        _check(self.mass > 0, "dynamics.mass", f"must be positive, got {self.mass}")
+        _check(0 <= self.seed < 2**31, "dynamics.seed", f"must lie in [0, 2^31), got {self.seed}")
+
+
+@dataclass(frozen=True)
+class RunParams(_Section):
+    """Where and how to run, and how often to write."""
+
+    _name = "run"
+    platform: str = _param("CPU", doc="OpenMM platform by name", kind=PLATFORMS)
+    precision: str | None = _param(
+        None, doc="'single', 'mixed' or 'double' (CUDA, OpenCL, HIP only)", kind=("single", "mixed", "double")
+    )
+    threads: int | None = _param(None, doc="CPU threads (CPU platform only; default: all cores)", kind=int)
+    forces: str = _param(
+        "auto",
+        doc="'auto': the compiled shell force and integrator (plugin/) on Reference and CPU where they "
+        "are built, OpenMM's Custom forces and LangevinMiddleIntegrator otherwise (GPU platforms); "
+        "'plugin': the compiled force (an error if it is not built); 'custom': the Custom forces and "
+        "LangevinMiddleIntegrator.  The energies, groups and parameters are the same",
+        kind=FORCES,
+    )
+    steps: int | None = _param(None, doc="number of steps (default: until walls.target)", kind=int)
+    report_interval: int = _param(1000, doc="steps between rows of report.csv", kind=int)
+    trajectory_interval: int = _param(10000, doc="steps between frames of trajectory.dcd", kind=int)
+    checkpoint_interval: int = _param(100000, doc="steps between checkpoints", kind=int)
+
+    def _validate(self):
+        for name in ("report_interval", "trajectory_interval", "checkpoint_interval"):
+            value = getattr(self, name)
+            _check(value >= 1, f"run.{name}", f"must be >= 1, got {value}")
+        if self.steps is not None:
+            _check(self.steps >= 0, "run.steps", f"must be >= 0, got {self.steps}")
+        if self.threads is not None:
+            _check(self.threads >= 1, "run.threads", f"must be >= 1, got {self.threads}")
+            _check(
+                self.platform == "CPU",
+                "run.threads",
+                f"applies to the CPU platform only, not {self.platform}",
+            )
+        if self.precision is not None:
+            _check(
+                self.platform in ("CUDA", "OpenCL", "HIP"),
+                "run.precision",
+                f"the {self.platform} platform has no precision setting (it is double on Reference, "
+                "mixed on CPU); remove the key or choose CUDA, OpenCL or HIP",
+            )
+
+
+SECTIONS = {
+    "shell": ShellParams,
+    "core": CoreParams,
+    "walls": WallParams,
+    "dynamics": DynamicsParams,
+    "run": RunParams,
+    "release": ReleaseParams,
+}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One simulation, every parameter validated.
+
+    ``core``, ``walls`` and ``release`` are None when the scene does not have them.
+
+    Parameters
+    ----------
+    shell : ShellParams
+        The [shell] table.
+    dynamics : DynamicsParams, default DynamicsParams()
+        The [dynamics] table.
+    run : RunParams, default RunParams()
+        The [run] table.
+    core : CoreParams, optional
+        The [core] table.
+    walls : WallParams, optional
+        The [walls] table.
+    release : ReleaseParams, optional
+        The [release] table; it needs walls with v < 0.
+
+    Raises
+    ------
+    SceneError
+        If the sections do not fit together (a core as wide as the shell or within its wall's range of
+        it, a release without a compression, no run.steps with walls that do not move).
+    """
+
+    shell: ShellParams
+    dynamics: DynamicsParams = field(default_factory=DynamicsParams)
+    run: RunParams = field(default_factory=RunParams)
+    core: CoreParams | None = None
+    walls: WallParams | None = None
+    release: ReleaseParams | None = None
+
+    def __post_init__(self):
+        s = self.shell
+        if self.release is not None:
+            _check(
+                self.walls is not None and self.walls.v < 0,
+                "release",
+                "a release needs a compression: [walls] with v < 0",
+            )
+        if self.core is not None:
+            gap = s.R0 - self.core.R_in
+            _check(gap > 0, "core.R_in", f"must be smaller than shell.R0 = {s.R0}, got {self.core.R_in}")
+            _check(
+                gap > self.core.range,
+                "core.R_in",
+                f"the shell starts in contact with the core: the gap R0 - R_in = {gap:.3g} must exceed "
+                f"the core wall's range 2^(1/6) core.sigma = {self.core.range:.3g}",
+            )
+        if self.run.steps is None:
+            w = self.walls
+            if w is None or w.v == 0:
+                raise SceneError(
+                    "run.steps: a scene whose walls do not move (no [walls], or walls.v = 0) "
+                    "must say how many steps to run"
+                )
+            _check(self.n_steps >= 1, "walls.target", f"L/L0 = {w.target} is reached in less than one step")
+
+    @property
+    def gap(self) -> float | None:
+        """R0 - R_in in sigma, or None without a core."""
+        return None if self.core is None else self.shell.R0 - self.core.R_in
+
+    @property
+    def n_steps(self) -> int:
+        """Steps to run: run.steps if given, else until L/L0 = walls.target."""
+        if self.run.steps is not None:
+            return self.run.steps
+        travel = (self.walls.target - 1.0) * self.shell.length
+        return int(math.ceil(travel / (self.walls.v * self.dynamics.dt) - 1e-9))
+
+    def L_over_L0(self, time: float) -> float:
+        """L/L0 at ``time`` (tau) of a compression from t = 0: L = L0 + v t (1 without walls).
+
+        L0 here is the built length (``shell.length``).
+
+        Parameters
+        ----------
+        time : float
+            Time since the start of the compression, in tau.
+
+        Returns
+        -------
+        float
+            L/L0.
+        """
+        v = 0.0 if self.walls is None else self.walls.v
+        return 1.0 + v * time / self.shell.length
+
+    def derived(self) -> dict[str, Any]:
+        """Quantities that follow from the parameters, as written in [derived].
+
+        Returns
+        -------
+        dict
+            kb (epsilon/rad^2), t (sigma), n_per_ring, n_rings, n_beads, length (sigma), ring_spacing
+            (sigma), n_steps and temperature_kelvin (the reduced temperature in kelvin, T*/KB with KB
+            in kJ/(mol K)).
+        """
+        s = self.shell
+        return {
+            "kb": s.bending_stiffness,
+            "t": s.thickness,
+            "n_per_ring": s.n_per_ring,
+            "n_rings": s.n_rings,
+            "n_beads": s.n_beads,
+            "length": s.length,
+            "ring_spacing": s.ring_spacing,
+            "n_steps": self.n_steps,
+            "temperature_kelvin": self.dynamics.temperature / 0.00831446261815324,
+        }
+
+
+#: The derived key of a change: ``core.R_in = shell.R0 - gap``, set after every other change.
+GAP = "gap"
+
+
+def apply_changes(tables: Mapping[str, Any], changes: Mapping[str, Any]) -> dict:
+    """Scene tables with ``changes`` applied: the one way the package changes a scene by keys.
+
+    The changes are applied in order:
+
+    - ``"<table>.<key>": value`` sets the key; ``None`` removes it (its default then applies);
+    - ``"<table>": mapping`` merges the mapping over the table (its keys replace those there);
+      ``"<table>": None`` removes the table;
+    - setting ``shell.t`` removes ``shell.kb`` and the other way round (a table that gives both
+      keeps both, which :func:`scene_from_dict` refuses);
+    - ``"gap"`` sets ``core.R_in = shell.R0 - gap``, after all the others (so ``shell.R0`` and
+      the gap may change together).
+
+    Parameters
+    ----------
+    tables : Mapping
+        Scene tables (table name -> {key: value}), as :func:`scene_to_dict` or a TOML file gives
+        them; not modified.
+    changes : Mapping
+        Dotted key, table name or ``gap`` -> value.
+
+    Returns
+    -------
+    dict
+        A deep copy of ``tables`` with the changes applied, not validated.
+
+    Raises
+    ------
+    SceneError
+        If ``gap`` is not a number, or ``shell.R0`` is not numeric when ``gap`` is given.
+    """
+    d = copy.deepcopy(dict(tables))
+    for key, value in changes.items():
+        if key == GAP:
+            continue
+        if "." not in key:
+            if value is None:
+                d.pop(key, None)
+                continue
+            table = dict(value)
+            d.setdefault(key, {}).update(copy.deepcopy(table))
+            if key == "shell":  # t and kb exclude each other: the one the table gives wins
+                for name, other in (("t", "kb"), ("kb", "t")):
+                    if name in table and other not in table:
+                        d["shell"].pop(other, None)
+            continue
+        section, name = key.split(".", 1)
+        d.setdefault(section, {})
+        if value is None:
+            d[section].pop(name, None)
+            continue
+        d[section][name] = value
+        if section == "shell" and name in ("t", "kb"):
+            d["shell"].pop("kb" if name == "t" else "t", None)
+    if GAP in changes:
+        gap = changes[GAP]
+        r0 = d.get("shell", {}).get("R0")
+        if isinstance(gap, bool) or not isinstance(gap, (int, float)):
+            raise SceneError(f"gap: expected a number, got {gap!r}")
+        if isinstance(r0, bool) or not isinstance(r0, (int, float)):
+            raise SceneError("gap: needs a numeric shell.R0 to set core.R_in = shell.R0 - gap")
+        d.setdefault("core", {})["R_in"] = float(r0) - float(gap)
+    return d
+
+
+def replace(scene: Scene, **changes: Any) -> Scene:
+    """A copy of ``scene`` with keys changed: ``replace(s, **{"core.R_in": 8.0})``.
+
+    The changes are those of :func:`apply_changes`: a dotted key set to None removes the key (its
+    default then applies), ``"core": None`` removes a table, a table name with a mapping merges it
+    over the table, ``gap`` sets ``core.R_in = shell.R0 - gap``; setting ``shell.t`` removes
+    ``shell.kb`` and the other way round.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    **changes
+        Dotted key -> value, table name -> mapping or None, or ``gap`` -> sigma.
+
+    Returns
+    -------
+    Scene
+        The changed scene, validated again.
+
+    Raises
+    ------
+    SceneError
+        If the changed scene is invalid.
+    """
+    return scene_from_dict(apply_changes(scene_to_dict(scene), changes))
+
+
+def scene_from_dict(data: Mapping[str, Any]) -> Scene:
+    """Validate a mapping of tables into a Scene.
+
+    A ``[derived]`` table, when present, is checked against the parameters.
+
+    Parameters
+    ----------
+    data : Mapping
+        Table name -> {key: value}, as a TOML scene file gives it.
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    SceneError
+        Naming the bad key: an unknown table or key, a missing required key, a bad value, or a
+        ``[derived]`` value that does not match.
+    """
+    if not isinstance(data, Mapping):
+        raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
+    unknown = set(data) - set(SECTIONS) - {"derived"}
+    if unknown:
+        raise SceneError(
+            f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; known: {', '.join(list(SECTIONS))}"
+        )
+    if "shell" not in data:
+        raise SceneError("shell: the [shell] table is required")
+    parts = {}
+    for name, cls in SECTIONS.items():
+        if name not in data:
+            continue
+        table = data[name]
+        if not isinstance(table, Mapping):
+            raise SceneError(f"{name}: expected a table, got {table!r}")
+        known = {f.name for f in fields(cls)}
+        bad = set(table) - known
+        if bad:
+            raise SceneError(
+                f"{name}.{sorted(bad)[0]}: unknown key; the [{name}] keys are {', '.join(sorted(known))}"
+            )
+        try:
+            parts[name] = cls(**table)
+        except TypeError as exc:  # a required key is missing
+            missing = [
+                f.name for f in fields(cls) if f.default is dataclasses.MISSING and f.name not in table
+            ]
+            raise SceneError(f"{name}.{missing[0]}: required key is missing") from exc
+    scene = Scene(**parts)
+    if "derived" in data:
+        _check_derived(scene, data["derived"])
+    return scene
+
+
+def _check_derived(scene: Scene, derived: Mapping[str, Any]) -> None:
+    expected = scene.derived()
+    for key, value in derived.items():
+        if key not in expected:
+            raise SceneError(f"derived.{key}: unknown derived quantity")
+        if not math.isclose(float(value), float(expected[key]), rel_tol=1e-9, abs_tol=1e-12):
+            raise SceneError(
+                f"derived.{key}: the file says {value} but the parameters give {expected[key]}; "
+                "the [derived] table is written by runs and must not be edited"
+            )
+
+
+def scene_to_dict(scene: Scene, *, resolved: bool = False) -> dict[str, dict[str, Any]]:
+    """The scene as plain tables.  With ``resolved``, add the [derived] table.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    resolved : bool, default False
+        Add the [derived] table (:meth:`Scene.derived`).
+
+    Returns
+    -------
+    dict
+        Table name -> {key: value}; absent sections and keys whose value is None are left out.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for name in SECTIONS:
+        part = getattr(scene, name)
+        if part is None:
+            continue
+        out[name] = {f.name: getattr(part, f.name) for f in fields(part) if getattr(part, f.name) is not None}
+    if resolved:
+        out["derived"] = scene.derived()
+    return out
