@@ -40,18 +40,12 @@ from .analysis.run_data import RunData, open_run
 from .model.forces import GROUPS, BuiltSystem, build_system
 from .model.lattice import ShellLattice
 from .model.scene import Scene, SceneError, dump_scene, load_scene, replace, scene_from_dict
+from .run.drivers import PermanentSetReporter, WallReporter
 from .run.folder import RunFolderError, read_status
 from .run.platform import get_platform, make_context, make_integrator
-from .run.reporters import (
-    COLUMNS,
-    CheckpointReporter,
-    CSVReporter,
-    PermanentSetReporter,
-    ProgressReporter,
-    SimulationBlowup,
-    WallReporter,
-)
+from .run.reporters import CheckpointReporter, CSVReporter, ProgressReporter
 from .run.runner import Run, run_scene
+from .run.sampling import COLUMNS, SimulationBlowup
 from .run.simulation import make_simulation
 
 __all__ = [

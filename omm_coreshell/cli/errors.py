@@ -39,9 +39,9 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     """
     from ..model.scene import SceneError
     from ..run.folder import RunFolderError
-    from ..run.reporters import SimulationBlowup
     from ..run.restart import PortableResumeWarning, TimeLimitReached
     from ..run.runner import RunArgumentError
+    from ..run.sampling import SimulationBlowup
 
     shown = warnings.showwarning
 

@@ -21,8 +21,9 @@ from dataclasses import dataclass
 
 from ..model.forces import build_system
 from ..model.scene import Scene
+from .drivers import WallReporter
 from .platform import get_platform, kelvin, make_integrator, on_platform
-from .reporters import WallReporter, sample
+from .sampling import sample
 
 __all__ = ["Estimate", "estimate", "resident_bytes"]
 

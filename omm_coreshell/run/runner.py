@@ -18,6 +18,7 @@ from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, dump_scene, load_scene
+from .drivers import PermanentSetReporter, WallReporter
 from .folder import (
     REST_ANGLES_FILE,
     RUN_FILES,
@@ -30,15 +31,9 @@ from .folder import (
     write_status,
 )
 from .platform import get_platform, make_integrator, on_platform, set_initial_state
-from .reporters import (
-    CheckpointReporter,
-    CSVReporter,
-    PermanentSetReporter,
-    ProgressReporter,
-    SimulationBlowup,
-    WallReporter,
-)
+from .reporters import CheckpointReporter, CSVReporter, ProgressReporter
 from .restart import StateCompanion, TimeLimitReached, TimeLimitReporter, restore
+from .sampling import SimulationBlowup
 
 __all__ = ["Run", "RunArgumentError", "run_scene"]
 

@@ -22,7 +22,7 @@ from openmm import app
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene
 from .platform import get_platform, make_integrator, on_platform, set_initial_state
-from .reporters import PermanentSetReporter, WallReporter
+from .drivers import PermanentSetReporter, WallReporter
 
 __all__ = ["make_simulation"]
 

@@ -10,9 +10,9 @@ import pytest
 from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
 from omm_coreshell.model.lattice import angles_of
 from omm_coreshell.model.plasticity import bend_force, permanent_set, set_bend_rest_angles
+from omm_coreshell.run.drivers import PermanentSetReporter
 from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
 from omm_coreshell.run.release import build_release_system
-from omm_coreshell.run.reporters import PermanentSetReporter
 
 YIELD = np.deg2rad(10.0)
 

@@ -370,7 +370,7 @@ def test_parameters_are_read_from_the_context():
 
 @needs_plugin
 def test_permanent_set_updates_are_equal_with_both_force_kinds():
-    from omm_coreshell.run.reporters import PermanentSetReporter
+    from omm_coreshell.run.drivers import PermanentSetReporter
 
     results = []
     for kind in ("custom", "plugin"):

@@ -20,7 +20,7 @@ from omm_coreshell.model.forces import (
     bending_expression,
 )
 from omm_coreshell.model.plasticity import bend_force
-from omm_coreshell.run.reporters import PermanentSetReporter
+from omm_coreshell.run.drivers import PermanentSetReporter
 
 KB = 1e3
 YIELD = np.deg2rad(10.0)

@@ -26,7 +26,7 @@ from omm_coreshell import (
     replace,
     scene_from_dict,
 )
-from omm_coreshell.run.reporters import COLUMNS
+from omm_coreshell.run.sampling import COLUMNS
 
 SMALL = {
     "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
@@ -283,7 +283,7 @@ def test_energy_budget_tells_heat_from_a_blowup():
     non-finite term, named."""
     import math
 
-    from omm_coreshell.run.reporters import EnergyBudget, Sample
+    from omm_coreshell.run.sampling import EnergyBudget, Sample
 
     built = build_system(small())
     n = built.lattice.n_beads

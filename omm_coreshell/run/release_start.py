@@ -1,0 +1,287 @@
+"""Where a release starts: the saved state of a compression run nearest to a chosen L/L0.
+
+From a run folder, the nearest saved state is either the folder's checkpoint (positions and
+velocities, exact) or a frame of ``trajectory.dcd`` (positions only, in single precision; the
+velocities are then drawn at the scene's temperature).  Ties go to the checkpoint.  What was used is
+stated (:meth:`ReleaseStart.describe`, ``release.toml``).  With ``plasticity = "permanent_set"`` only
+the checkpoint carries the set rest angles, so only the checkpoint is used; the error then says to
+run the compression with ``walls.target`` at the release point.  run/release.py runs the release.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import openmm
+
+from ..model.forces import build_system
+from ..model.scene import Scene, load_scene
+from .folder import REST_ANGLES_FILE, dcd_layout, frame_step, load_rest_angles, run_first_step
+from .platform import get_platform, make_integrator
+from .restart import STATE_FILE, load_state
+
+__all__ = ["AT_TOLERANCE", "ReleaseError", "ReleaseStart", "reached_range", "find_start"]
+
+#: How far outside the reached L/L0 range a request may lie and still count as reached.
+AT_TOLERANCE = 1e-6
+
+
+class ReleaseError(ValueError):
+    """A release cannot start as asked (an L/L0 never reached, no moving wall, no saved state)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Where to start
+@dataclass
+class ReleaseStart:
+    """The state a release starts from.
+
+    Parameters
+    ----------
+    kind : str
+        "checkpoint" or "frame".
+    step : int
+        Step of the source state.
+    time : float
+        Time of the source state, in tau.
+    L_over_L0 : float
+        L/L0 of the source state (L = L0 + v t).
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    velocities : ndarray, shape (n_beads, 3), optional
+        Bead velocities in sigma/tau, or None (drawn at the scene's temperature).
+    rest_angles : ndarray, shape (n_angles,), optional
+        The set rest angles in radians for a permanent_set shell, else None.
+    frame : int, optional
+        DCD frame index (kind "frame").
+    requested : float, optional
+        The L/L0 asked for.
+    source : str, default ""
+        The run folder the state comes from.
+    notes : list of str, default []
+        Remarks added to :meth:`describe` (e.g. an unreadable checkpoint, a reused compression).
+    """
+
+    kind: str
+    step: int
+    time: float
+    L_over_L0: float
+    positions: np.ndarray
+    velocities: np.ndarray | None = None
+    rest_angles: np.ndarray | None = None
+    frame: int | None = None
+    requested: float | None = None
+    source: str = ""
+    notes: list = field(default_factory=list)
+
+    def describe(self) -> str:
+        """Say where the release starts from, in one line (written to release.toml).
+
+        Returns
+        -------
+        str
+            The source, step, time, L/L0 (and the one asked for), the velocities used, then the notes,
+            joined by "; ".
+        """
+        what = "the checkpoint" if self.kind == "checkpoint" else f"trajectory frame {self.frame}"
+        vel = (
+            "its velocities" if self.velocities is not None else "velocities drawn at the scene's temperature"
+        )
+        asked = f" (asked for {self.requested:.6g})" if self.requested is not None else ""
+        text = (
+            f"released from {what} of {self.source} at step {self.step}, t = {self.time:.6g} tau, "
+            f"L/L0 = {self.L_over_L0:.6g}{asked}, with {vel}"
+        )
+        return "; ".join([text, *self.notes])
+
+
+def _L_over_L0(scene: Scene, step: int) -> float:
+    return scene.L_over_L0(step * scene.dynamics.dt)
+
+
+def _frame_steps(run_dir: Path, scene: Scene) -> list[int]:
+    """The steps of the frames on disk in the run folder's trajectory.dcd, derived from their
+    index, run.trajectory_interval and the run's first step (folder.frame_step), not from the DCD
+    header, which OpenMM rewrites once a run passes 2^31 steps."""
+    layout = dcd_layout(run_dir / "trajectory.dcd")
+    n = 0 if layout is None else layout["n_frames"]
+    first, interval = run_first_step(run_dir), scene.run.trajectory_interval
+    return [frame_step(k, interval, first) for k in range(n)]
+
+
+def _report_steps(path: Path) -> np.ndarray:
+    if not path.exists():
+        return np.zeros(0, dtype=int)
+    steps = []
+    with open(path) as fh:
+        next(fh, None)
+        for line in fh:
+            if line.endswith("\n") and line.strip():
+                steps.append(int(line.split(",", 1)[0]))
+    return np.asarray(steps, dtype=int)
+
+
+def _checkpoint_state(run_dir: Path, scene: Scene):
+    """(step, time, positions, velocities) of the run's checkpoint, loaded on the run's platform."""
+    built = build_system(scene)
+    r = scene.run
+    platform, props = get_platform(r.platform, r.precision, r.threads)
+    context = openmm.Context(built.system, make_integrator(scene), platform, props)
+    with open(run_dir / "checkpoint.chk", "rb") as fh:
+        context.loadCheckpoint(fh.read())
+    st = context.getState(getPositions=True, getVelocities=True)
+    return (
+        context.getStepCount(),
+        st.getTime()._value,
+        st.getPositions(asNumpy=True)._value.copy(),
+        st.getVelocities(asNumpy=True)._value.copy(),
+    )
+
+
+def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tuple[float, float, int]:
+    """(lowest, highest) L/L0 a compression run has reached, and its last step on disk.
+
+    The last step is the largest step of report.csv, trajectory.dcd and ``checkpoint_step`` (the final
+    checkpoint of a run lies at its last step, which need not be a report step).
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The compression's run folder.
+    checkpoint_step : int, optional
+        The step of its checkpoint, when known.
+
+    Returns
+    -------
+    lowest : float
+        The lower of 1 and L/L0 at the last step.
+    highest : float
+        The higher of the two.
+    last_step : int
+        The last step on disk (0 when there is none).
+    """
+    run_dir = Path(run_dir)
+    scene = load_scene(run_dir / "scene.toml")
+    steps = _report_steps(run_dir / "report.csv")
+    frames = _frame_steps(run_dir, scene)
+    last = max(
+        [
+            0,
+            *steps.tolist(),
+            *frames[-1:],
+            *([checkpoint_step] if checkpoint_step is not None else []),
+        ]
+    )
+    ends = (1.0, _L_over_L0(scene, last))
+    return min(ends), max(ends), last
+
+
+def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> ReleaseStart:
+    """The saved state of a compression run nearest to L/L0 = ``at``.
+
+    The checkpoint is loaded on the run's platform; when it cannot be read there, frames only are
+    considered (and the start's notes say so).  A permanent_set shell uses the checkpoint only, with its
+    stored rest angles, and only within 1e-3 of ``at``.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The compression's run folder.
+    at : float
+        The L/L0 of the release.
+    prefer : str, default "nearest"
+        "nearest" (checkpoint or frame, ties to the checkpoint) or "checkpoint".
+
+    Returns
+    -------
+    ReleaseStart
+        The state, with its source and what was asked for.
+
+    Raises
+    ------
+    ReleaseError
+        When ``at`` lies outside the L/L0 range the run reached (naming that range), when the folder is
+        no run folder or its walls do not move, holds no readable state, or a permanent_set shell's
+        checkpoint is not at ``at``.
+    """
+    run_dir = Path(run_dir)
+    if not (run_dir / "scene.toml").exists():
+        raise ReleaseError(f"{run_dir}: not a run folder (no scene.toml)")
+    scene = load_scene(run_dir / "scene.toml")
+    if scene.walls is None or scene.walls.v == 0:
+        raise ReleaseError(f"{run_dir}: the run's walls do not move; there is no compression to release")
+    at = float(at)
+    permanent = scene.shell.plasticity == "permanent_set"
+    candidates = []  # (distance, order, kind, step, frame)
+    notes = []
+    ck_state = None
+    if (run_dir / "checkpoint.chk").exists():
+        try:
+            ck_state = _checkpoint_state(run_dir, scene)
+            candidates.append((abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None))
+        except (openmm.OpenMMException, RuntimeError) as exc:
+            why = (
+                f"the checkpoint could not be read on the {scene.run.platform} platform here "
+                f"({str(exc).splitlines()[0]})"
+            )
+            if (run_dir / STATE_FILE).exists():  # the same step's state, portable
+                st = load_state(run_dir / STATE_FILE)
+                ck_state = (
+                    int(st.getStepCount()),
+                    st.getTime()._value,
+                    st.getPositions(asNumpy=True)._value.copy(),
+                    st.getVelocities(asNumpy=True)._value.copy(),
+                )
+                candidates.append(
+                    (abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None)
+                )
+                notes.append(f"{why}, so its {STATE_FILE} (the same step, portable) was used")
+            else:
+                notes.append(f"{why}, so frames only were considered")
+    lo, hi, last = reached_range(run_dir, None if ck_state is None else ck_state[0])
+    if not (lo - AT_TOLERANCE <= at <= hi + AT_TOLERANCE):
+        raise ReleaseError(
+            f"{run_dir}: the run never reached L/L0 = {at:g}: it went from L/L0 = 1 to "
+            f"{_L_over_L0(scene, last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
+            "or continue the run further (omm-coreshell run --resume --steps N)"
+        )
+    if not permanent and prefer == "nearest":
+        for k, step in enumerate(_frame_steps(run_dir, scene)):
+            candidates.append((abs(_L_over_L0(scene, step) - at), 1, "frame", step, k))
+    if not candidates:
+        raise ReleaseError(
+            f"{run_dir}: holds no readable checkpoint" + ("" if permanent else " and no frames")
+        )
+    _, _, kind, step, frame = min(candidates)
+    L = _L_over_L0(scene, step)
+    if permanent and abs(L - at) > 1e-3:
+        raise ReleaseError(
+            f"{run_dir}: a permanent_set shell can be released only from its checkpoint (the "
+            f"frames do not hold the set rest angles), which is at L/L0 = {L:.6g}, not {at:g}; "
+            f"run the compression with walls.target = {at:g}"
+        )
+    rest = None
+    if kind == "checkpoint":
+        step, time, x, v = ck_state
+        if permanent:
+            rest = load_rest_angles(run_dir / REST_ANGLES_FILE, step)
+    else:
+        import mdtraj as md
+
+        traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=str(run_dir / "topology.pdb"))
+        x, v, time = traj.xyz[0].astype(float), None, step * scene.dynamics.dt
+    return ReleaseStart(
+        kind=kind,
+        step=int(step),
+        time=float(time),
+        L_over_L0=L,
+        positions=x,
+        velocities=v,
+        rest_angles=rest,
+        frame=frame,
+        requested=at,
+        source=str(run_dir),
+        notes=notes,
+    )
