@@ -326,7 +326,7 @@ def stability(out: Path) -> list[dict]:
     rows = []
     for ks, kb in [(2e4, 1e3), (2e5, 1e3), (2e6, 1e3), (2e5, 1e2), (2e5, 1e4), (2e5, 1e5)]:
         dt = largest_stable_dt(ks, kb, dts)
-        # the fastest lattice mode: a bead between stiff springs, omega ~ sqrt(12 ks / m) (reporters._cause)
+        # the fastest lattice mode: a bead between stiff springs, omega ~ sqrt(12 ks / m) (sampling._cause)
         omega = math.sqrt(12 * ks)
         rows.append({"ks": ks, "kb": kb, "largest_stable_dt": dt, "verlet_limit_2_over_omega": 2 / omega})
         print(

@@ -124,7 +124,7 @@ import numpy as np
 
 from ..model.lattice import ShellLattice
 from .shape import lattice_coordinates, material_axial
-from .spectra import _combinations, _kappa, _phase, _profile_spectrum, window_spectrum
+from .spectra import combination_tones, lattice_phases, parseval_factor, profile_spectrum, window_spectrum
 
 __all__ = [
     "MODES",
@@ -132,7 +132,6 @@ __all__ = [
     "FrameModes",
     "detect_modes",
     "find_folds",
-    "window_spectrum",
     "shortest_wavelength",
 ]
 
@@ -293,99 +292,390 @@ def find_folds(zbar: np.ndarray, h: float, sag_step: float = 0.05) -> list[tuple
 
 
 # ---------------------------------------------------------------------------
-# The classifier
+# Steps 2-5 in one window
 # ---------------------------------------------------------------------------
 
 
-def _analyze_window(res, rbar, phase, h, R0, crit: ModeCriteria, m_min: int = 1) -> dict:
-    """Spectral features of one window: res shape=(W, N) (r minus ring mean), rbar shape=(W,);
-    m_min: the smallest m of the long-wave and short-wave bands (2 where a whole-shell bulge owns m = 1)."""
-    Wn = res.shape[0]
-    k, A = window_spectrum(res, phase, h)
-    m = np.arange(A.shape[1])
-    dk = abs(k[1] - k[0])
-    kmin = 2 * np.pi / (Wn * h)
-    kappa = _kappa(Wn)
-    q = np.sqrt(k[:, None] ** 2 + (m[None, :] / R0) ** 2)
-    lam = 2 * np.pi / np.where(q > 0, q, 1e-12)
-    floor = float(np.median(A[:, 1:]))
-    sig = A >= crit.noise_factor * floor
-    handed = sig & (m[None, :] >= m_min) & (np.abs(k[:, None]) >= kmin)
+class _WindowSpectrum:
+    """Steps 2 and 3 in one window: its spectra (spectra.py), the noise floor, the bins that count
+    and a band's amplitude.  res: shape=(W, N) (r minus ring mean); rbar: shape=(W,)."""
 
-    def band_amp(mask):
-        return float(np.sqrt((A[mask] ** 2).sum() / kappa))
+    def __init__(self, res, rbar, phase, h, R0, noise_factor):
+        self.R0 = R0
+        self.k, self.A = k, A = window_spectrum(res, phase, h)
+        self.m = m = np.arange(A.shape[1])
+        self.dk = abs(k[1] - k[0])
+        self.kmin = 2 * np.pi / (res.shape[0] * h)  # one period in the window
+        self.kappa = parseval_factor(res.shape[0])
+        q = np.sqrt(k[:, None] ** 2 + (m[None, :] / R0) ** 2)
+        self.lam = 2 * np.pi / np.where(q > 0, q, 1e-12)
+        self.floor = float(np.median(A[:, 1:]))
+        self.sig = A >= noise_factor * self.floor
+        # the ring-mean profile (same noise floor: both are normalised per bead)
+        self.k0, self.A0 = k0, A0 = profile_spectrum(rbar, h)
+        self.lam0 = 2 * np.pi / np.where(k0 != 0, np.abs(k0), 1e-12)
+        self.sig0 = A0 >= noise_factor * self.floor
 
-    def peak(mask):
-        a = np.where(mask, A, 0.0)
+    def amplitude(self, mask) -> float:
+        """sqrt(sum_band A^2 / kappa): a pattern a cos(...) gives a."""
+        return float(np.sqrt((self.A[mask] ** 2).sum() / self.kappa))
+
+    def peak(self, mask) -> tuple[float, int]:
+        """(k, m) of the largest bin in mask (k signed)."""
+        a = np.where(mask, self.A, 0.0)
         i = np.unravel_index(np.argmax(a), a.shape)
-        return float(k[i[0]]), int(m[i[1]])
+        return float(self.k[i[0]]), int(self.m[i[1]])
 
+
+def _long_waves(sp: _WindowSpectrum, crit: ModeCriteria, m_min: int) -> tuple[dict, list]:
+    """Steps 4 and 5 for the long waves: the long band of each handedness, its amplitudes and
+    peaks, diamond or spiral.  Returns (the window's entries, the peaks (k, m) whose harmonics
+    are left out of the short band)."""
+    k, m, lam = sp.k, sp.m, sp.lam
+    handed = sp.sig & (m[None, :] >= m_min) & (np.abs(k[:, None]) >= sp.kmin)
     # The wrinkle band starts below lambda_wrinkle, or below half the wavelength of the
     # strongest long wave if that is shorter (small shells, whose diamonds are short)
     lam_cut = crit.lambda_wrinkle
     first = handed & (lam >= lam_cut)
-    if np.hypot(band_amp(first & (k[:, None] < 0)), band_amp(first & (k[:, None] > 0))) >= crit.a_min:
-        pk, pm = peak(first)
-        lam_cut = min(lam_cut, 0.5 * 2 * np.pi / np.hypot(pk, pm / R0))
+    if np.hypot(sp.amplitude(first & (k[:, None] < 0)), sp.amplitude(first & (k[:, None] > 0))) >= crit.a_min:
+        pk, pm = sp.peak(first)
+        lam_cut = min(lam_cut, 0.5 * 2 * np.pi / np.hypot(pk, pm / sp.R0))
     long_band = handed & (lam >= lam_cut)
     plus_band = long_band & (k[:, None] < 0)  # handedness "+" (dphi/ds > 0) sits at k < 0
     minus_band = long_band & (k[:, None] > 0)
-    out = {"floor": floor, "lambda_cut": float(lam_cut)}
+    out = {"floor": sp.floor, "lambda_cut": float(lam_cut)}
 
-    ap, am = band_amp(plus_band), band_amp(minus_band)
-    kp, mp = peak(plus_band)
-    km, mm = peak(minus_band)
+    ap, am = sp.amplitude(plus_band), sp.amplitude(minus_band)
+    kp, mp = sp.peak(plus_band)
+    km, mm = sp.peak(minus_band)
     out.update(A_plus=ap, k_plus=abs(kp), m_plus=mp, A_minus=am, k_minus=abs(km), m_minus=mm)
     hi, lo = max(ap, am), min(ap, am)
     present = np.hypot(ap, am) >= crit.a_min
     out["diamond"] = bool(present and lo >= crit.handed_ratio * hi)
     out["spiral"] = bool(present and not out["diamond"])
+    peaks = [
+        (pk, pm) for amp, pk, pm in ((ap, kp, mp), (am, km, mm)) if amp > 0 and amp >= crit.handed_ratio * hi
+    ]
+    return out, peaks
 
-    # axisymmetric periodic rings, from the ring-mean profile (same noise floor: both are
-    # normalised per bead)
-    k0, A0 = _profile_spectrum(rbar, h)
-    lam0 = 2 * np.pi / np.where(k0 != 0, np.abs(k0), 1e-12)
-    sig0 = A0 >= crit.noise_factor * floor
-    band0 = sig0 & (np.abs(k0) >= kmin) & (lam0 >= lam_cut)
+
+def _periodic_rings(sp: _WindowSpectrum, crit: ModeCriteria, lam_cut: float) -> tuple[dict, float | None]:
+    """Steps 4 and 5 for the axisymmetric part: periodic rings from the ring-mean profile.
+    Returns (the window's entries, the signed k of their peak, or None without any)."""
+    k0, A0 = sp.k0, sp.A0
+    band0 = sp.sig0 & (np.abs(k0) >= sp.kmin) & (sp.lam0 >= lam_cut)
     i0 = int(np.argmax(np.where(band0, A0, 0.0)))
     power = A0**2
     near = np.abs(np.abs(k0) - abs(k0[i0])) <= 4 * abs(k0[1] - k0[0])
     conc = float(power[near].sum() / power.sum()) if power.sum() > 0 else 0.0
-    a_rings = float(np.sqrt((A0[band0] ** 2).sum() / (2 * kappa)))
-    out.update(A_rings=a_rings, k_rings=float(abs(k0[i0])), rings_concentration=conc)
+    a_rings = float(np.sqrt((A0[band0] ** 2).sum() / (2 * sp.kappa)))
+    out = {"A_rings": a_rings, "k_rings": float(abs(k0[i0])), "rings_concentration": conc}
     out["rings"] = a_rings >= crit.a_min and conc >= crit.ring_concentration
+    return out, (float(k0[i0]) if a_rings > 0 else None)
 
-    # wrinkles: short waves, without the harmonics and combination tones of the long-wave peaks
-    short = sig & (lam < lam_cut) & (m[None, :] >= m_min)
-    peaks = [
-        (pk, pm) for amp, pk, pm in ((ap, kp, mp), (am, km, mm)) if amp > 0 and amp >= crit.handed_ratio * hi
-    ]
-    if a_rings > 0:
-        peaks.append((float(k0[i0]), 0))
+
+def _short_waves(sp: _WindowSpectrum, crit: ModeCriteria, lam_cut: float, peaks: list, m_min: int) -> dict:
+    """Steps 4 and 5 for the short waves (wrinkles), without the harmonics and combination tones
+    of the peaks (k, m)."""
+    k, m, A, dk = sp.k, sp.m, sp.A, sp.dk
+    k0, A0 = sp.k0, sp.A0
+    short = sp.sig & (sp.lam < lam_cut) & (m[None, :] >= m_min)
     excl = np.zeros_like(short)
-    combos = np.array(sorted(_combinations(peaks[:3])), dtype=float).reshape(-1, 3)
+    combos = np.array(sorted(combination_tones(peaks[:3])), dtype=float).reshape(-1, 3)
     flip = combos[:, 1] < 0  # W(k, -m) is the conjugate of W(-k, m)
     combos[flip, :2] *= -1
     for mj in np.unique(combos[:, 1]).astype(int):
         if mj < A.shape[1]:
             c = combos[combos[:, 1] == mj]
             excl[:, mj] = (np.abs(k[:, None] - c[None, :, 0]) <= (4 + 0.5 * c[None, :, 2]) * dk).any(axis=1)
-    aw = band_amp(short & ~excl)
-    kw, mw = peak(short & ~excl)
-    short0 = sig0 & (k0 != 0) & (lam0 < lam_cut)
+    aw = sp.amplitude(short & ~excl)
+    kw, mw = sp.peak(short & ~excl)
+    short0 = sp.sig0 & (k0 != 0) & (sp.lam0 < lam_cut)
     c0 = combos[combos[:, 1] == 0]
     if len(c0):
         short0 &= ~(
             np.abs(np.abs(k0)[:, None] - np.abs(c0[None, :, 0])) <= (4 + 0.5 * c0[None, :, 2]) * dk
         ).any(axis=1)
-    aw0 = float(np.sqrt((A0[short0] ** 2).sum() / (2 * kappa)))
+    aw0 = float(np.sqrt((A0[short0] ** 2).sum() / (2 * sp.kappa)))
     if aw0 > aw:
         kw, mw = float(k0[short0][np.argmax(A0[short0])]), 0
     aw = float(np.hypot(aw, aw0))
-    out["excluded_bins"] = int(excl.sum())
+    out = {"excluded_bins": int(excl.sum())}
     out.update(A_wrinkle=aw, k_wrinkle=abs(kw), m_wrinkle=mw)
     out["wrinkle"] = aw >= crit.a_wrinkle
     return out
+
+
+def _analyze_window(res, rbar, phase, h, R0, crit: ModeCriteria, m_min: int = 1) -> dict:
+    """Steps 2-5 in one window: res shape=(W, N) (r minus ring mean), rbar shape=(W,);
+    m_min: the smallest m of the long-wave and short-wave bands (2 where a whole-shell bulge owns m = 1)."""
+    sp = _WindowSpectrum(res, rbar, phase, h, R0, crit.noise_factor)
+    out, peaks = _long_waves(sp, crit, m_min)
+    rings, k_rings = _periodic_rings(sp, crit, out["lambda_cut"])
+    out.update(rings)
+    if k_rings is not None:
+        peaks.append((k_rings, 0))
+    out.update(_short_waves(sp, crit, out["lambda_cut"], peaks, m_min))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# The classifier
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class _Found:
+    """The modes found in a frame so far, with the fields :class:`FrameModes` reports per mode."""
+
+    modes: set = field(default_factory=set)
+    regions: dict = field(default_factory=dict)
+    amplitude: dict = field(default_factory=dict)
+    wavenumbers: dict = field(default_factory=dict)
+    masks: dict = field(default_factory=dict)
+    fraction: dict = field(default_factory=dict)
+
+
+def _sagging(zbar, z, lattice: ShellLattice, crit: ModeCriteria, found: _Found):
+    """Step 1: the folds.  Returns (folds: (z_lo, z_hi) per sagging, folded: bool per ring, the
+    rings left out of the windows)."""
+    h, M = lattice.ring_spacing, lattice.n_rings
+    folds_idx = [
+        (ja, jb)
+        for ja, jb in find_folds(zbar, h, crit.sag_step)
+        if zbar[ja] - zbar[jb] >= crit.sag_overlap * h
+    ]
+    folded = np.zeros(M, bool)
+    folds = []
+    fold_mask = np.zeros(lattice.n_beads, bool)
+    for ja, jb in folds_idx:
+        lo_j, hi_j = max(ja - 1, 0), min(jb + 1, M - 1)
+        zl, zh = float(zbar[lo_j : hi_j + 1].min()), float(zbar[lo_j : hi_j + 1].max())
+        folds.append((zl, zh))
+        inside = (zbar >= zl - 0.5) & (zbar <= zh + 0.5)
+        inside[max(ja - 2, 0) : min(jb + 3, M)] = True
+        folded |= inside
+        bz = z.reshape(-1)
+        fold_mask |= (bz >= zl) & (bz <= zh)
+    if folds:
+        found.modes.add("sagging")
+        found.regions["sagging"] = (min(f[0] for f in folds), max(f[1] for f in folds))
+        found.amplitude["sagging"] = float(sum(f[1] - f[0] for f in folds))
+        found.masks["sagging"] = fold_mask
+        found.fraction["sagging"] = float(np.unique(lattice.ring[fold_mask]).size / M)
+    return folds, folded
+
+
+def _window_starts(M: int, W: int) -> list[int]:
+    """Step 2: the first ring of each window, a quarter window apart, the last one at the end."""
+    starts = list(range(0, max(M - W, 0) + 1, max(W // 4, 1)))
+    if starts[-1] != M - W:
+        starts.append(M - W)
+    return starts
+
+
+def _window_rings(j0: int, W: int, folded) -> np.ndarray | None:
+    """Step 2: the rings of the window at j0 less the folds', or None if too few are left."""
+    rings = np.arange(j0, j0 + W)
+    keep = ~folded[rings]
+    if keep.sum() < max(8, W // 2):
+        return None
+    # the fold's rings are left out; a gap in the window would bias the transform, so use
+    # the longest unfolded stretch when a fold cuts the window
+    if not keep.all():
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(int), [0]])))
+        runs = list(zip(edges[::2], edges[1::2]))
+        a, b = max(runs, key=lambda t: t[1] - t[0])
+        if b - a < max(8, W // 2):
+            return None
+        rings = rings[a:b]
+    return rings
+
+
+def _window_votes(info: dict, on_bulge: bool, R0: float, t: float | None, crit: ModeCriteria) -> list:
+    """Step 5: what one window found, as (name, amplitude) pairs.  Besides the modes, "rungs" are
+    rings across the whole-shell bulge and "rings_short" rings without a spiral at about the shell's
+    shortest wavelength (both resolved in :func:`_whole_shell_modes`)."""
+    votes = []
+    if info["diamond"]:
+        votes.append(("diamond", float(np.hypot(info["A_plus"], info["A_minus"]))))
+    if info["spiral"] and info["rings"]:
+        votes.append(("ladder", max(info["A_plus"], info["A_minus"])))
+    elif info["spiral"]:
+        votes.append(("spiral", max(info["A_plus"], info["A_minus"])))
+    elif info["rings"] and on_bulge:
+        votes.append(("rungs", info["A_rings"]))
+    elif info["rings"] and not info["diamond"]:
+        lam_rings = 2 * np.pi / max(info["k_rings"], 1e-12)
+        if t is not None and lam_rings <= crit.rings_short * shortest_wavelength(R0, t):
+            votes.append(("rings_short", info["A_rings"]))
+        else:
+            votes.append(("groove", info["A_rings"]))
+    if info["wrinkle"]:
+        votes.append(("wrinkle", info["A_wrinkle"]))
+    return votes
+
+
+def _windows(res, rbar, zbar, phase, folded, bulge, W: int, h: float, R0: float, t, crit: ModeCriteria):
+    """Steps 2-5 along the shell.  Returns (the windows' diagnostics, name -> list of (window,
+    amplitude) of the windows that found it)."""
+    M = len(zbar)
+    m_min = 2 if bulge is not None else 1
+    starts = _window_starts(M, W)
+    windows = []
+    found: dict[str, list] = {}
+    for j0 in starts:
+        rings = _window_rings(j0, W, folded)
+        if rings is None:
+            continue
+        info = _analyze_window(res[rings], rbar[rings], phase[rings], h, R0, crit, m_min)
+        core_lo = rings[0] if j0 == starts[0] else rings[0] + len(rings) // 4
+        core_hi = rings[-1] if j0 == starts[-1] else rings[0] + (3 * len(rings)) // 4
+        info.update(
+            j_lo=int(rings[0]),
+            j_hi=int(rings[-1]),
+            z_lo=float(zbar[core_lo : core_hi + 1].min()),
+            z_hi=float(zbar[core_lo : core_hi + 1].max()),
+            core=(int(core_lo), int(core_hi)),
+        )
+        windows.append(info)
+        # rings across the bulge are its rungs: at least half of the window's core on the bulge
+        on_bulge = bulge is not None and bool(bulge["rings"][core_lo : core_hi + 1].mean() >= 0.5)
+        info["on_bulge"] = on_bulge
+        for name, a in _window_votes(info, on_bulge, R0, t, crit):
+            found.setdefault(name, []).append((info, a))
+    return windows, found
+
+
+def _whole_shell_modes(bulge, votes: dict, zbar, s, lattice: ShellLattice, crit: ModeCriteria, found: _Found):
+    """Step 1b's mode, with the windows' votes: the whole-shell bulge is a spiral or a bend, a ladder
+    where rings cross it (its edges the rails); rings without a spiral at about the shell's shortest
+    wavelength are axisymmetric wrinkles.  Takes "rungs" and "rings_short" out of ``votes``."""
+    if bulge is not None:
+        rungs = votes.pop("rungs", [])
+        name = "ladder" if rungs else ("spiral" if abs(bulge["winding"]) >= crit.wind_min else "bend")
+        found.modes.add(name)
+        ring_in = bulge["rings"].copy()
+        for i, _ in rungs:
+            ring_in[i["core"][0] : i["core"][1] + 1] = True
+        found.regions[name] = (float(zbar[ring_in].min()), float(zbar[ring_in].max()))
+        found.fraction[name] = float(ring_in.mean())
+        found.masks[name] = ring_in[lattice.ring]
+        found.amplitude[name] = bulge["amplitude"]
+        span = float(np.ptp(s[bulge["rings"]])) or lattice.ring_spacing
+        wn = {"k": abs(bulge["winding"]) / span, "m": 1, "hand": "+" if bulge["winding"] >= 0 else "-"}
+        wn["winding"] = bulge["winding"]
+        if rungs:
+            wn["k_rungs"] = max(rungs, key=lambda t_: t_[1])[0]["k_rings"]
+        found.wavenumbers[name] = wn
+    short_rings = votes.pop("rings_short", [])
+    if short_rings:
+        votes.setdefault("wrinkle", []).extend(short_rings)
+
+
+def _window_wavenumbers(mode: str, best: dict) -> dict | None:
+    """Step 5: a window mode's wavenumbers, from the window that found it strongest."""
+    if mode in ("spiral", "ladder"):
+        plus = best["A_plus"] >= best["A_minus"]
+        wn = {
+            "k": best["k_plus" if plus else "k_minus"],
+            "m": best["m_plus" if plus else "m_minus"],
+            "hand": "+" if plus else "-",
+        }
+        if mode == "ladder":
+            wn["k_rungs"] = best["k_rings"]
+        return wn
+    if mode == "diamond":
+        return {
+            "k_plus": best["k_plus"],
+            "m_plus": best["m_plus"],
+            "k_minus": best["k_minus"],
+            "m_minus": best["m_minus"],
+        }
+    if mode == "wrinkle":
+        if best.get("wrinkle"):
+            return {"k": best["k_wrinkle"], "m": best["m_wrinkle"]}
+        return {"k": best["k_rings"], "m": 0}  # axisymmetric rings at the shell's shortest wavelength
+    if mode == "groove":
+        return {"k": best["k_rings"], "m": 0}
+    return None
+
+
+def _window_modes(votes: dict, env, folded, zbar, lattice: ShellLattice, crit: ModeCriteria, found: _Found):
+    """Step 5 along the shell: each mode the windows found, its amplitude (the strongest window's),
+    extent (the windows' central halves; a long-wave mode's narrowed to its envelope) and
+    wavenumbers."""
+    M = lattice.n_rings
+    for mode, hits in votes.items():
+        found.modes.add(mode)
+        best, a = max(hits, key=lambda t: t[1])
+        found.amplitude[mode] = float(a)
+        ring_in = np.zeros(M, bool)
+        for i, _ in hits:
+            ring_in[i["core"][0] : i["core"][1] + 1] = True
+        if mode in ("spiral", "diamond", "ladder"):
+            # narrow the windows to the rings whose envelope reaches envelope_fraction of the
+            # largest in them (the windows are half a circumference long, patterns may be shorter)
+            strong = ring_in & (env >= crit.envelope_fraction * env[ring_in].max()) & ~folded
+            if strong.any():
+                ring_in = strong
+        found.regions[mode] = (float(zbar[ring_in].min()), float(zbar[ring_in].max()))
+        found.fraction[mode] = float(ring_in.mean())
+        found.masks[mode] = ring_in[lattice.ring]
+        wn = _window_wavenumbers(mode, best)
+        if wn is not None:
+            found.wavenumbers[mode] = wn
+
+
+def _end_grooves(res, rbar, zbar, s, folded, bulge, windows, lattice: ShellLattice, crit, found: _Found):
+    """Step 6: an inward, axisymmetric dip near an end, measured from the rings just beyond it."""
+    M = lattice.n_rings
+    ring_of_bead = lattice.ring
+    unfolded = ~folded
+    if unfolded.sum() < 4:
+        return
+    nonax = res.std(axis=1)
+    for end in (0, M - 1):
+        dist = np.abs(s - s[end])
+        zone = unfolded & (dist <= crit.end_zone)
+        beyond = unfolded & (dist > crit.end_zone) & (dist <= 2 * crit.end_zone)
+        if not zone.any():
+            continue
+        # a trough of a periodic ring train (ladder rungs, circumferential grooves) is not an end
+        # groove, unless deeper than twice the train's amplitude
+        train = max(
+            (w["A_rings"] for w in windows if w["rings"] and w["j_lo"] <= end <= w["j_hi"]), default=0.0
+        )
+        base = float(np.median(rbar[beyond])) if beyond.sum() >= 3 else float(np.median(rbar[unfolded]))
+        dev = rbar - base
+        j = np.flatnonzero(zone)[np.argmin(dev[zone])]
+        deep = -dev[j] >= max(crit.groove_depth, 2.0 * train)
+        # measured on the ring less the bulge's shape (a groove on a shell bent sideways)
+        cover = float((rbar[j] + res[j] <= base - crit.groove_depth).mean())
+        beside_bulge = bulge is not None and cover >= crit.groove_cover
+        if not (deep and (nonax[j] < 0.5 * abs(dev[j]) or beside_bulge)):
+            continue
+        sig = dev <= 0.5 * dev[j]
+        # the connected stretch of rings around j that dips by at least half as much
+        a = j
+        while a > 0 and sig[a - 1] and zone[a - 1]:
+            a -= 1
+        b = j
+        while b < M - 1 and sig[b + 1] and zone[b + 1]:
+            b += 1
+        zl, zh = float(zbar[a : b + 1].min()), float(zbar[a : b + 1].max())
+        ring_in = np.zeros(M, bool)
+        ring_in[a : b + 1] = True
+        if "groove" in found.modes:
+            zl, zh = min(zl, found.regions["groove"][0]), max(zh, found.regions["groove"][1])
+            found.masks["groove"] = found.masks["groove"] | ring_in[ring_of_bead]
+        else:
+            found.masks["groove"] = ring_in[ring_of_bead]
+        found.modes.add("groove")
+        found.regions["groove"] = (zl, zh)
+        found.fraction["groove"] = float(np.unique(ring_of_bead[found.masks["groove"]]).size / M)
+        found.amplitude["groove"] = max(found.amplitude.get("groove", 0.0), float(abs(dev[j])))
+        found.wavenumbers.setdefault("groove", {"k": 0.0, "m": 0})
 
 
 def detect_modes(
@@ -398,7 +688,7 @@ def detect_modes(
 ) -> FrameModes:
     """Classify one frame.
 
-    See the module docstring for the criteria.
+    See the module docstring for the criteria; each of its numbered steps is a function here.
 
     Parameters
     ----------
@@ -431,225 +721,40 @@ def detect_modes(
     zbar, rbar = z.mean(axis=1), r.mean(axis=1)
     res = r - rbar[:, None]
     s = material_axial(lattice)
-    ring_of_bead = lattice.ring
-    modes, regions, amplitude, wavenumbers, masks, fraction = set(), {}, {}, {}, {}, {}
+    found = _Found()
 
-    # 1. folds
-    folds_idx = [
-        (ja, jb)
-        for ja, jb in find_folds(zbar, h, crit.sag_step)
-        if zbar[ja] - zbar[jb] >= crit.sag_overlap * h
-    ]
-    folded = np.zeros(M, bool)
-    folds = []
-    fold_mask = np.zeros(lattice.n_beads, bool)
-    for ja, jb in folds_idx:
-        lo_j, hi_j = max(ja - 1, 0), min(jb + 1, M - 1)
-        zl, zh = float(zbar[lo_j : hi_j + 1].min()), float(zbar[lo_j : hi_j + 1].max())
-        folds.append((zl, zh))
-        inside = (zbar >= zl - 0.5) & (zbar <= zh + 0.5)
-        inside[max(ja - 2, 0) : min(jb + 3, M)] = True
-        folded |= inside
-        bz = z.reshape(-1)
-        fold_mask |= (bz >= zl) & (bz <= zh)
-    if folds:
-        modes.add("sagging")
-        regions["sagging"] = (min(f[0] for f in folds), max(f[1] for f in folds))
-        amplitude["sagging"] = float(sum(f[1] - f[0] for f in folds))
-        masks["sagging"] = fold_mask
-        fraction["sagging"] = float(np.unique(ring_of_bead[fold_mask]).size / M)
-
-    W = crit.window or max(12, int(round(np.pi * R0 / h)))
-    W = min(W, M)
-
-    # 1b. the whole shell bent sideways: the m = 1 part of each ring
-    bulge = _whole_shell_bulge(res, sh.phi, s, folded, W, crit)
+    folds, folded = _sagging(zbar, z, lattice, crit, found)  # 1
+    W = min(crit.window or max(12, int(round(np.pi * R0 / h))), M)
+    bulge = _whole_shell_bulge(res, sh.phi, s, folded, W, crit)  # 1b
     if bulge is not None:
         # the bulge's whole shape (m = 1 and the harmonics of a shell flattened on the core on one
         # side) varies over more than a window: its long-wave part, the same Hann mean along s of
         # every column, is taken out, and m = 1 (crooked rungs) left out of the windows
         res = res - _along_shell_mean(np.where(folded[:, None], 0.0, res), folded, W)
-    m_min = 2 if bulge is not None else 1
-
-    # 2-4. windows
-    phase = _phase(lattice)
-    starts = list(range(0, max(M - W, 0) + 1, max(W // 4, 1)))
-    if starts[-1] != M - W:
-        starts.append(M - W)
-    windows = []
-    found: dict[str, list] = {}
-    for j0 in starts:
-        rings = np.arange(j0, j0 + W)
-        keep = ~folded[rings]
-        if keep.sum() < max(8, W // 2):
-            continue
-        # the fold's rings are left out; a gap in the window would bias the transform, so use
-        # the longest unfolded stretch when a fold cuts the window
-        if not keep.all():
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(int), [0]])))
-            runs = list(zip(edges[::2], edges[1::2]))
-            a, b = max(runs, key=lambda t: t[1] - t[0])
-            if b - a < max(8, W // 2):
-                continue
-            rings = rings[a:b]
-        info = _analyze_window(res[rings], rbar[rings], phase[rings], h, R0, crit, m_min)
-        core_lo = rings[0] if j0 == starts[0] else rings[0] + len(rings) // 4
-        core_hi = rings[-1] if j0 == starts[-1] else rings[0] + (3 * len(rings)) // 4
-        info.update(
-            j_lo=int(rings[0]),
-            j_hi=int(rings[-1]),
-            z_lo=float(zbar[core_lo : core_hi + 1].min()),
-            z_hi=float(zbar[core_lo : core_hi + 1].max()),
-            core=(int(core_lo), int(core_hi)),
-        )
-        windows.append(info)
-        # rings across the bulge are its rungs: at least half of the window's core on the bulge
-        on_bulge = bulge is not None and bool(bulge["rings"][core_lo : core_hi + 1].mean() >= 0.5)
-        info["on_bulge"] = on_bulge
-        if info["diamond"]:
-            found.setdefault("diamond", []).append((info, float(np.hypot(info["A_plus"], info["A_minus"]))))
-        if info["spiral"] and info["rings"]:
-            found.setdefault("ladder", []).append((info, max(info["A_plus"], info["A_minus"])))
-        elif info["spiral"]:
-            found.setdefault("spiral", []).append((info, max(info["A_plus"], info["A_minus"])))
-        elif info["rings"] and on_bulge:
-            found.setdefault("rungs", []).append((info, info["A_rings"]))
-        elif info["rings"] and not info["diamond"]:
-            lam_rings = 2 * np.pi / max(info["k_rings"], 1e-12)
-            if t is not None and lam_rings <= crit.rings_short * shortest_wavelength(R0, t):
-                found.setdefault("rings_short", []).append((info, info["A_rings"]))
-            else:
-                found.setdefault("groove", []).append((info, info["A_rings"]))
-        if info["wrinkle"]:
-            found.setdefault("wrinkle", []).append((info, info["A_wrinkle"]))
-
+    phase = lattice_phases(lattice)
+    windows, votes = _windows(res, rbar, zbar, phase, folded, bulge, W, h, R0, t, crit)  # 2-5
     # per-ring envelope of the non-axisymmetric part, sqrt(2) rms over the ring, smoothed over 3 rings
     env = np.sqrt(2.0) * res.std(axis=1)
     env = np.convolve(np.pad(env, 1, mode="edge"), np.ones(3) / 3, mode="valid")
-    # the whole-shell bulge: a spiral or a bend, a ladder where rings cross it (its edges the rails)
-    if bulge is not None:
-        rungs = found.pop("rungs", [])
-        name = "ladder" if rungs else ("spiral" if abs(bulge["winding"]) >= crit.wind_min else "bend")
-        modes.add(name)
-        ring_in = bulge["rings"].copy()
-        for i, _ in rungs:
-            ring_in[i["core"][0] : i["core"][1] + 1] = True
-        regions[name] = (float(zbar[ring_in].min()), float(zbar[ring_in].max()))
-        fraction[name] = float(ring_in.mean())
-        masks[name] = ring_in[ring_of_bead]
-        amplitude[name] = bulge["amplitude"]
-        span = float(np.ptp(s[bulge["rings"]])) or h
-        wn = {"k": abs(bulge["winding"]) / span, "m": 1, "hand": "+" if bulge["winding"] >= 0 else "-"}
-        wn["winding"] = bulge["winding"]
-        if rungs:
-            wn["k_rungs"] = max(rungs, key=lambda t_: t_[1])[0]["k_rings"]
-        wavenumbers[name] = wn
-    # rings without a spiral, at about the shell's shortest wavelength: axisymmetric wrinkles
-    short_rings = found.pop("rings_short", [])
-    if short_rings:
-        found.setdefault("wrinkle", []).extend(short_rings)
-
-    for mode, hits in found.items():
-        modes.add(mode)
-        best, a = max(hits, key=lambda t: t[1])
-        amplitude[mode] = float(a)
-        ring_in = np.zeros(M, bool)
-        for i, _ in hits:
-            ring_in[i["core"][0] : i["core"][1] + 1] = True
-        if mode in ("spiral", "diamond", "ladder"):
-            # narrow the windows to the rings whose envelope reaches envelope_fraction of the
-            # largest in them (the windows are half a circumference long, patterns may be shorter)
-            strong = ring_in & (env >= crit.envelope_fraction * env[ring_in].max()) & ~folded
-            if strong.any():
-                ring_in = strong
-        regions[mode] = (float(zbar[ring_in].min()), float(zbar[ring_in].max()))
-        fraction[mode] = float(ring_in.mean())
-        masks[mode] = ring_in[ring_of_bead]
-        if mode in ("spiral", "ladder"):
-            plus = best["A_plus"] >= best["A_minus"]
-            wavenumbers[mode] = {
-                "k": best["k_plus" if plus else "k_minus"],
-                "m": best["m_plus" if plus else "m_minus"],
-                "hand": "+" if plus else "-",
-            }
-            if mode == "ladder":
-                wavenumbers[mode]["k_rungs"] = best["k_rings"]
-        elif mode == "diamond":
-            wavenumbers[mode] = {
-                "k_plus": best["k_plus"],
-                "m_plus": best["m_plus"],
-                "k_minus": best["k_minus"],
-                "m_minus": best["m_minus"],
-            }
-        elif mode == "wrinkle":
-            if best.get("wrinkle"):
-                wavenumbers[mode] = {"k": best["k_wrinkle"], "m": best["m_wrinkle"]}
-            else:  # axisymmetric rings at the shell's shortest wavelength
-                wavenumbers[mode] = {"k": best["k_rings"], "m": 0}
-        elif mode == "groove":
-            wavenumbers[mode] = {"k": best["k_rings"], "m": 0}
-
-    # 5. end groove: an inward, axisymmetric dip near an end, measured from the rings just beyond it
-    unfolded = ~folded
-    if unfolded.sum() >= 4:
-        nonax = res.std(axis=1)
-        for end in (0, M - 1):
-            dist = np.abs(s - s[end])
-            zone = unfolded & (dist <= crit.end_zone)
-            beyond = unfolded & (dist > crit.end_zone) & (dist <= 2 * crit.end_zone)
-            if not zone.any():
-                continue
-            # a trough of a periodic ring train (ladder rungs, circumferential grooves) is not an end
-            # groove, unless deeper than twice the train's amplitude
-            train = max(
-                (w["A_rings"] for w in windows if w["rings"] and w["j_lo"] <= end <= w["j_hi"]), default=0.0
-            )
-            base = float(np.median(rbar[beyond])) if beyond.sum() >= 3 else float(np.median(rbar[unfolded]))
-            dev = rbar - base
-            j = np.flatnonzero(zone)[np.argmin(dev[zone])]
-            deep = -dev[j] >= max(crit.groove_depth, 2.0 * train)
-            # measured on the ring less the bulge's shape (a groove on a shell bent sideways)
-            cover = float((rbar[j] + res[j] <= base - crit.groove_depth).mean())
-            beside_bulge = bulge is not None and cover >= crit.groove_cover
-            if deep and (nonax[j] < 0.5 * abs(dev[j]) or beside_bulge):
-                sig = dev <= 0.5 * dev[j]
-                # the connected stretch of rings around j that dips by at least half as much
-                a = j
-                while a > 0 and sig[a - 1] and zone[a - 1]:
-                    a -= 1
-                b = j
-                while b < M - 1 and sig[b + 1] and zone[b + 1]:
-                    b += 1
-                zl, zh = float(zbar[a : b + 1].min()), float(zbar[a : b + 1].max())
-                ring_in = np.zeros(M, bool)
-                ring_in[a : b + 1] = True
-                if "groove" in modes:
-                    zl, zh = min(zl, regions["groove"][0]), max(zh, regions["groove"][1])
-                    masks["groove"] = masks["groove"] | ring_in[ring_of_bead]
-                else:
-                    masks["groove"] = ring_in[ring_of_bead]
-                modes.add("groove")
-                regions["groove"] = (zl, zh)
-                fraction["groove"] = float(np.unique(ring_of_bead[masks["groove"]]).size / M)
-                amplitude["groove"] = max(amplitude.get("groove", 0.0), float(abs(dev[j])))
-                wavenumbers.setdefault("groove", {"k": 0.0, "m": 0})
-
-    if not modes:
-        modes.add("smooth")
-        regions["smooth"] = (float(zbar.min()), float(zbar.max()))
-        amplitude["smooth"] = float(np.sqrt(2.0) * res.std())
-        masks["smooth"] = np.ones(lattice.n_beads, bool)
-        fraction["smooth"] = 1.0
+    _whole_shell_modes(bulge, votes, zbar, s, lattice, crit, found)
+    _window_modes(votes, env, folded, zbar, lattice, crit, found)
+    _end_grooves(res, rbar, zbar, s, folded, bulge, windows, lattice, crit, found)  # 6
+    if not found.modes:  # 7
+        found.modes.add("smooth")
+        found.regions["smooth"] = (float(zbar.min()), float(zbar.max()))
+        found.amplitude["smooth"] = float(np.sqrt(2.0) * res.std())
+        found.masks["smooth"] = np.ones(lattice.n_beads, bool)
+        found.fraction["smooth"] = 1.0
     return FrameModes(
-        modes=frozenset(modes),
+        modes=frozenset(found.modes),
         n_sagging=len(folds),
-        regions=regions,
-        amplitude=amplitude,
-        wavenumbers=wavenumbers,
+        regions=found.regions,
+        amplitude=found.amplitude,
+        wavenumbers=found.wavenumbers,
         folds=folds,
-        masks=masks,
+        masks=found.masks,
         windows=windows,
-        fraction=fraction,
+        fraction=found.fraction,
         bulge=None if bulge is None else {k: v for k, v in bulge.items() if k != "c"},
     )
 

@@ -10,7 +10,7 @@ plastic with a moving rest angle:
   ``E = kb (d^2/2 - max(0, |d| - d_y)^2 / 2)``: harmonic up to yield, then
   linear (``kb d_y^2/2 + kb d_y (|d| - d_y)``), so the torque is capped at
   ``kb d_y`` (epsilon/rad);
-- every ``interval`` steps the run's ``PermanentSetReporter`` (run/reporters.py) reads the positions
+- every ``interval`` steps the run's ``PermanentSetReporter`` (run/drivers.py) reads the positions
   and, for each angle with ``|d| > d_y``, sets
   ``theta0 <- theta - sign(d) d_y`` (so ``|theta - theta0| = d_y``), through
   ``setAngleParameters`` (``setBondParameters`` for the GPU platforms' CustomCompoundBondForce,

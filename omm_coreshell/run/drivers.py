@@ -1,4 +1,5 @@
-"""Drivers: OpenMM reporters that change the Context as the run goes.
+"""Drivers: reporters (:class:`~omm_coreshell.run.reporters.Reporter`) that change the Context as
+the run goes.
 
 - :class:`WallReporter` moves the wall at constant velocity (``wall_moving_z``).
 - :class:`PermanentSetReporter` moves the rest angles of a ``permanent_set`` shell
@@ -15,11 +16,12 @@ import openmm
 from ..model.lattice import angles_of
 from ..model.plasticity import PERMANENT_SET_INTERVAL, bend_force, permanent_set, set_bend_rest_angles
 from .folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
+from .reporters import Reporter
 
 __all__ = ["WallReporter", "PermanentSetReporter"]
 
 
-class WallReporter:
+class WallReporter(Reporter):
     """Moves the wall at constant velocity: an OpenMM reporter.
 
     Every ``interval`` steps it sets ``wall_moving_z`` to its exact value at the
@@ -42,7 +44,8 @@ class WallReporter:
     """
 
     def __init__(self, z0: float, v: float, interval: int, t0: float = 0.0):
-        self.z0, self.v, self.interval, self.t0 = z0, v, interval, t0
+        super().__init__(interval)
+        self.z0, self.v, self.t0 = z0, v, t0
 
     @classmethod
     def for_scene(cls, built) -> "WallReporter":
@@ -97,22 +100,6 @@ class WallReporter:
         """
         return self.z0 + self.v * (time - self.t0)
 
-    def describeNextReport(self, simulation):
-        """OpenMM's reporter protocol.
-
-        Parameters
-        ----------
-        simulation : openmm.app.Simulation
-            The simulation (or the package's runner), for its current step.
-
-        Returns
-        -------
-        dict
-            Steps to the next report and what the State must hold.
-        """
-        steps = self.interval - simulation.currentStep % self.interval
-        return {"steps": steps, "periodic": False, "include": []}
-
     def report(self, simulation, state):
         """OpenMM's reporter protocol.
 
@@ -146,7 +133,7 @@ def _ps(value) -> float:
     return value.value_in_unit(openmm.unit.picosecond) if hasattr(value, "value_in_unit") else float(value)
 
 
-class PermanentSetReporter:
+class PermanentSetReporter(Reporter):
     """Moves the rest angles of a permanent_set shell; an OpenMM reporter.
 
     Parameters
@@ -173,34 +160,19 @@ class PermanentSetReporter:
         If the shell's plasticity is not "permanent_set".
     """
 
+    include = ("positions",)
+
     def __init__(self, built, interval: int = PERMANENT_SET_INTERVAL, theta0: np.ndarray | None = None):
         shell = built.scene.shell
         if shell.plasticity != "permanent_set":
             raise ValueError(f"shell.plasticity is {shell.plasticity!r}, not 'permanent_set'")
-        self.interval = int(interval)
+        super().__init__(interval)
         self.triples = built.lattice.angles
         self.yield_angle = float(np.deg2rad(shell.yield_angle))
         _, self.force = bend_force(built.system)
         self.theta0 = np.array(built.rest_angles if theta0 is None else theta0, dtype=float)
         self.n_updates = 0
         self.n_set = 0
-
-    # OpenMM's reporter protocol
-    def describeNextReport(self, simulation):
-        """OpenMM's reporter protocol.
-
-        Parameters
-        ----------
-        simulation : openmm.app.Simulation
-            The simulation (or the package's runner), for its current step.
-
-        Returns
-        -------
-        dict
-            Steps to the next report and what the State must hold.
-        """
-        steps = self.interval - simulation.currentStep % self.interval
-        return {"steps": steps, "periodic": False, "include": ["positions"]}
 
     def report(self, simulation, state):
         """OpenMM's reporter protocol.
@@ -263,10 +235,6 @@ class PermanentSetReporter:
         if context is not None:
             self.force.updateParametersInContext(context)
         self.theta0 = new.copy()
-
-    def close(self) -> None:
-        """Nothing to close (for the reporters' common interface)."""
-        pass
 
     # A companion of the CheckpointReporter: the set rest angles are not part of an OpenMM checkpoint
     def save_beside(self, checkpoint: Path, step: int) -> None:

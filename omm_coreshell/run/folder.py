@@ -5,7 +5,7 @@ A run folder holds
 - ``scene.toml``      the scene as resolved (every default, and [derived])
 - ``system.xml``      OpenMM's XmlSerializer of the System
 - ``topology.pdb``    the built shell, bonds as CONECT records
-- ``report.csv``      one row per report (reporters.COLUMNS)
+- ``report.csv``      one row per report (sampling.COLUMNS)
 - ``trajectory.dcd``  one frame per trajectory interval (positions in sigma)
 - ``checkpoint.chk``  the last checkpoint (OpenMM binary, platform specific)
 - ``state.xml``       the same step's state, portable (run/restart.py): a resume on another

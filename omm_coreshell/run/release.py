@@ -2,14 +2,10 @@
 
 A release starts from a state of a compression run (docs/model.md, experiment 4):
 
-- from a **run folder** at a chosen L/L0: the nearest saved state, which is
-  either the folder's checkpoint (positions and velocities, exact) or a frame
-  of ``trajectory.dcd`` (positions only, in single precision; the velocities
-  are then drawn at the scene's temperature).  Ties go to the checkpoint.
-  What was used is stated (:meth:`ReleaseStart.describe`, ``release.toml``).
-  With ``plasticity = "permanent_set"`` only the checkpoint carries the set
-  rest angles, so only the checkpoint is used; the error then says to run
-  the compression with ``walls.target`` at the release point;
+- from a **run folder** at a chosen L/L0: the nearest saved state, the
+  checkpoint or a trajectory frame (run/release_start.py finds it:
+  :func:`find_start`, :class:`ReleaseStart`; their names are importable
+  from here too);
 - from a **scene file with a** ``[release]`` **table** (keys ``at``: L/L0 of
   the release, default ``walls.target``; ``time``: how long to follow the
   release, tau): the compression runs to ``walls.target = at`` into
@@ -31,7 +27,7 @@ A release folder holds what a run folder holds (``scene.toml``,
 ``system.xml`` of the release System, ``topology.pdb`` at the release,
 ``report.csv``, ``trajectory.dcd``, ``checkpoint.chk``, ``status.json``) and
 ``release.toml`` (where the start came from).  report.csv has the columns of
-a compression run (:data:`omm_coreshell.run.reporters.COLUMNS`; ``L`` and
+a compression run (:data:`omm_coreshell.run.sampling.COLUMNS`; ``L`` and
 ``L_over_L0`` hold their values at the release, the wall being gone;
 ``F_wall`` is 0) and three more: ``t_release`` (tau since the release),
 ``z_free`` (sigma, mean z of the top ring, the free end) and ``v_recoil``
@@ -57,16 +53,16 @@ from .runner import Run
 from .sampling import COLUMNS
 
 __all__ = [
-    "ReleaseError",
+    "ReleaseError",  # ReleaseError, ReleaseStart, reached_range, find_start: from release_start.py
     "ReleaseStart",
-    "ReleaseRun",
-    "build_release_system",
     "reached_range",
     "find_start",
+    "ReleaseRun",
+    "build_release_system",
     "release_run",
     "release_scene",
     "load_release_scene",
-    "RELEASE_COLUMNS",
+    "release_columns",
     "RELEASE_FILE",
     "read_release",
 ]
@@ -104,30 +100,37 @@ def build_release_system(scene: Scene) -> BuiltSystem:
 
 # --------------------------------------------------------------------------------------------
 # Reporting
-def _release_L(s, b) -> float:
-    return b.release_L
+def release_columns(L: float, time: float) -> list:
+    """The columns of a release's report.csv, given the release's L and time.
 
+    The compression's columns (:data:`~omm_coreshell.run.sampling.COLUMNS`) with ``L`` and
+    ``L_over_L0`` frozen at the release (the wall is gone), then ``t_release`` (tau since the
+    release), ``z_free`` (sigma, mean z of the top ring) and ``v_recoil`` (sigma/tau, its mean z
+    velocity).
 
-def _top(b) -> np.ndarray:
-    return b.lattice.end_rings[1]
+    Parameters
+    ----------
+    L : float
+        The wall distance at the release, in sigma.
+    time : float
+        The time of the release, in tau.
 
+    Returns
+    -------
+    list
+        (name, unit, getter(sample, built)) per column; the getters read velocities.
+    """
+    frozen = {"L": lambda s, b: L, "L_over_L0": lambda s, b: L / b.scene.shell.length}
 
-#: report.csv of a release: the compression columns (L and L_over_L0 frozen at the release), then
-#: t_release (tau), z_free (sigma), v_recoil (sigma/tau).
-RELEASE_COLUMNS = [
-    *[
-        (
-            name,
-            unit,
-            {"L": _release_L, "L_over_L0": lambda s, b: b.release_L / b.scene.shell.length}.get(name, get),
-        )
-        for name, unit, get in COLUMNS
-    ],
-    ("t_release", "tau", lambda s, b: s.time - b.release_time),
-    ("z_free", "sigma", lambda s, b: float(s.positions[_top(b), 2].mean())),
-    ("v_recoil", "sigma/tau", lambda s, b: float(s.velocities[_top(b), 2].mean())),
-]
-RELEASE_COLUMN_NAMES = [c[0] for c in RELEASE_COLUMNS]
+    def top(b) -> np.ndarray:
+        return b.lattice.end_rings[1]
+
+    return [
+        *[(name, unit, frozen.get(name, get)) for name, unit, get in COLUMNS],
+        ("t_release", "tau", lambda s, b: s.time - time),
+        ("z_free", "sigma", lambda s, b: float(s.positions[top(b), 2].mean())),
+        ("v_recoil", "sigma/tau", lambda s, b: float(s.velocities[top(b), 2].mean())),
+    ]
 
 
 # --------------------------------------------------------------------------------------------
@@ -166,7 +169,7 @@ class ReleaseRun(Run):
     """Follow a release for ``time`` tau into the folder ``out``.
 
     A :class:`~omm_coreshell.run.runner.Run` of the release System from the start's state, with the
-    release's columns (:data:`RELEASE_COLUMNS`), a row at the release and one at its end.
+    release's columns (:func:`release_columns`), a row at the release and one at its end.
 
     Parameters
     ----------
@@ -253,9 +256,7 @@ class ReleaseRun(Run):
         self.initial_rest_angles = None if start is None else start.rest_angles
 
     def _build(self) -> BuiltSystem:
-        built = build_release_system(self.scene)
-        built.release_L, built.release_time = self.release_L, self.release_time
-        return built
+        return build_release_system(self.scene)
 
     def _fresh(self, sim) -> None:
         scene, out, built, st = self.scene, self.out, self.built, self.start
@@ -292,7 +293,7 @@ class ReleaseRun(Run):
             self.built,
             self.scene.run.report_interval,
             append=append,
-            columns=RELEASE_COLUMNS,
+            columns=release_columns(self.release_L, self.release_time),
             velocities=True,
         )
 

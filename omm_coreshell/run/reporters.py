@@ -25,21 +25,66 @@ from .folder import atomic_write
 from .sampling import COLUMNS, EnergyBudget, sample
 
 __all__ = [
+    "Reporter",
     "CSVReporter",
     "CheckpointReporter",
     "ProgressReporter",
 ]
 
 
-class _Reporter:
+class Reporter:
+    """The base of the package's reporters and drivers: OpenMM's reporter protocol every
+    ``interval`` steps.
+
+    A subclass sets :attr:`include` (what the State handed to :meth:`report` must hold) and
+    implements :meth:`report`; :meth:`close` releases what it holds (nothing here).  Every reporter
+    is a context manager.
+
+    Parameters
+    ----------
+    interval : int
+        Steps between reports; a report falls on every multiple of it.
+    """
+
+    #: What the State must hold: any of "positions", "velocities", "forces", "energy".
+    include: tuple = ()
+
     def __init__(self, interval: int):
         self.interval = int(interval)
 
     def _steps(self, simulation) -> int:
+        """Steps from the simulation's current step to the next multiple of the interval."""
         return self.interval - simulation.currentStep % self.interval
 
+    def describeNextReport(self, simulation):
+        """OpenMM's reporter protocol.
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner), for its current step.
+
+        Returns
+        -------
+        dict
+            Steps to the next report and what the State must hold.
+        """
+        return {"steps": self._steps(simulation), "periodic": False, "include": list(self.include)}
+
+    def report(self, simulation, state) -> None:
+        """OpenMM's reporter protocol: act at a report step (a subclass says how).
+
+        Parameters
+        ----------
+        simulation : openmm.app.Simulation
+            The simulation (or the package's runner).
+        state : openmm.State
+            The state at this step, holding what :attr:`include` names.
+        """
+        raise NotImplementedError
+
     def close(self) -> None:
-        pass
+        """Release what the reporter holds (nothing here)."""
 
     def __enter__(self):
         return self
@@ -48,7 +93,7 @@ class _Reporter:
         self.close()
 
 
-class CSVReporter(_Reporter):
+class CSVReporter(Reporter):
     """report.csv: a header line, then one row of ``columns`` (default :data:`COLUMNS`) per report.
 
     With ``append`` an existing file is continued (no new header).  Each row is checked by an
@@ -85,6 +130,7 @@ class CSVReporter(_Reporter):
         self.columns = COLUMNS if columns is None else columns
         self.names = [c[0] for c in self.columns]
         self.velocities = velocities
+        self.include = ("positions", "energy") + (("velocities",) if velocities else ())
         self.budget = EnergyBudget(built)
         new = not (append and self.path.exists() and self.path.stat().st_size > 0)
         self._fh = open(self.path, "w" if new else "a")
@@ -92,22 +138,6 @@ class CSVReporter(_Reporter):
             self._fh.write(",".join(self.names) + "\n")
             self._fh.flush()
         self.last: dict | None = None
-
-    def describeNextReport(self, simulation):
-        """OpenMM's reporter protocol.
-
-        Parameters
-        ----------
-        simulation : openmm.app.Simulation
-            The simulation (or the package's runner), for its current step.
-
-        Returns
-        -------
-        dict
-            Steps to the next report and what the State must hold.
-        """
-        include = ["positions", "energy"] + (["velocities"] if self.velocities else [])
-        return {"steps": self._steps(simulation), "periodic": False, "include": include}
 
     def report(self, simulation, state):
         """OpenMM's reporter protocol.
@@ -136,7 +166,7 @@ def _fmt(value) -> str:
     return str(value) if isinstance(value, (int, np.integer)) else repr(float(value))
 
 
-class CheckpointReporter(_Reporter):
+class CheckpointReporter(Reporter):
     """Writes ``context.createCheckpoint()`` to ``path`` every ``interval`` steps, atomically.
 
     A run killed mid-write keeps the previous checkpoint whole.
@@ -167,21 +197,6 @@ class CheckpointReporter(_Reporter):
         self.on_save = on_save
         self.companions = list(companions)
 
-    def describeNextReport(self, simulation):
-        """OpenMM's reporter protocol.
-
-        Parameters
-        ----------
-        simulation : openmm.app.Simulation
-            The simulation (or the package's runner), for its current step.
-
-        Returns
-        -------
-        dict
-            Steps to the next report and what the State must hold.
-        """
-        return {"steps": self._steps(simulation), "periodic": False, "include": []}
-
     def report(self, simulation, state):
         """OpenMM's reporter protocol.
 
@@ -210,7 +225,7 @@ class CheckpointReporter(_Reporter):
             self.on_save(step)
 
 
-class ProgressReporter(_Reporter):
+class ProgressReporter(Reporter):
     """A tqdm progress bar over steps, with ``postfix(state) -> str`` beside it (L/L0, say).
 
     Parameters
@@ -243,21 +258,6 @@ class ProgressReporter(_Reporter):
             smoothing=0.1,
         )
         self._last = start_step
-
-    def describeNextReport(self, simulation):
-        """OpenMM's reporter protocol.
-
-        Parameters
-        ----------
-        simulation : openmm.app.Simulation
-            The simulation (or the package's runner), for its current step.
-
-        Returns
-        -------
-        dict
-            Steps to the next report and what the State must hold.
-        """
-        return {"steps": self._steps(simulation), "periodic": False, "include": []}
 
     def report(self, simulation, state):
         """OpenMM's reporter protocol.

@@ -32,6 +32,7 @@ import openmm
 
 from ..model import plugin
 from .folder import atomic_write
+from .reporters import Reporter
 
 __all__ = [
     "STATE_FILE",
@@ -210,7 +211,7 @@ class TimeLimitReached(Exception):
         super().__init__(message or f"stopped at step {step}: the time limit of {max_hours:g} h was reached")
 
 
-class TimeLimitReporter:
+class TimeLimitReporter(Reporter):
     """An OpenMM reporter that raises :class:`TimeLimitReached` once ``deadline`` has passed.
 
     It raises at the first of its steps (every ``interval``) at which ``deadline`` (``time.time()``,
@@ -228,26 +229,8 @@ class TimeLimitReporter:
     """
 
     def __init__(self, deadline: float, interval: int, max_hours: float):
-        self.deadline, self.interval, self.max_hours = float(deadline), int(interval), float(max_hours)
-
-    def describeNextReport(self, simulation):
-        """OpenMM's reporter protocol.
-
-        Parameters
-        ----------
-        simulation : openmm.app.Simulation
-            The simulation (or the package's runner), for its current step.
-
-        Returns
-        -------
-        dict
-            Steps to the next report and what the State must hold (nothing).
-        """
-        return {
-            "steps": self.interval - simulation.currentStep % self.interval,
-            "periodic": False,
-            "include": [],
-        }
+        super().__init__(interval)
+        self.deadline, self.max_hours = float(deadline), float(max_hours)
 
     def report(self, simulation, state):
         """OpenMM's reporter protocol: raise :class:`TimeLimitReached` once the deadline has passed.
@@ -261,7 +244,3 @@ class TimeLimitReporter:
         """
         if time.time() >= self.deadline:
             raise TimeLimitReached(simulation.currentStep, self.max_hours)
-
-    def close(self) -> None:
-        """Nothing to close (for the reporters' common interface)."""
-        pass

@@ -21,7 +21,6 @@ __all__ = [
     "Sample",
     "sample",
     "COLUMNS",
-    "COLUMN_NAMES",
     "SimulationBlowup",
     "EnergyBudget",
     "ENERGY_TERMS",
@@ -164,7 +163,6 @@ COLUMNS = [
     ("F_wall_fixed", "epsilon/sigma", lambda s, b: s.wall_fz.get("wall_fixed", 0.0)),
     ("temperature", "epsilon/kB", lambda s, b: 2.0 * s.kinetic / (3 * b.lattice.n_beads)),
 ]
-COLUMN_NAMES = [c[0] for c in COLUMNS]
 
 
 class EnergyBudget:

@@ -4,9 +4,9 @@
 the one given) with the scene's integrator, sets the built positions and the velocities at the
 scene's temperature and seed, and attaches what the model needs while it runs:
 
-- the :class:`~omm_coreshell.run.reporters.WallReporter` that moves the wall at ``walls.v``
+- the :class:`~omm_coreshell.run.drivers.WallReporter` that moves the wall at ``walls.v``
   (where the scene has walls that move);
-- the :class:`~omm_coreshell.run.reporters.PermanentSetReporter` that sets the rest angles of a
+- the :class:`~omm_coreshell.run.drivers.PermanentSetReporter` that sets the rest angles of a
   ``plasticity = "permanent_set"`` shell.  A Simulation without it runs another model: the
   loading curve alone, an elastic-perfectly-plastic hinge that springs back.
 
@@ -21,8 +21,8 @@ from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene
-from .platform import get_platform, make_integrator, on_platform, set_initial_state
 from .drivers import PermanentSetReporter, WallReporter
+from .platform import get_platform, make_integrator, on_platform, set_initial_state
 
 __all__ = ["make_simulation"]
 
