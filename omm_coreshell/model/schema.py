@@ -45,6 +45,8 @@ WCA_RANGE = 2.0 ** (1.0 / 6.0)
 PLATFORMS = ("Reference", "CPU", "CUDA", "OpenCL", "HIP")
 #: run.forces: how the stretching, bending, core and wall terms are computed.
 FORCES = ("auto", "plugin", "custom")
+#: The platforms on which core.friction and walls.friction may be nonzero (the ShellIntegrator's).
+FRICTION_PLATFORMS = ("Reference", "CPU")
 #: The smallest number of rings a shell may have.
 MIN_RINGS = 4
 
@@ -203,22 +205,30 @@ class ShellParams(_Section):
 
 @dataclass(frozen=True)
 class CoreParams(_Section):
-    """A rigid, frictionless coaxial cylinder of radius R_in inside the shell.
+    """A rigid coaxial cylinder of radius R_in inside the shell, frictionless by default.
 
     The wall is WCA-like on d = r - R_in, with length scale ``sigma``: it
     acts only for d < 2^(1/6) sigma, so an undeformed shell whose gap
-    R0 - R_in exceeds that range feels no force.
+    R0 - R_in exceeds that range feels no force.  ``friction`` > 0 adds
+    Coulomb friction (tangential force at most friction times the normal
+    force), computed by the compiled ShellIntegrator (docs/model.md, "Friction").
     """
 
     _name = "core"
     R_in: float = _param(doc="core radius", unit="sigma")
     epsilon: float = _param(1.0, doc="core wall energy scale", unit="epsilon")
     sigma: float = _param(0.5, doc="core wall length scale (range 2^(1/6) sigma)", unit="sigma")
+    friction: float = _param(
+        0.0,
+        doc="coefficient of Coulomb friction between the shell and the core (0: none; Reference and "
+        "CPU platforms only)",
+    )
 
     def _validate(self):
         _check(self.R_in > 0, "core.R_in", f"must be positive, got {self.R_in}")
         _check(self.epsilon > 0, "core.epsilon", f"must be positive, got {self.epsilon}")
         _check(self.sigma > 0, "core.sigma", f"must be positive, got {self.sigma}")
+        _check(self.friction >= 0, "core.friction", f"must be >= 0, got {self.friction}")
 
     @property
     def range(self) -> float:
@@ -258,9 +268,15 @@ class WallParams(_Section):
         "whose fastest vibration it does not outpace)",
         unit="epsilon/sigma^2",
     )
+    friction: float = _param(
+        0.0,
+        doc="coefficient of Coulomb friction between the shell and each end wall (0: none; "
+        "Reference and CPU platforms only)",
+    )
 
     def _validate(self):
         _check(self.epsilon > 0, "walls.epsilon", f"must be positive, got {self.epsilon}")
+        _check(self.friction >= 0, "walls.friction", f"must be >= 0, got {self.friction}")
         _check(self.sigma > 0, "walls.sigma", f"must be positive, got {self.sigma}")
         _check(
             self.update_interval >= 1, "walls.update_interval", f"must be >= 1, got {self.update_interval}"
@@ -427,6 +443,14 @@ class Scene:
                 f"the shell starts in contact with the core: the gap R0 - R_in = {gap:.3g} must exceed "
                 f"the core wall's range 2^(1/6) core.sigma = {self.core.range:.3g}",
             )
+        for key, mu in (("core.friction", self.core_friction), ("walls.friction", self.wall_friction)):
+            _check(
+                mu == 0 or self.run.platform in FRICTION_PLATFORMS,
+                key,
+                f"Coulomb friction is computed by the compiled ShellIntegrator, on the "
+                f"{' and '.join(FRICTION_PLATFORMS)} platforms only, not {self.run.platform}; set it to 0 "
+                "or run on CPU",
+            )
         if self.run.steps is None:
             w = self.walls
             if w is None or w.v == 0:
@@ -435,6 +459,21 @@ class Scene:
                     "must say how many steps to run"
                 )
             _check(self.n_steps >= 1, "walls.target", f"L/L0 = {w.target} is reached in less than one step")
+
+    @property
+    def core_friction(self) -> float:
+        """core.friction, 0 without a core."""
+        return 0.0 if self.core is None else self.core.friction
+
+    @property
+    def wall_friction(self) -> float:
+        """walls.friction, 0 without walls."""
+        return 0.0 if self.walls is None else self.walls.friction
+
+    @property
+    def has_friction(self) -> bool:
+        """Whether the scene has Coulomb friction with the core or the walls."""
+        return self.core_friction > 0 or self.wall_friction > 0
 
     @property
     def gap(self) -> float | None:

@@ -128,6 +128,9 @@ def make_integrator(scene: Scene) -> openmm.Integrator:
     (:func:`omm_coreshell.model.plugin.make_integrator`): the scheme of OpenMM's
     LangevinMiddleIntegrator, whose CPU kernel does not gain from a second thread (its random
     numbers share a cache line between threads).  Otherwise OpenMM's LangevinMiddleIntegrator.
+    A scene with Coulomb friction (``core.friction``, ``walls.friction`` > 0; Reference and CPU only,
+    the scene refuses others) always gets the ShellIntegrator, which computes it, with its
+    coefficients set; with both 0 nothing about the integrator changes.
 
     Parameters
     ----------
@@ -139,8 +142,24 @@ def make_integrator(scene: Scene) -> openmm.Integrator:
     -------
     openmm.Integrator
         ShellIntegrator or LangevinMiddleIntegrator, seeded with ``dynamics.seed``.
+
+    Raises
+    ------
+    PluginUnavailable
+        For a scene with friction where the compiled plugin cannot be used (names the keys and why).
     """
     d = scene.dynamics
+    if scene.has_friction:  # Coulomb friction is the ShellIntegrator's, whatever computes the forces
+        if not plugin.AVAILABLE:
+            raise plugin.PluginUnavailable(
+                f"core.friction = {scene.core_friction}, walls.friction = {scene.wall_friction}: Coulomb "
+                f"friction is computed by the compiled ShellIntegrator, and {plugin.reason()}; reinstall "
+                "with a C++ compiler and SWIG (pip install -e .), or set both to 0"
+            )
+        integrator = plugin.make_integrator(kelvin(d.temperature), d.friction, d.dt, d.seed)
+        integrator.setCoreFriction(scene.core_friction)
+        integrator.setWallFriction(scene.wall_friction)
+        return integrator
     if scene.run.platform in PLUGIN_PLATFORMS and uses_plugin(scene):
         return plugin.make_integrator(kelvin(d.temperature), d.friction, d.dt, d.seed)
     integrator = openmm.LangevinMiddleIntegrator(kelvin(d.temperature), d.friction, d.dt)

@@ -50,7 +50,7 @@ from .platform import kelvin, on_platform
 from .release_start import ReleaseError, ReleaseStart, find_start, reached_range
 from .reporters import CSVReporter
 from .runner import Run
-from .sampling import COLUMNS
+from .sampling import COLUMNS, FRICTION_COLUMNS
 
 __all__ = [
     "ReleaseError",  # ReleaseError, ReleaseStart, reached_range, find_start: from release_start.py
@@ -100,13 +100,14 @@ def build_release_system(scene: Scene) -> BuiltSystem:
 
 # --------------------------------------------------------------------------------------------
 # Reporting
-def release_columns(L: float, time: float) -> list:
+def release_columns(L: float, time: float, friction: bool = False) -> list:
     """The columns of a release's report.csv, given the release's L and time.
 
     The compression's columns (:data:`~omm_coreshell.run.sampling.COLUMNS`) with ``L`` and
     ``L_over_L0`` frozen at the release (the wall is gone), then ``t_release`` (tau since the
     release), ``z_free`` (sigma, mean z of the top ring) and ``v_recoil`` (sigma/tau, its mean z
-    velocity).
+    velocity); with ``friction``, :data:`~omm_coreshell.run.sampling.FRICTION_COLUMNS` last
+    (W_friction counts from the compression's start).
 
     Parameters
     ----------
@@ -114,6 +115,8 @@ def release_columns(L: float, time: float) -> list:
         The wall distance at the release, in sigma.
     time : float
         The time of the release, in tau.
+    friction : bool, default False
+        The scene has Coulomb friction.
 
     Returns
     -------
@@ -130,6 +133,7 @@ def release_columns(L: float, time: float) -> list:
         ("t_release", "tau", lambda s, b: s.time - time),
         ("z_free", "sigma", lambda s, b: float(s.positions[top(b), 2].mean())),
         ("v_recoil", "sigma/tau", lambda s, b: float(s.velocities[top(b), 2].mean())),
+        *(FRICTION_COLUMNS if friction else []),
     ]
 
 
@@ -293,7 +297,7 @@ class ReleaseRun(Run):
             self.built,
             self.scene.run.report_interval,
             append=append,
-            columns=release_columns(self.release_L, self.release_time),
+            columns=release_columns(self.release_L, self.release_time, self.built.scene.has_friction),
             velocities=True,
         )
 

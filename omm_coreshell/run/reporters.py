@@ -22,7 +22,7 @@ import openmm
 
 from ..model.forces import BuiltSystem
 from .folder import atomic_write
-from .sampling import COLUMNS, EnergyBudget, sample
+from .sampling import EnergyBudget, columns_for, sample
 
 __all__ = [
     "Reporter",
@@ -94,7 +94,7 @@ class Reporter:
 
 
 class CSVReporter(Reporter):
-    """report.csv: a header line, then one row of ``columns`` (default :data:`COLUMNS`) per report.
+    """report.csv: a header line, then one row of ``columns`` per report.
 
     With ``append`` an existing file is continued (no new header).  Each row is checked by an
     :class:`EnergyBudget` before it is written, and flushed.
@@ -110,7 +110,8 @@ class CSVReporter(Reporter):
     append : bool, default False
         Continue an existing, non-empty file.
     columns : list, optional
-        (name, unit, getter(sample, built)) per column; default :data:`COLUMNS`.
+        (name, unit, getter(sample, built)) per column; default
+        :func:`~omm_coreshell.run.sampling.columns_for` ``(built)``.
     velocities : bool, default False
         The columns read ``Sample.velocities`` (the State then holds them).
     """
@@ -127,7 +128,7 @@ class CSVReporter(Reporter):
         super().__init__(interval)
         self.built = built
         self.path = Path(path)
-        self.columns = COLUMNS if columns is None else columns
+        self.columns = columns_for(built) if columns is None else columns
         self.names = [c[0] for c in self.columns]
         self.velocities = velocities
         self.include = ("positions", "energy") + (("velocities",) if velocities else ())

@@ -3,7 +3,8 @@
 - :func:`sample` reads every energy component (one ``getState`` per force group: each
   evaluates that group only) and the walls' forces into a :class:`Sample`, once per report,
   never every step.
-- :data:`COLUMNS` is the single list of report.csv's columns: (name, unit, getter).
+- :data:`COLUMNS` is the single list of report.csv's columns: (name, unit, getter);
+  :func:`columns_for` adds :data:`FRICTION_COLUMNS` for a scene with Coulomb friction.
 - :class:`EnergyBudget` checks each report for a blow-up and raises :class:`SimulationBlowup`.
 """
 
@@ -21,6 +22,8 @@ __all__ = [
     "Sample",
     "sample",
     "COLUMNS",
+    "FRICTION_COLUMNS",
+    "columns_for",
     "SimulationBlowup",
     "EnergyBudget",
     "ENERGY_TERMS",
@@ -77,6 +80,10 @@ class Sample:
         Bead positions in sigma.
     velocities : ndarray, shape (n_beads, 3), optional
         Bead velocities in sigma/tau, when the state has them.
+    friction_work : float, default 0.0
+        The energy dissipated by Coulomb friction since the start (epsilon; scenes with friction).
+    friction_core_z : float, default 0.0
+        The z component of the core's friction force on the shell in the last step (epsilon/sigma).
     """
 
     step: int
@@ -86,6 +93,8 @@ class Sample:
     kinetic: float
     positions: np.ndarray
     velocities: np.ndarray | None = None
+    friction_work: float = 0.0
+    friction_core_z: float = 0.0
 
 
 def sample(
@@ -111,7 +120,13 @@ def sample(
     Sample
         What the report reads.
     """
-    energies, wall_fz = {}, {}
+    energies, wall_fz, friction = {}, {}, {}
+    if built.scene.has_friction:  # the ShellIntegrator's totals (run.platform.make_integrator)
+        integrator = context.getIntegrator()
+        friction = {
+            "friction_work": integrator.getFrictionWork(),
+            "friction_core_z": integrator.getCoreFrictionForceZ(),
+        }
     for name, group in built.groups.items():
         want_forces = name.startswith("wall_")
         st = context.getState(getEnergy=True, getForces=want_forces, groups={group})
@@ -126,6 +141,7 @@ def sample(
         kinetic=state.getKineticEnergy()._value,
         positions=state.getPositions(asNumpy=True)._value,
         velocities=state.getVelocities(asNumpy=True)._value if velocities else None,
+        **friction,
     )
 
 
@@ -163,6 +179,32 @@ COLUMNS = [
     ("F_wall_fixed", "epsilon/sigma", lambda s, b: s.wall_fz.get("wall_fixed", 0.0)),
     ("temperature", "epsilon/kB", lambda s, b: 2.0 * s.kinetic / (3 * b.lattice.n_beads)),
 ]
+
+#: The columns a scene with Coulomb friction (core.friction or walls.friction > 0) adds after
+#: :data:`COLUMNS`: the energy friction has dissipated since the start (core and walls), and the z
+#: component of the core's friction force on the shell in the last step before the report, the
+#: share of the wall's push that the core holds (quasi-statically F_wall = F_wall_fixed +
+#: F_friction_core).
+FRICTION_COLUMNS = [
+    ("W_friction", "epsilon", lambda s, b: s.friction_work),
+    ("F_friction_core", "epsilon/sigma", lambda s, b: s.friction_core_z),
+]
+
+
+def columns_for(built: BuiltSystem) -> list:
+    """The columns of a run's report.csv: :data:`COLUMNS`, then :data:`FRICTION_COLUMNS` with friction.
+
+    Parameters
+    ----------
+    built : BuiltSystem
+        The system; its scene says whether it has friction.
+
+    Returns
+    -------
+    list
+        (name, unit, getter(sample, built)) per column.
+    """
+    return COLUMNS + FRICTION_COLUMNS if built.scene.has_friction else COLUMNS
 
 
 class EnergyBudget:

@@ -81,6 +81,9 @@ LOCK_FILE = ".lock"
 #: Scene keys that do not change what a point computes and so stay out of its hash (run.forces:
 #: the compiled and the Custom forces have the same energies; sweeps hashed before it stay valid).
 UNHASHED = (("run", "threads"), ("run", "forces"))
+#: Scene keys hashed only away from their default: keys added later (core.friction, walls.friction),
+#: so that the points hashed before them keep their names.
+HASHED_IF_SET = (("core", "friction", 0.0), ("walls", "friction", 0.0))
 
 
 class SweepError(ValueError):
@@ -174,7 +177,8 @@ def _check_key(key: str, where: str) -> None:
 def canonical_scene(scene: Scene) -> str:
     """The content of ``dump_scene(scene)`` as canonical JSON (sorted keys, no comments).
 
-    Without ``[derived]`` (it follows from the rest) and the keys of :data:`UNHASHED`.
+    Without ``[derived]`` (it follows from the rest), the keys of :data:`UNHASHED` and those of
+    :data:`HASHED_IF_SET` at their defaults.
 
     Parameters
     ----------
@@ -190,6 +194,9 @@ def canonical_scene(scene: Scene) -> str:
     data.pop("derived", None)
     for section, key in UNHASHED:
         data.get(section, {}).pop(key, None)
+    for section, key, default in HASHED_IF_SET:
+        if data.get(section, {}).get(key) == default:
+            data[section].pop(key)
     return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
 

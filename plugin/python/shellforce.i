@@ -212,6 +212,12 @@ public:
     void setRandomNumberSeed(int seed);
     int getParallelThreshold() const;
     void setParallelThreshold(int n);
+    double getCoreFriction() const;
+    void setCoreFriction(double mu);
+    double getWallFriction() const;
+    void setWallFriction(double mu);
+    double getFrictionWork() const;
+    double getCoreFrictionForceZ() const;
     void step(int steps);
 
     %extend {

@@ -23,6 +23,28 @@
 // count, and a Context restored from a State (step count included) draws the same noise as one
 // that never stopped.  The generator is internal/ShellNoise.h, shared by every kernel.
 //
+// Coulomb friction with the core and the end walls (off by default: setCoreFriction, setWallFriction).
+// With a coefficient mu > 0 the kick becomes, for a particle in contact,
+//   v += dt f / m;   v_t -= v_t min(1, mu N dt / (m |v_t|))
+// N = the normal force of the contact, from the particle's position with the formula and the global
+// parameters of the ShellForce "core" (core_radius, core_eps, core_sigma; N = -dE/dd on
+// d = sqrt(x^2 + y^2) - core_radius) or "wall_fixed"/"wall_moving" (wall_fixed_z, wall_moving_z,
+// wall_eps, wall_sigma; a wall whose z parameter the Context lacks is left out), read from the
+// Context at every step; v_t = v minus its component along the
+// contact normal (the radial direction from the axis for the core, z for a wall).  This is the
+// impulse-limited Coulomb step of contact dynamics: the tangential impulse is at most mu N dt, a
+// particle whose tangential velocity it can cancel sticks exactly (no regularising velocity), one
+// that slides loses mu N dt / m of it per step.  The core first, then each wall, on the velocity
+// the previous one left.  Every particle of nonzero mass is a candidate (the package puts each bead
+// into the core and wall forces).  getFrictionWork() is the energy friction dissipated: minus the
+// work of the friction force (the velocity change times m / dt) on each step's displacement x' - x,
+// summed over steps and particles, so that a stuck particle dissipates nothing however hard it is
+// pulled, and a sliding one mu N times the distance it slid.  getCoreFrictionForceZ() is the z
+// force of the core's friction on the particles in the last step.  Both are sums in particle order of
+// per-particle values, so they do not depend on the thread count, and both are in checkpoints
+// (exactly) and in a State's integrator parameters (as totals).  With both coefficients 0 the step
+// is the one above, untouched.
+//
 // No constraints and no virtual sites (the shell has neither): initialize() refuses a System with
 // either.  Temperature in kelvin, friction in 1/ps, step in ps, as OpenMM's integrators.  XML: the
 // serialization proxy "OmmCoreShellIntegrator" (serialization/).
@@ -55,6 +77,18 @@ public:
     int getParallelThreshold() const { return parallelThreshold; }
     void setParallelThreshold(int n);
 
+    /** The coefficient of Coulomb friction between the particles and the core (default 0: none). */
+    double getCoreFriction() const { return coreFriction; }
+    void setCoreFriction(double mu);
+    /** The coefficient of Coulomb friction between the particles and the end walls (default 0). */
+    double getWallFriction() const { return wallFriction; }
+    void setWallFriction(double mu);
+    /** The energy dissipated by friction since the start (kJ/mol), summed over particles in order. */
+    double getFrictionWork() const;
+    /** The z component of the friction force (kJ/mol/nm) that the core put on the particles in the
+     *  last step: the friction impulse over the step. */
+    double getCoreFrictionForceZ() const;
+
     void step(int steps) override;
 
     /** The three standard normals a particle draws at a step (for tests of the generator). */
@@ -74,9 +108,11 @@ protected:
     double getVelocityTimeOffset() const override { return getStepSize() / 2; }
     void createCheckpoint(std::ostream& stream) const override;
     void loadCheckpoint(std::istream& stream) override;
+    void serializeParameters(OpenMM::SerializationNode& node) const override;
+    void deserializeParameters(const OpenMM::SerializationNode& node) override;
 
 private:
-    double temperature, friction;
+    double temperature, friction, coreFriction = 0, wallFriction = 0;
     int seed, parallelThreshold;
     uint64_t key = 0;
     OpenMM::Kernel kernel;

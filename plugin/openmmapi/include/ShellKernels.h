@@ -15,6 +15,7 @@
 #include "openmm/Platform.h"
 #include "openmm/System.h"
 #include <string>
+#include <vector>
 
 namespace OmmCoreShell {
 
@@ -42,6 +43,15 @@ public:
     virtual void execute(OpenMM::ContextImpl& context, const ShellIntegrator& integrator) = 0;
     /** The kinetic energy of the Context's velocities. */
     virtual double computeKineticEnergy(OpenMM::ContextImpl& context, const ShellIntegrator& integrator) = 0;
+    /** The friction's totals: the work dissipated since the start and the core's z force in the last
+     *  step (see ShellIntegrator.h). */
+    virtual double getFrictionWork() const = 0;
+    virtual double getCoreFrictionForceZ() const = 0;
+    /** The friction's accumulators, exactly (for checkpoints); empty where friction was never on. */
+    virtual std::vector<double> getFrictionState() const = 0;
+    virtual void setFrictionState(const std::vector<double>& state) = 0;
+    /** Restart the accumulators from totals (a State's integrator parameters). */
+    virtual void setFrictionTotals(double work, double coreForceZ) = 0;
 };
 
 } // namespace OmmCoreShell

@@ -5,7 +5,9 @@
 #include "openmm/OpenMMException.h"
 #include "openmm/System.h"
 #include "openmm/internal/ContextImpl.h"
+#include "openmm/serialization/SerializationNode.h"
 #include <algorithm>
+#include <cmath>
 #include <istream>
 #include <ostream>
 #include <random>
@@ -42,6 +44,25 @@ void ShellIntegrator::setFriction(double coeff) {
     if (coeff < 0)
         throw OpenMMException("ShellIntegrator: the friction cannot be negative");
     friction = coeff;
+}
+
+static double checkedFriction(double mu, const char* what) {
+    if (!(mu >= 0) || !std::isfinite(mu))
+        throw OpenMMException(string("ShellIntegrator: the ") + what +
+                              " friction coefficient must be finite and not negative, got " + to_string(mu));
+    return mu;
+}
+
+void ShellIntegrator::setCoreFriction(double mu) { coreFriction = checkedFriction(mu, "core"); }
+
+void ShellIntegrator::setWallFriction(double mu) { wallFriction = checkedFriction(mu, "wall"); }
+
+double ShellIntegrator::getFrictionWork() const {
+    return context == nullptr ? 0.0 : kernel.getAs<IntegrateShellStepKernel>().getFrictionWork();
+}
+
+double ShellIntegrator::getCoreFrictionForceZ() const {
+    return context == nullptr ? 0.0 : kernel.getAs<IntegrateShellStepKernel>().getCoreFrictionForceZ();
 }
 
 void ShellIntegrator::setParallelThreshold(int n) {
@@ -92,21 +113,61 @@ double ShellIntegrator::computeKineticEnergy() {
     return kernel.getAs<IntegrateShellStepKernel>().computeKineticEnergy(*context, *this);
 }
 
-// The checkpoint holds the generator's key (the seed in use, which seed 0 picked at random); the
-// step count that keys each step's noise is in the Context's own part of the checkpoint.
-static const char CHECKPOINT_TAG[16] = {'S', 'h', 'e', 'l', 'l', 'I', 'n', 't', 'e', 'g', 'r', 'a', 't', 'o', 'r', '1'};
+// The checkpoint holds the generator's key (the seed in use, which seed 0 picked at random) and
+// the friction's accumulators (a count, then the doubles; none where friction was never on); the
+// step count that keys each step's noise is in the Context's own part of the checkpoint.  Version 1
+// (the key only) is still read.
+static const char CHECKPOINT_TAG[16] = {'S', 'h', 'e', 'l', 'l', 'I', 'n', 't', 'e', 'g', 'r', 'a', 't', 'o', 'r', '2'};
 
 void ShellIntegrator::createCheckpoint(ostream& stream) const {
     stream.write(CHECKPOINT_TAG, sizeof(CHECKPOINT_TAG));
     stream.write((const char*) &key, sizeof(key));
+    const vector<double> state = kernel.getAs<IntegrateShellStepKernel>().getFrictionState();
+    const uint64_t n = state.size();
+    stream.write((const char*) &n, sizeof(n));
+    if (n > 0)
+        stream.write((const char*) state.data(), n * sizeof(double));
 }
 
 void ShellIntegrator::loadCheckpoint(istream& stream) {
     char tag[sizeof(CHECKPOINT_TAG)];
     stream.read(tag, sizeof(tag));
-    if (!stream || !std::equal(tag, tag + sizeof(tag), CHECKPOINT_TAG))
+    const bool v2 = std::equal(tag, tag + sizeof(tag), CHECKPOINT_TAG);
+    const bool v1 = std::equal(tag, tag + sizeof(tag) - 1, CHECKPOINT_TAG) && tag[sizeof(tag) - 1] == '1';
+    if (!stream || !(v1 || v2))
         throw OpenMMException("loadCheckpoint: the checkpoint was not written by a ShellIntegrator");
     stream.read((char*) &key, sizeof(key));
+    vector<double> state;
+    if (v2) {
+        uint64_t n = 0;
+        stream.read((char*) &n, sizeof(n));
+        if (!stream || n > (uint64_t) 1 << 40)
+            throw OpenMMException("loadCheckpoint: the ShellIntegrator's part of the checkpoint is damaged");
+        state.resize(n);
+        if (n > 0)
+            stream.read((char*) state.data(), n * sizeof(double));
+        if (!stream)
+            throw OpenMMException("loadCheckpoint: the ShellIntegrator's part of the checkpoint is truncated");
+    }
+    kernel.getAs<IntegrateShellStepKernel>().setFrictionState(state);
+}
+
+// A State holds the friction's totals (only where friction was on, so that a frictionless run's
+// state.xml is what it was); restoring one restarts the per-particle sums from them.
+void ShellIntegrator::serializeParameters(SerializationNode& node) const {
+    if (context == nullptr || kernel.getAs<IntegrateShellStepKernel>().getFrictionState().empty())
+        return;
+    node.setDoubleProperty("frictionWork", getFrictionWork());
+    node.setDoubleProperty("coreFrictionForceZ", getCoreFrictionForceZ());
+}
+
+void ShellIntegrator::deserializeParameters(const SerializationNode& node) {
+    for (const auto& p : node.getProperties())
+        if (p.first != "frictionWork" && p.first != "coreFrictionForceZ")
+            throw OpenMMException("ShellIntegrator: a State's integrator parameters hold an unknown '" + p.first + "'");
+    if (node.hasProperty("frictionWork"))
+        kernel.getAs<IntegrateShellStepKernel>().setFrictionTotals(node.getDoubleProperty("frictionWork"),
+                                                                   node.getDoubleProperty("coreFrictionForceZ", 0.0));
 }
 
 } // namespace OmmCoreShell

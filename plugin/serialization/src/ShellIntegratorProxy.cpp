@@ -1,5 +1,6 @@
 // XML serialization of ShellIntegrator: the type "OmmCoreShellIntegrator", with the fields of
-// OpenMM's LangevinMiddleIntegrator proxy and the parallel threshold.
+// OpenMM's LangevinMiddleIntegrator proxy, the parallel threshold and (version 2) the coefficients of
+// Coulomb friction with the core and the walls (version 1, without them, reads as 0).
 #include "ShellIntegratorProxy.h"
 #include "ShellIntegrator.h"
 #include "openmm/OpenMMException.h"
@@ -14,7 +15,7 @@ ShellIntegratorProxy::ShellIntegratorProxy() : SerializationProxy("OmmCoreShellI
 
 void ShellIntegratorProxy::serialize(const void* object, SerializationNode& node) const {
     const ShellIntegrator& integrator = *reinterpret_cast<const ShellIntegrator*>(object);
-    node.setIntProperty("version", 1);
+    node.setIntProperty("version", 2);
     node.setDoubleProperty("stepSize", integrator.getStepSize());
     node.setDoubleProperty("constraintTolerance", integrator.getConstraintTolerance());
     node.setDoubleProperty("temperature", integrator.getTemperature());
@@ -22,10 +23,13 @@ void ShellIntegratorProxy::serialize(const void* object, SerializationNode& node
     node.setIntProperty("randomSeed", integrator.getRandomNumberSeed());
     node.setIntProperty("integrationForceGroups", integrator.getIntegrationForceGroups());
     node.setIntProperty("parallelThreshold", integrator.getParallelThreshold());
+    node.setDoubleProperty("coreFriction", integrator.getCoreFriction());
+    node.setDoubleProperty("wallFriction", integrator.getWallFriction());
 }
 
 void* ShellIntegratorProxy::deserialize(const SerializationNode& node) const {
-    if (node.getIntProperty("version") != 1)
+    const int version = node.getIntProperty("version");
+    if (version != 1 && version != 2)
         throw OpenMMException("OmmCoreShellIntegrator: unsupported version " + to_string(node.getIntProperty("version")));
     ShellIntegrator* integrator = new ShellIntegrator(node.getDoubleProperty("temperature"),
                                                       node.getDoubleProperty("friction"),
@@ -35,6 +39,8 @@ void* ShellIntegratorProxy::deserialize(const SerializationNode& node) const {
         integrator->setRandomNumberSeed(node.getIntProperty("randomSeed", 0));
         integrator->setIntegrationForceGroups(node.getIntProperty("integrationForceGroups", 0xFFFFFFFF));
         integrator->setParallelThreshold(node.getIntProperty("parallelThreshold", integrator->getParallelThreshold()));
+        integrator->setCoreFriction(node.getDoubleProperty("coreFriction", 0.0));
+        integrator->setWallFriction(node.getDoubleProperty("wallFriction", 0.0));
     } catch (...) {
         delete integrator;
         throw;

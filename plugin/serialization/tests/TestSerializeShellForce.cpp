@@ -81,6 +81,8 @@ static void testIntegratorRoundTrip() {
     integrator.setParallelThreshold(99);
     integrator.setIntegrationForceGroups(5);
     integrator.setConstraintTolerance(1e-6);
+    integrator.setCoreFriction(0.35);
+    integrator.setWallFriction(0.125);
     stringstream buffer;
     XmlSerializer::serialize<Integrator>(&integrator, "Integrator", buffer);
     Integrator* copy = XmlSerializer::deserialize<Integrator>(buffer);
@@ -93,7 +95,18 @@ static void testIntegratorRoundTrip() {
     ASSERT_EQUAL(integrator.getParallelThreshold(), i2->getParallelThreshold());
     ASSERT_EQUAL(integrator.getIntegrationForceGroups(), i2->getIntegrationForceGroups());
     ASSERT_EQUAL(integrator.getConstraintTolerance(), i2->getConstraintTolerance());
+    ASSERT_EQUAL(integrator.getCoreFriction(), i2->getCoreFriction());
+    ASSERT_EQUAL(integrator.getWallFriction(), i2->getWallFriction());
     delete copy;
+    // version 1 (before friction) still reads, frictionless
+    string v1 = buffer.str();
+    const size_t at = v1.find("version=\"2\"");
+    ASSERT(at != string::npos);
+    v1.replace(at, 11, "version=\"1\"");
+    stringstream old(v1);
+    Integrator* copy1 = XmlSerializer::deserialize<Integrator>(old);
+    ASSERT(dynamic_cast<ShellIntegrator*>(copy1) != nullptr);
+    delete copy1;
 }
 
 static void testSystemEnergy() {

@@ -74,9 +74,20 @@ public:
     void initialize(const OpenMM::System& system, const ShellIntegrator& integrator) override;
     void execute(OpenMM::ContextImpl& context, const ShellIntegrator& integrator) override;
     double computeKineticEnergy(OpenMM::ContextImpl& context, const ShellIntegrator& integrator) override;
+    double getFrictionWork() const override;
+    double getCoreFrictionForceZ() const override;
+    std::vector<double> getFrictionState() const override;
+    void setFrictionState(const std::vector<double>& state) override;
+    void setFrictionTotals(double work, double coreForceZ) override;
 
 private:
+    void allocateFriction();
     std::vector<double> inverseMass;
+    // Friction (allocated at the first step with a coefficient > 0): per particle, the work
+    // dissipated since the start and the core friction's z force in the last step; the totals are
+    // the offsets (a State's totals, where restored from one) plus the sums in particle order.
+    std::vector<double> frictionWork, frictionForceZ;
+    double workOffset = 0, forceZOffset = 0;
     std::vector<double> noiseFactor;  // sqrt(kT / m) per particle, for the cached temperature
     double cachedTemperature = -1;
     std::shared_ptr<SpinPool> pool;  // the Context's (CPU platform, threads > 1)
