@@ -8,7 +8,7 @@ platform:
   ShellIntegrator) at the built shell, friction off and on (core 0.3, walls 0.3): no bead is in
   contact, so this is the price of the contact tests alone;
 - the integrator with the core force only, every bead on the core's surface inside its range (each
-  bead in contact at every step, the worst case): friction off and on.
+  bead in contact at every step, the worst case): friction off and on (core 0.3).
 Prints wall and CPU ms per step (median), the on/off ratio, and the load average before and after.
 """
 
@@ -66,13 +66,14 @@ def main(argv=None) -> int:
     for n in (int(s) for s in args.sizes.split(",")):
         off = shell_scene(n)
         on = replace(off, **FRICTION)
+        core_on = replace(off, **{"core.friction": 0.3})  # (that System has no walls)
         built = build_system(off)
         core_system, on_core = _core_only(built)
         cases = {
             ("default System, no contact", "off"): (built.system, off, built.positions),
             ("default System, no contact", "on"): (built.system, on, built.positions),
             ("core force only, all in contact", "off"): (core_system, off, on_core),
-            ("core force only, all in contact", "on"): (core_system, on, on_core),
+            ("core force only, all in contact", "on"): (core_system, core_on, on_core),
         }
         runs: dict = {}
         for _ in range(args.repeats):
