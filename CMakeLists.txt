@@ -4,3 +4,7 @@
 cmake_minimum_required(VERSION 3.18...3.31)
 project(omm_coreshell LANGUAGES NONE)
 add_subdirectory(plugin)
+
+# The shipped scenes (omm_coreshell.model.shipped): the repository's systems/ is their source; the
+# wheel, and the editable install, carry them as omm_coreshell/systems/.
+install(DIRECTORY systems/ DESTINATION omm_coreshell/systems FILES_MATCHING PATTERN "*.toml")

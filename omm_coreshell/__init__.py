@@ -27,7 +27,12 @@ OpenMM's own Simulation, with the reporters the model needs attached (the moving
 (250, ['WallReporter'])
 >>> sim.step(100)  # doctest: +SKIP
 
-and a run folder opened for a notebook (``omm-coreshell run systems/demo.toml --out runs/demo``):
+a shipped scene by name (``omm-coreshell scenes`` lists them; a path works too):
+
+>>> "demo" in oc.shipped_scenes(), oc.load_scene("demo").shell.n_beads
+(True, 1786)
+
+and a run folder opened for a notebook (``omm-coreshell run demo --out runs/demo``):
 
 >>> run = oc.open_run("runs/demo")  # doctest: +SKIP
 >>> run.n_frames, run.L_over_L0(-1), run.report["F_wall"].max()  # doctest: +SKIP
@@ -40,6 +45,7 @@ from .analysis.run_data import RunData, open_run
 from .model.forces import GROUPS, BuiltSystem, build_system
 from .model.lattice import ShellLattice
 from .model.scene import Scene, SceneError, dump_scene, load_scene, replace, scene_from_dict
+from .model.shipped import copy_scene, shipped_scenes
 from .run.folder import RunFolderError, read_status
 from .run.platform import get_platform, make_context, make_integrator
 from .run.reporters import (
@@ -65,6 +71,8 @@ __all__ = [
     "load_scene",
     "replace",
     "scene_from_dict",
+    "shipped_scenes",
+    "copy_scene",
     "RunFolderError",
     "read_status",
     "get_platform",

@@ -24,3 +24,21 @@ def deformed(built, seed=0, squeeze=0.6, noise=0.12):
     x[:, 2] *= squeeze
     x[:, :2] *= (1 + 0.05 * np.sin(x[:, 2]))[:, None]
     return x + rng.normal(scale=noise, size=x.shape)
+
+
+_BUILT_ON = {}
+
+
+def built_on(built, platform):
+    """``built``, or its scene built for ``platform`` where ``built``'s forces are not the right ones
+    there (make_context refuses those: the compiled force, or a CustomAngleForce bending, on a GPU)."""
+    from omm_coreshell import build_system
+    from omm_coreshell.model.forces import platform_mismatch
+    from omm_coreshell.run.platform import on_platform
+
+    if platform_mismatch(built, platform) is None:
+        return built
+    key = (built.scene, platform)
+    if key not in _BUILT_ON:
+        _BUILT_ON[key] = build_system(on_platform(built.scene, platform))
+    return _BUILT_ON[key]

@@ -13,7 +13,7 @@ def add_arguments(p) -> None:
     p : argparse.ArgumentParser
         The subcommand's parser; the arguments are added to it.
     """
-    p.add_argument("scene", help="scene file (TOML)")
+    p.add_argument("scene", help="scene file (TOML), or the name of a shipped scene (omm-coreshell scenes)")
     p.add_argument("--steps", type=int, help="steps the run would take (default: until walls.target)")
     p.add_argument("--platform", help="OpenMM platform to time (default: the scene's run.platform)")
     p.add_argument("--timed-steps", type=int, default=200, help="steps timed for the rate (default 200)")

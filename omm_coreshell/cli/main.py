@@ -21,6 +21,12 @@ SUBCOMMANDS = {
         "Build the shell of SCENE and compress it (Langevin dynamics), writing report.csv, trajectory.dcd, "
         "topology.pdb, system.xml, scene.toml, checkpoint.chk and status.json into --out.",
     ),
+    "scenes": (
+        "scenes",
+        "list the scenes shipped with the package, or copy one out for editing",
+        "List the shipped scenes (one line each: name, beads, description); 'scenes copy NAME [DEST]' "
+        "writes one out. 'omm-coreshell run NAME --out DIR' runs one by name from any folder.",
+    ),
     "info": (
         "info",
         "what a run of a scene will cost here: counts, memory, steps/s, wall time",

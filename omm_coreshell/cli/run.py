@@ -18,7 +18,8 @@ def add_arguments(r) -> None:
     r.add_argument(
         "scene",
         nargs="?",
-        help="scene file (TOML); optional with --resume, which then uses the run folder's own scene.toml",
+        help="scene file (TOML), or the name of a shipped scene (omm-coreshell scenes lists them); "
+        "optional with --resume, which then uses the run folder's own scene.toml",
     )
     r.add_argument("--out", required=True, help="run folder to write (created if absent)")
     r.add_argument("--steps", type=int, help="total number of steps of the run (default: until walls.target)")

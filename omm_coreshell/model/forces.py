@@ -24,15 +24,19 @@ Energies (reduced units, theta in radians):
 - core: the same WCA form on ``d = sqrt(x^2 + y^2) - R_in``.
 - end walls: the same WCA form on ``d = z - z_fixed`` and ``d = z_moving - z``.
 
-How the stretching, bending, core and wall terms are computed is ``run.forces``
-(:func:`uses_plugin`): by the compiled shell force of plugin/ (one
-``ShellForce`` per term, :mod:`omm_coreshell.model.plugin`; compiled and
-multithreaded on the CPU platform) or by OpenMM's Custom forces (expressions,
-compiled into device kernels on GPU platforms, single-threaded Reference
-kernels on the CPU platform).  Both have the same energies, force groups,
-force names and global parameters.  The excluded volume (WCA) is a ShellForce
-over a Verlet list where the compiled force is used, a CustomNonbondedForce
-otherwise.
+How the stretching, bending, core and wall terms are computed (the backend)
+is chosen here alone, by :func:`uses_plugin` from ``run.forces`` and
+``run.platform``: the compiled shell force of plugin/ (one ``ShellForce`` per
+term, :mod:`omm_coreshell.model.plugin`; compiled and multithreaded on the CPU
+platform; it has kernels for :data:`PLUGIN_PLATFORMS` only) or OpenMM's Custom
+forces (expressions, compiled into device kernels on GPU platforms,
+single-threaded Reference kernels on the CPU platform; the bending a
+CustomCompoundBondForce on :data:`COMPOUND_BEND_PLATFORMS`).  Both have the
+same energies, force groups, force names and global parameters.  The excluded
+volume (WCA) is a ShellForce over a Verlet list where the compiled force is
+used, a CustomNonbondedForce otherwise.  The BuiltSystem records the platform
+it was built for; :func:`platform_mismatch` says on which platforms its forces are not the
+right ones.
 """
 
 from __future__ import annotations
@@ -57,6 +61,9 @@ __all__ = [
     "bending_compound_expression",
     "wca_expression",
     "uses_plugin",
+    "platform_mismatch",
+    "PLUGIN_PLATFORMS",
+    "COMPOUND_BEND_PLATFORMS",
 ]
 
 #: Force group of each energy term.
@@ -231,6 +238,10 @@ class BuiltSystem:
     compiled : bool, default False
         Whether the bonded and external terms are the compiled shell force (run.forces,
         :func:`uses_plugin`) rather than OpenMM's Custom forces.
+    platform : str, default "CPU"
+        The platform it was built for (the scene's ``run.platform``): its forces are the ones
+        :func:`uses_plugin` and the bending's form chose there; :func:`platform_mismatch` says where
+        else they are right.
     """
 
     system: openmm.System
@@ -243,6 +254,7 @@ class BuiltSystem:
     rest_lengths: np.ndarray | None = None
     rest_angles: np.ndarray | None = None
     compiled: bool = False
+    platform: str = "CPU"
 
     @property
     def wall_offset(self) -> float:
@@ -341,16 +353,18 @@ def build_system(scene: Scene) -> BuiltSystem:
             gc.enable()
 
 
-#: Platforms on which run.forces = "auto" uses the compiled shell force (where it is built).
+#: The platforms the compiled shell force (and its ShellIntegrator) has kernels for.
 PLUGIN_PLATFORMS = ("Reference", "CPU")
 
 
 def uses_plugin(scene: Scene) -> bool:
-    """Whether ``scene``'s System gets the compiled shell force (run.forces).
+    """Whether ``scene``'s System gets the compiled shell force: the one place the backend is chosen.
 
-    "custom" never; "plugin" always (raises plugin.PluginUnavailable, naming the reason, where it is
-    not built); "auto" on the Reference and CPU platforms where it is built (warning once where it is
-    not), never on GPU platforms, where the Custom forces are compiled into device kernels.
+    From run.forces and run.platform: "custom" never; "auto" on :data:`PLUGIN_PLATFORMS` where the
+    compiled force is built (warning once where it is not), never on GPU platforms, where the Custom
+    forces are compiled into device kernels; "plugin" on :data:`PLUGIN_PLATFORMS` (an error where it
+    is not built, or on another platform).  :func:`build_system` builds the forces and
+    :func:`omm_coreshell.run.platform.make_integrator` picks the integrator by it.
 
     Parameters
     ----------
@@ -361,14 +375,68 @@ def uses_plugin(scene: Scene) -> bool:
     -------
     bool
         True if the compiled shell force is used.
+
+    Raises
+    ------
+    omm_coreshell.model.plugin.PluginUnavailable
+        With run.forces = "plugin" where the compiled force is not built (naming the reason) or
+        run.platform is not one of :data:`PLUGIN_PLATFORMS`.
     """
-    mode = scene.run.forces
+    mode, platform = scene.run.forces, scene.run.platform
     if mode == "custom":
+        return False
+    if platform not in PLUGIN_PLATFORMS:
+        if mode == "plugin":
+            raise plugin.PluginUnavailable(
+                f"run.forces = 'plugin': the compiled shell force has kernels for "
+                f"{' and '.join(PLUGIN_PLATFORMS)} only, not {platform}; use run.forces = 'auto' "
+                "(the Custom forces there) or another platform"
+            )
         return False
     if mode == "plugin":
         plugin.require()
         return True
-    return scene.run.platform in PLUGIN_PLATFORMS and plugin.available()
+    return plugin.available()
+
+
+def platform_mismatch(built: BuiltSystem, platform: str) -> str | None:
+    """Why ``built``'s forces are not the right ones on ``platform``; None where they are.
+
+    The compiled shell force runs on :data:`PLUGIN_PLATFORMS` only; a Custom bending built as a
+    CustomAngleForce (for Reference or CPU) is wrong on :data:`COMPOUND_BEND_PLATFORMS`, whose angle
+    kernels give near-straight triples no torque in single and mixed precision.  Custom forces built
+    for a GPU platform are right everywhere.
+
+    Parameters
+    ----------
+    built : BuiltSystem
+        The built System (its ``platform`` and ``compiled``).
+    platform : str
+        The platform's name.
+
+    Returns
+    -------
+    str or None
+        The reason, naming both platforms and what to do, or None.
+    """
+    if built.compiled and platform not in PLUGIN_PLATFORMS:
+        why = f"the compiled shell force has kernels for {' and '.join(PLUGIN_PLATFORMS)} only"
+    elif (
+        not built.compiled
+        and platform in COMPOUND_BEND_PLATFORMS
+        and built.platform not in COMPOUND_BEND_PLATFORMS
+    ):
+        why = (
+            "its bending is a CustomAngleForce, whose angle on GPU platforms gives near-straight "
+            "triples no torque in single and mixed precision"
+        )
+    else:
+        return None
+    return (
+        f"this System was built for the {built.platform} platform and cannot run on {platform}: {why}; "
+        f"build it for {platform} (build_system(on_platform(scene, {platform!r})), or the scene's "
+        f"run.platform = {platform!r})"
+    )
 
 
 def _build_system(scene: Scene) -> BuiltSystem:
@@ -468,6 +536,7 @@ def _build_system(scene: Scene) -> BuiltSystem:
         rest_lengths=r0,
         rest_angles=theta0,
         compiled=compiled,
+        platform=scene.run.platform,
     )
 
 

@@ -341,7 +341,8 @@ class RunParams(_Section):
         "auto",
         doc="'auto': the compiled shell force and integrator (plugin/) on Reference and CPU where they "
         "are built, OpenMM's Custom forces and LangevinMiddleIntegrator otherwise (GPU platforms); "
-        "'plugin': the compiled force (an error if it is not built); 'custom': the Custom forces and "
+        "'plugin': the compiled force (an error where it is not built, and on GPU platforms, where it has "
+        "no kernel); 'custom': the Custom forces and "
         "LangevinMiddleIntegrator.  The energies, groups and parameters are the same",
         kind=FORCES,
     )
@@ -637,12 +638,13 @@ def read_toml(path: str | Path) -> dict:
 
 
 def load_scene(path: str | Path) -> Scene:
-    """Read a TOML scene file into a validated Scene.
+    """Read a TOML scene file, or a shipped scene by name, into a validated Scene.
 
     Parameters
     ----------
     path : str or Path
-        The TOML scene file.
+        The TOML scene file; where no file is there, a bare name (``"demo"``) is the shipped scene of
+        that name (:func:`~omm_coreshell.model.shipped.find_scene`).
 
     Returns
     -------
@@ -652,8 +654,15 @@ def load_scene(path: str | Path) -> Scene:
     Raises
     ------
     SceneError
-        If the file is absent, not TOML, or not a valid scene (the message starts with the path).
+        If the file is absent (and no shipped scene has the name), not TOML, or not a valid scene (the
+        message starts with the path).
     """
+    from .shipped import find_scene
+
+    try:
+        path = find_scene(path)
+    except FileNotFoundError as exc:
+        raise SceneError(str(exc)) from None
     data = read_toml(path)
     try:
         return scene_from_dict(data)

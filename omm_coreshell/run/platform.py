@@ -9,7 +9,7 @@ from __future__ import annotations
 import openmm
 
 from ..model import plugin
-from ..model.forces import PLUGIN_PLATFORMS, uses_plugin
+from ..model.forces import platform_mismatch, uses_plugin
 from ..model.scene import Scene, replace
 
 __all__ = [
@@ -123,10 +123,10 @@ def on_platform(scene: Scene, platform: str | None) -> Scene:
 def make_integrator(scene: Scene) -> openmm.Integrator:
     """The Langevin integrator at the scene's temperature, friction and time step.
 
-    Where the scene's System gets the compiled shell force (:func:`~omm_coreshell.model.forces.uses_plugin`)
-    and runs on Reference or CPU, the compiled ``ShellIntegrator`` of plugin/
-    (:func:`omm_coreshell.model.plugin.make_integrator`): the scheme of OpenMM's
-    LangevinMiddleIntegrator, whose CPU kernel does not gain from a second thread (its random
+    Where the scene's System gets the compiled shell force (:func:`~omm_coreshell.model.forces.uses_plugin`,
+    the one choice of the backend, which makes it on Reference and CPU only), the compiled
+    ``ShellIntegrator`` of plugin/ (:func:`omm_coreshell.model.plugin.make_integrator`): the scheme of
+    OpenMM's LangevinMiddleIntegrator, whose CPU kernel does not gain from a second thread (its random
     numbers share a cache line between threads).  Otherwise OpenMM's LangevinMiddleIntegrator.
 
     Parameters
@@ -140,8 +140,12 @@ def make_integrator(scene: Scene) -> openmm.Integrator:
     openmm.Integrator
         ShellIntegrator or LangevinMiddleIntegrator, seeded with ``dynamics.seed``.
     """
+    return _integrator(scene, uses_plugin(scene))
+
+
+def _integrator(scene: Scene, compiled: bool) -> openmm.Integrator:
     d = scene.dynamics
-    if scene.run.platform in PLUGIN_PLATFORMS and uses_plugin(scene):
+    if compiled:
         return plugin.make_integrator(kelvin(d.temperature), d.friction, d.dt, d.seed)
     integrator = openmm.LangevinMiddleIntegrator(kelvin(d.temperature), d.friction, d.dt)
     integrator.setRandomNumberSeed(d.seed)
@@ -153,13 +157,22 @@ def make_context(
 ) -> openmm.Context:
     """A Context for a BuiltSystem at its built positions (velocities at the scene's temperature).
 
+    The System is used as it is (with any change made to it since it was built), so it must be one
+    whose forces are right on ``platform``: a System built for Reference or CPU runs on either, one with
+    the Custom forces built for a GPU platform on any platform; a System with the compiled shell force,
+    or a CustomAngleForce bending, is refused on a GPU platform
+    (:func:`~omm_coreshell.model.forces.platform_mismatch`).  Build it for that platform instead:
+    ``build_system(on_platform(scene, "CUDA"))``.  The integrator follows the System: the
+    ShellIntegrator where it has the compiled shell force, LangevinMiddleIntegrator otherwise.
+
     Parameters
     ----------
     built : BuiltSystem
         The system and its scene.
     platform : str, optional
-        The platform's name; default the scene's ``run.platform``, with the scene's precision and
-        threads (``precision`` and ``threads`` are then ignored).
+        The platform's name; default the one it was built for (``built.platform``, the scene's
+        ``run.platform``), with the scene's precision and threads (``precision`` and ``threads`` are
+        then ignored).
     precision : str, optional
         With ``platform``: as for :func:`get_platform`.
     threads : int, optional
@@ -170,15 +183,24 @@ def make_context(
     openmm.Context
         The context, positions set; velocities drawn at the scene's temperature (seed
         ``dynamics.seed``) when it is above 0, else left at zero.
+
+    Raises
+    ------
+    RuntimeError
+        If ``platform`` is not available here, or ``built`` was built for a platform whose forces are
+        wrong on it (the message names both and what to do).
     """
     run = built.scene.run
+    name = platform or built.platform
+    problem = platform_mismatch(built, name)
+    if problem:
+        raise RuntimeError(problem)
     plat, props = get_platform(
-        platform or run.platform,
+        name,
         precision if platform else run.precision,
         threads if platform else run.threads,
     )
-    integrator = make_integrator(on_platform(built.scene, platform))
-    context = openmm.Context(built.system, integrator, plat, props)
+    context = openmm.Context(built.system, _integrator(built.scene, built.compiled), plat, props)
     set_initial_state(context, built)
     return context
 

@@ -4,15 +4,17 @@ finite difference of the energy, on every platform present."""
 import numpy as np
 import pytest
 import reference as ref
-from shells import BASE, deformed
+from shells import BASE, built_on, deformed
 
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.model.forces import GROUPS
 
 
 def context_for(built, platform, x):
+    """A Context of ``built`` (or of its scene built for the platform, where its forces are not right
+    there: on a GPU, the Custom forces with the compound bend) at ``x``."""
     name, precision = platform
-    ctx = make_context(built, name, precision)
+    ctx = make_context(built_on(built, name), name, precision)
     ctx.setPositions(x)
     return ctx
 

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from shells import built_on
 
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.model.lattice import RING, ShellLattice, angles_of, distances_of
@@ -72,7 +73,7 @@ def test_study_rest_angles_limit():
 
 def test_undeformed_shell_has_zero_energy_and_force(built, platform):
     name, precision = platform
-    ctx = make_context(built, name, precision)
+    ctx = make_context(built_on(built, name), name, precision)
     for group_name, g in built.groups.items():
         st = ctx.getState(getEnergy=True, getForces=True, groups={g})
         f = np.abs(st.getForces(asNumpy=True)._value).max()

@@ -256,7 +256,7 @@ def test_refuses_gpu_platforms():
 @pytest.mark.parametrize(
     "forces, platform, compiled",
     [("auto", "CPU", True), ("auto", "Reference", True), ("plugin", "CPU", True), ("custom", "CPU", False)]
-    + ([("auto", "OpenCL", False), ("plugin", "OpenCL", False)] if "OpenCL" in available_platforms() else []),
+    + ([("auto", "OpenCL", False)] if "OpenCL" in available_platforms() else []),
 )
 def test_make_integrator_picks_it_where_the_compiled_force_runs_on_cpu(forces, platform, compiled):
     scene = _shell_scene(temperature=0.02, forces=forces, platform=platform)
