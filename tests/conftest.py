@@ -1,4 +1,5 @@
-"""Shared fixtures: the platforms to test on, and the --runslow switch."""
+"""Shared fixtures: the platforms to test on, the --runslow switch, and the short compression that
+several modules read (built once per test run)."""
 
 import openmm
 import pytest
@@ -34,3 +35,18 @@ def pytest_collection_modifyitems(config, items):
 def platform(request):
     """(name, precision) of every platform present: Reference and CPU always."""
     return request.param
+
+
+@pytest.fixture(scope="session")
+def thin_compression(tmp_path_factory):
+    """The shared short compression, run once per test run: (folder, scene) of shells.THIN compressed
+    to its target.  Read only: a test that analyzes, exports or changes it works on a copy
+    (``shutil.copytree(folder, ...)``)."""
+    from shells import THIN, scene
+
+    from omm_coreshell import run_scene
+
+    s = scene(THIN)
+    out = tmp_path_factory.mktemp("thin_compression") / "run"
+    run_scene(s, out, progress=False)
+    return out, s

@@ -3,11 +3,13 @@ gsd.hoomd for GSD) holds the run's own arrays: the trajectory's positions, r - R
 the per-bead energies of energy_map at the frame's wall position, the modes' regions of
 detect_modes, the lattice's ring and column.
 
-The run: a thin shell (R0 = 4, L0 = 20, 600 beads) with a 1-sigma gap to its core, compressed at
-v = -0.2 to L/L0 = 0.94 (11 frames, about 4 s on one core); it buckles into diamonds near
+The run: the shared short compression (tests/shells.py THIN, the ``thin_compression`` fixture,
+exported here from a copy): a thin shell (R0 = 4, L0 = 20, 600 beads) with a 1-sigma gap to its
+core, compressed at v = -0.2 to L/L0 = 0.94 (11 frames); it buckles into diamonds near
 L/L0 = 0.955 (tests/analysis/test_pipeline.py), so the last frames carry a mode other than smooth.
 """
 
+import shutil
 import sys
 import xml.etree.ElementTree as ET
 
@@ -16,35 +18,21 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell import Run, build_system, scene_from_dict
+from omm_coreshell import build_system
 from omm_coreshell.analysis.energy_map import bead_energies, wall_position
 from omm_coreshell.analysis.export import export_run
 from omm_coreshell.analysis.modes import MODES, detect_modes
 from omm_coreshell.analysis.shape import lattice_triangles
 from omm_coreshell.cli import main as cli
 
-SCENE = {
-    "shell": {"R0": 4.0, "L0": 20.0, "t": 0.23},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.2, "target": 0.94},
-    "dynamics": {"temperature": 0.01, "dt": 0.0005, "seed": 3},
-    "run": {
-        "platform": "CPU",
-        "threads": 1,
-        "report_interval": 100,
-        "trajectory_interval": 1000,
-        "checkpoint_interval": 100000,
-    },
-}
 TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving")
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
+def run(thin_compression, tmp_path_factory):
     """The run folder and, per frame, the arrays computed here from the run's own files."""
-    out = tmp_path_factory.mktemp("export") / "run"
-    scene = scene_from_dict(SCENE)
-    Run(scene, out, progress=False).run()
+    folder, scene = thin_compression
+    out = shutil.copytree(folder, tmp_path_factory.mktemp("export") / "run")
     built = build_system(scene)
     traj = md.load(str(out / "trajectory.dcd"), top=str(out / "topology.pdb"))
     report = pd.read_csv(out / "report.csv").set_index("step")

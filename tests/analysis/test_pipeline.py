@@ -1,45 +1,31 @@
 """One real compression, analyzed end to end.
 
-The scene: a thin shell (t = 0.23, R0 = 4, L0 = 20, 475 beads) with a 1-sigma
-gap to its core, compressed at v = -0.2 (2000 times the study's rate) to
-L/L0 = 0.85: about 30,000 steps, ~15 s on one core.  What it does (seen in
-its pictures): it shortens as a plain cylinder, buckles at L/L0 ~ 0.955
-(the wall force drops) into rings of diamonds, inward facets on the core and
-outward ridges between them, which spread over the whole shell.  So the test
-expects: smooth frames, then diamond frames, the change at the force drop;
+The scene: the shared short compression (tests/shells.py THIN, the ``thin_compression`` fixture,
+analyzed here in a copy): a thin shell (t = 0.23, R0 = 4, L0 = 20, 600 beads) with a 1-sigma gap
+to its core, compressed at v = -0.2 (2000 times the study's rate) to L/L0 = 0.94: 12,000 steps.
+What it does (seen in its pictures): it shortens as a plain cylinder, buckles at L/L0 ~ 0.955
+(the wall force drops) into rings of diamonds, inward facets on the core and outward ridges
+between them.  So the test expects: smooth frames, then diamond frames, the change at the force drop;
 no sagging, spiral or groove (a thin shell over a close core, docs/model.md) and
 checks each classification against the frame's own geometry with plain numpy.
 """
+
+import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell import Run, build_system, scene_from_dict
+from omm_coreshell import build_system
 from omm_coreshell.analysis.modes import detect_modes
 from omm_coreshell.analysis.pipeline import analyze_run, iter_frames, mode_columns
 from omm_coreshell.analysis.shape import lattice_coordinates
 
-SCENE = {
-    "shell": {"R0": 4.0, "L0": 20.0, "t": 0.23},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.2, "target": 0.85},
-    "dynamics": {"temperature": 0.01, "dt": 0.0005, "seed": 3},
-    "run": {
-        "platform": "CPU",
-        "threads": 1,
-        "report_interval": 100,
-        "trajectory_interval": 1000,
-        "checkpoint_interval": 100000,
-    },
-}
-
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("analyze") / "run"
-    scene = scene_from_dict(SCENE)
-    Run(scene, out, progress=False).run()
+def run(thin_compression, tmp_path_factory):
+    folder, scene = thin_compression
+    out = shutil.copytree(folder, tmp_path_factory.mktemp("analyze") / "run")
     modes = analyze_run(out)
     return out, scene, modes
 
@@ -50,7 +36,8 @@ def test_files_and_columns(run):
     on_disk = pd.read_csv(out / "modes.csv")
     assert list(on_disk.columns) == mode_columns() and len(on_disk) == len(modes)
     n_frames = scene.n_steps // scene.run.trajectory_interval
-    assert modes["step"].tolist() == [1000 * (k + 1) for k in range(n_frames)]
+    every = scene.run.trajectory_interval
+    assert modes["step"].tolist() == [every * (k + 1) for k in range(n_frames)]
     tr = pd.read_csv(out / "transitions.csv")
     assert list(tr.columns)[:4] == ["L_over_L0", "kind", "before", "after"]
     assert (out / "response.png").stat().st_size > 10_000

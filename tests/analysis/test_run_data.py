@@ -2,8 +2,9 @@
 their own readers (tomllib/load_scene, json, pandas, mdtraj), the modes cache against analyze_run,
 and the plots against the arrays they were given.
 
-The run: R0 = 4, L0 = 12 over a core with a 1-sigma gap, compressed at v = -0.2 to L/L0 = 0.95
-(about 6,000 steps, 2 s on one core), a frame every 500 steps."""
+The run: the shared short compression (tests/shells.py THIN, the ``thin_compression`` fixture): R0 = 4,
+L0 = 20 over a core with a 1-sigma gap, compressed at v = -0.2 to L/L0 = 0.94, a frame every 1000
+steps; read here, changed only in copies."""
 
 import json
 import os
@@ -15,25 +16,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell import RunData, RunFolderError, load_scene, open_run, run_scene, scene_from_dict
+from omm_coreshell import RunData, RunFolderError, load_scene, open_run
 from omm_coreshell.analysis.pipeline import mode_columns
 from omm_coreshell.analysis.plot import new_figure
 from omm_coreshell.run.folder import truncate_report
 
-SCENE = {
-    "shell": {"R0": 4.0, "L0": 12.0, "t": 0.23},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.2, "target": 0.95},
-    "dynamics": {"temperature": 0.01, "seed": 5},
-    "run": {"platform": "CPU", "threads": 1, "report_interval": 100, "trajectory_interval": 500},
-}
-
 
 @pytest.fixture(scope="module")
-def folder(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run_data") / "run"
-    run_scene(scene_from_dict(SCENE), out, progress=False)
-    return out
+def folder(thin_compression):
+    return thin_compression[0]
 
 
 @pytest.fixture
@@ -50,9 +41,10 @@ def test_properties_are_the_folders_files(folder):
     assert run.status["status"] == "finished"
     pd.testing.assert_frame_equal(run.report, pd.read_csv(folder / "report.csv"))
     traj = md.load(str(folder / "trajectory.dcd"), top=str(folder / "topology.pdb"))
-    n = run.scene.n_steps // 500
+    every = run.scene.run.trajectory_interval
+    n = run.scene.n_steps // every
     assert run.n_frames == traj.n_frames == n
-    np.testing.assert_array_equal(run.steps, 500 * np.arange(1, n + 1))
+    np.testing.assert_array_equal(run.steps, every * np.arange(1, n + 1))
     # one frame read alone, then from the whole trajectory once it is loaded
     for k in (0, 3, -1):
         np.testing.assert_array_equal(run.positions(k), traj.xyz[k].astype(float))
@@ -62,7 +54,7 @@ def test_properties_are_the_folders_files(folder):
     with pytest.raises(IndexError):
         run.positions(n)
     rows = pd.read_csv(folder / "report.csv")
-    last = rows.loc[rows["step"] == 500 * n, "L_over_L0"].iloc[0]
+    last = rows.loc[rows["step"] == every * n, "L_over_L0"].iloc[0]
     assert run.L_over_L0(-1) == last
 
 
@@ -70,7 +62,8 @@ def test_the_report_is_read_again_when_it_changes(copy):
     run = open_run(copy)
     full = len(run.report)
     truncate_report(copy / "report.csv", 1000)  # a resume cuts the report back like this
-    assert len(run.report) == 10 and full > 10
+    kept = 1000 // run.scene.run.report_interval
+    assert len(run.report) == kept and full > kept
     assert run.report["step"].max() == 1000
 
 

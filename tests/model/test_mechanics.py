@@ -7,14 +7,11 @@ import numpy as np
 import openmm
 import pandas as pd
 import pytest
+from shells import ELASTIC
 
 from omm_coreshell import Run, build_system, make_context, scene_from_dict
 
-SCENE = {
-    "shell": {"R0": 5.0, "L0": 16.0, "t": 0.23, "excluded_volume": False},
-    "walls": {"v": -0.05, "target": 0.95},
-    "dynamics": {"temperature": 0.0},
-}
+SCENE = ELASTIC
 
 
 def wall_force(ctx, built):

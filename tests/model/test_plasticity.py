@@ -2,12 +2,15 @@
 reversible softening: the set rule, its energy, continuity of the forces across an update, a
 permanent set after unloading, and checkpoint/resume keeping the set rest angles."""
 
+from functools import partial
+
 import numpy as np
 import openmm
 import pandas as pd
 import pytest
+from shells import TINY, scene
 
-from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
+from omm_coreshell import Run, build_system, make_context
 from omm_coreshell.model.lattice import angles_of
 from omm_coreshell.model.plasticity import bend_force, permanent_set, set_bend_rest_angles
 from omm_coreshell.run.folder import REST_ANGLES_FILE, load_rest_angles, save_rest_angles
@@ -20,21 +23,8 @@ YIELD = np.deg2rad(10.0)
 # Its bending angles pass the yield angle under load; released from 0.85 and energy-minimised, the
 # softening shell goes back to the cylinder (measured: E ~ 1e-9, angles within 1e-4 degrees),
 # the permanent-set shell stays deformed (angles off by ~100 degrees).
-SMALL = {
-    "shell": {"R0": 2.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "plasticity": "permanent_set"},
-    "walls": {"v": -0.2, "target": 0.85},
-    "dynamics": {"temperature": 0.001, "dt": 0.002, "friction": 1.0, "seed": 3},
-    "run": {
-        "platform": "CPU",
-        "report_interval": 100,
-        "trajectory_interval": 500,
-        "checkpoint_interval": 1000,
-    },
-}
+small = partial(scene, TINY, core=None, **{"shell.plasticity": "permanent_set", "dynamics.seed": 3})
 
-
-def small(**changes):
-    return replace(scene_from_dict(SMALL), **changes)
 
 
 def deformed(built, seed=0):

@@ -16,6 +16,7 @@ import numpy as np
 import openmm
 import pandas as pd
 import pytest
+import shells
 from shells import BASE, deformed
 
 from omm_coreshell import Run, build_system, replace, scene_from_dict
@@ -466,19 +467,8 @@ def test_bad_input_is_a_clear_error():
 # Runs
 
 
-SMALL = {
-    "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.05, "target": 0.97},
-    "run": {
-        "report_interval": 50,
-        "trajectory_interval": 200,
-        "checkpoint_interval": 300,
-        "forces": "plugin",
-        "platform": "CPU",
-        "threads": 1,
-    },
-}
+#: The compiled force and integrator on one CPU thread.
+PLUGIN = {"run.forces": "plugin", "run.platform": "CPU", "run.threads": 1}
 
 
 @needs_plugin
@@ -500,13 +490,13 @@ SMALL = {
     ids=["softening", "permanent_set", "threaded"],
 )
 def test_resumed_run_equals_uninterrupted_bitwise(tmp_path, changes):
-    scene = replace(scene_from_dict(SMALL), **{"run.steps": 1200, **changes})
+    scene = shells.scene(shells.SMALL, **{"run.steps": 1200, **PLUGIN, **changes})
     a = Run(scene, tmp_path / "a", progress=False).run()
     b = tmp_path / "b"
     Run(scene, b, steps=900, progress=False).run()
     Run(None, b, resume=True, progress=False).run()
     ra, rb = pd.read_csv(a / "report.csv"), pd.read_csv(b / "report.csv")
-    assert list(ra.step) == list(rb.step) and len(ra) == 24
+    assert list(ra.step) == list(rb.step) and len(ra) == scene.n_steps // scene.run.report_interval
     assert np.array_equal(ra.values, rb.values)
     ta, tb = (md.load(p / "trajectory.dcd", top=p / "topology.pdb") for p in (a, b))
     assert ta.n_frames == tb.n_frames == 6 and np.array_equal(ta.xyz, tb.xyz)

@@ -6,26 +6,21 @@ import json
 import subprocess
 import sys
 import warnings
+from functools import partial
 
 import mdtraj as md
 import numpy as np
 import pytest
 from openmm import app
+from shells import SMALL, scene
 
-from omm_coreshell import Run, build_system, dump_scene, replace, scene_from_dict
+from omm_coreshell import Run, build_system, dump_scene
 from omm_coreshell.run.runner import RunArgumentError
 
-SMALL = {
-    "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.05, "target": 0.97},
-    "run": {"report_interval": 50, "trajectory_interval": 200, "checkpoint_interval": 300},
-}
 CLI = [sys.executable, "-m", "omm_coreshell.cli.main"]
 
 
-def small(**changes):
-    return replace(scene_from_dict(SMALL), **changes)
+small = partial(scene, SMALL)
 
 
 # 1. topology.pdb -------------------------------------------------------------------------------

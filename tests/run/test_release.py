@@ -1,12 +1,15 @@
 """Release experiments: the relaxation fit on synthetic data, energy steps, a real release that
 recoils with no wall force left, the choice of the start state, and clear errors."""
 
+from functools import partial
+
 import mdtraj as md
 import numpy as np
 import pandas as pd
 import pytest
+from shells import TINY, scene
 
-from omm_coreshell import Run, build_system, make_context, replace, scene_from_dict
+from omm_coreshell import Run, build_system, make_context
 from omm_coreshell.analysis.relaxation import energy_steps, fit_relaxation, relaxation_model, untying_frames
 from omm_coreshell.cli.main import main, parse_args
 from omm_coreshell.model.scene import SceneError
@@ -23,26 +26,7 @@ from omm_coreshell.run.release import (
 )
 
 # 130 beads with a core; buckles between L/L0 = 0.9 and 0.85; ~1 s to compress on the CPU platform.
-SMALL = {
-    "shell": {"R0": 2.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "plasticity": "softening"},
-    "core": {"R_in": 1.0},
-    "walls": {"v": -0.2, "target": 0.85},
-    "dynamics": {"temperature": 0.001, "dt": 0.002, "friction": 1.0, "seed": 5},
-    "run": {
-        "platform": "CPU",
-        "report_interval": 100,
-        "trajectory_interval": 500,
-        "checkpoint_interval": 1000,
-    },
-}
-
-
-def small(**changes):
-    return replace(scene_from_dict(SMALL), **changes)
-
-
-def L_over_L0(scene, step):
-    return (scene.shell.length + scene.walls.v * step * scene.dynamics.dt) / scene.shell.length
+small = partial(scene, TINY)
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +96,7 @@ def test_released_shell_recoils_and_no_wall_force_remains(compressed, tmp_path):
     scene = small()
     out, start = release_run(compressed, 0.85, 2.0, tmp_path / "rel", progress=False, report_interval=5)
     assert start.kind == "checkpoint" and start.velocities is not None
-    assert start.L_over_L0 == pytest.approx(L_over_L0(scene, scene.n_steps), abs=1e-12)
+    assert start.L_over_L0 == pytest.approx(scene.L_over_L0(scene.n_steps * scene.dynamics.dt), abs=1e-12)
     rep = pd.read_csv(out / "report.csv")
     assert rep.t_release.iloc[0] == 0.0 and rep.step.iloc[0] == start.step
     # the free end moves away from the fixed wall, by more than half the compression
@@ -176,7 +160,7 @@ def test_release_from_the_nearest_frame(compressed, tmp_path):
     scene = small()
     interval = scene.run.trajectory_interval
     target = (
-        L_over_L0(scene, 2 * interval)
+        scene.L_over_L0(2 * interval * scene.dynamics.dt)
         + 0.1 * abs(scene.walls.v) * interval * scene.dynamics.dt / scene.shell.length
     )
     start = find_start(compressed, target)
@@ -196,7 +180,7 @@ def test_release_from_the_nearest_frame(compressed, tmp_path):
 @pytest.mark.parametrize("at", [0.7, 1.05])
 def test_release_at_an_unreached_length_is_a_clear_error(compressed, tmp_path, capsys, at):
     scene = small()
-    reached = L_over_L0(scene, scene.n_steps)
+    reached = scene.L_over_L0(scene.n_steps * scene.dynamics.dt)
     with pytest.raises(ReleaseError, match=rf"never reached L/L0 = {at:g}.*to {reached:.6g}"):
         find_start(compressed, at)
     rc = main(

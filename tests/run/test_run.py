@@ -6,12 +6,14 @@ import signal
 import subprocess
 import sys
 import time
+from functools import partial
 
 import mdtraj as md
 import numpy as np
 import pandas as pd
 import pytest
 from openmm import app
+from shells import SMALL, scene
 
 from omm_coreshell import (
     CSVReporter,
@@ -23,21 +25,10 @@ from omm_coreshell import (
     dump_scene,
     get_platform,
     make_integrator,
-    replace,
-    scene_from_dict,
 )
 from omm_coreshell.run.reporters import COLUMNS
 
-SMALL = {
-    "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.05, "target": 0.97},
-    "run": {"report_interval": 50, "trajectory_interval": 200, "checkpoint_interval": 300},
-}
-
-
-def small(**changes):
-    return replace(scene_from_dict(SMALL), **changes)
+small = partial(scene, SMALL)
 
 
 def test_report_columns_and_trajectory_round_trip(tmp_path):

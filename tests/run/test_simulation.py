@@ -6,21 +6,22 @@ would not (a plain Simulation runs the loading curve alone)."""
 import mdtraj as md
 import numpy as np
 import pytest
+import shells
 from openmm import app
+from shells import BASE
 
 from omm_coreshell import (
     PermanentSetReporter,
     Run,
     WallReporter,
     make_simulation,
-    replace,
-    scene_from_dict,
 )
 
-SCENE = {
-    "shell": {"R0": 4.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "plasticity": "permanent_set", "yield_angle": 3.0},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.05, "target": 0.9},
+#: BASE with the permanent set, hot and short, on Reference.
+SCENE_CHANGES = {
+    "shell.plasticity": "permanent_set",
+    "shell.yield_angle": 3.0,
+    "walls.v": -0.05,
     "dynamics": {"temperature": 0.5, "dt": 0.001, "seed": 7},
     "run": {
         "platform": "Reference",
@@ -39,7 +40,7 @@ def _state(sim):
 
 @pytest.mark.parametrize("forces", ["auto", "custom"])
 def test_same_trajectory_as_the_runner(tmp_path, forces):
-    scene = replace(scene_from_dict(SCENE), **{"run.forces": forces})
+    scene = shells.scene(BASE, **SCENE_CHANGES, **{"run.forces": forces})
     run = Run(scene, tmp_path / "run", progress=False)
     run.run()
     assert run.plastic.n_set > 100  # the permanent set acted, many times
@@ -72,8 +73,8 @@ def test_same_trajectory_as_the_runner(tmp_path, forces):
 
 
 def test_platform_and_scene_without_walls_or_plasticity():
-    scene = replace(
-        scene_from_dict(SCENE), **{"shell.plasticity": "softening", "walls": None, "run.platform": "CPU"}
+    scene = shells.scene(
+        BASE, **{**SCENE_CHANGES, "shell.plasticity": "softening", "walls": None, "run.platform": "CPU"}
     )
     sim = make_simulation(scene, platform="Reference")
     assert sim.context.getPlatform().getName() == "Reference" and sim.reporters == []
