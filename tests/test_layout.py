@@ -1,12 +1,17 @@
 """The package's layers, read from its imports: no module imports a layer below it in this list
 (model, run, analysis, sweep, study/validation, cli), nothing outside cli/ parses command lines,
-and no import cycle."""
+no import cycle; and its sizes: no module over MAX_MODULE_LINES lines, no function over
+MAX_FUNCTION_LINES (docstring included)."""
 
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1] / "omm_coreshell"
 LAYER = {"model": 0, "run": 1, "analysis": 2, "sweep": 3, "study": 4, "validation": 4, "cli": 5}
+#: A module longer than this holds more than one role: split it.
+MAX_MODULE_LINES = 900
+#: A function longer than this (docstring included) does more than one step: name its steps.
+MAX_FUNCTION_LINES = 150
 
 
 def _modules() -> dict[str, Path]:
@@ -80,3 +85,20 @@ def test_no_import_cycle():
         if not state.get(name):
             visit(name, [])
     assert not cycles, cycles
+
+
+def test_no_module_is_too_long():
+    lines = {name: len(path.read_text().splitlines()) for name, path in _modules().items()}
+    long = {name: n for name, n in lines.items() if n > MAX_MODULE_LINES}
+    assert not long, long
+
+
+def test_no_function_is_too_long():
+    long = {}
+    for name, path in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    long[f"{name}.{node.name}"] = n
+    assert not long, long

@@ -42,7 +42,16 @@ from .energy_map import bead_energies, region_energies, wall_position
 from .modes import MODES, ModeCriteria, detect_modes
 from .response import find_transitions, response_curves
 
-__all__ = ["analyze_run", "iter_frames", "frame_count", "mode_columns", "MAX_PICTURES"]
+__all__ = [
+    "analyze_run",
+    "iter_frames",
+    "frame_count",
+    "mode_columns",
+    "curve_transitions",
+    "frame_row",
+    "transitions_table",
+    "MAX_PICTURES",
+]
 
 #: At most this many shell pictures per analysis (transitions first, then chosen frames).
 MAX_PICTURES = 24
@@ -125,6 +134,120 @@ def _label(fm) -> str:
     return lab.replace("sagging", f"sagging x{fm.n_sagging}") if fm.n_sagging > 1 else lab
 
 
+def curve_transitions(report: pd.DataFrame, curves: pd.DataFrame) -> list[dict]:
+    """The transitions of the curves: jumps of E_tot and F, kinks of E_b/E_s.
+
+    Parameters
+    ----------
+    report : DataFrame
+        report.csv (step, E_total, F_wall).
+    curves : DataFrame
+        :func:`~omm_coreshell.analysis.response.response_curves` of it (L_over_L0, Eb_Es).
+
+    Returns
+    -------
+    list of dict
+        One per transition: L_over_L0, kind (``jump_E_tot``, ``jump_F``, ``kink_Eb_Es``), before,
+        after, step (the report row's).
+    """
+    x = curves["L_over_L0"].to_numpy(float)
+    out = []
+    for name, col, kinds in (
+        ("E_tot", report["E_total"], ("jump",)),
+        ("F", report["F_wall"], ("jump",)),
+        ("Eb_Es", curves["Eb_Es"], ("kink",)),
+    ):
+        for t in find_transitions(x, col.to_numpy(float), name, kinds):
+            out.append(
+                {
+                    "L_over_L0": t.x,
+                    "kind": f"{t.kind}_{name}",
+                    "before": t.before,
+                    "after": t.after,
+                    "step": int(report["step"].iloc[t.index]),
+                }
+            )
+    return out
+
+
+def frame_row(step: int, l_over_l0: float, fm, energies: dict) -> dict:
+    """One row of modes.csv: the frame's modes, their regions and E_b/E_s, the whole shell's E_b/E_s.
+
+    Parameters
+    ----------
+    step : int
+        The frame's step.
+    l_over_l0 : float
+        Its L/L0.
+    fm : FrameModes
+        :func:`~omm_coreshell.analysis.modes.detect_modes` of the frame.
+    energies : dict
+        :func:`~omm_coreshell.analysis.energy_map.bead_energies` of the frame.
+
+    Returns
+    -------
+    dict
+        Column -> value (the columns of :func:`mode_columns` for the modes present).
+    """
+    whole = region_energies(energies, np.ones(len(energies["stretch"]), bool))  # every bead
+    row = {
+        "step": step,
+        "L_over_L0": l_over_l0,
+        "modes": fm.label(),
+        "n_sagging": fm.n_sagging,
+        "Eb_Es": whole["Eb_Es"],
+    }
+    for m in MODES:
+        if m in fm.modes:
+            lo, hi = fm.regions[m]
+            reg = region_energies(energies, fm.masks[m]) if m in fm.masks else {"Eb_Es": np.nan}
+            row.update(
+                {
+                    f"{m}_z_lo": lo,
+                    f"{m}_z_hi": hi,
+                    f"{m}_fraction": fm.fraction.get(m, np.nan),
+                    f"{m}_amplitude": fm.amplitude.get(m, np.nan),
+                    f"{m}_Eb_Es": reg["Eb_Es"],
+                }
+            )
+    return row
+
+
+def transitions_table(transitions: list[dict], modes: pd.DataFrame) -> pd.DataFrame:
+    """transitions.csv: the transitions in step order, with the modes of the analyzed frames around each.
+
+    Parameters
+    ----------
+    transitions : list of dict
+        Those of the curves (:func:`curve_transitions`) and of the modes.
+    modes : DataFrame
+        modes.csv.
+
+    Returns
+    -------
+    DataFrame
+        Columns L_over_L0, kind, before, after, step, modes_before (the last analyzed frame before
+        the step) and modes_after (the first at or after it).
+    """
+    tr = pd.DataFrame(transitions, columns=["L_over_L0", "kind", "before", "after", "step"])
+    tr = tr.sort_values("step", kind="stable").reset_index(drop=True)
+    msteps = modes["step"].to_numpy()
+    labels = modes["modes"].to_numpy()
+
+    def around(step):
+        if not len(msteps):
+            return "", ""
+        i = np.searchsorted(msteps, step)  # first analyzed frame at or after step
+        before = labels[i - 1] if i - 1 >= 0 else ""
+        after = labels[min(i, len(labels) - 1)]
+        return before, after
+
+    ba = [around(s) for s in tr["step"]]
+    tr["modes_before"] = [b for b, _ in ba]
+    tr["modes_after"] = [a for _, a in ba]
+    return tr
+
+
 def analyze_run(
     run_dir: str | Path,
     every: int = 1,
@@ -175,22 +298,7 @@ def analyze_run(
 
     # transitions of the curves first: they say which frames to keep for pictures
     x = curves["L_over_L0"].to_numpy(float)
-    curve_tr = []
-    for name, col, kinds in (
-        ("E_tot", report["E_total"], ("jump",)),
-        ("F", report["F_wall"], ("jump",)),
-        ("Eb_Es", curves["Eb_Es"], ("kink",)),
-    ):
-        for t in find_transitions(x, col.to_numpy(float), name, kinds):
-            curve_tr.append(
-                {
-                    "L_over_L0": t.x,
-                    "kind": f"{t.kind}_{name}",
-                    "before": t.before,
-                    "after": t.after,
-                    "step": int(report["step"].iloc[t.index]),
-                }
-            )
+    curve_tr = curve_transitions(report, curves)
 
     interval = scene.run.trajectory_interval
     n_frames = frame_count(run_dir / "trajectory.dcd")
@@ -223,28 +331,7 @@ def analyze_run(
     for k, step, pos in iter_frames(run_dir, every, chunk):
         fm = detect_modes(pos, lat, R0, R_in, criteria, t=sh.thickness)
         zm = wall_position(built, step) if scene.walls is not None else None
-        e = bead_energies(pos, built, wall_moving_z=zm)
-        whole = region_energies(e, np.ones(lat.n_beads, bool))
-        row = {
-            "step": step,
-            "L_over_L0": l_over_l0(step),
-            "modes": fm.label(),
-            "n_sagging": fm.n_sagging,
-            "Eb_Es": whole["Eb_Es"],
-        }
-        for m in MODES:
-            if m in fm.modes:
-                lo, hi = fm.regions[m]
-                reg = region_energies(e, fm.masks[m]) if m in fm.masks else {"Eb_Es": np.nan}
-                row.update(
-                    {
-                        f"{m}_z_lo": lo,
-                        f"{m}_z_hi": hi,
-                        f"{m}_fraction": fm.fraction.get(m, np.nan),
-                        f"{m}_amplitude": fm.amplitude.get(m, np.nan),
-                        f"{m}_Eb_Es": reg["Eb_Es"],
-                    }
-                )
+        row = frame_row(step, l_over_l0(step), fm, bead_energies(pos, built, wall_moving_z=zm))
         rows.append(row)
         label = _label(fm)
         if prev is not None and label != prev[1]:
@@ -267,25 +354,10 @@ def analyze_run(
     modes_df = pd.DataFrame(rows, columns=mode_columns())
     modes_df.to_csv(run_dir / "modes.csv", index=False)
 
-    tr = pd.DataFrame(curve_tr + mode_tr, columns=["L_over_L0", "kind", "before", "after", "step"])
-    tr = tr.sort_values("step", kind="stable").reset_index(drop=True)
-    msteps = modes_df["step"].to_numpy()
-    labels = modes_df["modes"].to_numpy()
-
-    def around(step):
-        if not len(msteps):
-            return "", ""
-        i = np.searchsorted(msteps, step)  # first analyzed frame at or after step
-        before = labels[i - 1] if i - 1 >= 0 else ""
-        after = labels[min(i, len(labels) - 1)]
-        return before, after
-
-    ba = [around(s) for s in tr["step"]]
-    tr["modes_before"] = [b for b, _ in ba]
-    tr["modes_after"] = [a for _, a in ba]
+    tr = transitions_table(curve_tr + mode_tr, modes_df)
     tr.to_csv(run_dir / "transitions.csv", index=False)
 
-    from .plot import plot_response, plot_shell
+    from .plot import plot_response
 
     title = (
         f"R0 = {R0:g}, L0 = {L0:.4g}, t = {sh.thickness:.3g}"
@@ -295,17 +367,24 @@ def analyze_run(
     fig = plot_response(curves, tr, modes_df, title=title)
     fig.savefig(run_dir / "response.png", dpi=120)
     if pictures and kept:
-        pic_dir = run_dir / "pictures"
-        pic_dir.mkdir(exist_ok=True)
-        for old in pic_dir.glob("shell_*.png"):
-            old.unlink()
-        for k, (step, xl, pos, fm) in sorted(kept.items()):
-            fig = plot_shell(
-                pos,
-                lat,
-                title=f"step {step}, L/L0 = {xl:.4f}: {_label(fm).replace(';', ' + ')}",
-                center=(0.0, 0.0) if R_in is not None else "centroid",
-                regions=fm.regions,
-            )
-            fig.savefig(pic_dir / f"shell_{step:09d}.png", dpi=100)
+        _write_pictures(run_dir / "pictures", kept, lat, core=R_in is not None)
     return modes_df
+
+
+def _write_pictures(pic_dir: Path, kept: dict, lat, core: bool) -> None:
+    """pictures/shell_<step>.png of the kept frames (k -> (step, L/L0, positions, FrameModes)), the
+    old pictures there removed."""
+    from .plot import plot_shell
+
+    pic_dir.mkdir(exist_ok=True)
+    for old in pic_dir.glob("shell_*.png"):
+        old.unlink()
+    for k, (step, xl, pos, fm) in sorted(kept.items()):
+        fig = plot_shell(
+            pos,
+            lat,
+            title=f"step {step}, L/L0 = {xl:.4f}: {_label(fm).replace(';', ' + ')}",
+            center=(0.0, 0.0) if core else "centroid",
+            regions=fm.regions,
+        )
+        fig.savefig(pic_dir / f"shell_{step:09d}.png", dpi=100)

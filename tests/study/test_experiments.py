@@ -120,18 +120,25 @@ def test_similar_keeps_the_dimensionless_groups_of_full():
             assert s.shell.R0 == pytest.approx(f * g.shell.R0) and s.shell.L0 == pytest.approx(f * g.shell.L0)
             # the lattice still resolves the shortest buckling wavelength (hand formula, nu = 1/3)
             lam = 2 * math.pi * math.sqrt(s.shell.R0 * s.shell.t) / (12 * (8 / 9)) ** 0.25
-            assert got["lambda/a0"] == pytest.approx(lam) and lam >= 5.0 - 1e-9
-            assert s.walls.v == pytest.approx(-0.1 * g.walls.v / -1e-4) and s.walls.target >= 0.6
+            assert got["lambda/a0"] == pytest.approx(lam) and lam >= tables.SIMILAR["lambda_min"] - 1e-9
+            assert s.walls.v == pytest.approx(tables.SIMILAR["v"] * g.walls.v / tables.STUDY["walls"]["v"])
+            assert s.walls.target >= tables.SIMILAR["target"]
             assert s.dynamics.dt == pytest.approx(g.dynamics.dt)  # 5e-4 (the thin shells' 1e-3 blew up)
     (thick,) = _scenes("response_thick", "similar")
     assert (thick.shell.R0, thick.shell.t, thick.core.R_in, thick.shell.L0) == pytest.approx(
         (10, 1.15, 9, 150)
     )
-    assert thick.shell.n_beads == 10962
+    # the lattice's count by hand: round(2 pi R0) beads per ring, round(L0 / (sqrt(3)/2)) + 1 rings
+    assert thick.shell.n_beads == round(2 * math.pi * 10) * (round(150 / (math.sqrt(3) / 2)) + 1)
     # the thin response shell cannot shrink to half: its shortest wavelength is 5.3 a0 at full size
-    assert scaling.similar_factor("response_thin") == pytest.approx(5.0 / 5.27, rel=0.01)
+    (full_thin,) = _scenes("response_thin", "full")
+    lam = 2 * math.pi * math.sqrt(full_thin.shell.R0 * full_thin.shell.t) / (12 * (8 / 9)) ** 0.25
+    assert lam == pytest.approx(5.27, abs=0.01)
+    assert scaling.similar_factor("response_thin") == pytest.approx(tables.SIMILAR["lambda_min"] / lam)
     assert scaling.similar_factor("response_thick", 0.3) == pytest.approx(0.3)
-    assert [round(s.gap, 9) for s in _scenes("modemap_thick", "similar")] == [1.0, 2.5, 5.0]
+    # the mode maps keep the gaps where the study's trend changes, shrunk by the factor
+    f = scaling.similar_factor("modemap_thick")
+    assert [s.gap for s in _scenes("modemap_thick", "similar")] == pytest.approx([f * g for g in (2, 5, 10)])
     # the plastic force curve: the elastic shell and the three readings of the study's plasticity
     plastic = {s.shell.plasticity for s in _scenes("force_plastic", "similar")}
     assert plastic == {"none", "softening", "torque_halved", "permanent_set"}
