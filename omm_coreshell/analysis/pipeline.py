@@ -38,6 +38,7 @@ import pandas as pd
 from ..model.forces import build_system
 from ..model.scene import load_scene
 from ..run.folder import frame_step, run_first_step
+from ..run.quiet import keep_off_stdout, keep_off_stdout_iter
 from .energy_map import bead_energies, region_energies, wall_position
 from .modes import MODES, ModeCriteria, detect_modes
 from .response import find_transitions, response_curves
@@ -72,7 +73,7 @@ def frame_count(dcd: str | Path) -> int:
     """
     from mdtraj.formats import DCDTrajectoryFile
 
-    with DCDTrajectoryFile(str(dcd)) as fh:
+    with keep_off_stdout(), DCDTrajectoryFile(str(dcd)) as fh:
         return len(fh)
 
 
@@ -108,7 +109,8 @@ def iter_frames(run_dir: str | Path, every: int = 1, chunk: int = 50):
     # the step from the frame's index and the run (never the DCD header: folder.frame_step)
     interval, first = scene.run.trajectory_interval, run_first_step(run_dir)
     k = 0
-    for piece in md.iterload(str(run_dir / "trajectory.dcd"), top=top, chunk=chunk, stride=every):
+    pieces = md.iterload(str(run_dir / "trajectory.dcd"), top=top, chunk=chunk, stride=every)
+    for piece in keep_off_stdout_iter(pieces):
         for x in piece.xyz:
             yield k, frame_step(k, interval, first), x.astype(float)
             k += every

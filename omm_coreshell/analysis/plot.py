@@ -223,18 +223,46 @@ def plot_response(
         Line2D([], [], color="tab:blue", ls="--", lw=0.8, label="kink"),
         Line2D([], [], color="0.4", ls=":", lw=0.8, label="modes change"),
     ]
-    fig.legend(
-        handles=handles,
-        loc="upper center",
-        bbox_to_anchor=(0.5, 0.965),
-        ncol=min(len(handles), 6),
-        frameon=False,
-        fontsize=8,
-    )
+    bottom = top_legend(fig, handles, top=0.965, frameon=False, fontsize=8)
     if title:
         fig.suptitle(title, y=0.995, fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.925))
+    fig.tight_layout(rect=(0, 0, 1, min(0.925, bottom - 0.01)))
     return fig
+
+
+def top_legend(fig, handles, top: float, max_columns: int = 6, **kwargs) -> float:
+    """A figure legend centred at the top, in as many columns (up to ``max_columns``) as fit its width.
+
+    With many entries or long labels (coexisting modes) a fixed number of columns runs past the
+    figure's edges, which clips the legend; here the columns drop one by one until the legend's drawn
+    width fits the figure (more rows instead).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    handles : list of matplotlib.artist.Artist
+        The legend's entries (each with its label).
+    top : float
+        The legend's top, in figure fraction.
+    max_columns : int, default 6
+        The most columns.
+    **kwargs
+        Passed to :meth:`matplotlib.figure.Figure.legend` (fontsize, frameon, ...).
+
+    Returns
+    -------
+    float
+        The legend's bottom, in figure fraction (lay the panels out below it).
+    """
+    for ncol in range(max(1, min(len(handles), max_columns)), 0, -1):
+        legend = fig.legend(
+            handles=handles, loc="upper center", bbox_to_anchor=(0.5, top), ncol=ncol, **kwargs
+        )
+        box = legend.get_window_extent()
+        if ncol == 1 or (box.x0 >= 0 and box.x1 <= fig.bbox.width):
+            return box.y0 / fig.bbox.height
+        legend.remove()
 
 
 def _w_limits(w):

@@ -367,6 +367,7 @@ def sagging_counts(release_dir: str | Path, stride: int = 1):
 
     from ..model.forces import lattice_of
     from ..model.scene import load_scene
+    from ..run.quiet import keep_off_stdout_iter
     from ..run.release import read_release
 
     release_dir = Path(release_dir)
@@ -383,9 +384,10 @@ def sagging_counts(release_dir: str | Path, stride: int = 1):
     steps = [s0]
     counts = [detect_modes(x0, lattice, scene.shell.R0, R_in).n_sagging]
     k = 0
-    for chunk in md.iterload(
+    chunks = md.iterload(
         str(release_dir / "trajectory.dcd"), top=str(release_dir / "topology.pdb"), chunk=100, stride=stride
-    ):
+    )
+    for chunk in keep_off_stdout_iter(chunks):
         for j in range(chunk.n_frames):
             steps.append(first + k * interval * stride)
             counts.append(detect_modes(chunk.xyz[j].astype(float), lattice, scene.shell.R0, R_in).n_sagging)

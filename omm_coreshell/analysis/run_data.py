@@ -138,7 +138,13 @@ class RunData:
         import mdtraj as md
 
         top = str(self._file("topology.pdb"))
-        return self._fresh("trajectory.dcd", lambda p: md.load(str(p), top=top))
+        from ..run.quiet import keep_off_stdout
+
+        def load(path):
+            with keep_off_stdout():
+                return md.load(str(path), top=top)
+
+        return self._fresh("trajectory.dcd", load)
 
     @property
     def n_frames(self) -> int:
@@ -181,7 +187,10 @@ class RunData:
             return self.trajectory.xyz[k].astype(float)
         import mdtraj as md
 
-        x = md.load_frame(str(self._file("trajectory.dcd")), k, top=str(self._file("topology.pdb")))
+        from ..run.quiet import keep_off_stdout
+
+        with keep_off_stdout():
+            x = md.load_frame(str(self._file("trajectory.dcd")), k, top=str(self._file("topology.pdb")))
         return x.xyz[0].astype(float)
 
     def L_over_L0(self, frame: int = -1) -> float:

@@ -270,7 +270,10 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
     else:
         import mdtraj as md
 
-        traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=str(run_dir / "topology.pdb"))
+        from .quiet import keep_off_stdout
+
+        with keep_off_stdout():
+            traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=str(run_dir / "topology.pdb"))
         x, v, time = traj.xyz[0].astype(float), None, step * scene.dynamics.dt
     return ReleaseStart(
         kind=kind,
