@@ -11,10 +11,13 @@ run's OpenMM files) with these per-bead fields:
   (epsilon; each sums over the beads to that term's energy).  With ``plasticity =
   "permanent_set"`` the bend energy is measured from the built rest angles: the trajectory does
   not hold the set ones;
-- ``mode``: the index in :data:`~omm_coreshell.analysis.modes.MODES` (0 smooth, 1 groove,
-  2 spiral, 3 ladder, 4 diamond, 5 wrinkle, 6 sagging) of the last mode, in that order, whose
-  region (``detect_modes``' bead masks, the regions of modes.csv) holds the bead; 0 where none
-  does; ``mode_bits``: the sum of ``2**index`` over every mode whose region holds the bead;
+- ``mode``: the index in :data:`~omm_coreshell.analysis.modes.MODES` (:data:`MODE_LEGEND`:
+  0 smooth, 1 groove, 2 bend, 3 spiral, 4 ladder, 5 diamond, 6 wrinkle, 7 sagging) of the last
+  mode, in that order, whose region (``detect_modes``' bead masks, the regions of modes.csv) holds
+  the bead; 0 where none does; ``mode_bits``: the sum of ``2**index`` over every mode whose region
+  holds the bead.  Each format carries the legend: ``mode_codes="0=smooth 1=groove ..."`` on every
+  XYZ comment line, the integer field data ``mode_smooth = 0``, ``mode_groove = 1``, ... in every
+  .vtu (and a comment in .pvd and .vtu), the same names as ``log/mode_smooth``, ... in GSD;
 - ``ring``, ``column``: the lattice indices (ring j, half-bead column u = 2 i + j % 2);
 - ``radius``: 0.5 sigma, the bead radius for the viewer.
 
@@ -52,7 +55,16 @@ from .modes import MODES, detect_modes
 from .pipeline import iter_frames
 from .shape import lattice_coordinates, lattice_triangles
 
-__all__ = ["FORMATS", "VIEWERS_EXTRA", "ExportFrame", "export_frames", "export_run", "mode_fields"]
+__all__ = [
+    "FORMATS",
+    "VIEWERS_EXTRA",
+    "MODE_LEGEND",
+    "MODE_CODES",
+    "ExportFrame",
+    "export_frames",
+    "export_run",
+    "mode_fields",
+]
 
 #: The formats of :func:`export_run`.
 FORMATS = ("xyz", "vtk", "gsd")
@@ -60,6 +72,10 @@ FORMATS = ("xyz", "vtk", "gsd")
 VIEWERS_EXTRA = "pip install 'omm_coreshell[viewers]'"
 #: The bead radius written for the viewers (sigma).
 BEAD_RADIUS = 0.5
+#: The mode codes of the ``mode`` field, as the docstrings and docs/analysis.md write them.
+MODE_LEGEND = ", ".join(f"{k} {m}" for k, m in enumerate(MODES))
+#: The legend as the exports write it: ``mode_<name>`` -> its index in MODES.
+MODE_CODES = {f"mode_{m}": k for k, m in enumerate(MODES)}
 #: The energy fields, in order, and the force group each reads.
 TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving", "clamp")
 
@@ -296,6 +312,7 @@ class _VTKWriter:
             point_data={k: np.asarray(v) for k, v in f.fields.items()},
         )
         mesh.write(path, file_format="vtu")
+        _add_vtu_legend(path)
         self.files.append((f.time, path))
 
     def close(self) -> list[Path]:
@@ -304,10 +321,28 @@ class _VTKWriter:
             f'    <DataSet timestep="{t!r}" part="0" file={quoteattr(p.name)}/>\n' for t, p in self.files
         )
         pvd.write_text(
-            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
-            f"{rows}  </Collection>\n</VTKFile>\n"
+            f'<?xml version="1.0"?>\n<!-- {_LEGEND_COMMENT} -->\n<VTKFile type="Collection" version="0.1">\n'
+            f"  <Collection>\n{rows}  </Collection>\n</VTKFile>\n"
         )
         return [pvd] + [p for _, p in self.files]
+
+
+_LEGEND_COMMENT = f"mode: {MODE_LEGEND}; mode_bits: the sum of 2^mode over the bead's modes"
+
+
+def _add_vtu_legend(path: Path) -> None:
+    """The mode legend into a .vtu meshio wrote: integer field data (``mode_smooth`` = 0, ...), which
+    ParaView lists with the dataset, and a comment (meshio writes no field data to VTU itself)."""
+    arrays = "".join(
+        f'<DataArray type="Int32" Name="{name}" NumberOfTuples="1" format="ascii">{k}</DataArray>\n'
+        for name, k in MODE_CODES.items()
+    )
+    text = path.read_text()
+    grid = "<UnstructuredGrid>"
+    if text.count(grid) != 1:
+        raise RuntimeError(f"{path}: not the VTU file meshio writes (one {grid} element)")
+    legend = f"<!-- {_LEGEND_COMMENT} -->\n{grid}\n<FieldData>\n{arrays}</FieldData>"
+    path.write_text(text.replace(grid, legend))
 
 
 class _GSDWriter:
@@ -349,6 +384,7 @@ class _GSDWriter:
         frame.log = {f"particles/{k}": np.asarray(v) for k, v in f.fields.items() if k != "radius"}
         frame.log["L_over_L0"] = np.array([f.L_over_L0])
         frame.log["time"] = np.array([f.time])
+        frame.log.update({name: np.array([k], np.int32) for name, k in MODE_CODES.items()})
         self.fh.append(frame)
 
     def close(self) -> list[Path]:

@@ -16,8 +16,12 @@ def add_arguments(p) -> None:
     Parameters
     ----------
     p : argparse.ArgumentParser
-        The subcommand's parser; the arguments are added to it.
+        The subcommand's parser; the arguments are added to it, and the modes (MODES, in order) to
+        its description.
     """
+    from ..analysis.modes import MODES
+
+    p.description = f"{p.description} The modes: {', '.join(MODES)}."
     p.add_argument(
         "run_dir", metavar="DIR", help="a run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd)"
     )
@@ -31,7 +35,6 @@ def add_arguments(p) -> None:
         help="also picture the frames nearest these L/L0",
     )
     p.add_argument("--no-pictures", action="store_true", help="do not write pictures/")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(args) -> int:

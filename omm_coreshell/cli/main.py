@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
-__all__ = ["SUBCOMMANDS", "parse_args", "main", "entry_point"]
+__all__ = ["SUBCOMMANDS", "parse_args", "configure_logging", "main", "entry_point"]
 
 #: subcommand -> (its module in omm_coreshell.cli, help, description)
 SUBCOMMANDS = {
@@ -62,9 +63,8 @@ SUBCOMMANDS = {
     "analyze": (
         "analyze",
         "read a run folder's modes, transitions and response; draw it",
-        "Classify the modes of every trajectory frame (smooth, groove, spiral, ladder, diamond, "
-        "wrinkle, sagging), find transitions in E_tot, F and E_b/E_s, and write modes.csv, "
-        "transitions.csv, response.png and pictures/ into DIR. See docs/analysis.md.",
+        "Classify the modes of every trajectory frame, find transitions in E_tot, F and E_b/E_s, and "
+        "write modes.csv, transitions.csv, response.png and pictures/ into DIR. See docs/analysis.md.",
     ),
     "reproduce": (
         "reproduce",
@@ -102,7 +102,47 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help_, description=description)
         if name == command:
             importlib.import_module(f".{module}", __package__).add_arguments(sp)
+            _add_output_options(sp)
     return p
+
+
+def _add_output_options(sp) -> None:
+    """-v/--verbose and -q/--quiet, on every subcommand."""
+    g = sp.add_argument_group("output")
+    g.add_argument("-v", "--verbose", action="store_true", help="debug messages too, mdtraj's among them")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bar; only warnings and errors")
+
+
+class _Formatter(logging.Formatter):
+    """INFO as the message alone; other levels behind their name ("warning: ...")."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        text = super().format(record)
+        return text if record.levelno == logging.INFO else f"{record.levelname.lower()}: {text}"
+
+
+def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
+    """Show the package's log messages (the ``omm_coreshell`` logger) on stderr, as the command line does.
+
+    INFO and above by default, DEBUG and above with ``verbose`` (mdtraj's DCD chatter among them,
+    :mod:`omm_coreshell.run.quiet`), WARNING and above with ``quiet``.  Calling it again replaces the
+    handler it added before.  Scripts may call it too, or configure :mod:`logging` themselves.
+
+    Parameters
+    ----------
+    verbose : bool, default False
+        Debug messages too.
+    quiet : bool, default False
+        Only warnings and errors (``verbose`` wins where both are given).
+    """
+    logger = logging.getLogger("omm_coreshell")
+    for h in [h for h in logger.handlers if getattr(h, "omm_coreshell_cli", False)]:
+        logger.removeHandler(h)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.omm_coreshell_cli = True
+    handler.setFormatter(_Formatter("%(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO)
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -138,6 +178,7 @@ def main(args: argparse.Namespace) -> int:
     int
         The subcommand's exit status.
     """
+    configure_logging(getattr(args, "verbose", False), getattr(args, "quiet", False))
     return importlib.import_module(f".{SUBCOMMANDS[args.command][0]}", __package__).main(args)
 
 

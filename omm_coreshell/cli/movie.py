@@ -28,7 +28,6 @@ def add_arguments(p) -> None:
     p.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
     p.add_argument("--dpi", type=int, default=80, help="resolution (default 80)")
     p.add_argument("--no-modes", action="store_true", help="do not classify frames for the titles")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(args) -> int:

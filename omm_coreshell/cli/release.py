@@ -39,7 +39,6 @@ def add_arguments(p) -> None:
     p.add_argument(
         "--no-analysis", action="store_true", help="do not fit the relaxation nor draw release.png"
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(args) -> int:

@@ -42,7 +42,6 @@ def add_arguments(r) -> None:
         "run checkpoints, status.json says 'interrupted' and the command exits with 75 (EX_TEMPFAIL); "
         "--resume goes on",
     )
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(args) -> int:

@@ -52,7 +52,6 @@ def add_arguments(p) -> None:
         help="stop cleanly before H hours (a batch job's limit): running points checkpoint and stop, "
         "the command exits with 75 (EX_TEMPFAIL); the same command again resumes them",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(args) -> int:

@@ -90,8 +90,8 @@ class Context:
         Dotted changes for every point.
     pictures : bool, default True
         Shell pictures in the response experiments.
-    log : callable, default print
-        Where progress lines go.
+    log : callable, optional
+        Where progress lines go; default :func:`~omm_coreshell.sweep.execute.run_sweep`'s (its logger).
     factor : float, optional
         The similar size's scale factor.
     """
@@ -103,7 +103,7 @@ class Context:
     platform: str | None = None
     extra: dict | None = None
     pictures: bool = True
-    log: object = print
+    log: object = None
     factor: float | None = None
 
     @property
@@ -505,7 +505,7 @@ def run_experiment(
     publish: str | Path | None = None,
     pictures: bool = True,
     extra: dict | None = None,
-    log=print,
+    log=None,
     factor: float | None = None,
 ) -> dict:
     """Run, analyze and draw one experiment.
@@ -530,8 +530,8 @@ def run_experiment(
         Shell pictures in the response experiments.
     extra : dict, optional
         Dotted changes for every point.
-    log : callable, default print
-        Where progress lines go.
+    log : callable, optional
+        Where progress lines go; default :func:`~omm_coreshell.sweep.execute.run_sweep`'s (its logger).
     factor : float, optional
         The scale factor of the similar size (default SIMILAR's).
 

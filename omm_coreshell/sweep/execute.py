@@ -12,6 +12,7 @@ skips finished points, resumes unfinished ones from their checkpoints
 from __future__ import annotations
 
 import json
+import logging
 import os
 import traceback
 from contextlib import contextmanager
@@ -293,7 +294,7 @@ def run_sweep(
     threads_per_run: int | None = None,
     retry_failed: bool = True,
     progress: bool = True,
-    log=print,
+    log=None,
     max_hours: float | None = None,
 ) -> list[dict]:
     """Run every point of ``sweep`` into ``out/<point>``; return one result per point.
@@ -331,8 +332,9 @@ def run_sweep(
         Retry points that failed before.
     progress : bool, default True
         A tqdm bar over points.
-    log : callable, default print
-        Where progress lines go.
+    log : callable, optional
+        Where progress lines go (one str each); default this module's logger at INFO (the command line
+        shows them on stderr; -q hides them).
     max_hours : float, optional
         The time limit, in hours from now.
 
@@ -356,6 +358,7 @@ def run_sweep(
         if not max_hours > 0:
             raise ValueError(f"max_hours must be a positive number of hours, got {max_hours}")
         deadline = time.time() + 3600.0 * max_hours
+    log = log or logging.getLogger(__name__).info
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     out = Path(out)

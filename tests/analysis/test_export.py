@@ -26,6 +26,8 @@ from omm_coreshell.analysis.shape import lattice_triangles
 from omm_coreshell.cli import main as cli
 
 TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving")
+#: (index, name) of each mode: the legend every format writes
+LEGEND = list(enumerate(MODES))
 
 
 @pytest.fixture(scope="module")
@@ -122,6 +124,8 @@ def test_vtk_read_by_meshio(run):
         np.testing.assert_array_equal(mesh.points, f["x32"].astype(float))
         np.testing.assert_array_equal(mesh.cells_dict["triangle"], tri)
         _check_fields(mesh.point_data, f, built)
+        # the mode legend, as field data (ParaView lists it with the dataset)
+        assert {k: v.tolist() for k, v in mesh.field_data.items()} == {f"mode_{m}": [k] for k, m in LEGEND}
 
 
 def test_gsd_read_by_gsd_hoomd(run):
@@ -141,6 +145,7 @@ def test_gsd_read_by_gsd_hoomd(run):
             fields = {k.split("/", 1)[1]: v for k, v in g.log.items() if k.startswith("particles/")}
             _check_fields(fields, f, built)
             assert float(g.log["L_over_L0"][0]) == pytest.approx(f["L_over_L0"], rel=1e-15)
+            assert {k: g.log[f"mode_{m}"].tolist() for k, m in LEGEND} == {k: [k] for k, _ in LEGEND}
 
 
 def test_cli_every_and_out(run, tmp_path, capsys):

@@ -53,3 +53,58 @@ def test_the_iterator_catches_only_its_own_steps(capfd):
         got.append(k)
     assert got == [0, 1, 2]
     assert capfd.readouterr().out == "loop 0\nloop 1\nloop 2\n"
+
+
+def test_cli_export_output_is_its_own_and_verbose_shows_the_chatter(thin_compression, tmp_path, capfd):
+    """``omm-coreshell export`` writes one line to stdout; -v puts mdtraj's lines on stderr (debug),
+    -q shows nothing but warnings."""
+    from omm_coreshell.cli.main import main, parse_args
+
+    folder, _ = thin_compression
+
+    def export(out, *extra):
+        argv = ["export", str(folder), "--format", "xyz", "--out", str(tmp_path / out), *extra]
+        return main(parse_args(argv))
+
+    capfd.readouterr()
+    assert export("a") == 0
+    out, err = capfd.readouterr()
+    assert out == f"wrote {tmp_path / 'a' / 'shell.xyz'}\n" and "dcdplugin" not in err
+    assert export("b", "-v") == 0
+    out, err = capfd.readouterr()
+    assert "dcdplugin" not in out and "debug: mdtraj: dcdplugin) " in err
+    assert export("c", "-q") == 0
+    assert capfd.readouterr().err == ""
+
+
+def test_configure_logging_levels_and_one_handler(capfd):
+    from omm_coreshell.cli.main import configure_logging
+
+    log = logging.getLogger("omm_coreshell.sweep.execute")
+    try:
+        cases = [
+            ((False, False), ["i", "warning: w"]),
+            ((True, False), ["debug: d", "i", "warning: w"]),
+            ((False, True), ["warning: w"]),
+        ]
+        for (verbose, quiet), expected in cases:
+            configure_logging(verbose, quiet)
+            configure_logging(verbose, quiet)  # again: still one handler
+            capfd.readouterr()
+            log.debug("d")
+            log.info("i")
+            log.warning("w")
+            assert capfd.readouterr().err.splitlines() == expected, (verbose, quiet)
+    finally:
+        configure_logging()
+
+
+def test_python_dash_m_is_the_command_line():
+    import subprocess
+    import sys
+
+    import omm_coreshell
+
+    command = [sys.executable, "-m", "omm_coreshell", "--version"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.strip() == f"omm-coreshell {omm_coreshell.__version__}"
