@@ -294,7 +294,6 @@ class ReleaseRun(Run):
             self.scene.run.report_interval,
             append=append,
             columns=release_columns(self.release_L, self.release_time),
-            velocities=True,
         )
 
     def _postfix(self, state) -> str:

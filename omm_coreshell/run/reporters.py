@@ -22,7 +22,7 @@ import openmm
 
 from ..model.forces import BuiltSystem
 from .folder import atomic_write
-from .sampling import COLUMNS, EnergyBudget, sample
+from .sampling import COLUMNS, BlowupCheck, sample
 
 __all__ = [
     "Reporter",
@@ -96,8 +96,10 @@ class Reporter:
 class CSVReporter(Reporter):
     """report.csv: a header line, then one row of ``columns`` (default :data:`COLUMNS`) per report.
 
-    With ``append`` an existing file is continued (no new header).  Each row is checked by an
-    :class:`EnergyBudget` before it is written, and flushed.
+    With ``append`` an existing file is continued (no new header).  Each row is checked by a
+    :class:`~omm_coreshell.run.sampling.BlowupCheck` (the absolute bounds, from the first row on)
+    before it is written, and flushed.  The State always holds the
+    velocities: the check reads them (the displacement per step), and so may the columns.
 
     Parameters
     ----------
@@ -111,9 +113,11 @@ class CSVReporter(Reporter):
         Continue an existing, non-empty file.
     columns : list, optional
         (name, unit, getter(sample, built)) per column; default :data:`COLUMNS`.
-    velocities : bool, default False
-        The columns read ``Sample.velocities`` (the State then holds them).
     """
+
+    #: The State holds the velocities (the blow-up check reads them).
+    velocities = True
+    include = ("positions", "velocities", "energy")
 
     def __init__(
         self,
@@ -122,16 +126,13 @@ class CSVReporter(Reporter):
         interval: int,
         append: bool = False,
         columns: list | None = None,
-        velocities: bool = False,
     ):
         super().__init__(interval)
         self.built = built
         self.path = Path(path)
         self.columns = COLUMNS if columns is None else columns
         self.names = [c[0] for c in self.columns]
-        self.velocities = velocities
-        self.include = ("positions", "energy") + (("velocities",) if velocities else ())
-        self.budget = EnergyBudget(built)
+        self.check = BlowupCheck(built)
         new = not (append and self.path.exists() and self.path.stat().st_size > 0)
         self._fh = open(self.path, "w" if new else "a")
         if new:
@@ -149,12 +150,28 @@ class CSVReporter(Reporter):
         state : openmm.State
             The state at this step, holding what :meth:`describeNextReport` asked for.
         """
-        s = sample(simulation.context, self.built, state, simulation.currentStep, self.velocities)
+        s = sample(simulation.context, self.built, state, simulation.currentStep, velocities=True)
         row = {name: get(s, self.built) for name, _, get in self.columns}
-        self.budget.check(s, row)
+        self.check.check(s)
         self._fh.write(",".join(_fmt(row[name]) for name in self.names) + "\n")
         self._fh.flush()
         self.last = row
+
+    def guard(self, context: openmm.Context) -> None:
+        """Check the live state against the blow-up bounds, writing nothing (before a checkpoint).
+
+        Parameters
+        ----------
+        context : openmm.Context
+            The live context.
+
+        Raises
+        ------
+        SimulationBlowup
+            If a bound is broken (:class:`~omm_coreshell.run.sampling.BlowupCheck`).
+        """
+        state = context.getState(getPositions=True, getVelocities=True, getEnergy=True)
+        self.check.check(sample(context, self.built, state, context.getStepCount(), velocities=True))
 
     def close(self):
         """Close report.csv."""
@@ -189,13 +206,17 @@ class CheckpointReporter(Reporter):
         ``on_save(step)``, called after each checkpoint is on disk.
     companions : iterable, default ()
         Objects with ``save_beside(checkpoint_path, step)``.
+    guard : callable, optional
+        ``guard(context)``, called before each periodic checkpoint; it raises (a blow-up) to keep
+        the last good checkpoint instead (the runner's is :meth:`CSVReporter.guard`).
     """
 
-    def __init__(self, path: str | Path, interval: int, on_save=None, companions=()):
+    def __init__(self, path: str | Path, interval: int, on_save=None, companions=(), guard=None):
         super().__init__(interval)
         self.path = Path(path)
         self.on_save = on_save
         self.companions = list(companions)
+        self.guard = guard
 
     def report(self, simulation, state):
         """OpenMM's reporter protocol.
@@ -207,6 +228,8 @@ class CheckpointReporter(Reporter):
         state : openmm.State
             The state at this step, holding what :meth:`describeNextReport` asked for.
         """
+        if self.guard is not None:
+            self.guard(simulation.context)
         self.save(simulation.context)
 
     def save(self, context: openmm.Context) -> None:

@@ -237,6 +237,7 @@ class Run:
             r.checkpoint_interval,
             on_save=self._checkpointed,
             companions=[StateCompanion(sim.context)],
+            guard=self.report.guard,
         )
         self.bar = ProgressReporter(
             self.total_steps, r.report_interval, sim.currentStep, self.progress, self._postfix
@@ -361,6 +362,7 @@ class Run:
                 sim.step(remaining)
                 if self.report_at_end and sim.currentStep % self.report.interval:
                     self._report_now()
+            self.report.guard(sim.context)  # the last state, checkpointed below, is checked too
         except KeyboardInterrupt:
             self._interrupted()
             raise

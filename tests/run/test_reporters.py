@@ -46,7 +46,7 @@ def test_every_reporter_of_a_run_is_a_reporter_and_asks_for_its_next_multiple(tm
             type(r).__name__: set(r.describeNextReport(SimpleNamespace(currentStep=0))["include"])
             for r in ours
         }
-        assert wants["CSVReporter"] == {"positions", "energy"}
+        assert wants["CSVReporter"] == {"positions", "velocities", "energy"}  # the blow-up check reads v
         assert wants["PermanentSetReporter"] == {"positions"}
         assert wants["WallReporter"] == set()
         intervals = {type(r).__name__: r.interval for r in ours}
