@@ -334,7 +334,8 @@ class RunParams(_Section):
         "auto",
         doc="'auto': the compiled shell force and integrator (plugin/) on Reference and CPU where they "
         "are built, OpenMM's Custom forces and LangevinMiddleIntegrator otherwise (GPU platforms); "
-        "'plugin': the compiled force (an error if it is not built); 'custom': the Custom forces and "
+        "'plugin': the compiled force (an error where it is not built, and on GPU platforms, where it has "
+        "no kernel); 'custom': the Custom forces and "
         "LangevinMiddleIntegrator.  The energies, groups and parameters are the same",
         kind=FORCES,
     )
