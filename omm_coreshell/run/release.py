@@ -298,7 +298,6 @@ class ReleaseRun(Run):
             self.scene.run.report_interval,
             append=append,
             columns=release_columns(self.release_L, self.release_time, self.built.scene.has_friction),
-            velocities=True,
         )
 
     def _postfix(self, state) -> str:
