@@ -21,6 +21,7 @@ docs/analysis.md says the same with examples.  Per frame:
    shell turned back over itself by at least one ring): the end ring of a
    thick shell pressed flat on a wall tucks under its neighbour by 0.05-0.1 h,
    which is no fold.
+
 1b. **The whole shell bent sideways (bend, spiral).**  A thick shell first
    buckles as a column: it bends sideways onto the core, an outward bulge on
    one side along much of its length, longer than any window.  Its trace is
@@ -45,6 +46,7 @@ docs/analysis.md says the same with examples.  Per frame:
    out of the windows' spectra, for the steps below (a bulge crossed by rings
    reads there as a lattice of both handednesses, a "diamond", and its slow
    change along s as long-wave m = 2, 3).
+
 2. **Windows.**  The rest runs in axial windows of ``window`` rings (default
    ``max(12, round(pi R0 / h))``, half a circumference), a quarter window
    apart; the rings of a fold (with two rings' margin) are left out.  In each

@@ -1,5 +1,7 @@
 """Reproduce the study's experiments (docs/model.md) at four sizes: tiny, scaled, similar and full.
 
+From the command line::
+
     omm-coreshell reproduce EXPERIMENT [--size tiny|scaled|similar|full] [--factor F] [--out DIR]
                                        [--publish DIR]
     omm-coreshell reproduce all --size scaled
