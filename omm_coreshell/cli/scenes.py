@@ -46,7 +46,7 @@ def main(args) -> int:
         without --overwrite, or the package was installed without its scenes.
     """
     from ..model.scene import load_scene
-    from ..model.shipped import copy_scene, scene_summary, shipped_scenes
+    from ..model.shipped import copy_scene, scene_summary, shipped_scenes, shipped_sweeps
 
     try:
         if args.action == "copy":
@@ -63,7 +63,10 @@ def main(args) -> int:
     except (FileNotFoundError, FileExistsError) as exc:
         print(f"omm-coreshell scenes: {exc}", file=sys.stderr)
         return 2
-    width = max(map(len, shipped))
+    from ..sweep.spec import load_sweep
+
+    sweeps = shipped_sweeps()
+    width = max(map(len, [*shipped, *sweeps]))
     for name, path in shipped.items():
         beads = load_scene(path).shell.n_beads
         print(f"{name:<{width}}  {beads:>7,} beads  {scene_summary(path)}")
@@ -71,4 +74,10 @@ def main(args) -> int:
         f"\n(in {path.parent}) run one: omm-coreshell run NAME --out DIR; "
         "edit one: omm-coreshell scenes copy NAME"
     )
+    if sweeps:
+        print("\nsweeps:")
+        for name, path in sweeps.items():
+            sweep = load_sweep(path)
+            print(f"{name:<{width}}  {len(sweep.points):>7} points  {scene_summary(path)}")
+        print("run one: omm-coreshell sweep NAME --out DIR")
     return 0

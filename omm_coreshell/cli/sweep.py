@@ -19,7 +19,11 @@ def add_arguments(p) -> None:
     p : argparse.ArgumentParser
         The subcommand's parser; the arguments are added to it.
     """
-    p.add_argument("sweep", help="sweep file (TOML): a base scene and the axes to vary")
+    p.add_argument(
+        "sweep",
+        help="sweep file (TOML): a base scene and the axes to vary; or the name of a shipped one "
+        "(omm-coreshell scenes lists them)",
+    )
     p.add_argument("--out", required=True, help="sweep folder: one run folder per point (created if absent)")
     p.add_argument(
         "--scheduler",

@@ -4,14 +4,15 @@ The repository's ``systems/`` folder is their source; the install (wheel or ``pi
 copies it into the package as ``omm_coreshell/systems/`` (CMakeLists.txt's ``install(DIRECTORY)``),
 so they are there wherever the package is installed (:func:`shipped_folder`).  A scene is named
 by its file's stem (``systems/demo.toml`` is ``demo``); the sweep files of ``systems/sweeps/`` are
-shipped beside them.
+shipped beside them, named the same way (``tiny``; :func:`shipped_sweeps`, :func:`find_sweep`).
 
 >>> from omm_coreshell.model.shipped import shipped_scenes
 >>> "demo" in shipped_scenes()
 True
 
-:func:`~omm_coreshell.model.scene.load_scene` takes a name as well as a path: a file that exists is
-read as ever; otherwise a bare name (no folder, with or without ``.toml``) is looked up here.
+:func:`~omm_coreshell.model.scene.load_scene` (and :func:`~omm_coreshell.sweep.spec.load_sweep`) take a
+name as well as a path: a file that exists is read as ever; otherwise a bare name (no folder, with or
+without ``.toml``) is looked up here.
 """
 
 from __future__ import annotations
@@ -20,7 +21,15 @@ import shutil
 import sys
 from pathlib import Path
 
-__all__ = ["shipped_folder", "shipped_scenes", "scene_summary", "find_scene", "copy_scene"]
+__all__ = [
+    "shipped_folder",
+    "shipped_scenes",
+    "shipped_sweeps",
+    "scene_summary",
+    "find_scene",
+    "find_sweep",
+    "copy_scene",
+]
 
 #: The package folder holding the shipped scenes (the repository's systems/).
 FOLDER = "systems"
@@ -69,6 +78,17 @@ def shipped_scenes() -> dict[str, Path]:
     return {p.stem: p for p in sorted(shipped_folder().glob("*.toml"))}
 
 
+def shipped_sweeps() -> dict[str, Path]:
+    """The shipped sweep files (``systems/sweeps/``) by name, in name order.
+
+    Returns
+    -------
+    dict
+        Name (the file's stem) -> the file.
+    """
+    return {p.stem: p for p in sorted((shipped_folder() / "sweeps").glob("*.toml"))}
+
+
 def scene_summary(path: str | Path) -> str:
     """The first sentence of a scene file's leading comment (its description).
 
@@ -113,19 +133,44 @@ def find_scene(scene: str | Path) -> Path:
         If there is no such file and no shipped scene of that name; the message lists the shipped
         scenes.
     """
-    path = Path(scene)
+    return _find(scene, "scene", shipped_scenes, "omm-coreshell scenes lists them")
+
+
+def find_sweep(sweep: str | Path) -> Path:
+    """The file of a sweep given by path or by the name of a shipped sweep file (``tiny``).
+
+    Parameters
+    ----------
+    sweep : str or Path
+        A path (used as it is wherever a file is there), or the name of a shipped sweep file.
+
+    Returns
+    -------
+    Path
+        The file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file and no shipped sweep of that name; the message lists them.
+    """
+    return _find(sweep, "sweep", shipped_sweeps, "omm-coreshell scenes lists them too")
+
+
+def _find(given: str | Path, kind: str, shipped_of, hint: str) -> Path:
+    path = Path(given)
     if path.exists() or path.parent != Path("."):
         return path
     name = path.name[: -len(".toml")] if path.name.endswith(".toml") else path.name
     try:
-        shipped = shipped_scenes()
+        shipped = shipped_of()
     except FileNotFoundError as exc:
-        raise FileNotFoundError(f"{scene}: no such scene file, and {exc}") from None
+        raise FileNotFoundError(f"{given}: no such {kind} file, and {exc}") from None
     if name in shipped:
         return shipped[name]
     raise FileNotFoundError(
-        f"{scene}: no such scene file, and no shipped scene of that name; shipped: {', '.join(shipped)} "
-        "(omm-coreshell scenes lists them)"
+        f"{given}: no such {kind} file, and no shipped {kind} of that name; shipped: {', '.join(shipped)} "
+        f"({hint})"
     )
 
 

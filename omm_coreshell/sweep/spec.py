@@ -310,7 +310,8 @@ def load_sweep(path: str | Path) -> Sweep:
     Parameters
     ----------
     path : str or Path
-        The sweep file; a relative ``sweep.base`` is found beside it.
+        The sweep file, or where no file is there the name of a shipped one (``"tiny"``,
+        :func:`~omm_coreshell.model.shipped.find_sweep`); a relative ``sweep.base`` is found beside it.
 
     Returns
     -------
@@ -322,7 +323,12 @@ def load_sweep(path: str | Path) -> Sweep:
     SweepError
         If the file is missing, is not valid TOML, or is malformed; the message starts with the path.
     """
-    path = Path(path)
+    from ..model.shipped import find_sweep
+
+    try:
+        path = find_sweep(path)
+    except FileNotFoundError as exc:
+        raise SweepError(str(exc)) from None
     try:
         text = path.read_text()
     except FileNotFoundError:

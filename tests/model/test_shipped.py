@@ -6,7 +6,15 @@ import pytest
 
 from omm_coreshell import SceneError, load_scene, read_status
 from omm_coreshell.cli.main import main, parse_args
-from omm_coreshell.model.shipped import copy_scene, find_scene, scene_summary, shipped_folder, shipped_scenes
+from omm_coreshell.model.shipped import (
+    copy_scene,
+    find_scene,
+    scene_summary,
+    shipped_folder,
+    shipped_scenes,
+    shipped_sweeps,
+)
+from omm_coreshell.sweep.spec import SweepError, load_sweep
 
 SYSTEMS = Path(__file__).resolve().parents[2] / "systems"
 
@@ -91,7 +99,25 @@ def test_cli_lists_one_line_per_scene_with_its_beads(capsys):
     for line, path in zip(listed, shipped.values()):
         assert f"{load_scene(path).shell.n_beads:,} beads" in line
         assert line.endswith(scene_summary(path))
-    assert "omm-coreshell run NAME" in lines[-1]
+    assert "omm-coreshell run NAME" in lines[len(shipped) + 1]
+    # then the shipped sweep files, one line each with their number of points
+    sweeps = shipped_sweeps()
+    assert list(sweeps) == sorted(p.stem for p in (SYSTEMS / "sweeps").glob("*.toml"))
+    listed = lines[lines.index("sweeps:") + 1 :][: len(sweeps)]
+    for line, (name, path) in zip(listed, sweeps.items()):
+        assert line.split()[:3] == [name, str(len(load_sweep(path).points)), "points"]
+    assert lines[-1] == "run one: omm-coreshell sweep NAME --out DIR"
+
+
+def test_a_sweep_by_name_is_the_shipped_file(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    by_name, by_path = load_sweep("tiny"), load_sweep(SYSTEMS / "sweeps" / "tiny.toml")
+    assert [p.name for p in by_name.points] == [p.name for p in by_path.points]
+    assert by_name.text == by_path.text
+    with pytest.raises(SweepError, match="no shipped sweep of that name; shipped: hardness, "):
+        load_sweep("tiny_typo")
+    with pytest.raises(SweepError, match="no such sweep file"):
+        load_sweep(Path("nowhere") / "tiny.toml")
 
 
 def test_cli_copy_and_its_refusals(tmp_path, monkeypatch, capsys):
