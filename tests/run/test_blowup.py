@@ -176,6 +176,7 @@ def test_a_blowup_at_any_moment_fails_with_the_last_good_checkpoint_kept(
     with pytest.raises(SimulationBlowup) as err:
         run.run()
     assert err.value.step == caught_at
+    assert err.value.term in build_system(scene).groups  # named: the group nearest its bound
     status = json.loads((tmp_path / "r" / "status.json").read_text())
     assert status["status"] == "failed" and status["step"] == caught_at
     assert _good(tmp_path / "r", scene) == kept
