@@ -50,3 +50,14 @@ def thin_compression(tmp_path_factory):
     out = tmp_path_factory.mktemp("thin_compression") / "run"
     run_scene(s, out, progress=False)
     return out, s
+
+
+@pytest.fixture(scope="session")
+def base_built():
+    """build_system of shells.BASE (every term), once per test run.  Read only: its System is
+    shared, so a test that changes forces or rest angles builds its own."""
+    from shells import BASE, scene
+
+    from omm_coreshell import build_system
+
+    return build_system(scene(BASE))

@@ -4,9 +4,9 @@ finite difference of the energy, on every platform present."""
 import numpy as np
 import pytest
 import reference as ref
-from shells import BASE, deformed
+from shells import deformed
 
-from omm_coreshell import build_system, make_context, scene_from_dict
+from omm_coreshell import make_context
 from omm_coreshell.model.forces import GROUPS
 
 
@@ -52,8 +52,8 @@ def numpy_energies(built, x, z_fixed, z_moving):
 
 
 @pytest.fixture(scope="module")
-def built():
-    return build_system(scene_from_dict(BASE))
+def built(base_built):
+    return base_built
 
 
 def test_configuration_exercises_every_term(built):

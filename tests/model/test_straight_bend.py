@@ -142,8 +142,8 @@ def test_exactly_straight_compound_is_finite(platform):
 
 
 @pytest.fixture(scope="module")
-def base():
-    return build_system(scene_from_dict(BASE))
+def base(base_built):
+    return base_built
 
 
 @pytest.mark.parametrize("plasticity", PLASTICITY)
