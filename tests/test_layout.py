@@ -102,3 +102,25 @@ def test_no_function_is_too_long():
                 if n > MAX_FUNCTION_LINES:
                     long[f"{name}.{node.name}"] = n
     assert not long, long
+
+
+def test_only_cli_touches_pyplot():
+    """Figures are bare Figures (analysis.plot.new_figure): importing the package never switches the
+    session's backend or opens a window; only cli/ may use pyplot."""
+    offenders = []
+    for name, path in _modules().items():
+        if _layer(name) is None or name.split(".")[1] == "cli":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                imported = [node.module or ""] + [f"{node.module}.{a.name}" for a in node.names]
+            else:
+                imported = []
+            if "matplotlib.pyplot" in imported:
+                offenders.append(f"{name}: imports pyplot")
+            is_use = isinstance(node, ast.Attribute) and node.attr == "use"
+            if is_use and getattr(node.value, "id", "") == "matplotlib":
+                offenders.append(f"{name}: matplotlib.use")
+    assert not offenders, offenders

@@ -33,6 +33,12 @@ def _scenes(name, size):
     return [scene_from_dict(p.tables) for p in scaling.points(name, size)]
 
 
+def test_one_table_of_experiments():
+    """Every experiment of the tables has an entry in the table of experiments, and no other."""
+    assert set(experiments.EXPERIMENTS) == set(tables.TABLE)
+    assert experiments.ORDER == tuple(experiments.EXPERIMENTS)
+
+
 def test_full_size_is_the_study():
     """Every full-size scene validates and carries the study's parameters (docs/model.md)."""
     for name in experiments.ORDER:
