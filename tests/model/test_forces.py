@@ -6,12 +6,16 @@ import pytest
 import reference as ref
 from shells import BASE, deformed
 
-from omm_coreshell import build_system, make_context, scene_from_dict
+from omm_coreshell import build_system, make_context, replace, scene_from_dict
 from omm_coreshell.model.forces import GROUPS
 
 
 def context_for(built, platform, x):
+    """A Context of ``built`` at ``x``, or of its scene built for a GPU platform (the compiled force
+    has kernels for Reference and CPU only: OpenMM refuses it elsewhere)."""
     name, precision = platform
+    if built.compiled and name not in ("Reference", "CPU"):
+        built = build_system(replace(built.scene, **{"run.platform": name}))
     ctx = make_context(built, name, precision)
     ctx.setPositions(x)
     return ctx

@@ -12,6 +12,10 @@
 
 namespace OmmCoreShell {
 namespace noise {
+// Internal linkage (as the step's own code): each library gets its own copy, which the compiler can
+// inline and specialise; with external linkage a shared library's inline functions stay
+// interposable and the step ran 20% more instructions (measured with callgrind).
+namespace {
 
 using std::exp;
 using std::fabs;
@@ -95,6 +99,7 @@ inline OpenMM::Vec3 particleNormals(const Ziggurat& z, uint64_t key, long long s
     return OpenMM::Vec3(r0, r1, r2);
 }
 
+} // namespace
 } // namespace noise
 } // namespace OmmCoreShell
 

@@ -65,8 +65,8 @@ private:
 };
 
 /** LangevinMiddleIntegrator's step with ShellIntegrator's counter-based noise, one threaded pass over
- *  the particles.  What a step does to one particle is stepParticle() (ReferenceShellIntegrator.cpp):
- *  a new term of the equations of motion goes there, its parameters into StepParameters. */
+ *  the particles.  What a step does to one particle is the loop body of execute()
+ *  (ReferenceShellIntegrator.cpp): a new term of the equations of motion goes there. */
 class ReferenceIntegrateShellStepKernel : public IntegrateShellStepKernel {
 public:
     ReferenceIntegrateShellStepKernel(std::string name, const OpenMM::Platform& platform)
