@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from omm_coreshell import build_system, make_context, scene_from_dict
+from omm_coreshell import build_system, make_context, replace, scene_from_dict
 from omm_coreshell.model.lattice import RING, ShellLattice, angles_of, distances_of
 
 
@@ -72,6 +72,8 @@ def test_study_rest_angles_limit():
 
 def test_undeformed_shell_has_zero_energy_and_force(built, platform):
     name, precision = platform
+    if built.compiled and name not in ("Reference", "CPU"):  # the compiled force has no GPU kernel
+        built = build_system(replace(built.scene, **{"run.platform": name}))
     ctx = make_context(built, name, precision)
     for group_name, g in built.groups.items():
         st = ctx.getState(getEnergy=True, getForces=True, groups={g})
