@@ -18,6 +18,7 @@ from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, dump_scene, load_scene
+from .drivers import PermanentSetReporter, WallReporter
 from .folder import (
     REST_ANGLES_FILE,
     RUN_FILES,
@@ -30,15 +31,9 @@ from .folder import (
     write_status,
 )
 from .platform import get_platform, make_integrator, on_platform, set_initial_state
-from .reporters import (
-    CheckpointReporter,
-    CSVReporter,
-    PermanentSetReporter,
-    ProgressReporter,
-    SimulationBlowup,
-    WallReporter,
-)
+from .reporters import CheckpointReporter, CSVReporter, ProgressReporter
 from .restart import StateCompanion, TimeLimitReached, TimeLimitReporter, restore
+from .sampling import SimulationBlowup
 
 __all__ = ["Run", "RunArgumentError", "run_scene"]
 
@@ -242,6 +237,7 @@ class Run:
             r.checkpoint_interval,
             on_save=self._checkpointed,
             companions=[StateCompanion(sim.context)],
+            guard=self.report.guard,
         )
         self.bar = ProgressReporter(
             self.total_steps, r.report_interval, sim.currentStep, self.progress, self._postfix
@@ -366,6 +362,7 @@ class Run:
                 sim.step(remaining)
                 if self.report_at_end and sim.currentStep % self.report.interval:
                     self._report_now()
+            self.report.guard(sim.context)  # the last state, checkpointed below, is checked too
         except KeyboardInterrupt:
             self._interrupted()
             raise
