@@ -226,7 +226,7 @@ def plot_response(
     bottom = top_legend(fig, handles, top=0.965, frameon=False, fontsize=8)
     if title:
         fig.suptitle(title, y=0.995, fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, min(0.925, bottom - 0.01)))
+    fig.tight_layout(rect=(0, 0, 1, min(0.925, bottom)))
     return fig
 
 
