@@ -165,6 +165,8 @@ add_library(OmmCoreShell SHARED
 target_include_directories(OmmCoreShell PUBLIC openmmapi/include "${OPENMM_DIR}/include" PRIVATE serialization/include)
 target_link_libraries(OmmCoreShell PUBLIC "${OPENMM_LIBRARY}")
 target_compile_options(OmmCoreShell PRIVATE -O3 -fno-math-errno ${_warnings})
+# Both libraries register nothing under another OpenMM than this one (internal/ShellVersion.h).
+target_compile_definitions(OmmCoreShell PUBLIC "SHELLFORCE_OPENMM_VERSION=\"${OPENMM_VERSION}\"")
 
 # libOmmCoreShellReference: the Reference and CPU kernels, a plugin (registerKernelFactories).
 add_library(OmmCoreShellReference SHARED
@@ -195,7 +197,6 @@ add_custom_command(
 Python_add_library(_shellforce MODULE WITH_SOABI "${_wrap}")
 target_link_libraries(_shellforce PRIVATE OmmCoreShell)
 target_include_directories(_shellforce PRIVATE "${NUMPY_INCLUDE_DIR}")
-target_compile_definitions(_shellforce PRIVATE "SHELLFORCE_OPENMM_VERSION=\"${OPENMM_VERSION}\"")
 target_compile_options(_shellforce PRIVATE -O2 -Wno-unused-function)
 set_target_properties(_shellforce PROPERTIES
     BUILD_RPATH "${CMAKE_CURRENT_BINARY_DIR};${OPENMM_DIR}/lib"

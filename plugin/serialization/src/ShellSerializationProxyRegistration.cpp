@@ -5,6 +5,7 @@
 #include "ShellForceProxy.h"
 #include "ShellIntegrator.h"
 #include "ShellIntegratorProxy.h"
+#include "internal/ShellVersion.h"
 #include "openmm/serialization/SerializationProxy.h"
 #include <typeinfo>
 
@@ -12,7 +13,7 @@ using namespace OpenMM;
 
 extern "C" __attribute__((visibility("default"))) void registerOmmCoreShellSerializationProxies() {
     static bool done = false;
-    if (!done) {
+    if (!done && OmmCoreShell::builtForThisOpenMM()) {  // internal/ShellVersion.h
         SerializationProxy::registerProxy(typeid(OmmCoreShell::ShellForce), new OmmCoreShell::ShellForceProxy());
         SerializationProxy::registerProxy(typeid(OmmCoreShell::ShellIntegrator), new OmmCoreShell::ShellIntegratorProxy());
         done = true;

@@ -1,5 +1,6 @@
 #include "ReferenceShellKernelFactory.h"
 #include "ReferenceShellKernels.h"
+#include "internal/ShellVersion.h"
 #include "openmm/OpenMMException.h"
 #include "openmm/reference/ReferencePlatform.h"
 
@@ -22,6 +23,8 @@ KernelImpl* ReferenceShellKernelFactory::createKernelImpl(string name, const Pla
 extern "C" void registerPlatforms() {}
 
 extern "C" void registerKernelFactories() {
+    if (!OmmCoreShell::builtForThisOpenMM())  // internal/ShellVersion.h
+        return;
     for (int i = 0; i < Platform::getNumPlatforms(); i++) {
         Platform& platform = Platform::getPlatform(i);
         if (dynamic_cast<ReferencePlatform*>(&platform) == nullptr)
