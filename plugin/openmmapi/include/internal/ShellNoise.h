@@ -12,9 +12,9 @@
 
 namespace OmmCoreShell {
 namespace noise {
-// Internal linkage (as the step's own code): each library gets its own copy, which the compiler can
-// inline and specialise; with external linkage a shared library's inline functions stay
-// interposable and the step ran 20% more instructions (measured with callgrind).
+// Internal linkage, as when this code was local to the step's file: each library gets its own copy,
+// which the compiler may inline and specialise (a shared library's external inline functions stay
+// interposable).
 namespace {
 
 using std::exp;
