@@ -46,7 +46,7 @@ import pandas as pd
 
 from ..model.forces import build_system
 from ..model.scene import load_scene
-from ..run.folder import RunFolderError, not_a_run_folder
+from ..run.folder import RunFolderError, check_folder, mark_folder, not_a_run_folder
 from .energy_map import bead_energies, wall_position
 from .modes import MODES, detect_modes
 from .pipeline import iter_frames
@@ -225,7 +225,9 @@ def export_run(run_dir: str | Path, fmt: str, every: int = 1, out: str | Path | 
         raise RunFolderError(problem)
     built = build_system(load_scene(run_dir / "scene.toml"))
     out = Path(out) if out is not None else run_dir / "export"
-    out.mkdir(parents=True, exist_ok=True)
+    # a folder of other files is not written into; one of an older export (shell.*) is the package's
+    older = out.is_dir() and all(p.name.startswith("shell") for p in out.iterdir())
+    mark_folder(check_folder(out, overwrite=older, legacy=()))
     w = writer(out, built.lattice)
     try:
         for frame in export_frames(run_dir, every, built):

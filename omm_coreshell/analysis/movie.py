@@ -19,6 +19,7 @@ import pandas as pd
 
 from ..model.forces import lattice_of
 from ..model.scene import load_scene
+from ..run.folder import check_output_file
 from .modes import detect_modes
 from .pipeline import frame_count, iter_frames
 from .plot import new_figure, plot_shell_3d, plot_unrolled
@@ -96,7 +97,7 @@ def make_movie(
         raise ValueError(f"fmt must be 'gif', 'mp4' or 'auto', got {fmt!r}")
     if fmt == "mp4" and not ffmpeg_available():
         raise RuntimeError("MP4 needs an ffmpeg executable on the PATH; use fmt='gif'")
-    out = Path(out) if out is not None else run_dir / f"compression.{fmt}"
+    out = check_output_file(out if out is not None else run_dir / f"compression.{fmt}", run_dir)
     scene = load_scene(run_dir / "scene.toml")
     lat = lattice_of(scene)
     R_in = scene.core.R_in if scene.core is not None else None

@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..analysis.pipeline import analyze_run
+from .options import count, positive
 
 
 def add_arguments(p) -> None:
@@ -21,10 +22,10 @@ def add_arguments(p) -> None:
     p.add_argument(
         "run_dir", metavar="DIR", help="a run folder (scene.toml, report.csv, topology.pdb, trajectory.dcd)"
     )
-    p.add_argument("--every", type=int, default=1, help="analyze every n-th trajectory frame (default 1)")
+    p.add_argument("--every", type=count, default=1, help="analyze every n-th trajectory frame (default 1)")
     p.add_argument(
         "--at",
-        type=float,
+        type=positive,
         nargs="*",
         default=(),
         metavar="L_OVER_L0",

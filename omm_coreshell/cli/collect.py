@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ..sweep.collect import collect
+from .options import count
 
 
 def add_arguments(p) -> None:
@@ -33,7 +34,7 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--workers",
-        type=int,
+        type=count,
         help="analyze the points on a LocalCluster of this many processes (default: here, one by one)",
     )
 

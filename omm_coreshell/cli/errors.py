@@ -2,14 +2,63 @@
 
 from __future__ import annotations
 
+import errno
 import sys
 import warnings
 
-__all__ = ["guarded", "EX_TEMPFAIL"]
+__all__ = ["guarded", "expected", "describe", "EX_TEMPFAIL", "EX_SOFTWARE"]
 
 #: The exit code of a run stopped at its time limit (--max-hours), checkpointed: sysexits.h's
 #: EX_TEMPFAIL, "try again later" (resume it).
 EX_TEMPFAIL = 75
+#: The exit code of an unexpected error (a bug): sysexits.h's EX_SOFTWARE.
+EX_SOFTWARE = 70
+
+
+def expected(exc: BaseException) -> bool:
+    """Whether ``exc`` is an expected failure (bad input: exit status 2), not a bug.
+
+    Bad input is a bad scene, sweep or release (their errors are ValueErrors), a run folder that
+    cannot be used, an unusable argument, a file that cannot be read or written (OSError: absent,
+    a folder, no permission, the disk full) or decoded, and OpenMM's refusal of a platform.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The failure.
+
+    Returns
+    -------
+    bool
+        True for bad input.
+    """
+    from ..run.folder import RunFolderError
+
+    return isinstance(exc, (ValueError, OSError, RunFolderError, EOFError)) or (
+        type(exc) is RuntimeError  # get_platform's "not available here"
+    )
+
+
+def describe(exc: BaseException) -> str:
+    """The one-line message of an expected failure, naming the file where the error has one.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The failure.
+
+    Returns
+    -------
+    str
+        The message.
+    """
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename else ""
+        full = " (the disk is full)" if exc.errno == errno.ENOSPC else ""
+        return f"{where}{exc.strerror}{full}"
+    if isinstance(exc, UnicodeDecodeError):
+        return f"a file is not UTF-8 text ({exc.reason} at byte {exc.start})"
+    return str(exc) or type(exc).__name__
 
 
 def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
@@ -35,13 +84,16 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     int
         The exit status: 0 on success, 2 bad input (a scene, a run folder, a platform, a step count),
         3 a blow-up (the last good checkpoint kept in ``out``), 75 the time limit (--max-hours)
-        reached, checkpointed, 130 Ctrl-C (``resume`` is the command that continues).
+        reached, checkpointed, 128 + the signal on SIGINT (130), SIGTERM (143) or SIGHUP (129), checkpointed
+        (``resume`` is the command that continues).
     """
     from ..model.scene import SceneError
+    from ..run.estimate import ResourceError
     from ..run.folder import RunFolderError
     from ..run.reporters import SimulationBlowup
     from ..run.restart import PortableResumeWarning, TimeLimitReached
     from ..run.runner import RunArgumentError
+    from ..run.signals import exit_status
 
     shown = warnings.showwarning
 
@@ -56,7 +108,7 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
             warnings.simplefilter("always", PortableResumeWarning)
             warnings.showwarning = show
             action()
-    except (SceneError, RunFolderError, RunArgumentError, *bad_input) as exc:
+    except (SceneError, RunFolderError, RunArgumentError, ResourceError, *bad_input) as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         return 2
     except SimulationBlowup as exc:
@@ -68,7 +120,7 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     except TimeLimitReached as exc:
         print(f"{name}: {exc}\nContinue with: {resume}", file=sys.stderr)
         return EX_TEMPFAIL
-    except KeyboardInterrupt:
-        print(f"\n{name}: interrupted; continue with: {resume}", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP (run/signals.py)
+        print(f"\n{name}: {exc or 'stopped by SIGINT'}; continue with: {resume}", file=sys.stderr)
+        return exit_status(exc)
     return 0

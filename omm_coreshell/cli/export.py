@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .options import count
+
 
 def add_arguments(p) -> None:
     """The ``omm-coreshell export`` arguments.
@@ -22,7 +24,7 @@ def add_arguments(p) -> None:
         help="xyz: extended XYZ, one file (OVITO, ase); vtk: one .vtu surface per frame and a .pvd "
         "time series (ParaView; needs the viewers extra); gsd: HOOMD's GSD (OVITO; needs the viewers extra)",
     )
-    p.add_argument("--every", type=int, default=1, help="export every K-th trajectory frame (default 1)")
+    p.add_argument("--every", type=count, default=1, help="export every K-th trajectory frame (default 1)")
     p.add_argument("--out", help="folder to write into (default RUN/export)")
 
 

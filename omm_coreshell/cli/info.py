@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .errors import guarded
+from .options import count, nonnegative_count
 
 
 def add_arguments(p) -> None:
@@ -14,10 +15,15 @@ def add_arguments(p) -> None:
         The subcommand's parser; the arguments are added to it.
     """
     p.add_argument("scene", help="scene file (TOML)")
-    p.add_argument("--steps", type=int, help="steps the run would take (default: until walls.target)")
+    p.add_argument("--steps", type=count, help="steps the run would take (default: until walls.target)")
     p.add_argument("--platform", help="OpenMM platform to time (default: the scene's run.platform)")
-    p.add_argument("--timed-steps", type=int, default=200, help="steps timed for the rate (default 200)")
-    p.add_argument("--warmup", type=int, default=50, help="steps run before timing (default 50)")
+    p.add_argument("--timed-steps", type=count, default=200, help="steps timed for the rate (default 200)")
+    p.add_argument(
+        "--warmup", type=nonnegative_count, default=50, help="steps run before timing (default 50)"
+    )
+    p.add_argument(
+        "--allow-huge", action="store_true", help="build even a shell larger than the memory available here"
+    )
 
 
 def main(args) -> int:
@@ -35,14 +41,24 @@ def main(args) -> int:
         platform) (:func:`~omm_coreshell.cli.errors.guarded`).
     """
     from ..model.scene import load_scene
-    from ..run.estimate import estimate
+    from ..run.estimate import available_memory, estimate, memory_needed
 
     def action():
         scene = load_scene(args.scene)
         est = estimate(
-            scene, steps=args.steps, platform=args.platform, timed=args.timed_steps, warmup=args.warmup
+            scene,
+            steps=args.steps,
+            platform=args.platform,
+            timed=args.timed_steps,
+            warmup=args.warmup,
+            allow_huge=args.allow_huge,
         )
         print(f"scene: {args.scene}")
         print(est.summary())
+        have = available_memory()
+        print(
+            f"memory of a run, from the bead count: about {memory_needed(scene) / 2**20:,.0f} MiB"
+            + ("" if have is None else f" (available here: {have / 2**20:,.0f} MiB)")
+        )
 
     return guarded("omm-coreshell info", None, "", action, bad_input=(ValueError,))

@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-__all__ = ["SUBCOMMANDS", "parse_args", "main", "entry_point"]
+__all__ = ["SUBCOMMANDS", "parse_args", "main", "run_cli", "entry_point"]
 
 #: subcommand -> (its module in omm_coreshell.cli, help, description)
 SUBCOMMANDS = {
@@ -91,6 +91,12 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
         "All quantities are in reduced Lennard-Jones units (sigma, epsilon, m, tau).",
     )
     p.add_argument("--version", action="version", version=f"omm-coreshell {__version__}")
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the Python traceback of a failure (by default an expected failure is one line "
+        "and exit status 2, an unexpected one exits with 70 and names its error)",
+    )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, help_, description) in SUBCOMMANDS.items():
         sp = sub.add_parser(name, help=help_, description=description)
@@ -135,9 +141,59 @@ def main(args: argparse.Namespace) -> int:
     return importlib.import_module(f".{SUBCOMMANDS[args.command][0]}", __package__).main(args)
 
 
+def run_cli(argv=None) -> int:
+    """Parse ``argv`` and run the subcommand, turning every failure into a message and an exit status.
+
+    An expected failure (a bad scene, file, run folder or option: :func:`~.errors.expected`) is one
+    line on stderr naming the file or key, exit status 2; a stop by SIGINT, SIGTERM or SIGHUP exits
+    with 128 + the signal (130, 143, 129); anything else is a bug: one line naming the error and
+    exit status 70 (sysexits.h's EX_SOFTWARE).  With ``--debug`` the traceback is printed too.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status (docs/reliability.md lists them).
+    """
+    import traceback
+
+    from ..run.signals import exit_status, signals_as_interrupts
+    from .errors import EX_SOFTWARE, describe, expected
+
+    try:
+        args = parse_args(argv)
+    except SystemExit as exc:  # argparse: --help, --version, or a bad option (status 2)
+        return exc.code if isinstance(exc.code, int) else 2
+    name = f"omm-coreshell {args.command}"
+    with signals_as_interrupts():
+        try:
+            return main(args)
+        except KeyboardInterrupt as exc:
+            if args.debug:
+                traceback.print_exc()
+            print(f"\n{name}: {exc or 'stopped by SIGINT'}", file=sys.stderr)
+            return exit_status(exc)
+        except Exception as exc:  # noqa: BLE001 - the one place every failure is turned into a status
+            if args.debug:
+                traceback.print_exc()
+            if expected(exc):
+                print(f"{name}: {describe(exc)}", file=sys.stderr)
+                return 2
+            print(
+                f"{name}: internal error: {type(exc).__name__}: {exc}\n(this is a bug: rerun with "
+                "omm-coreshell --debug ... for the traceback, and please report it)",
+                file=sys.stderr,
+            )
+            return EX_SOFTWARE
+
+
 def entry_point() -> None:
     """The ``omm-coreshell`` console script."""
-    sys.exit(main(parse_args()))
+    sys.exit(run_cli())
 
 
 if __name__ == "__main__":

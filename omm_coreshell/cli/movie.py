@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ..analysis.movie import make_movie
+from .options import count
 
 
 def add_arguments(p) -> None:
@@ -24,9 +25,9 @@ def add_arguments(p) -> None:
         default="auto",
         help="gif (Pillow, always there), mp4 (needs ffmpeg), auto: mp4 if ffmpeg exists (default)",
     )
-    p.add_argument("--every", type=int, default=1, help="use every n-th trajectory frame (default 1)")
-    p.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
-    p.add_argument("--dpi", type=int, default=80, help="resolution (default 80)")
+    p.add_argument("--every", type=count, default=1, help="use every n-th trajectory frame (default 1)")
+    p.add_argument("--fps", type=count, default=8, help="frames per second (default 8)")
+    p.add_argument("--dpi", type=count, default=80, help="resolution (default 80)")
     p.add_argument("--no-modes", action="store_true", help="do not classify frames for the titles")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..run.release import ReleaseError, ReleaseRun, read_release, release_run, release_scene
 from .errors import guarded
+from .options import count, positive
 
 
 def add_arguments(p) -> None:
@@ -19,11 +20,13 @@ def add_arguments(p) -> None:
     """
     p.add_argument("source", help="a compression run folder, or a scene file (TOML) with a [release] table")
     p.add_argument(
-        "--at", type=float, help="L/L0 of the release (a run folder: required; a scene: overrides release.at)"
+        "--at",
+        type=positive,
+        help="L/L0 of the release (a run folder: required; a scene: overrides release.at)",
     )
     p.add_argument(
         "--time",
-        type=float,
+        type=positive,
         help="tau to follow after the release (a run folder: required; a scene: overrides release.time)",
     )
     p.add_argument(
@@ -31,9 +34,9 @@ def add_arguments(p) -> None:
     )
     p.add_argument("--platform", help="OpenMM platform by name (default: the scene's run.platform)")
     p.add_argument(
-        "--report-interval", type=int, help="steps between rows of report.csv (default: the scene's)"
+        "--report-interval", type=count, help="steps between rows of report.csv (default: the scene's)"
     )
-    p.add_argument("--trajectory-interval", type=int, help="steps between frames (default: the scene's)")
+    p.add_argument("--trajectory-interval", type=count, help="steps between frames (default: the scene's)")
     p.add_argument("--resume", action="store_true", help="continue the release in --out from its checkpoint")
     p.add_argument("--overwrite", action="store_true", help="replace what --out already holds")
     p.add_argument(

@@ -19,6 +19,7 @@ from ..study.experiments import (
     run_experiment,
     similar_factor,
 )
+from .options import positive
 
 
 def add_arguments(p) -> None:
@@ -33,7 +34,7 @@ def add_arguments(p) -> None:
     p.add_argument("--size", choices=SIZES, default="scaled")
     p.add_argument(
         "--factor",
-        type=float,
+        type=positive,
         default=None,
         help="--size similar: the scale factor of R0, t, the gap and L0 (default 0.5; raised per "
         "experiment to keep the shortest buckling wavelength at 5 a0)",

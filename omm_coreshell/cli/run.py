@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from .errors import guarded
+from .options import count, positive
 
 
 def add_arguments(r) -> None:
@@ -21,7 +22,9 @@ def add_arguments(r) -> None:
         help="scene file (TOML); optional with --resume, which then uses the run folder's own scene.toml",
     )
     r.add_argument("--out", required=True, help="run folder to write (created if absent)")
-    r.add_argument("--steps", type=int, help="total number of steps of the run (default: until walls.target)")
+    r.add_argument(
+        "--steps", type=count, help="total number of steps of the run (default: until walls.target)"
+    )
     r.add_argument(
         "--platform",
         help="OpenMM platform by name: Reference, CPU, CUDA or OpenCL (default: the scene's run.platform)",
@@ -35,11 +38,17 @@ def add_arguments(r) -> None:
     r.add_argument("--overwrite", action="store_true", help="replace a run that --out already holds")
     r.add_argument(
         "--max-hours",
-        type=float,
+        type=positive,
         metavar="H",
         help="stop cleanly before H hours (a batch job's limit): at the first report step past H the "
         "run checkpoints, status.json says 'interrupted' and the command exits with 75 (EX_TEMPFAIL); "
         "--resume goes on",
+    )
+    r.add_argument(
+        "--allow-huge",
+        action="store_true",
+        help="run even with more than 1e12 steps, or a shell larger than the memory available here "
+        "(both refused by default, with the estimate)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -56,8 +65,9 @@ def main(args) -> int:
     -------
     int
         The exit status: 0 on success, 2 on bad input (no SCENE without --resume, an invalid scene, a run
-        folder that cannot be used, a missing platform), 3 on a blow-up, 75 at the time limit (--max-hours,
-        checkpointed), 130 on Ctrl-C (:func:`~omm_coreshell.cli.errors.guarded`).
+        folder that cannot be used, a missing platform, a run too large), 3 on a blow-up, 75 at the time limit
+        (--max-hours, checkpointed), 130, 143 or 129 on SIGINT, SIGTERM or SIGHUP, checkpointed
+        (:func:`~omm_coreshell.cli.errors.guarded`).
     """
     from ..model.scene import load_scene
     from ..run.runner import Run
@@ -77,6 +87,7 @@ def main(args) -> int:
             platform=args.platform,
             progress=not args.quiet,
             max_hours=args.max_hours,
+            allow_huge=args.allow_huge,
         ).run()
         print(f"finished: {out}")
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from ..sweep.execute import point_status, run_sweep
 from ..sweep.spec import SweepError, load_sweep
 from .errors import EX_TEMPFAIL
+from .options import count, positive
 
 
 def add_arguments(p) -> None:
@@ -29,12 +30,12 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--workers",
-        type=int,
+        type=count,
         help="LocalCluster worker processes (default: one per core, at most one per point to run)",
     )
     p.add_argument(
         "--threads-per-run",
-        type=int,
+        type=count,
         help="OpenMM CPU threads of each run (default: cores // concurrent runs on the host)",
     )
     p.add_argument(
@@ -47,7 +48,7 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--max-hours",
-        type=float,
+        type=positive,
         metavar="H",
         help="stop cleanly before H hours (a batch job's limit): running points checkpoint and stop, "
         "the command exits with 75 (EX_TEMPFAIL); the same command again resumes them",

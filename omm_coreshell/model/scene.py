@@ -624,7 +624,7 @@ def read_toml(path: str | Path) -> dict:
     Raises
     ------
     SceneError
-        Naming the file, if it is absent or not TOML.
+        Naming the file, if it is absent, a folder, unreadable, not UTF-8 or not TOML.
     """
     path = Path(path)
     try:
@@ -632,6 +632,14 @@ def read_toml(path: str | Path) -> dict:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file") from None
+    except IsADirectoryError:
+        raise SceneError(f"{path}: is a folder, not a scene file") from None
+    except OSError as exc:  # no permission, an I/O error
+        raise SceneError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(
+            f"{path}: is not UTF-8 text ({exc.reason} at byte {exc.start}); a scene file is TOML, UTF-8"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
 

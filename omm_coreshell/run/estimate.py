@@ -24,7 +24,114 @@ from ..model.scene import Scene
 from .platform import get_platform, kelvin, make_integrator, on_platform
 from .reporters import WallReporter, sample
 
-__all__ = ["Estimate", "estimate", "resident_bytes"]
+__all__ = [
+    "Estimate",
+    "estimate",
+    "resident_bytes",
+    "ResourceError",
+    "BYTES_PER_BEAD",
+    "MAX_STEPS",
+    "memory_needed",
+    "available_memory",
+    "check_resources",
+]
+
+#: Peak memory of a run per bead, in bytes, and the fixed part (the interpreter, OpenMM, the plugin),
+#: with a margin of about 1.4: the peak resident set of a 20-step ``Run`` on CPU was 127 MB at 744
+#: beads, 157 MB at 7,308, 281 MB at 29,232 (279 MB on Reference), 447 MB at 58,232 and 976 MB at
+#: 162,976, i.e. about 120 MB + 5.3 to 5.7 kB per bead (docs/reliability.md).
+BYTES_PER_BEAD = 8_000
+BASE_BYTES = 200 * 2**20
+#: More steps than this are refused unless ``allow_huge``: at 1e4 steps/s, 3 years.
+MAX_STEPS = 10**12
+
+
+class ResourceError(ValueError):
+    """A run that would not fit this machine, or a step count that cannot be meant."""
+
+
+def memory_needed(scene: Scene) -> int:
+    """The peak memory a run of ``scene`` takes, from its bead count, in bytes (without building it).
+
+    ``BASE_BYTES + BYTES_PER_BEAD * n_beads``, measured on the CPU platform (the largest of the
+    platforms' host memory; a GPU run needs about as much on the device besides).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    int
+        Bytes.
+    """
+    return int(BASE_BYTES + BYTES_PER_BEAD * scene.shell.n_beads)
+
+
+def available_memory() -> int | None:
+    """The memory this machine can give a new process now (Linux: MemAvailable), in bytes, or None.
+
+    Returns
+    -------
+    int or None
+        Bytes; None where /proc/meminfo has no MemAvailable.
+    """
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_resources(scene: Scene, steps: int | None, allow_huge: bool = False) -> None:
+    """Refuse a run that cannot be meant or would not fit here, before anything is allocated.
+
+    Refused always: a moving wall driven to or past L = 0 within ``steps``.  Refused unless
+    ``allow_huge``: more than :data:`MAX_STEPS` steps, and a run whose :func:`memory_needed` exceeds
+    the memory available here (:func:`available_memory`).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    steps : int or None
+        The steps the run will take (None: check the memory only).
+    allow_huge : bool, default False
+        Skip the step-count and memory limits (``--allow-huge``).
+
+    Raises
+    ------
+    ResourceError
+        Naming the numbers and the override.
+    """
+    w = scene.walls
+    if steps is not None and w is not None and w.v < 0:
+        L_end = scene.shell.length + w.v * scene.dynamics.dt * steps
+        if L_end <= 0:
+            raise ResourceError(
+                f"{steps:,} steps drive the wall to L = {L_end:.4g} sigma, past L = 0 (L0 = "
+                f"{scene.shell.length:.4g}, v = {w.v:g}, dt = {scene.dynamics.dt:g}); ask for fewer "
+                f"steps (at most {int(scene.shell.length / (-w.v * scene.dynamics.dt)):,})"
+            )
+    if allow_huge:
+        return
+    if steps is not None and steps > MAX_STEPS:
+        raise ResourceError(
+            f"{steps:,} steps is more than {MAX_STEPS:.0e} (years of computing); if it is meant, "
+            "pass --allow-huge (Python: allow_huge=True)"
+        )
+    need, have = memory_needed(scene), available_memory()
+    if have is not None and need > have:
+        raise ResourceError(
+            f"the shell has {scene.shell.n_beads:,} beads; a run needs about {need / 2**30:.3g} GiB "
+            f"({BYTES_PER_BEAD:,} bytes per bead + {BASE_BYTES / 2**20:.0f} MiB) and this machine has "
+            f"{have / 2**30:.3g} GiB available; make the shell smaller (shell.R0, shell.L0, shell.a0), "
+            "or pass --allow-huge (Python: allow_huge=True) to try anyway"
+        )
 
 
 @dataclass
@@ -152,6 +259,7 @@ def estimate(
     platform: str | None = None,
     timed: int = 200,
     warmup: int = 50,
+    allow_huge: bool = False,
 ) -> Estimate:
     """Estimate the run of ``scene`` here (see the module docstring).
 
@@ -167,6 +275,8 @@ def estimate(
         Steps timed, after ``warmup`` steps.
     warmup : int, default 50
         Steps run before timing.
+    allow_huge : bool, default False
+        Build even a shell larger than this machine's available memory (:func:`check_resources`).
 
     Returns
     -------
@@ -177,6 +287,8 @@ def estimate(
     ------
     ValueError
         If ``steps`` or ``timed`` is not positive, or ``warmup`` is negative.
+    ResourceError
+        Without ``allow_huge``, if the shell would not fit in the memory available here.
     """
     import openmm
 
@@ -185,6 +297,7 @@ def estimate(
     if timed <= 0 or warmup < 0:
         raise ValueError(f"timed must be positive and warmup not negative, got {timed} and {warmup}")
     scene = on_platform(scene, platform)
+    check_resources(scene, None, allow_huge)
     r, d = scene.run, scene.dynamics
     n_steps = scene.n_steps if steps is None else int(steps)
     rss0 = resident_bytes()

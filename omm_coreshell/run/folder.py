@@ -14,6 +14,8 @@ A run folder holds
                       (while running: the step of the last checkpoint, where a resume starts)
 - ``checkpoint.rest_angles.npz``  with ``plasticity = "permanent_set"``: the set rest angles of the
                       last two checkpoints (:func:`save_rest_angles`)
+- ``.omm_coreshell``  the marker: this folder was made by omm_coreshell (:func:`check_folder`); a
+                      process writing the folder holds an exclusive lock on it (:class:`FolderLock`)
 
 Nothing here runs dynamics; the runner (``runner``) and the reporters write these files.
 """
@@ -35,11 +37,18 @@ from ..model.scene import Scene, dump_scene, scene_to_dict
 
 __all__ = [
     "atomic_write",
+    "MARKER",
+    "check_folder",
+    "mark_folder",
+    "check_output_file",
+    "FolderLock",
+    "resume_problems",
     "RUN_FILES",
     "REST_ANGLES_FILE",
     "RunFolderError",
     "truncate_report",
     "dcd_layout",
+    "dcd_problem",
     "frame_step",
     "run_first_step",
     "truncate_dcd",
@@ -64,6 +73,8 @@ RUN_FILES = (
 )
 #: File beside checkpoint.chk that holds the set rest angles of a permanent_set run.
 REST_ANGLES_FILE = "checkpoint.rest_angles.npz"
+#: What status.json may say.
+STATUSES = ("running", "finished", "interrupted", "failed")
 #: File of a release folder that says where the release started (run/release.py writes it).
 RELEASE_FILE = "release.toml"
 
@@ -72,6 +83,8 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
     """Write ``data`` to ``path`` so that a kill at any moment leaves the old file or the new one whole.
 
     The data goes to ``path`` + ".tmp", is flushed and fsynced, then renamed over ``path``.
+    The temporary file is made anew (``O_EXCL | O_NOFOLLOW``), so a symbolic link planted at its name
+    is removed, never written through; the rename replaces a link at ``path`` itself, not its target.
 
     Parameters
     ----------
@@ -82,11 +95,201 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
     """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    tmp.unlink(missing_ok=True)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    with os.fdopen(fd, "wb") as fh:
         fh.write(data.encode() if isinstance(data, str) else data)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+
+
+#: The marker file of every folder omm_coreshell makes to write into (run, release, sweep, export):
+#: a folder without it that holds other files is not written unless ``overwrite`` is given.
+MARKER = ".omm_coreshell"
+
+
+def _owned_names() -> set[str]:
+    names = {
+        *RUN_FILES,
+        REST_ANGLES_FILE,
+        RELEASE_FILE,
+        MARKER,
+        "release.png",
+        "relax.csv",
+        "energy_steps.csv",
+    }
+    return names | {n + ".tmp" for n in names} | {"checkpoint.sha256", "checkpoint.sha256.tmp"}
+
+
+def check_folder(
+    out: str | Path, overwrite: bool = False, legacy: tuple = ("scene.toml", "status.json")
+) -> Path:
+    """Refuse an output folder the package must not write; return it as a Path.
+
+    Refused: an empty path; a path that is a file or lies under one; a folder that holds files but no
+    :data:`MARKER` (a folder omm_coreshell did not make), unless ``overwrite`` (a run folder of an
+    older version, with scene.toml and status.json, counts as the package's); and any file the
+    package writes there that is a symbolic link.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder.
+    overwrite : bool, default False
+        Write into a folder of other files anyway (only the package's own files are replaced).
+    legacy : tuple of str, default ("scene.toml", "status.json")
+        Files that together mark a folder of this kind written by an older version, without a marker.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    RunFolderError
+        Naming the folder and the reason.
+    """
+    if str(out).strip() == "":
+        raise RunFolderError("the output folder is empty (--out ''); name a folder")
+    out = Path(out)
+    for path in (out, *out.parents):
+        if path.exists() or path.is_symlink():
+            if not path.is_dir():
+                what = "" if path == out else f" (it lies under {path})"
+                raise RunFolderError(
+                    f"{path}: is a file, not a folder; the folder {out} cannot be made{what}"
+                )
+            break
+    if not out.is_dir():
+        return out
+    try:
+        entries = sorted(p.name for p in out.iterdir())
+    except OSError as exc:
+        raise RunFolderError(f"{out}: cannot be read ({exc.strerror})") from None
+    links = [n for n in entries if n in _owned_names() and (out / n).is_symlink()]
+    if links:
+        raise RunFolderError(
+            f"{out}: {', '.join(links)} {'is a symbolic link' if len(links) == 1 else 'are symbolic links'}; "
+            "omm_coreshell writes only plain files in its folders (remove the link)"
+        )
+    older = bool(legacy) and all((out / name).is_file() for name in legacy)
+    if entries and MARKER not in entries and not older and not overwrite:
+        shown = ", ".join(entries[:3]) + (f" and {len(entries) - 3} more" if len(entries) > 3 else "")
+        raise RunFolderError(
+            f"{out}: holds files omm_coreshell did not write ({shown}); choose a new or empty folder, "
+            "or pass --overwrite (Python: overwrite=True) to write into it anyway"
+        )
+    return out
+
+
+def check_output_file(out: str | Path, source: str | Path) -> Path:
+    """Refuse an output file that would replace an input: a file of the folder ``source``.
+
+    Refused: an empty path, a folder, a symbolic link, and any existing file that is (or is a link
+    to) a file of ``source`` that the package did not write as an output of this kind (its report,
+    trajectory, scene, checkpoint...).
+
+    Parameters
+    ----------
+    out : str or Path
+        The file to write (a movie).
+    source : str or Path
+        The run folder it is made from.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    RunFolderError
+        Naming the file.
+    """
+    if str(out).strip() == "":
+        raise RunFolderError("the output file is empty (--out ''); name a file")
+    out, source = Path(out), Path(source)
+    if out.is_symlink():
+        raise RunFolderError(f"{out}: is a symbolic link; omm_coreshell does not write through links")
+    if out.is_dir():
+        raise RunFolderError(f"{out}: is a folder; name the file to write")
+    if out.exists() and source.is_dir():
+        for name in _owned_names() | {"modes.csv", "transitions.csv", "response.png"}:
+            if (source / name).exists() and os.path.samefile(out, source / name):
+                raise RunFolderError(f"{out}: is {source / name}, an input; the output would replace it")
+    return out
+
+
+def mark_folder(out: str | Path) -> Path:
+    """Make ``out`` (and its parents) and write :data:`MARKER` in it if it is not there.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    marker = out / MARKER
+    if not marker.exists():
+        from .. import __version__
+
+        atomic_write(marker, f"omm_coreshell {__version__}: a folder made by omm_coreshell\n")
+    return out
+
+
+class FolderLock:
+    """An exclusive lock on a folder the package writes, so that two processes cannot write it at once.
+
+    ``with FolderLock(out):`` makes ``out`` and its :data:`MARKER` (:func:`mark_folder`) and holds
+    ``fcntl.flock(LOCK_EX | LOCK_NB)`` on the marker until the block ends; the lock goes with the
+    process (a kill -9 releases it).  Where fcntl is missing (Windows) there is no lock.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder.
+
+    Raises
+    ------
+    RunFolderError
+        When another process holds the lock.
+    """
+
+    def __init__(self, out: str | Path):
+        self.out = Path(out)
+        self._fd = None
+
+    def __enter__(self) -> "FolderLock":
+        mark_folder(self.out)
+        fd = os.open(self.out / MARKER, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - Windows
+            fcntl = None
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise RunFolderError(
+                    f"{self.out}: another process is writing this folder (it holds the lock on "
+                    f"{MARKER}); wait for it to end, or stop it first"
+                ) from None
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # releases the lock
+            self._fd = None
 
 
 class RunFolderError(RuntimeError):
@@ -111,10 +314,11 @@ def write_description(
     positions : ndarray, shape (n_beads, 3)
         Bead positions in sigma, the coordinates of topology.pdb.
     """
-    (out / "scene.toml").write_text(dump_scene(scene))
+    atomic_write(out / "scene.toml", dump_scene(scene))
     (out / "system.xml").write_text(openmm.XmlSerializer.serialize(system))
-    with open(out / "topology.pdb", "w") as fh:
-        app.PDBFile.writeFile(topology, positions * unit.nanometer, fh, keepIds=True)
+    pdb = io.StringIO()
+    app.PDBFile.writeFile(topology, positions * unit.nanometer, pdb, keepIds=True)
+    atomic_write(out / "topology.pdb", pdb.getvalue())
 
 
 def truncate_report(path: Path, last_step: int) -> int:
@@ -145,7 +349,11 @@ def truncate_report(path: Path, last_step: int) -> int:
     for line in lines[1:]:
         if not line.endswith("\n"):  # a row cut by the kill
             break
-        if int(line.split(",", 1)[0]) <= last_step:
+        try:
+            step = int(line.split(",", 1)[0])
+        except ValueError:  # no row (a resume checks the rows it keeps first: resume_problems)
+            continue
+        if step <= last_step:
             kept.append(line)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("".join(kept))
@@ -190,6 +398,120 @@ def dcd_layout(path: Path) -> dict | None:
         "header": header,
         "frame": frame,
     }
+
+
+def dcd_problem(path: Path, n_atoms: int) -> str:
+    """What is wrong with the DCD file ``path`` as a trajectory of ``n_atoms`` beads ("" if nothing).
+
+    Parameters
+    ----------
+    path : Path
+        The DCD file.
+    n_atoms : int
+        The beads of the run.
+
+    Returns
+    -------
+    str
+        "" for an absent or empty file or a good header; else why the file is no such trajectory.
+    """
+    if not path.exists() or path.stat().st_size == 0:
+        return ""
+    with open(path, "rb") as fh:
+        head = fh.read(104)
+    if len(head) < 104 or struct.unpack("<i", head[:4])[0] != 84 or head[4:8] != b"CORD":
+        return f"{path.name} is not a DCD file (its header is damaged or cut short)"
+    layout = dcd_layout(path)
+    with open(path, "rb") as fh:
+        fh.seek(layout["header"] - 8)
+        atoms = fh.read(4)
+    if len(atoms) < 4 or struct.unpack("<i", atoms)[0] != n_atoms:
+        found = "none" if len(atoms) < 4 else struct.unpack("<i", atoms)[0]
+        return f"{path.name} holds frames of {found} atoms, not of this run's {n_atoms} beads"
+    return ""
+
+
+def resume_problems(out: Path, step: int, rows_due: list[int], frames_due: int, n_atoms: int) -> list[str]:
+    """What a resume from the checkpoint at ``step`` would leave as a gap or mislabel ([] if nothing).
+
+    A resume keeps the rows of report.csv up to ``step`` and the first ``frames_due`` frames of
+    trajectory.dcd, then writes on.  Here every kept row must be there, in order and whole (the
+    steps ``rows_due``), and trajectory.dcd must be a DCD file of ``n_atoms`` beads with at least
+    ``frames_due`` frames; rows and frames after ``step`` are not looked at (the resume writes them
+    again).
+
+    Parameters
+    ----------
+    out : Path
+        The run folder.
+    step : int
+        The checkpoint's step.
+    rows_due : list of int
+        The steps of the rows up to ``step``.
+    frames_due : int
+        The frames up to ``step``.
+    n_atoms : int
+        The beads of the run.
+
+    Returns
+    -------
+    list of str
+        One sentence per problem, naming the file and what it lacks.
+    """
+    problems = []
+    report = out / "report.csv"
+    if rows_due and not report.exists():
+        problems.append(f"report.csv is missing (the {len(rows_due)} rows up to step {step} are lost)")
+    elif report.exists():
+        try:
+            lines = report.read_bytes().decode("utf-8").splitlines(keepends=True)
+        except UnicodeDecodeError as exc:
+            lines, bad = [], f"report.csv is not text ({exc.reason} at byte {exc.start})"
+            problems.append(bad)
+        if lines or rows_due:
+            header = lines[0].rstrip("\n").split(",") if lines else []
+            if not header or header[0] != "step":
+                problems.append("report.csv has no header (its first line is not the column names)")
+            got, line_no = [], 1
+            for line_no, line in enumerate(lines[1:], start=2):
+                if not line.endswith("\n"):
+                    break  # a row cut by a kill, the last one
+                fields = line.rstrip("\n").split(",")
+                try:
+                    row_step = int(fields[0])
+                except ValueError:
+                    problems.append(f"report.csv line {line_no} is no row ({line[:40].rstrip()!r})")
+                    continue
+                if row_step <= step:
+                    if len(fields) != len(header):
+                        problems.append(
+                            f"report.csv line {line_no} (step {row_step}) has {len(fields)} fields, "
+                            f"not the header's {len(header)}"
+                        )
+                    got.append(row_step)
+            if got != rows_due:
+                missing = sorted(set(rows_due) - set(got))
+                if missing:
+                    shown = ", ".join(map(str, missing[:5])) + (", ..." if len(missing) > 5 else "")
+                    problems.append(
+                        f"report.csv lacks {len(missing)} of the {len(rows_due)} rows up to step {step} "
+                        f"(steps {shown})"
+                    )
+                else:
+                    problems.append(f"report.csv's rows up to step {step} are out of order or repeated")
+    dcd = out / "trajectory.dcd"
+    bad = dcd_problem(dcd, n_atoms)
+    if bad:
+        problems.append(bad)
+    elif frames_due:
+        layout = dcd_layout(dcd)
+        have = 0 if layout is None else layout["n_frames"]
+        if have < frames_due:
+            problems.append(
+                f"trajectory.dcd holds {have} frames; the checkpoint at step {step} follows {frames_due} "
+                f"(frames {have + 1} to {frames_due} are lost)"
+            )
+    return problems
 
 
 def frame_step(k: int, interval: int, first_step: int = 0) -> int:
@@ -298,15 +620,16 @@ def write_status(out: Path, status: str, step: int, message: str = "", resumed: 
         One more resume from state.xml (step, from, to, reason) for ``resumes``.
     """
     out = Path(out)
-    resumes = read_status(out).get("resumes", []) if (out / "status.json").exists() else []
+    try:
+        resumes = list(read_status(out).get("resumes", []))
+    except RunFolderError:  # a damaged status.json: its list of resumes is lost, the rest is rewritten
+        resumes = []
     if resumed is not None:
         resumes.append(resumed)
     data = {"status": status, "step": step, "message": message, "time": _time.strftime("%Y-%m-%dT%H:%M:%S")}
     if resumes:
         data["resumes"] = resumes
-    tmp = out / "status.json.tmp"
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, out / "status.json")
+    atomic_write(out / "status.json", json.dumps(data, indent=1))
 
 
 def not_a_run_folder(
@@ -343,9 +666,27 @@ def read_status(out: str | Path) -> dict:
     dict
         status.json's content (status, step, message, time, and resumes if any), or {"status":
         "absent", "step": 0, "message": ""} when there is none.
+
+    Raises
+    ------
+    RunFolderError
+        If status.json is there but is no status file (not JSON, no status, or unreadable).
     """
     path = Path(out) / "status.json"
-    return json.loads(path.read_text()) if path.exists() else {"status": "absent", "step": 0, "message": ""}
+    if not path.exists():
+        return {"status": "absent", "step": 0, "message": ""}
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise RunFolderError(
+            f"{path}: is not a readable status file ({exc}); the folder is damaged"
+        ) from None
+    if not isinstance(data, dict) or data.get("status") not in STATUSES:
+        raise RunFolderError(
+            f"{path}: is not a status file (expected a JSON object whose status is one of "
+            f"{', '.join(STATUSES)}); the folder is damaged"
+        )
+    return data
 
 
 def comparable_scene(scene: Scene) -> dict:

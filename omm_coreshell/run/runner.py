@@ -18,12 +18,16 @@ from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, dump_scene, load_scene
+from .estimate import check_resources
 from .folder import (
     REST_ANGLES_FILE,
     RUN_FILES,
+    FolderLock,
     RunFolderError,
+    check_folder,
     comparable_scene,
     dcd_layout,
+    resume_problems,
     truncate_dcd,
     truncate_report,
     write_description,
@@ -39,6 +43,7 @@ from .reporters import (
     WallReporter,
 )
 from .restart import StateCompanion, TimeLimitReached, TimeLimitReporter, restore
+from .signals import Interrupted, signals_as_interrupts
 
 __all__ = ["Run", "RunArgumentError", "run_scene"]
 
@@ -48,8 +53,11 @@ class RunArgumentError(ValueError):
     path that is a file)."""
 
 
-def _check_out(out: Path) -> None:
-    """Refuse an output folder that is a file, or lies under one."""
+def _check_out(out) -> None:
+    """Refuse an empty output path, and one that is a file or lies under one."""
+    if str(out).strip() == "":
+        raise RunArgumentError("the run folder is empty (--out ''); name a folder")
+    out = Path(out)
     for path in (out, *out.parents):
         if path.exists():
             if not path.is_dir():
@@ -58,6 +66,22 @@ def _check_out(out: Path) -> None:
                     f"{path}: is a file, not a folder; the run folder {out} cannot be made{what}"
                 )
             return
+
+
+def _holds_run(out: Path) -> bool:
+    """Whether ``out`` holds a run: its scene.toml and a checkpoint (a run stopped before its first
+    checkpoint, during start-up, holds nothing a fresh start would lose)."""
+    return (out / "scene.toml").exists() and (out / "checkpoint.chk").exists()
+
+
+def _nothing_to_resume(out: Path) -> str:
+    if (out / "scene.toml").exists():
+        return (
+            f"{out}: holds no checkpoint.chk: the run was stopped during its start-up, before its first "
+            "checkpoint; there is nothing to resume: start it again into the same folder (no "
+            "--overwrite needed)"
+        )
+    return f"{out}: holds no run to resume (no scene.toml and checkpoint.chk)"
 
 
 def _check_steps(steps) -> None:
@@ -94,6 +118,9 @@ class Run:
         first report step past it the run checkpoints, records ``interrupted`` in status.json and
         :meth:`run` raises :class:`~.restart.TimeLimitReached`; resume it to go on.  The overshoot is
         at most one report interval.
+    allow_huge : bool, default False
+        Run even with more than 1e12 steps, or a shell larger than this machine's available memory
+        (:func:`~.estimate.check_resources`).
 
     Raises
     ------
@@ -102,6 +129,9 @@ class Run:
         and neither ``resume`` nor ``overwrite`` is given.
     RunArgumentError
         On an unusable ``out``, ``steps`` or ``max_hours``.
+    ResourceError
+        On a run that drives the wall past L = 0, or (without ``allow_huge``) one of more than 1e12 steps
+        or too large for this machine's memory.
     ValueError
         If no scene is given without ``resume``.
 
@@ -129,15 +159,17 @@ class Run:
         platform: str | None = None,
         progress: bool = True,
         max_hours: float | None = None,
+        allow_huge: bool = False,
     ):
-        self.out = Path(out)
-        _check_out(self.out)
+        _check_out(out)
+        self.out = check_folder(out, overwrite)
+        self.overwrite = overwrite
         _check_steps(steps)
         _check_hours(max_hours)
-        holds_run = (self.out / "scene.toml").exists()
+        holds_run = _holds_run(self.out)
         if resume:
-            if not holds_run or not (self.out / "checkpoint.chk").exists():
-                raise RunFolderError(f"{self.out}: holds no run to resume (no scene.toml and checkpoint.chk)")
+            if not holds_run:
+                raise RunFolderError(_nothing_to_resume(self.out))
             saved = load_scene(self.out / "scene.toml")
             if scene is not None and _physics(scene) != _physics(saved):
                 raise RunFolderError(
@@ -155,9 +187,9 @@ class Run:
         if scene is None:
             raise ValueError("a scene is required unless resuming")
         scene = on_platform(scene, platform)
-        self._setup(
-            scene, resume, progress, first_step=0, total_steps=steps if steps is not None else scene.n_steps
-        )
+        total = steps if steps is not None else scene.n_steps
+        check_resources(scene, total, allow_huge)
+        self._setup(scene, resume, progress, first_step=0, total_steps=total)
         self.set_time_limit(max_hours)
 
     def _setup(self, scene: Scene, resume: bool, progress: bool, first_step: int, total_steps: int) -> None:
@@ -219,15 +251,36 @@ class Run:
         k = self.scene.run.trajectory_interval
         return step // k - self.first_step // k
 
+    def _rows_due(self, step: int) -> list[int]:
+        """The steps of the rows a run from first_step holds at ``step``."""
+        k = self.scene.run.report_interval
+        rows = [self.first_step] if self.report_at_start else []
+        rows += range((self.first_step // k + 1) * k, step + 1, k)
+        if self.report_at_end and step == self.total_steps and step % k:
+            rows.append(step)
+        return rows
+
     def _start(self) -> None:
         scene, out = self.scene, self.out
-        out.mkdir(parents=True, exist_ok=True)
+        check_folder(out, overwrite=getattr(self, "overwrite", True))  # again, under the lock
+        if not self.resume and _holds_run(out) and not getattr(self, "overwrite", True):
+            raise RunFolderError(f"{out}: already holds a run (another process finished one there)")
         self.built = built = self._build()
         platform, props = get_platform(scene.run.platform, scene.run.precision, scene.run.threads)
         sim = app.Simulation(built.topology, built.system, make_integrator(scene), platform, props)
         self.simulation = sim
         if self.resume:
             self._restore(sim)
+            step = sim.currentStep
+            problems = resume_problems(
+                out, step, self._rows_due(step), self._frames_due(step), built.system.getNumParticles()
+            )
+            if problems:
+                raise RunFolderError(
+                    f"{out}: cannot resume from the checkpoint at step {step} without a gap: "
+                    + "; ".join(problems)
+                    + ". Nothing was changed; start the run again with --overwrite (Python: overwrite=True)"
+                )
             truncate_report(out / "report.csv", sim.currentStep)
             append_dcd = truncate_dcd(out / "trajectory.dcd", self._frames_due(sim.currentStep)) > 0
         else:
@@ -354,6 +407,10 @@ class Run:
         TimeLimitReached
             When ``max_hours`` ran out, after checkpointing.
         """
+        with signals_as_interrupts(), FolderLock(self.out):
+            return self._run()
+
+    def _run(self) -> Path:
         self._start()
         sim = self.simulation
         if self._resumed is not None:
@@ -366,8 +423,8 @@ class Run:
                 sim.step(remaining)
                 if self.report_at_end and sim.currentStep % self.report.interval:
                     self._report_now()
-        except KeyboardInterrupt:
-            self._interrupted()
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP (run/signals.py)
+            self._interrupted(str(exc) if isinstance(exc, Interrupted) else "stopped by SIGINT")
             raise
         except TimeLimitReached as exc:
             message = self._interrupted(f"the time limit of {self.max_hours:g} h was reached")

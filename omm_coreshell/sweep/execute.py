@@ -20,6 +20,7 @@ from typing import Mapping
 
 # SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
 from ..model.scene import replace, scene_from_dict, scene_to_dict
+from ..run.folder import check_folder, mark_folder
 from .spec import ERROR_FILE, LOCK_FILE, POINT_FILE, Point, Sweep, load_sweep
 
 __all__ = ["point_status", "point_error", "run_point", "run_sweep", "dask_client", "cpu_cores"]
@@ -55,12 +56,15 @@ def point_status(folder: str | Path) -> str:
     -------
     str
         "absent", "running", "interrupted", "finished" or "failed": the run's status.json, except that
-        an error.txt beside an unfinished run means failed.
+        an error.txt beside an unfinished run, or a damaged status.json, means failed.
     """
-    from ..run.folder import read_status
+    from ..run.folder import RunFolderError, read_status
 
     folder = Path(folder)
-    status = read_status(folder)["status"] if folder.is_dir() else "absent"
+    try:
+        status = read_status(folder)["status"] if folder.is_dir() else "absent"
+    except RunFolderError:
+        return "failed"
     if status != "finished" and (folder / ERROR_FILE).exists():
         return "failed"
     return status
@@ -79,12 +83,15 @@ def point_error(folder: str | Path) -> str:
     str
         The first line of error.txt, or status.json's message when its status is "failed", else "".
     """
-    from ..run.folder import read_status
+    from ..run.folder import RunFolderError, read_status
 
     folder = Path(folder)
     if (folder / ERROR_FILE).exists():
         return (folder / ERROR_FILE).read_text().split("\n", 1)[0]
-    status = read_status(folder)
+    try:
+        status = read_status(folder)
+    except RunFolderError as exc:
+        return str(exc)
     return status.get("message", "") if status["status"] == "failed" else ""
 
 
@@ -358,8 +365,7 @@ def run_sweep(
         deadline = time.time() + 3600.0 * max_hours
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = mark_folder(check_folder(out, legacy=("points.csv",)))
     if sweep.text:
         (out / "sweep.toml").write_text(sweep.text)
 
@@ -458,6 +464,10 @@ def _cluster(client, scheduler, n_workers, n_pending, log):
         finally:
             c.close()
         return
+    if n_workers is not None and (
+        isinstance(n_workers, bool) or int(n_workers) != n_workers or n_workers < 1
+    ):
+        raise ValueError(f"n_workers must be a positive number of worker processes, got {n_workers}")
     n = n_workers or max(1, min(cpu_cores(), n_pending))
     try:
         import bokeh  # noqa: F401 - the dashboard's pages need it

@@ -82,7 +82,7 @@ gap = 1.0
 "shell.t" = -1.0
 
 [[points]]
-"dynamics.dt" = 0.2
+"dynamics.dt" = 0.01
 """
 )
 
@@ -300,7 +300,7 @@ def test_bad_point_fails_alone(baseline, client, tmp_path):
     assert good["status"] == "finished"
     invalid = status[(("shell.t", -1.0),)]
     assert invalid["status"] == "failed" and invalid["name"].startswith("invalid-")
-    blowup = status[(("dynamics.dt", 0.2),)]
+    blowup = status[(("dynamics.dt", 0.01),)]
     assert blowup["status"] == "failed" and "blew up" in blowup["error"]
     summary = collect(tmp_path / "out", analysis=False)
     by_point = {name: rows for name, rows in summary.groupby("point")}
