@@ -42,11 +42,16 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-import pandas as pd
 
 from ..model.forces import build_system
-from ..model.scene import load_scene
-from ..run.folder import RunFolderError, check_folder, mark_folder, not_a_run_folder
+from ..run.folder import (
+    RunFolderError,
+    check_folder,
+    mark_folder,
+    not_a_run_folder,
+    read_report,
+    read_run_scene,
+)
 from .energy_map import bead_energies, wall_position
 from .modes import MODES, detect_modes
 from .pipeline import iter_frames
@@ -157,12 +162,12 @@ def export_frames(run_dir: str | Path, every: int = 1, built=None):
     problem = not_a_run_folder(run_dir)
     if problem:
         raise RunFolderError(problem)
-    scene = load_scene(run_dir / "scene.toml")
+    scene = read_run_scene(run_dir)
     built = built if built is not None else build_system(scene)
     lat = built.lattice
     R_in = scene.core.R_in if scene.core is not None else None
     center = (0.0, 0.0) if R_in is not None else "centroid"
-    report = pd.read_csv(run_dir / "report.csv")
+    report = read_report(run_dir)
     step_to_x = dict(zip(report["step"].to_numpy(), report["L_over_L0"].to_numpy(float)))
     dt = scene.dynamics.dt
     for _, step, pos in iter_frames(run_dir, every):
@@ -223,7 +228,7 @@ def export_run(run_dir: str | Path, fmt: str, every: int = 1, out: str | Path | 
     problem = not_a_run_folder(run_dir)
     if problem:
         raise RunFolderError(problem)
-    built = build_system(load_scene(run_dir / "scene.toml"))
+    built = build_system(read_run_scene(run_dir))
     out = Path(out) if out is not None else run_dir / "export"
     # a folder of other files is not written into; one of an older export (shell.*) is the package's
     older = out.is_dir() and all(p.name.startswith("shell") for p in out.iterdir())

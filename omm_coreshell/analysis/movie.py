@@ -15,11 +15,9 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from ..model.forces import lattice_of
-from ..model.scene import load_scene
-from ..run.folder import check_output_file
+from ..run.folder import check_output_file, read_report, read_run_scene
 from .modes import detect_modes
 from .pipeline import frame_count, iter_frames
 from .plot import new_figure, plot_shell_3d, plot_unrolled
@@ -98,11 +96,11 @@ def make_movie(
     if fmt == "mp4" and not ffmpeg_available():
         raise RuntimeError("MP4 needs an ffmpeg executable on the PATH; use fmt='gif'")
     out = check_output_file(out if out is not None else run_dir / f"compression.{fmt}", run_dir)
-    scene = load_scene(run_dir / "scene.toml")
+    scene = read_run_scene(run_dir)
     lat = lattice_of(scene)
     R_in = scene.core.R_in if scene.core is not None else None
     center = (0.0, 0.0) if R_in is not None else "centroid"
-    report = pd.read_csv(run_dir / "report.csv")
+    report = read_report(run_dir)
     n = frame_count(run_dir / "trajectory.dcd")
     if n == 0:
         raise RuntimeError(f"{run_dir / 'trajectory.dcd'} holds no frames")

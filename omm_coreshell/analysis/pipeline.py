@@ -36,8 +36,7 @@ import numpy as np
 import pandas as pd
 
 from ..model.forces import build_system
-from ..model.scene import load_scene
-from ..run.folder import frame_step, run_first_step
+from ..run.folder import frame_step, read_report, read_run_scene, read_topology, run_first_step
 from .energy_map import bead_energies, region_energies, wall_position
 from .modes import MODES, ModeCriteria, detect_modes
 from .response import find_transitions, response_curves
@@ -94,8 +93,8 @@ def iter_frames(run_dir: str | Path, every: int = 1, chunk: int = 50):
     import mdtraj as md
 
     run_dir = Path(run_dir)
-    scene = load_scene(run_dir / "scene.toml")
-    top = md.load_topology(str(run_dir / "topology.pdb"))
+    scene = read_run_scene(run_dir)
+    top = read_topology(run_dir)
     # the step from the frame's index and the run (never the DCD header: folder.frame_step)
     interval, first = scene.run.trajectory_interval, run_first_step(run_dir)
     k = 0
@@ -164,13 +163,13 @@ def analyze_run(
     from tqdm.auto import tqdm
 
     run_dir = Path(run_dir)
-    scene = load_scene(run_dir / "scene.toml")
+    scene = read_run_scene(run_dir)
     built = build_system(scene)
     lat = built.lattice
     sh = scene.shell
     L0, R0 = sh.length, sh.R0
     R_in = scene.core.R_in if scene.core is not None else None
-    report = pd.read_csv(run_dir / "report.csv")
+    report = read_report(run_dir)
     curves = response_curves(report, L0, R0, sh.thickness)
 
     # transitions of the curves first: they say which frames to keep for pictures

@@ -21,8 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.scene import Scene, load_scene
-from ..run.folder import RunFolderError, frame_step, read_status, run_first_step
+from ..model.scene import Scene
+from ..run.folder import (
+    RunFolderError,
+    frame_step,
+    read_report,
+    read_run_scene,
+    read_status,
+    read_topology,
+    run_first_step,
+)
 
 __all__ = ["RunData", "open_run"]
 
@@ -95,7 +103,7 @@ class RunData:
     @cached_property
     def scene(self) -> Scene:
         """scene.toml, read once."""
-        return load_scene(self.path / "scene.toml")
+        return read_run_scene(self.path)
 
     @cached_property
     def built(self):
@@ -128,16 +136,14 @@ class RunData:
     @property
     def report(self):
         """report.csv as a pandas DataFrame (columns: README, "What a run writes")."""
-        import pandas as pd
-
-        return self._fresh("report.csv", pd.read_csv)
+        return self._fresh("report.csv", lambda p: read_report(self.path))
 
     @property
     def trajectory(self):
         """trajectory.dcd with topology.pdb as an mdtraj.Trajectory (nm, which is sigma)."""
         import mdtraj as md
 
-        top = str(self._file("topology.pdb"))
+        top = read_topology(self.path)
         return self._fresh("trajectory.dcd", lambda p: md.load(str(p), top=top))
 
     @property

@@ -55,6 +55,9 @@ __all__ = [
     "write_status",
     "read_status",
     "not_a_run_folder",
+    "read_run_scene",
+    "read_report",
+    "read_topology",
     "comparable_scene",
     "write_description",
     "save_rest_angles",
@@ -630,6 +633,132 @@ def write_status(out: Path, status: str, step: int, message: str = "", resumed: 
     if resumes:
         data["resumes"] = resumes
     atomic_write(out / "status.json", json.dumps(data, indent=1))
+
+
+def read_run_scene(out: str | Path) -> Scene:
+    """The scene of the run folder ``out`` (its scene.toml), checked to be one a run wrote.
+
+    A run writes scene.toml with a ``[derived]`` table (bead counts, the built length, the steps),
+    which :func:`~omm_coreshell.model.scene.load_scene` checks against the parameters; a scene.toml
+    without it was cut short or written by hand, and would give the run other parameters silently.
+
+    Parameters
+    ----------
+    out : str or Path
+        The run folder.
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    RunFolderError
+        If scene.toml is absent or has no [derived] table.
+    SceneError
+        If it is not a valid scene (the message names the file).
+    """
+    from ..model.scene import load_scene, read_toml
+
+    path = Path(out) / "scene.toml"
+    if not path.exists():
+        raise RunFolderError(f"{out}: is not a run folder (it has no scene.toml)")
+    if "derived" not in read_toml(path):
+        raise RunFolderError(
+            f"{path}: has no [derived] table, which every run writes at its end: the file was cut short "
+            "or edited, and its parameters cannot be trusted to be the run's"
+        )
+    return load_scene(path)
+
+
+def read_report(out: str | Path):
+    """The run folder's report.csv as a DataFrame, checked: text, a header with ``step``, numbers,
+    and steps that increase.
+
+    A row cut short by a kill (the last line, without its newline) is left out, as a resume does.
+
+    Parameters
+    ----------
+    out : str or Path
+        The run folder.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The rows.
+
+    Raises
+    ------
+    RunFolderError
+        Naming report.csv and what is wrong with it.
+    """
+    import pandas as pd
+
+    path = Path(out) / "report.csv"
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise RunFolderError(f"{out}: is not a run folder (it has no report.csv)") from None
+    except UnicodeDecodeError as exc:
+        raise RunFolderError(
+            f"{path}: is not text ({exc.reason} at byte {exc.start}): it is damaged"
+        ) from None
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]  # a row cut by a kill
+    if not text.startswith("step,"):
+        raise RunFolderError(f"{path}: has no header (its first line is not the column names): it is damaged")
+    try:
+        df = pd.read_csv(io.StringIO(text))
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise RunFolderError(f"{path}: is not a table ({str(exc).splitlines()[0]}): it is damaged") from None
+    bad = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
+    if bad:
+        raise RunFolderError(f"{path}: column {bad[0]} holds values that are not numbers: it is damaged")
+    steps = df["step"].to_numpy()
+    if len(steps) > 1 and not (steps[1:] > steps[:-1]).all():
+        k = int(np.flatnonzero(steps[1:] <= steps[:-1])[0]) + 1
+        raise RunFolderError(
+            f"{path}: its steps do not increase (row {k + 1}: step {steps[k]} after {steps[k - 1]}): "
+            "it is damaged"
+        )
+    return df
+
+
+def read_topology(out: str | Path):
+    """The run folder's topology.pdb as an mdtraj Topology, checked against scene.toml's bead count.
+
+    Parameters
+    ----------
+    out : str or Path
+        The run folder.
+
+    Returns
+    -------
+    mdtraj.Topology
+        The topology.
+
+    Raises
+    ------
+    RunFolderError
+        Naming topology.pdb, if it cannot be read or holds another number of beads than the scene.
+    """
+    import mdtraj as md
+
+    path = Path(out) / "topology.pdb"
+    if not path.exists():
+        raise RunFolderError(f"{out}: is not a run folder (it has no topology.pdb)")
+    n_beads = read_run_scene(out).shell.n_beads
+    try:
+        top = md.load_topology(str(path))
+    except Exception as exc:  # noqa: BLE001 - mdtraj's PDB reader fails in many ways on a damaged file
+        raise RunFolderError(f"{path}: cannot be read as a PDB file ({type(exc).__name__}: {exc})") from None
+    if top.n_atoms != n_beads:
+        raise RunFolderError(
+            f"{path}: holds {top.n_atoms} atoms, not the scene's {n_beads} beads: it is damaged (a resume "
+            "writes it again)"
+        )
+    return top
 
 
 def not_a_run_folder(

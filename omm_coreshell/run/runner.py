@@ -27,6 +27,7 @@ from .folder import (
     check_folder,
     comparable_scene,
     dcd_layout,
+    read_run_scene,
     resume_problems,
     truncate_dcd,
     truncate_report,
@@ -170,7 +171,7 @@ class Run:
         if resume:
             if not holds_run:
                 raise RunFolderError(_nothing_to_resume(self.out))
-            saved = load_scene(self.out / "scene.toml")
+            saved = read_run_scene(self.out)
             if scene is not None and _physics(scene) != _physics(saved):
                 raise RunFolderError(
                     f"{self.out}: the scene given differs from the one this run was started "
