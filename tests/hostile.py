@@ -20,7 +20,6 @@ import contextlib
 import dataclasses
 import io
 import math
-import os
 import random
 import shutil
 from pathlib import Path
@@ -45,7 +44,16 @@ TINY = {
     },
 }
 #: The base run of the damage cases: 200 steps, rows every 20, frames every 40, checkpoints every 60.
-BASE_RUN = {**TINY, "run": {**TINY["run"], "steps": 200, "report_interval": 20, "trajectory_interval": 40, "checkpoint_interval": 60}}
+BASE_RUN = {
+    **TINY,
+    "run": {
+        **TINY["run"],
+        "steps": 200,
+        "report_interval": 20,
+        "trajectory_interval": 40,
+        "checkpoint_interval": 60,
+    },
+}
 
 #: Values that cannot be meant, for a key or an option (the quick tier's first).
 QUICK_VALUES = {"nan": math.nan, "inf": math.inf, "zero": 0, "negative": -1, "huge": 1e30, "text": "x"}
@@ -85,7 +93,8 @@ def toml(value) -> str:
 def scene_text(tables: dict) -> str:
     """A scene file of ``tables``."""
     return "".join(
-        f"[{name}]\n" + "".join(f"{k} = {toml(v)}\n" for k, v in table.items()) for name, table in tables.items()
+        f"[{name}]\n" + "".join(f"{k} = {toml(v)}\n" for k, v in table.items())
+        for name, table in tables.items()
     )
 
 
@@ -193,9 +202,11 @@ def scene_key_case(tmp: Path, key: str, value) -> Result:
     result = Result(f"scene {key} = {toml(value)}", *call(["run", path, "--out", out, "--quiet"]))
     return judge(
         result,
-        lambda: run_folder_problem(out, r["steps"], r["report_interval"], r["trajectory_interval"])
-        if key not in ("run.steps", "run.report_interval", "run.trajectory_interval")
-        else "",
+        lambda: (
+            run_folder_problem(out, r["steps"], r["report_interval"], r["trajectory_interval"])
+            if key not in ("run.steps", "run.report_interval", "run.trajectory_interval")
+            else ""
+        ),
     )
 
 
@@ -268,7 +279,22 @@ def option_cases(tmp: Path, scene: Path, run: Path, values=QUICK_VALUES) -> list
         ("run --out under a file", ["run", scene, "--out", scene / "sub", "--quiet"]),
         ("run --steps 1e13", ["run", scene, "--out", o, "--quiet", "--steps", str(10**13)]),
         ("run --steps past L = 0", ["run", scene, "--out", o, "--quiet", "--steps", str(10**6)]),
-        ("release --out SRC --overwrite", ["release", run, "--out", run, "--overwrite", "--at", "0.99", "--time", "0.01", "--quiet", "--no-analysis"]),
+        (
+            "release --out SRC --overwrite",
+            [
+                "release",
+                run,
+                "--out",
+                run,
+                "--overwrite",
+                "--at",
+                "0.99",
+                "--time",
+                "0.01",
+                "--quiet",
+                "--no-analysis",
+            ],
+        ),
         ("movie --out SRC/report.csv", ["movie", run, "--out", run / "report.csv", "--quiet"]),
         ("movie --out SRC", ["movie", run, "--out", run, "--quiet"]),
         ("export --out ''", ["export", run, "--format", "xyz", "--out", ""]),
@@ -280,7 +306,15 @@ def option_cases(tmp: Path, scene: Path, run: Path, values=QUICK_VALUES) -> list
 
 
 # Damaged run folders ---------------------------------------------------------------------------
-DAMAGED_FILES = ("report.csv", "trajectory.dcd", "checkpoint.chk", "state.xml", "status.json", "scene.toml", "topology.pdb")
+DAMAGED_FILES = (
+    "report.csv",
+    "trajectory.dcd",
+    "checkpoint.chk",
+    "state.xml",
+    "status.json",
+    "scene.toml",
+    "topology.pdb",
+)
 DAMAGES = ("truncated", "zeroed", "shuffled", "garbage", "deleted")
 
 
@@ -322,7 +356,18 @@ DAMAGE_COMMANDS = {
     "resume": lambda d, tmp: ["run", "--out", d, "--resume", "--quiet", "--steps", "260"],
     "analyze": lambda d, tmp: ["analyze", d, "--quiet", "--no-pictures"],
     "export": lambda d, tmp: ["export", d, "--format", "xyz", "--out", tmp / "x"],
-    "release": lambda d, tmp: ["release", d, "--at", "0.999", "--time", "0.01", "--out", tmp / "rel", "--quiet", "--no-analysis"],
+    "release": lambda d, tmp: [
+        "release",
+        d,
+        "--at",
+        "0.9995",
+        "--time",
+        "0.01",
+        "--out",
+        tmp / "rel",
+        "--quiet",
+        "--no-analysis",
+    ],
     "movie": lambda d, tmp: ["movie", d, "--quiet", "--no-modes", "--out", tmp / "m.gif", "--dpi", "20"],
 }
 
@@ -334,7 +379,11 @@ def damage_case(tmp: Path, base: Path, name: str, how: str, command: str) -> Res
     damage(d / name, how)
     result = Result(f"{command} after {name} {how}", *call(DAMAGE_COMMANDS[command](d, tmp)))
     r = BASE_RUN["run"]
-    check = (lambda: run_folder_problem(d, 260, r["report_interval"], r["trajectory_interval"])) if command == "resume" else None
+    check = (
+        (lambda: run_folder_problem(d, 260, r["report_interval"], r["trajectory_interval"]))
+        if command == "resume"
+        else None
+    )
     return judge(result, check)
 
 
@@ -353,5 +402,3 @@ def counts(results: list[Result]) -> dict:
     for key in ("refused", "ok", "recovered", "failed-run", "traceback", "lost"):
         out[key] = sum(r.outcome == key for r in results)
     return out
-
-
