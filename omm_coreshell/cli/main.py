@@ -141,7 +141,7 @@ def main(args: argparse.Namespace) -> int:
     return importlib.import_module(f".{SUBCOMMANDS[args.command][0]}", __package__).main(args)
 
 
-def run_cli(argv=None) -> int:
+def run_cli(argv=None, *, after_signals=None) -> int:
     """Parse ``argv`` and run the subcommand, turning every failure into a message and an exit status.
 
     An expected failure (a bad scene, file, run folder or option: :func:`~.errors.expected`) is one
@@ -153,6 +153,10 @@ def run_cli(argv=None) -> int:
     ----------
     argv : sequence of str, optional
         The arguments; default ``sys.argv[1:]``.
+    after_signals : optional
+        The handler SIGINT, SIGTERM and SIGHUP get once the subcommand is over (the console script:
+        ``signal.SIG_IGN``, so that a late signal cannot cut its report short); default: the ones
+        before.
 
     Returns
     -------
@@ -169,31 +173,33 @@ def run_cli(argv=None) -> int:
     except SystemExit as exc:  # argparse: --help, --version, or a bad option (status 2)
         return exc.code if isinstance(exc.code, int) else 2
     name = f"omm-coreshell {args.command}"
-    with signals_as_interrupts():
-        try:
+    try:
+        with signals_as_interrupts(after=after_signals):
             return main(args)
-        except KeyboardInterrupt as exc:
-            if args.debug:
-                traceback.print_exc()
-            print(f"\n{name}: {exc or 'stopped by SIGINT'}", file=sys.stderr)
-            return exit_status(exc)
-        except Exception as exc:  # noqa: BLE001 - the one place every failure is turned into a status
-            if args.debug:
-                traceback.print_exc()
-            if expected(exc):
-                print(f"{name}: {describe(exc)}", file=sys.stderr)
-                return 2
-            print(
-                f"{name}: internal error: {type(exc).__name__}: {exc}\n(this is a bug: rerun with "
-                "omm-coreshell --debug ... for the traceback, and please report it)",
-                file=sys.stderr,
-            )
-            return EX_SOFTWARE
+    except KeyboardInterrupt as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"\n{name}: {exc or 'stopped by SIGINT'}", file=sys.stderr)
+        return exit_status(exc)
+    except Exception as exc:  # noqa: BLE001 - the one place every failure is turned into a status
+        if args.debug:
+            traceback.print_exc()
+        if expected(exc):
+            print(f"{name}: {describe(exc)}", file=sys.stderr)
+            return 2
+        print(
+            f"{name}: internal error: {type(exc).__name__}: {exc}\n(this is a bug: rerun with "
+            "omm-coreshell --debug ... for the traceback, and please report it)",
+            file=sys.stderr,
+        )
+        return EX_SOFTWARE
 
 
 def entry_point() -> None:
     """The ``omm-coreshell`` console script."""
-    sys.exit(run_cli())
+    import signal
+
+    sys.exit(run_cli(after_signals=signal.SIG_IGN))
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ three, and the command exits with 128 + the signal's number, as a shell reports 
 that signal: 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP).
 
 Once the first signal is raised, the run is stopping: a further signal is recorded, not raised,
-until the innermost :func:`signals_as_interrupts` exits, so that it cannot cut the clean-up (the
+until the outermost :func:`signals_as_interrupts` exits, so that it cannot cut the clean-up (the
 checkpoint, status.json) short; the first signal's exit status stands.  (SIGKILL still ends the
 process at once; the atomic writes keep the last checkpoint whole.)
 
@@ -27,7 +27,7 @@ __all__ = ["Interrupted", "SIGNALS", "signals_as_interrupts", "exit_status"]
 #: The signals that stop a run cleanly.
 SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 
-_state = {"stopping": False, "held": []}
+_state = {"stopping": False, "held": [], "depth": 0}
 
 
 class Interrupted(KeyboardInterrupt):
@@ -84,24 +84,26 @@ def _main_thread() -> bool:
 
 
 @contextmanager
-def signals_as_interrupts():
+def signals_as_interrupts(after=None):
     """While active (in the main thread), SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted`.
 
-    From the first signal on, further ones are held (not raised) until this context exits; the
-    handlers that were there before are then put back.  Nested uses are fine.
+    From the first signal on, further ones are held (not raised) until the outermost such context
+    exits; the handlers that were there before are then put back, or ``after`` (``signal.SIG_IGN``:
+    a command line that has done its work and only reports and exits).  Nested uses are fine.
     """
     if not _main_thread():
         yield
         return
     before = {s: signal.getsignal(s) for s in SIGNALS}
-    stopping = _state["stopping"]
+    _state["depth"] += 1
     try:
         for s in SIGNALS:
             signal.signal(s, _handler)
         yield
     finally:
-        for s, h in before.items():
-            signal.signal(s, h if h is not None else signal.SIG_DFL)
-        _state["stopping"] = stopping
-        if not stopping:
+        _state["depth"] -= 1
+        if not _state["depth"]:  # the outermost: the stop is over
+            for s, h in before.items():
+                signal.signal(s, after if after is not None else h if h is not None else signal.SIG_DFL)
+            _state["stopping"] = False
             _state["held"].clear()

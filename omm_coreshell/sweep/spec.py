@@ -324,9 +324,15 @@ def load_sweep(path: str | Path) -> Sweep:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
         raise SweepError(f"{path}: no such sweep file") from None
+    except IsADirectoryError:
+        raise SweepError(f"{path}: is a folder, not a sweep file") from None
+    except OSError as exc:
+        raise SweepError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise SweepError(f"{path}: is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         data = parse_toml(text)
     except TOMLDecodeError as exc:
