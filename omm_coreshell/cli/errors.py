@@ -90,9 +90,9 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     from ..model.scene import SceneError
     from ..run.estimate import ResourceError
     from ..run.folder import RunFolderError
-    from ..run.reporters import SimulationBlowup
     from ..run.restart import PortableResumeWarning, TimeLimitReached
     from ..run.runner import RunArgumentError
+    from ..run.sampling import SimulationBlowup
     from ..run.signals import exit_status
 
     shown = warnings.showwarning
