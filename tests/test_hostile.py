@@ -141,18 +141,17 @@ def test_resume_after_damage_refuses_or_recovers(tmp_path, base, name):
         if name in ("report.csv", "trajectory.dcd") and how != "deleted" or name == "scene.toml":
             assert r.outcome == "refused" and (name in r.err), f"{r.case}: {r.outcome} {r.why}"
         if name == "checkpoint.chk" and how != "deleted":
-            assert r.outcome == "recovered" and "state.xml" in r.err, f"{r.case}: {r.outcome} {r.why}"
+            assert r.outcome == "recovered" and "from state.xml" in r.err, f"{r.case}: {r.outcome} {r.why}"
+            assert "does not match its checksum" in r.err, r.err
 
 
 @pytest.mark.parametrize("command", ["export", "release"])
 def test_readers_after_damage(tmp_path, base, command):
     for name in ("report.csv", "trajectory.dcd", "scene.toml", "topology.pdb", "status.json"):
-        if command == "release" and name == "topology.pdb":
-            continue  # run/release.py reads it with mdtraj directly, for now (a traceback, exit 70)
         for how in ("truncated", "zeroed", "garbage"):
             r = hs.damage_case(hs.fresh(tmp_path, how), base, name, how, command)
             assert r.outcome in ("refused", "ok", "recovered"), f"{r.case}: {r.outcome} {r.why}"
-            if command == "export" and name != "status.json" and how != "truncated":
+            if name == "scene.toml" or command == "export" and name != "status.json" and how != "truncated":
                 assert r.outcome == "refused", f"{r.case}: {r.outcome} {r.why}"
 
 

@@ -89,7 +89,7 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     """
     from ..model.scene import SceneError
     from ..run.estimate import ResourceError
-    from ..run.folder import RunFolderError
+    from ..run.folder import FolderRepaired, RunFolderError
     from ..run.restart import PortableResumeWarning, TimeLimitReached
     from ..run.runner import RunArgumentError
     from ..run.sampling import SimulationBlowup
@@ -98,7 +98,7 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     shown = warnings.showwarning
 
     def show(message, category, *rest, **kw):
-        if issubclass(category, PortableResumeWarning):  # a resume on other hardware, said plainly
+        if issubclass(category, (PortableResumeWarning, FolderRepaired)):  # said plainly, as a note
             print(f"{name}: note: {message}", file=sys.stderr)
         else:
             shown(message, category, *rest, **kw)
@@ -106,6 +106,7 @@ def guarded(name: str, out, resume: str, action, bad_input: tuple = ()) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", PortableResumeWarning)
+            warnings.simplefilter("always", FolderRepaired)
             warnings.showwarning = show
             action()
     except (SceneError, RunFolderError, RunArgumentError, ResourceError, *bad_input) as exc:

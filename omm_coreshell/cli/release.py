@@ -62,13 +62,6 @@ def main(args) -> int:
     name = "omm-coreshell release"
     source = Path(args.source)
     intervals = {"report_interval": args.report_interval, "trajectory_interval": args.trajectory_interval}
-    if source.is_dir() and args.out.strip() and Path(args.out).resolve() == source.resolve():
-        print(
-            f"{name}: --out {args.out} is the run folder the release starts from; a release there would "
-            "replace the compression it is made from: choose another --out",
-            file=sys.stderr,
-        )
-        return 2
     if source.is_dir() and not args.resume and (args.at is None or args.time is None):
         print(f"{name}: a run folder needs --at L/L0 and --time T", file=sys.stderr)
         return 2

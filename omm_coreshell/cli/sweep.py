@@ -69,7 +69,7 @@ def main(args) -> int:
     int
         The exit status: 0 when every point finished (or after --dry-run), 1 when some failed, 2 on a bad
         sweep file, a bad --max-hours or an unreachable Dask cluster, 75 when the time limit stopped
-        points (run the same command again to resume), 130 on Ctrl-C.
+        points (run the same command again to resume), 130, 143 or 129 on SIGINT, SIGTERM or SIGHUP.
     """
     try:
         sweep = load_sweep(args.sweep)
@@ -96,9 +96,14 @@ def main(args) -> int:
     except ValueError as exc:  # a bad --max-hours
         print(f"omm-coreshell sweep: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("\nomm-coreshell sweep: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP
+        from ..run.signals import exit_status
+
+        print(
+            f"\nomm-coreshell sweep: {exc or 'stopped by SIGINT'}; run the same command again to resume",
+            file=sys.stderr,
+        )
+        return exit_status(exc)
     except (OSError, TimeoutError) as exc:  # e.g. no scheduler at --scheduler
         print(f"omm-coreshell sweep: cannot reach the Dask cluster: {exc}", file=sys.stderr)
         return 2

@@ -14,6 +14,7 @@ A run folder holds
                       (while running: the step of the last checkpoint, where a resume starts)
 - ``checkpoint.rest_angles.npz``  with ``plasticity = "permanent_set"``: the set rest angles of the
                       last two checkpoints (:func:`save_rest_angles`)
+- ``checkpoint.sha256``  the SHA-256 of checkpoint.chk and state.xml (:func:`write_checksums`)
 - ``.omm_coreshell``  the marker: this folder was made by omm_coreshell (:func:`check_folder`); a
                       process writing the folder holds an exclusive lock on it (:class:`FolderLock`)
 
@@ -22,6 +23,7 @@ Nothing here runs dynamics; the runner (``runner``) and the reporters write thes
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -38,6 +40,9 @@ from ..model.scene import Scene, dump_scene, scene_to_dict
 __all__ = [
     "atomic_write",
     "MARKER",
+    "CHECKSUM_FILE",
+    "write_checksums",
+    "checksum_problem",
     "check_folder",
     "mark_folder",
     "check_output_file",
@@ -46,6 +51,8 @@ __all__ = [
     "RUN_FILES",
     "REST_ANGLES_FILE",
     "RunFolderError",
+    "FolderRepaired",
+    "write_topology",
     "truncate_report",
     "dcd_layout",
     "dcd_problem",
@@ -64,6 +71,8 @@ __all__ = [
     "load_rest_angles",
 ]
 
+#: The checksums of the last checkpoint and its state.xml, in ``sha256sum`` format (``sha256sum -c``).
+CHECKSUM_FILE = "checkpoint.sha256"
 RUN_FILES = (
     "scene.toml",
     "system.xml",
@@ -72,6 +81,7 @@ RUN_FILES = (
     "trajectory.dcd",
     "checkpoint.chk",
     "state.xml",
+    CHECKSUM_FILE,
     "status.json",
 )
 #: File beside checkpoint.chk that holds the set rest angles of a permanent_set run.
@@ -122,7 +132,7 @@ def _owned_names() -> set[str]:
         "relax.csv",
         "energy_steps.csv",
     }
-    return names | {n + ".tmp" for n in names} | {"checkpoint.sha256", "checkpoint.sha256.tmp"}
+    return names | {n + ".tmp" for n in names} | {CHECKSUM_FILE, CHECKSUM_FILE + ".tmp"}
 
 
 def check_folder(
@@ -185,6 +195,62 @@ def check_folder(
             "or pass --overwrite (Python: overwrite=True) to write into it anyway"
         )
     return out
+
+
+def write_checksums(checkpoint: str | Path, data: bytes) -> None:
+    """Write :data:`CHECKSUM_FILE` beside ``checkpoint``: the SHA-256 of ``data`` (the checkpoint about
+    to be written) and of the state.xml beside it (written just before), atomically.
+
+    Written before the checkpoint itself, so a kill between the two leaves an old checkpoint that does
+    not match: the resume then continues from state.xml, which does.
+
+    Parameters
+    ----------
+    checkpoint : str or Path
+        The checkpoint's path.
+    data : bytes
+        The checkpoint's content.
+    """
+    checkpoint = Path(checkpoint)
+    lines = [f"{hashlib.sha256(data).hexdigest()}  {checkpoint.name}\n"]
+    state = checkpoint.with_name("state.xml")
+    if state.exists():
+        lines.append(f"{hashlib.sha256(state.read_bytes()).hexdigest()}  {state.name}\n")
+    atomic_write(checkpoint.with_name(CHECKSUM_FILE), "".join(lines))
+
+
+def checksum_problem(path: str | Path) -> str:
+    """Why the file ``path`` does not match its line of :data:`CHECKSUM_FILE` ("" if it does, or if
+    there is no such line: a run of an older version).
+
+    Parameters
+    ----------
+    path : str or Path
+        checkpoint.chk or state.xml.
+
+    Returns
+    -------
+    str
+        "" or the reason.
+    """
+    path = Path(path)
+    sums = path.with_name(CHECKSUM_FILE)
+    if not sums.exists():
+        return ""
+    try:
+        listed = dict(line.split()[::-1] for line in sums.read_text().splitlines() if line.strip())
+    except (ValueError, UnicodeDecodeError):
+        return f"{CHECKSUM_FILE} is damaged"
+    if path.name not in listed:
+        return ""
+    if not path.exists():
+        return f"{path.name} is missing"
+    if hashlib.sha256(path.read_bytes()).hexdigest() != listed[path.name]:
+        return (
+            f"{path.name} does not match its checksum in {CHECKSUM_FILE}: it is damaged, or a kill cut "
+            "its write short"
+        )
+    return ""
 
 
 def check_output_file(out: str | Path, source: str | Path) -> Path:
@@ -299,6 +365,11 @@ class RunFolderError(RuntimeError):
     """The output folder cannot be used as asked (holds a run, or has none to resume)."""
 
 
+class FolderRepaired(UserWarning):
+    """A file of a run folder was damaged or missing and was written again (the command line says
+    so as a note)."""
+
+
 def write_description(
     out: Path, scene: Scene, system: openmm.System, topology: app.Topology, positions: np.ndarray
 ) -> None:
@@ -319,6 +390,21 @@ def write_description(
     """
     atomic_write(out / "scene.toml", dump_scene(scene))
     (out / "system.xml").write_text(openmm.XmlSerializer.serialize(system))
+    write_topology(out, topology, positions)
+
+
+def write_topology(out: Path, topology: app.Topology, positions: np.ndarray) -> None:
+    """Write topology.pdb (bonds as CONECT records), atomically.
+
+    Parameters
+    ----------
+    out : Path
+        The run folder.
+    topology : openmm.app.Topology
+        The shell's topology.
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    """
     pdb = io.StringIO()
     app.PDBFile.writeFile(topology, positions * unit.nanometer, pdb, keepIds=True)
     atomic_write(out / "topology.pdb", pdb.getvalue())

@@ -45,7 +45,16 @@ import numpy as np
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, SceneError, load_scene, parse_toml, replace, toml_value
-from .folder import RELEASE_FILE, RUN_FILES, RunFolderError, comparable_scene, read_status, write_description
+from .folder import (
+    RELEASE_FILE,
+    RUN_FILES,
+    RunFolderError,
+    check_folder,
+    comparable_scene,
+    read_run_scene,
+    read_status,
+    write_description,
+)
 from .platform import kelvin, on_platform
 from .release_start import ReleaseError, ReleaseStart, find_start, reached_range
 from .reporters import CSVReporter
@@ -216,7 +225,8 @@ class ReleaseRun(Run):
         report_interval: int | None = None,
         trajectory_interval: int | None = None,
     ):
-        self.out = Path(out)
+        self.out = check_folder(out, overwrite)
+        self.overwrite = overwrite
         holds = (self.out / RELEASE_FILE).exists() or (self.out / "scene.toml").exists()
         if resume:
             if not (self.out / RELEASE_FILE).exists() or not (self.out / "checkpoint.chk").exists():
@@ -233,8 +243,8 @@ class ReleaseRun(Run):
                 raise RunFolderError(f"{self.out}: already holds a run; use overwrite to replace it")
             if scene is None or start is None or time is None:
                 raise ValueError("a scene, a start and a time are required unless resuming")
-            if not time > 0:
-                raise ReleaseError(f"the release time must be positive, got {time}")
+            if not (time > 0 and math.isfinite(time)):
+                raise ReleaseError(f"the release time must be a positive, finite number of tau, got {time}")
             self.release_step, self.release_time = start.step, start.time
             self.release_L = start.L_over_L0 * scene.shell.length
             self.duration = float(time)
@@ -322,8 +332,13 @@ def release_run(run_dir, at: float, time: float, out, **kwargs) -> tuple[Path, R
     tuple of (Path, ReleaseStart)
         (release folder, the start used).
     """
+    if str(out).strip() and Path(out).resolve() == Path(run_dir).resolve():
+        raise ReleaseError(
+            f"{out}: is the run folder the release starts from; a release there would replace the "
+            "compression it is made from: choose another folder"
+        )
     start = find_start(run_dir, at)
-    scene = load_scene(Path(run_dir) / "scene.toml")
+    scene = read_run_scene(run_dir)
     return ReleaseRun(scene, start, out, time, **kwargs).run(), start
 
 

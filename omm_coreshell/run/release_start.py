@@ -17,8 +17,19 @@ import numpy as np
 import openmm
 
 from ..model.forces import build_system
-from ..model.scene import Scene, load_scene
-from .folder import REST_ANGLES_FILE, dcd_layout, frame_step, load_rest_angles, run_first_step
+from ..model.scene import Scene
+from .folder import (
+    REST_ANGLES_FILE,
+    checksum_problem,
+    dcd_layout,
+    dcd_problem,
+    frame_step,
+    load_rest_angles,
+    read_report,
+    read_run_scene,
+    read_topology,
+    run_first_step,
+)
 from .platform import get_platform, make_integrator
 from .restart import STATE_FILE, load_state
 
@@ -111,16 +122,10 @@ def _frame_steps(run_dir: Path, scene: Scene) -> list[int]:
     return [frame_step(k, interval, first) for k in range(n)]
 
 
-def _report_steps(path: Path) -> np.ndarray:
-    if not path.exists():
+def _report_steps(run_dir: Path) -> np.ndarray:
+    if not (run_dir / "report.csv").exists():
         return np.zeros(0, dtype=int)
-    steps = []
-    with open(path) as fh:
-        next(fh, None)
-        for line in fh:
-            if line.endswith("\n") and line.strip():
-                steps.append(int(line.split(",", 1)[0]))
-    return np.asarray(steps, dtype=int)
+    return read_report(run_dir)["step"].to_numpy(dtype=int)
 
 
 def _checkpoint_state(run_dir: Path, scene: Scene):
@@ -128,6 +133,9 @@ def _checkpoint_state(run_dir: Path, scene: Scene):
     built = build_system(scene)
     r = scene.run
     platform, props = get_platform(r.platform, r.precision, r.threads)
+    damaged = checksum_problem(run_dir / "checkpoint.chk")
+    if damaged:
+        raise RuntimeError(damaged)
     context = openmm.Context(built.system, make_integrator(scene), platform, props)
     with open(run_dir / "checkpoint.chk", "rb") as fh:
         context.loadCheckpoint(fh.read())
@@ -163,8 +171,8 @@ def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tu
         The last step on disk (0 when there is none).
     """
     run_dir = Path(run_dir)
-    scene = load_scene(run_dir / "scene.toml")
-    steps = _report_steps(run_dir / "report.csv")
+    scene = read_run_scene(run_dir)
+    steps = _report_steps(run_dir)
     frames = _frame_steps(run_dir, scene)
     last = max(
         [
@@ -209,7 +217,7 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
     run_dir = Path(run_dir)
     if not (run_dir / "scene.toml").exists():
         raise ReleaseError(f"{run_dir}: not a run folder (no scene.toml)")
-    scene = load_scene(run_dir / "scene.toml")
+    scene = read_run_scene(run_dir)
     if scene.walls is None or scene.walls.v == 0:
         raise ReleaseError(f"{run_dir}: the run's walls do not move; there is no compression to release")
     at = float(at)
@@ -226,7 +234,8 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
                 f"the checkpoint could not be read on the {scene.run.platform} platform here "
                 f"({str(exc).splitlines()[0]})"
             )
-            if (run_dir / STATE_FILE).exists():  # the same step's state, portable
+            if (run_dir / STATE_FILE).exists() and not checksum_problem(run_dir / STATE_FILE):
+                # the same step's state, portable
                 st = load_state(run_dir / STATE_FILE)
                 ck_state = (
                     int(st.getStepCount()),
@@ -247,7 +256,10 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
             f"{_L_over_L0(scene, last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
             "or continue the run further (omm-coreshell run --resume --steps N)"
         )
-    if not permanent and prefer == "nearest":
+    bad_frames = dcd_problem(run_dir / "trajectory.dcd", scene.shell.n_beads)
+    if bad_frames:
+        notes.append(f"{bad_frames}, so its frames were not considered")
+    if not permanent and prefer == "nearest" and not bad_frames:
         for k, step in enumerate(_frame_steps(run_dir, scene)):
             candidates.append((abs(_L_over_L0(scene, step) - at), 1, "frame", step, k))
     if not candidates:
@@ -270,7 +282,7 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
     else:
         import mdtraj as md
 
-        traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=str(run_dir / "topology.pdb"))
+        traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=read_topology(run_dir))
         x, v, time = traj.xyz[0].astype(float), None, step * scene.dynamics.dt
     return ReleaseStart(
         kind=kind,

@@ -21,7 +21,7 @@ import numpy as np
 import openmm
 
 from ..model.forces import BuiltSystem
-from .folder import atomic_write
+from .folder import atomic_write, write_checksums
 from .sampling import COLUMNS, EnergyBudget, sample
 
 __all__ = [
@@ -210,7 +210,8 @@ class CheckpointReporter(Reporter):
         self.save(simulation.context)
 
     def save(self, context: openmm.Context) -> None:
-        """Write the checkpoint now: the companions first, then the checkpoint, atomically.
+        """Write the checkpoint now: the companions first, then the checksums of the checkpoint and
+        of state.xml (:func:`~.folder.write_checksums`), then the checkpoint, each atomically.
 
         Parameters
         ----------
@@ -220,7 +221,9 @@ class CheckpointReporter(Reporter):
         step = context.getStepCount()
         for companion in self.companions:
             companion.save_beside(self.path, step)
-        atomic_write(self.path, context.createCheckpoint())
+        data = context.createCheckpoint()
+        write_checksums(self.path, data)  # before the checkpoint: a resume tells a cut write from a whole one
+        atomic_write(self.path, data)
         if self.on_save is not None:
             self.on_save(step)
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import openmm
 
 from ..model import plugin
-from .folder import atomic_write
+from .folder import RunFolderError, atomic_write, checksum_problem
 from .reporters import Reporter
 
 __all__ = [
@@ -128,8 +128,9 @@ def restore(
     """Restore ``context`` from the run folder ``folder``: from checkpoint.chk, else from state.xml.
 
     From checkpoint.chk unless ``switched`` (the platform asked for, ``platform``, is not the run's,
-    ``ran_on``) or the checkpoint does not load here; then from state.xml, with a
-    :class:`PortableResumeWarning`.
+    ``ran_on``), the checkpoint does not match its checksum (checkpoint.sha256: damaged, or a kill cut
+    its write short), or it does not load here; then from state.xml, with a
+    :class:`PortableResumeWarning` that says why.
 
     Parameters
     ----------
@@ -153,12 +154,16 @@ def restore(
     ------
     FileNotFoundError
         When state.xml is needed and absent (a RunFolderError's message is the caller's).
+    RunFolderError
+        When state.xml is needed and does not match its checksum or cannot be read.
     """
     folder = Path(folder)
     if switched:
         reason = (
             f"the run ran on {ran_on} and this resume asks for {platform}; checkpoints are platform specific"
         )
+    elif checksum_problem(folder / "checkpoint.chk"):
+        reason = checksum_problem(folder / "checkpoint.chk")
     else:
         try:
             context.loadCheckpoint((folder / "checkpoint.chk").read_bytes())
@@ -174,7 +179,16 @@ def restore(
             f"{folder}: {reason}, and the folder has no {STATE_FILE} to continue from (runs written "
             f"before omm_coreshell 0.2.0 lack it); resume on {ran_on}"
         )
-    state = load_state(path)
+    damaged = checksum_problem(path)
+    try:
+        if damaged:
+            raise ValueError(damaged)
+        state = load_state(path)
+    except (ValueError, UnicodeDecodeError, openmm.OpenMMException) as exc:
+        raise RunFolderError(
+            f"{folder}: {reason}, and {STATE_FILE} cannot be used either ({str(exc).splitlines()[0]}); "
+            "the run cannot continue: start it again with --overwrite"
+        ) from None
     context.setState(state)
     step = int(state.getStepCount())
     context.setStepCount(step)

@@ -11,6 +11,7 @@ moving wall, the permanent set where the scene has one, the checkpoint and the p
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 
 import openmm
@@ -24,16 +25,19 @@ from .folder import (
     REST_ANGLES_FILE,
     RUN_FILES,
     FolderLock,
+    FolderRepaired,
     RunFolderError,
     check_folder,
     comparable_scene,
     dcd_layout,
     read_run_scene,
+    read_topology,
     resume_problems,
     truncate_dcd,
     truncate_report,
     write_description,
     write_status,
+    write_topology,
 )
 from .platform import get_platform, make_integrator, on_platform, set_initial_state
 from .reporters import CheckpointReporter, CSVReporter, ProgressReporter
@@ -276,6 +280,13 @@ class Run:
                     f"{out}: cannot resume from the checkpoint at step {step} without a gap: "
                     + "; ".join(problems)
                     + ". Nothing was changed; start the run again with --overwrite (Python: overwrite=True)"
+                )
+            try:
+                read_topology(out)
+            except RunFolderError as exc:  # not read by the run itself, but by everything after it
+                write_topology(out, built.topology, built.positions)
+                warnings.warn(
+                    f"{exc}; topology.pdb was written again from scene.toml", FolderRepaired, stacklevel=2
                 )
             truncate_report(out / "report.csv", sim.currentStep)
             append_dcd = truncate_dcd(out / "trajectory.dcd", self._frames_due(sim.currentStep)) > 0
