@@ -30,6 +30,7 @@ from .folder import (
     check_folder,
     comparable_scene,
     dcd_layout,
+    mark_folder,
     read_run_scene,
     read_topology,
     resume_problems,
@@ -262,7 +263,8 @@ class Run:
 
     def _start(self) -> None:
         scene, out = self.scene, self.out
-        check_folder(out, overwrite=getattr(self, "overwrite", True))  # again, under the lock
+        check_folder(out, overwrite=getattr(self, "overwrite", True))  # again, under run()'s lock
+        mark_folder(out)
         if not self.resume and _holds_run(out) and not getattr(self, "overwrite", True):
             raise RunFolderError(f"{out}: already holds a run (another process finished one there)")
         self.built = built = self._build()

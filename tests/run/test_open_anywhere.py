@@ -248,8 +248,13 @@ def test_sweep_point_on_other_hardware_resumes_from_state_xml(tmp_path):
     folder = tmp_path / "point"
     Run(scene, folder, steps=600, progress=False).run()
     write_status(folder, "interrupted", 600, "as if the job ended")
-    # a checkpoint this platform cannot load: one of the Reference platform
-    (folder / "checkpoint.chk").write_bytes(make_context(build_system(scene), "Reference").createCheckpoint())
+    # a checkpoint this platform cannot load: one of the Reference platform, with its checksum (as the
+    # machine that wrote it writes it)
+    from omm_coreshell.run.folder import write_checksums
+
+    data = make_context(build_system(scene), "Reference").createCheckpoint()
+    write_checksums(folder / "checkpoint.chk", data)
+    (folder / "checkpoint.chk").write_bytes(data)
     with pytest.warns(UserWarning, match="not bitwise identical"):
         result = run_point(str(folder), scene_to_dict(scene))
     assert result["status"] == "finished", result["error"]
@@ -369,7 +374,11 @@ def test_release_from_a_checkpoint_of_other_hardware_uses_state_xml(tmp_path):
 
     scene = small(**{"run.steps": 600, "run.platform": "CPU"})
     out = Run(scene, tmp_path / "r", progress=False).run()
-    (out / "checkpoint.chk").write_bytes(make_context(build_system(scene), "Reference").createCheckpoint())
+    from omm_coreshell.run.folder import write_checksums
+
+    data = make_context(build_system(scene), "Reference").createCheckpoint()
+    write_checksums(out / "checkpoint.chk", data)  # as the machine that wrote it writes it
+    (out / "checkpoint.chk").write_bytes(data)
     start = find_start(out, scene.L_over_L0(600 * scene.dynamics.dt))
     saved = load_state(out / "state.xml")
     assert (start.kind, start.step) == ("checkpoint", 600) and "state.xml" in start.describe()

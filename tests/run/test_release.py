@@ -315,7 +315,8 @@ def test_resumed_release_equals_a_straight_one(compressed, tmp_path):
     b, _ = release_run(compressed, 0.85, 0.2, tmp_path / "b", **kw)
     # c as if killed at step +150 with its last checkpoint at +100: rows and frames past it are stale
     c, _ = release_run(compressed, 0.85, 0.3, tmp_path / "c", **kw)
-    (c / "checkpoint.chk").write_bytes((b / "checkpoint.chk").read_bytes())
+    for name in ("checkpoint.chk", "state.xml", "checkpoint.sha256"):  # the older checkpoint, whole
+        (c / name).write_bytes((b / name).read_bytes())
     for folder in (b, c):
         meta = (folder / "release.toml").read_text()
         (folder / "release.toml").write_text(
