@@ -27,7 +27,7 @@ import pytest
 
 from omm_coreshell import Run, RunFolderError, scene_from_dict
 from omm_coreshell.run.estimate import ResourceError
-from omm_coreshell.run.folder import MARKER, FolderLock
+from omm_coreshell.run.ownership import MARKER, FolderLock
 
 
 @pytest.fixture(scope="module")
@@ -213,7 +213,7 @@ def test_two_processes_cannot_write_one_folder(tmp_path):
     out = tmp_path / "r"
     run = Run(tiny(), out, progress=False)
     code = (
-        "import sys, time; from omm_coreshell.run.folder import FolderLock; "
+        "import sys, time; from omm_coreshell.run.ownership import FolderLock; "
         f"l = FolderLock({str(out)!r}).__enter__(); print('locked', flush=True); time.sleep(30)"
     )
     holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

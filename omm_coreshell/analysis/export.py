@@ -44,14 +44,9 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..model.forces import build_system
-from ..run.folder import (
-    RunFolderError,
-    check_folder,
-    mark_folder,
-    not_a_run_folder,
-    read_report,
-    read_run_scene,
-)
+from ..run.folder import RunFolderError, not_a_run_folder
+from ..run.integrity import read_report, read_run_scene
+from ..run.ownership import check_folder, mark_folder
 from .energy_map import bead_energies, wall_position
 from .modes import MODES, detect_modes
 from .pipeline import iter_frames

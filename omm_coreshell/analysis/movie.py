@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from ..model.forces import lattice_of
-from ..run.folder import check_output_file, read_report, read_run_scene
+from ..run.integrity import read_report, read_run_scene
+from ..run.ownership import check_output_file
 from .modes import detect_modes
 from .pipeline import frame_count, iter_frames
 from .plot import new_figure, plot_shell_3d, plot_unrolled

@@ -22,15 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from ..model.scene import Scene
-from ..run.folder import (
-    RunFolderError,
-    frame_step,
-    read_report,
-    read_run_scene,
-    read_status,
-    read_topology,
-    run_first_step,
-)
+from ..run.folder import RunFolderError, frame_step, read_status, run_first_step
+from ..run.integrity import read_report, read_run_scene, read_topology
 
 __all__ = ["RunData", "open_run"]
 

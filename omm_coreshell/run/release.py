@@ -45,16 +45,9 @@ import numpy as np
 
 from ..model.forces import BuiltSystem, build_system
 from ..model.scene import Scene, SceneError, load_scene, parse_toml, replace, toml_value
-from .folder import (
-    RELEASE_FILE,
-    RUN_FILES,
-    RunFolderError,
-    check_folder,
-    comparable_scene,
-    read_run_scene,
-    read_status,
-    write_description,
-)
+from .folder import RELEASE_FILE, RUN_FILES, RunFolderError, comparable_scene, read_status, write_description
+from .integrity import read_run_scene
+from .ownership import check_folder
 from .platform import kelvin, on_platform
 from .release_start import ReleaseError, ReleaseStart, find_start, reached_range
 from .reporters import CSVReporter

@@ -18,18 +18,8 @@ import openmm
 
 from ..model.forces import build_system
 from ..model.scene import Scene
-from .folder import (
-    REST_ANGLES_FILE,
-    checksum_problem,
-    dcd_layout,
-    dcd_problem,
-    frame_step,
-    load_rest_angles,
-    read_report,
-    read_run_scene,
-    read_topology,
-    run_first_step,
-)
+from .folder import REST_ANGLES_FILE, dcd_layout, frame_step, load_rest_angles, run_first_step
+from .integrity import checksum_problem, dcd_problem, read_report, read_run_scene, read_topology
 from .platform import get_platform, make_integrator
 from .restart import STATE_FILE, load_state
 

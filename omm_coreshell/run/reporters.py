@@ -21,7 +21,8 @@ import numpy as np
 import openmm
 
 from ..model.forces import BuiltSystem
-from .folder import atomic_write, write_checksums
+from .folder import atomic_write
+from .integrity import write_checksums
 from .sampling import COLUMNS, EnergyBudget, sample
 
 __all__ = [

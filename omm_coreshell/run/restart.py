@@ -31,7 +31,8 @@ from pathlib import Path
 import openmm
 
 from ..model import plugin
-from .folder import RunFolderError, atomic_write, checksum_problem
+from .folder import RunFolderError, atomic_write
+from .integrity import checksum_problem
 from .reporters import Reporter
 
 __all__ = [

@@ -24,22 +24,18 @@ from .estimate import check_resources
 from .folder import (
     REST_ANGLES_FILE,
     RUN_FILES,
-    FolderLock,
     FolderRepaired,
     RunFolderError,
-    check_folder,
     comparable_scene,
     dcd_layout,
-    mark_folder,
-    read_run_scene,
-    read_topology,
-    resume_problems,
     truncate_dcd,
     truncate_report,
     write_description,
     write_status,
     write_topology,
 )
+from .integrity import read_run_scene, read_topology, resume_problems
+from .ownership import FolderLock, check_folder, mark_folder
 from .platform import get_platform, make_integrator, on_platform, set_initial_state
 from .reporters import CheckpointReporter, CSVReporter, ProgressReporter
 from .restart import StateCompanion, TimeLimitReached, TimeLimitReporter, restore

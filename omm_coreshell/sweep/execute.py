@@ -20,7 +20,7 @@ from typing import Mapping
 
 # SECTIONS: the scene's tables and their classes, so that a table added to scenes is an axis at once
 from ..model.scene import replace, scene_from_dict, scene_to_dict
-from ..run.folder import check_folder, mark_folder
+from ..run.ownership import check_folder, mark_folder
 from .spec import ERROR_FILE, LOCK_FILE, POINT_FILE, Point, Sweep, load_sweep
 
 __all__ = ["point_status", "point_error", "run_point", "run_sweep", "dask_client", "cpu_cores"]

@@ -6,26 +6,21 @@ import json
 import subprocess
 import sys
 import warnings
+from functools import partial
 
 import mdtraj as md
 import numpy as np
 import pytest
 from openmm import app
+from shells import SMALL, scene
 
-from omm_coreshell import Run, build_system, dump_scene, replace, scene_from_dict
+from omm_coreshell import Run, build_system, dump_scene
 from omm_coreshell.run.runner import RunArgumentError
 
-SMALL = {
-    "shell": {"R0": 4.0, "L0": 10.0, "plasticity": "softening"},
-    "core": {"R_in": 3.0},
-    "walls": {"v": -0.05, "target": 0.97},
-    "run": {"report_interval": 50, "trajectory_interval": 200, "checkpoint_interval": 300},
-}
 CLI = [sys.executable, "-m", "omm_coreshell.cli.main"]
 
 
-def small(**changes):
-    return replace(scene_from_dict(SMALL), **changes)
+small = partial(scene, SMALL)
 
 
 # 1. topology.pdb -------------------------------------------------------------------------------
@@ -250,7 +245,7 @@ def test_sweep_point_on_other_hardware_resumes_from_state_xml(tmp_path):
     write_status(folder, "interrupted", 600, "as if the job ended")
     # a checkpoint this platform cannot load: one of the Reference platform, with its checksum (as the
     # machine that wrote it writes it)
-    from omm_coreshell.run.folder import write_checksums
+    from omm_coreshell.run.integrity import write_checksums
 
     data = make_context(build_system(scene), "Reference").createCheckpoint()
     write_checksums(folder / "checkpoint.chk", data)
@@ -374,7 +369,7 @@ def test_release_from_a_checkpoint_of_other_hardware_uses_state_xml(tmp_path):
 
     scene = small(**{"run.steps": 600, "run.platform": "CPU"})
     out = Run(scene, tmp_path / "r", progress=False).run()
-    from omm_coreshell.run.folder import write_checksums
+    from omm_coreshell.run.integrity import write_checksums
 
     data = make_context(build_system(scene), "Reference").createCheckpoint()
     write_checksums(out / "checkpoint.chk", data)  # as the machine that wrote it writes it
