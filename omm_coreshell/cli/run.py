@@ -51,7 +51,6 @@ def add_arguments(r) -> None:
         help="run even with more than 1e12 steps, or a shell larger than the memory available here "
         "(both refused by default, with the estimate)",
     )
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(args) -> int:

@@ -272,7 +272,10 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
     else:
         import mdtraj as md
 
-        traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=read_topology(run_dir))
+        from .quiet import keep_off_stdout
+
+        with keep_off_stdout():
+            traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=read_topology(run_dir))
         x, v, time = traj.xyz[0].astype(float), None, step * scene.dynamics.dt
     return ReleaseStart(
         kind=kind,
