@@ -36,17 +36,8 @@ def base(tmp_path_factory) -> Path:
     return hs.make_base_run(tmp_path_factory.mktemp("base") / "run")
 
 
-#: Blow-ups that end as "finished" with the shell flown apart: the blow-up detection from the
-#: physics (issue 19, item 1) is another piece of work; until it is in, these are the known ones.
-BLOWUPS_NOT_YET_DETECTED = {"scene walls.epsilon = 1e+30", "scene dynamics.temperature = 1e+30"}
-
-
 def _bad(results):
-    return [
-        f"{r.case}: {r.outcome}: {r.why}"
-        for r in results
-        if r.outcome == "traceback" or r.outcome == "lost" and r.case not in BLOWUPS_NOT_YET_DETECTED
-    ]
+    return [f"{r.case}: {r.outcome}: {r.why}" for r in results if r.outcome in ("traceback", "lost")]
 
 
 # The tables ------------------------------------------------------------------------------------
