@@ -9,6 +9,7 @@ from pathlib import Path
 from ..sweep.execute import point_status, run_sweep
 from ..sweep.spec import SweepError, load_sweep
 from .errors import EX_TEMPFAIL
+from .options import count, positive
 
 
 def add_arguments(p) -> None:
@@ -33,12 +34,12 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--workers",
-        type=int,
+        type=count,
         help="LocalCluster worker processes (default: one per core, at most one per point to run)",
     )
     p.add_argument(
         "--threads-per-run",
-        type=int,
+        type=count,
         help="OpenMM CPU threads of each run (default: cores // concurrent runs on the host)",
     )
     p.add_argument(
@@ -51,7 +52,7 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--max-hours",
-        type=float,
+        type=positive,
         metavar="H",
         help="stop cleanly before H hours (a batch job's limit): running points checkpoint and stop, "
         "the command exits with 75 (EX_TEMPFAIL); the same command again resumes them",
@@ -71,7 +72,7 @@ def main(args) -> int:
     int
         The exit status: 0 when every point finished (or after --dry-run), 1 when some failed, 2 on a bad
         sweep file, a bad --max-hours or an unreachable Dask cluster, 75 when the time limit stopped
-        points (run the same command again to resume), 130 on Ctrl-C.
+        points (run the same command again to resume), 130, 143 or 129 on SIGINT, SIGTERM or SIGHUP.
     """
     try:
         sweep = load_sweep(args.sweep)
@@ -98,9 +99,14 @@ def main(args) -> int:
     except ValueError as exc:  # a bad --max-hours
         print(f"omm-coreshell sweep: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("\nomm-coreshell sweep: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP
+        from ..run.signals import exit_status
+
+        print(
+            f"\nomm-coreshell sweep: {exc or 'stopped by SIGINT'}; run the same command again to resume",
+            file=sys.stderr,
+        )
+        return exit_status(exc)
     except (OSError, TimeoutError) as exc:  # e.g. no scheduler at --scheduler
         print(f"omm-coreshell sweep: cannot reach the Dask cluster: {exc}", file=sys.stderr)
         return 2

@@ -75,8 +75,8 @@ def test_bad_run_arguments_are_refused_in_the_api(tmp_path):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--steps", "-5"], "steps must be a positive number of steps, got -5"),
-        (["--steps", "0"], "steps must be a positive number of steps, got 0"),
+        (["--steps", "-5"], "argument --steps: must be at least 1, got -5"),
+        (["--steps", "0"], "argument --steps: must be at least 1, got 0"),
         ("file", "is a file, not a folder"),
     ],
     ids=["negative-steps", "zero-steps", "out-is-a-file"],
@@ -243,8 +243,13 @@ def test_sweep_point_on_other_hardware_resumes_from_state_xml(tmp_path):
     folder = tmp_path / "point"
     Run(scene, folder, steps=600, progress=False).run()
     write_status(folder, "interrupted", 600, "as if the job ended")
-    # a checkpoint this platform cannot load: one of the Reference platform
-    (folder / "checkpoint.chk").write_bytes(make_context(build_system(scene), "Reference").createCheckpoint())
+    # a checkpoint this platform cannot load: one of the Reference platform, with its checksum (as the
+    # machine that wrote it writes it)
+    from omm_coreshell.run.integrity import write_checksums
+
+    data = make_context(build_system(scene), "Reference").createCheckpoint()
+    write_checksums(folder / "checkpoint.chk", data)
+    (folder / "checkpoint.chk").write_bytes(data)
     with pytest.warns(UserWarning, match="not bitwise identical"):
         result = run_point(str(folder), scene_to_dict(scene))
     assert result["status"] == "finished", result["error"]
@@ -364,7 +369,11 @@ def test_release_from_a_checkpoint_of_other_hardware_uses_state_xml(tmp_path):
 
     scene = small(**{"run.steps": 600, "run.platform": "CPU"})
     out = Run(scene, tmp_path / "r", progress=False).run()
-    (out / "checkpoint.chk").write_bytes(make_context(build_system(scene), "Reference").createCheckpoint())
+    from omm_coreshell.run.integrity import write_checksums
+
+    data = make_context(build_system(scene), "Reference").createCheckpoint()
+    write_checksums(out / "checkpoint.chk", data)  # as the machine that wrote it writes it
+    (out / "checkpoint.chk").write_bytes(data)
     start = find_start(out, scene.L_over_L0(600 * scene.dynamics.dt))
     saved = load_state(out / "state.xml")
     assert (start.kind, start.step) == ("checkpoint", 600) and "state.xml" in start.describe()
