@@ -1,0 +1,343 @@
+"""The quasi-static protocol: the moving wall advances in adaptive increments, the shell relaxed to
+mechanical equilibrium after each one.
+
+:class:`Quasistatic` drives a Context: from a relaxed state at wall length L it moves the wall by
+an increment dL, seeds an imperfection (:data:`IMPERFECTIONS`), relaxes (:func:`.relax.relax`:
+every bead's force at most the tolerance, the two walls' imbalance at most tolerance sqrt(N)) and
+compares the two relaxed states:
+
+- **an event** (a snap) is an increment across which the energy fell below what the wall's work
+  gives: the released energy D = W - dE, with W the trapezoid of the wall force over the increment
+  and dE the change of the potential energy, exceeds ``EVENT_FRACTION`` |W| + tolerance dL.  On a
+  smooth branch D is the trapezoid's error, O(dL^3 F''), far below it.  An increment with an
+  event is refined: the state before it is put back and the increment halved, down to
+  ``min_increment``; the event is then recorded (:class:`Event`) with the states on either side.
+- **the increment adapts**: it is halved when the stiffness -dF/dL of the last increment differs
+  from the one before by more than ``STIFFNESS_CHANGE`` of it (softening ahead of an instability)
+  or when a relaxation did not converge, and doubled, up to ``increment``, when it changed by less
+  than a quarter of that.
+
+Seeding: a perfect cylinder compressed along its axis stays on its symmetric branch past the
+buckling load unless something breaks the symmetry.  Before each relaxation the state is kicked:
+``"random"`` adds a seeded Gaussian displacement of rms ``imperfection_size`` (sigma) per bead and
+axis (the seed from the scene's and the increment's numbers, so a rerun or a resume draws the same);
+``"thermal"`` runs ``thermal_steps`` steps of the scene's Langevin dynamics at its temperature with
+the wall held.  The relaxation then takes the shell back to its branch where that branch is stable,
+and off it where it is not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import openmm
+
+from .relax import Relaxed, relax
+
+__all__ = ["IMPERFECTIONS", "QuasistaticSettings", "Event", "Increment", "Quasistatic"]
+
+#: How an increment's state is seeded before it is relaxed.
+IMPERFECTIONS = ("random", "thermal")
+#: An increment is an event when the energy it released exceeds this fraction of the wall's work.
+EVENT_FRACTION = 0.05
+#: The increment is halved when the stiffness changes by more than this fraction of itself.
+STIFFNESS_CHANGE = 0.2
+
+
+@dataclass(frozen=True)
+class QuasistaticSettings:
+    """The settings of the quasi-static protocol (the scene's walls keys).
+
+    Parameters
+    ----------
+    tolerance : float
+        The largest force on a bead at a converged state, in epsilon/sigma.
+    increment : float
+        The largest increment of the wall, in sigma.
+    min_increment : float
+        The smallest: events are located to within it, in sigma.
+    imperfection : str
+        "random" or "thermal".
+    imperfection_size : float
+        The rms of the random displacement per bead and axis, in sigma ("random").
+    thermal_steps : int
+        Steps of dynamics at the scene's temperature before each relaxation ("thermal").
+    max_evaluations : int
+        Force evaluations at most per relaxation.
+    seed : int
+        The random seed ("random").
+    """
+
+    tolerance: float = 1e-2
+    increment: float = 0.1
+    min_increment: float = 1e-4
+    imperfection: str = "random"
+    imperfection_size: float = 1e-3
+    thermal_steps: int = 100
+    max_evaluations: int = 100_000
+    seed: int = 1
+
+    def __post_init__(self):
+        if self.imperfection not in IMPERFECTIONS:
+            raise ValueError(f"imperfection must be one of {IMPERFECTIONS}, got {self.imperfection!r}")
+        if not (0 < self.min_increment <= self.increment):
+            raise ValueError(
+                f"need 0 < min_increment <= increment, got {self.min_increment} and {self.increment}"
+            )
+        if self.tolerance <= 0:
+            raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+
+
+@dataclass
+class Event:
+    """A snap: an increment of at most min_increment across which energy was released.
+
+    Parameters
+    ----------
+    index : int
+        The increment's number.
+    L_before, L_after : float
+        The wall length before and after, in sigma.
+    F_before, F_after : float
+        The moving wall's force before and after, in epsilon/sigma.
+    released : float
+        The energy released, W - dE, in epsilon.
+    jump : float
+        The largest displacement of a bead across the increment, in sigma.
+    """
+
+    index: int
+    L_before: float
+    L_after: float
+    F_before: float
+    F_after: float
+    released: float
+    jump: float
+
+
+@dataclass
+class Increment:
+    """One accepted increment: the relaxed state's numbers (a row of report.csv).
+
+    Parameters
+    ----------
+    index : int
+        The increment's number (0: the relaxed start).
+    L : float
+        The wall length, in sigma.
+    dL : float
+        The increment taken (0 at the start), in sigma.
+    relaxed : Relaxed
+        The relaxation's result.
+    F_wall, F_wall_fixed : float
+        The walls' forces, in epsilon/sigma.
+    evaluations : int
+        Force evaluations spent on this increment, tries included.
+    tries : int
+        Relaxations tried (refinements and retries included).
+    released : float
+        W - dE over the increment, in epsilon.
+    event : Event or None
+        The event, if the increment was one.
+    """
+
+    index: int
+    L: float
+    dL: float
+    relaxed: Relaxed
+    F_wall: float
+    F_wall_fixed: float
+    evaluations: int
+    tries: int
+    released: float
+    event: Event | None = None
+
+
+@dataclass
+class _Point:
+    L: float
+    z: float
+    energy: float
+    F: float
+    positions: np.ndarray
+    stiffness: float | None = None
+
+
+@dataclass
+class _Progress:
+    """What a resume needs beyond the Context (saved beside the checkpoint)."""
+
+    index: int = 0
+    dL: float = 0.0
+    stiffness: float | None = None
+    reference: float = 0.0
+    evaluations: int = 0
+    events: list = field(default_factory=list)
+
+
+class Quasistatic:
+    """The quasi-static protocol on a Context (see the module docstring).
+
+    Parameters
+    ----------
+    context : openmm.Context
+        The live context, at the state to start from.
+    settings : QuasistaticSettings
+        The protocol's settings.
+    length : callable
+        ``length(z)``: the wall length L of a wall position z (BuiltSystem.wall_length).
+    groups : dict
+        Force group of "wall_moving" and (optionally) "wall_fixed".
+    parameter : str, default "wall_moving_z"
+        The Context parameter that places the moving wall.
+    direction : float, default -1
+        The sign of the wall's motion (-1 compresses).
+
+    Attributes
+    ----------
+    events : list of Event
+        The events so far.
+    evaluations : int
+        Force evaluations so far.
+    """
+
+    def __init__(
+        self,
+        context: openmm.Context,
+        settings: QuasistaticSettings,
+        length,
+        groups: dict,
+        parameter: str = "wall_moving_z",
+        direction: float = -1.0,
+    ):
+        self.context, self.settings, self.length = context, settings, length
+        self.groups, self.parameter, self.direction = groups, parameter, float(direction)
+        self.progress = _Progress(dL=settings.increment)
+        self._point: _Point | None = None
+
+    # State ---------------------------------------------------------------------------------
+    @property
+    def events(self) -> list[Event]:
+        return [Event(**e) for e in self.progress.events]
+
+    @property
+    def evaluations(self) -> int:
+        return self.progress.evaluations
+
+    @property
+    def L(self) -> float:
+        return self.length(self.context.getParameter(self.parameter))
+
+    def state_dict(self) -> dict:
+        """What a resume needs beyond the Context's checkpoint (JSON-serialisable)."""
+        return asdict(self.progress)
+
+    def load_state_dict(self, data: dict) -> None:
+        """Continue from :meth:`state_dict`'s output (the Context restored to the same increment)."""
+        self.progress = _Progress(**data)
+        self._point = None
+
+    # The protocol --------------------------------------------------------------------------
+    def _wall_forces(self) -> tuple[float, float]:
+        out = []
+        for name in ("wall_moving", "wall_fixed"):
+            if name not in self.groups:
+                out.append(math.nan)
+                continue
+            f = self.context.getState(getForces=True, groups={self.groups[name]}).getForces(asNumpy=True)
+            out.append(float(f._value[:, 2].sum()))
+        return -out[0], out[1]
+
+    def _here(self, energy: float) -> _Point:
+        z = self.context.getParameter(self.parameter)
+        x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
+        return _Point(self.length(z), z, energy, self._wall_forces()[0], x, self.progress.stiffness)
+
+    def _relax(self) -> Relaxed:
+        s = self.settings
+        return relax(self.context, s.tolerance, max_evaluations=s.max_evaluations)
+
+    def start(self) -> Increment:
+        """Relax the starting state (no imperfection): increment 0."""
+        r = self._relax()
+        self.progress.evaluations += r.evaluations
+        self._point = self._here(r.energy)
+        F, Ff = self._wall_forces()
+        return Increment(self.progress.index, self._point.L, 0.0, r, F, Ff, r.evaluations, 1, 0.0)
+
+    def _seed(self, index: int, attempt: int) -> None:
+        s = self.settings
+        if s.imperfection == "thermal":
+            self.context.getIntegrator().step(s.thermal_steps)
+            return
+        rng = np.random.default_rng([s.seed, index, attempt])
+        x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
+        free = np.array([self.context.getSystem().getParticleMass(i)._value > 0 for i in range(x.shape[0])])[
+            :, None
+        ]
+        self.context.setPositions(x + free * rng.normal(0.0, s.imperfection_size, x.shape))
+
+    def _put_back(self, point: _Point) -> None:
+        self.context.setParameter(self.parameter, point.z)
+        self.context.setPositions(point.positions)
+        self.context.setVelocities(np.zeros_like(point.positions))
+
+    def advance(self) -> Increment:
+        """Take the next increment (refined where it holds an event); return it.
+
+        Returns
+        -------
+        Increment
+            The accepted increment.
+        """
+        if self._point is None:
+            e = self.context.getState(getEnergy=True).getPotentialEnergy()._value
+            self._point = self._here(e)
+        s, p = self.settings, self.progress
+        before = self._point
+        index = p.index + 1
+        dL = p.dL
+        spent = tries = 0
+        while True:
+            tries += 1
+            self.context.setParameter(self.parameter, before.z + self.direction * dL)
+            self._seed(index, tries)
+            r = self._relax()
+            F, Ff = self._wall_forces()
+            spent += r.evaluations + 2  # the relaxation's, and the two walls' forces
+            L = self.length(self.context.getParameter(self.parameter))
+            work = 0.5 * (before.F + F) * (before.L - L)
+            released = work - (r.energy - before.energy)
+            is_event = released > EVENT_FRACTION * abs(work) + s.tolerance * dL
+            if (is_event or not r.converged) and dL > s.min_increment * (1 + 1e-9):
+                self._put_back(before)
+                dL = max(0.5 * dL, s.min_increment)
+                continue
+            break
+        x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
+        stiffness = (F - before.F) / (before.L - L)
+        event = None
+        if is_event:
+            jump = float(np.sqrt(((x - before.positions) ** 2).sum(axis=1)).max())
+            event = Event(index, before.L, L, before.F, F, released, jump)
+            p.events.append(asdict(event))
+            p.stiffness = None  # the branch after a snap is a new one
+            p.dL = s.min_increment
+        else:
+            p.reference = max(p.reference, abs(stiffness))
+            change = 0.0 if before.stiffness is None else abs(stiffness - before.stiffness)
+            # relative to the stiffness before, or to a tenth of the stiffest seen (a plateau's ~0)
+            scale = max(abs(before.stiffness or 0.0), 0.1 * p.reference, 1e-300)
+            if not r.converged or change > STIFFNESS_CHANGE * scale:
+                p.dL = max(0.5 * dL, s.min_increment)
+            elif change < 0.25 * STIFFNESS_CHANGE * scale and before.stiffness is not None:
+                p.dL = min(2.0 * dL, s.increment)
+            else:
+                p.dL = dL
+            p.stiffness = stiffness
+        p.index = index
+        p.evaluations += spent
+        self._point = _Point(L, self.context.getParameter(self.parameter), r.energy, F, x.copy(), p.stiffness)
+        return Increment(index, L, dL, r, F, Ff, spent, tries, released, event)

@@ -1,0 +1,113 @@
+"""The quasi-static protocol against systems with known answers: a snap-through truss (closed form), the
+lattice's modulus on the elastic branch, and every converged state's forces recomputed independently."""
+
+import math
+
+import numpy as np
+import pytest
+from toys import Truss
+
+from omm_coreshell import build_system, make_context, replace, scene_from_dict
+from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
+from omm_coreshell.run.relax import relax, residuals
+
+
+def test_the_truss_snaps_at_its_closed_form_load():
+    """Lowering the control point, the truss snaps where R'(y) = ks: the event is located within the
+    smallest increment, the load before it is the branch's, and the energy released is the drop
+    between the two branches' closed-form energies."""
+    t = Truss()
+    settings = QuasistaticSettings(tolerance=1e-8, increment=0.05, min_increment=1e-6, imperfection_size=1e-6)
+    q = Quasistatic(t.context(), settings, lambda z: z, t.groups)
+    q.start()
+    rows = []
+    while q.L > -0.5:
+        rows.append(q.advance())
+    y_s, u_s, P_s = t.snap()
+    assert len(q.events) == 1
+    e = q.events[0]
+    assert e.L_before > u_s > e.L_after  # the snap lies inside the refined increment
+    assert e.L_before - e.L_after <= settings.min_increment * (1 + 1e-9)
+    assert e.F_before == pytest.approx(t.R(t.near_branch(e.L_before)), abs=1e-5)
+    assert e.F_after == pytest.approx(t.R(t.far_branch(e.L_after)), abs=1e-5)
+    released = t.energy(t.near_branch(e.L_before), e.L_before) - t.energy(t.far_branch(e.L_after), e.L_after)
+    assert e.released == pytest.approx(released, rel=1e-4)
+    # increments shrink on the way to the snap and grow again after it
+    sizes = [r.dL for r in rows]
+    k = next(i for i, r in enumerate(rows) if r.event is not None)
+    assert sizes[0] == settings.increment and min(sizes[:k]) < 0.01 * settings.increment
+    assert sizes[-1] == settings.increment
+    # no event away from the snap; every accepted state converged, with its walls in balance
+    assert sum(r.event is not None for r in rows) == 1
+    assert all(r.relaxed.converged for r in rows)
+    assert all(abs(r.F_wall - r.F_wall_fixed) <= settings.tolerance * math.sqrt(3) for r in rows)
+
+
+def test_no_snap_where_the_loading_spring_is_stiffer_than_the_truss_is_soft():
+    """With ks > R'(0) = 2k (l0 - a)/a the truss passes through flat continuously: no event."""
+    t = Truss(ks=30.0)
+    assert 2 * t.k * (t.l0 - t.a) / t.a < t.ks
+    q = Quasistatic(t.context(), QuasistaticSettings(tolerance=1e-8, increment=0.05), lambda z: z, t.groups)
+    q.start()
+    while q.L > -0.5:
+        q.advance()
+    assert q.events == []
+
+
+SHELL = {
+    "shell": {"R0": 5.0, "L0": 16.0, "t": 0.23, "excluded_volume": False},
+    "walls": {"v": -0.05, "target": 0.95},
+    "dynamics": {"temperature": 0.0},
+    "run": {"platform": "Reference"},
+}
+
+
+def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed():
+    """F = (Y2D P / L0) (L0 - L_shell) on the elastic branch, Y2D = 2 ks / sqrt(3) (docs/model.md), P the
+    ring's perimeter, through the protocol's own increments; and each relaxed state, recomputed by
+    OpenMM's Custom forces in a fresh Context (not the compiled force the protocol ran with), has
+    every bead's force below the tolerance."""
+    scene = scene_from_dict(SHELL)
+    built = build_system(scene)
+    check = build_system(replace(scene, **{"run.forces": "custom"}))
+    assert built.compiled and not check.compiled
+    ctx, other = make_context(built), make_context(check)
+    tol = 1e-3
+    q = Quasistatic(ctx, QuasistaticSettings(tolerance=tol, increment=0.02), built.wall_length, built.groups)
+    q.start()
+    lo, hi = built.lattice.end_rings
+    L, F = [], []
+    while q.L > (1 - 0.003) * built.lattice.length - 0.3:  # 0.3: the walls' soft first contact
+        inc = q.advance()
+        x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+        other.setParameter("wall_moving_z", ctx.getParameter("wall_moving_z"))
+        other.setPositions(x)
+        fmax, net = residuals(other.getState(getForces=True).getForces(asNumpy=True)._value)
+        assert inc.relaxed.converged and fmax <= tol and net <= tol * math.sqrt(built.lattice.n_beads)
+        assert fmax == pytest.approx(inc.relaxed.max_force, rel=1e-3, abs=1e-9)
+        if inc.L < built.lattice.length - 0.3:
+            L.append(x[hi, 2].mean() - x[lo, 2].mean())
+            F.append(inc.F_wall)
+    assert q.events == [] and len(L) >= 3
+    slope = -np.polyfit(L, F, 1)[0]
+    s = scene.shell
+    perimeter = s.n_per_ring * 2 * s.R0 * math.sin(math.pi / s.n_per_ring)
+    assert slope == pytest.approx((2 * s.ks / math.sqrt(3)) * perimeter / built.lattice.length, rel=0.03)
+
+
+def test_relax_meets_the_tolerance_where_openmm_s_own_test_does_not():
+    """OpenMM's LocalEnergyMinimizer stops at an rms force per bead (|g|/sqrt(N)) of its tolerance, so a
+    bead may keep a larger force; relax() bounds the largest."""
+    import openmm
+
+    built = build_system(scene_from_dict(SHELL))
+    ctx = make_context(built)
+    ctx.setParameter("wall_moving_z", built.wall_z0[1] - 0.35)
+    x0 = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+    openmm.LocalEnergyMinimizer.minimize(ctx, 1e-2, 0)
+    f = ctx.getState(getForces=True).getForces(asNumpy=True)._value
+    rms_per_bead = math.sqrt((f * f).sum() / len(f))
+    assert rms_per_bead <= 1e-2 < residuals(f)[0]
+    ctx.setPositions(x0)
+    r = relax(ctx, 1e-2)
+    assert r.converged and residuals(ctx.getState(getForces=True).getForces(asNumpy=True)._value)[0] <= 1e-2

@@ -1,0 +1,99 @@
+"""Small systems with known answers for the protocols' tests."""
+
+import math
+
+import numpy as np
+import openmm
+
+
+class Truss:
+    """The von Mises truss: two bars (stiffness k, rest length l0 = sqrt(a^2 + h^2)) from supports at
+    (+-a, 0, 0) to an apex at (0, 0, h), the apex loaded along z by a spring of stiffness ks from the
+    control point u (the Context parameter ``wall_moving_z``).
+
+    The bars push the apex up with R(y) = -2 k (l - l0) y / l, l = sqrt(a^2 + y^2); the apex is in
+    equilibrium where R(y) = ks (y - u), so u(y) = y - R(y)/ks.  Lowering u, the apex follows its
+    branch until du/dy = 0, i.e. R'(y) = ks, where R'(y) = -2k + 2k l0 a^2 / l^3: it snaps at
+    l_s^3 = 2 k l0 a^2 / (2k + ks) (when R'(0) = 2k (l0 - a)/a > ks, else it never snaps).
+
+    The supports are beads held by stiff isotropic springs (k_hold; force group 4, "wall_fixed"),
+    each in series with its bar: the formulas use the series stiffness k k_hold / (k + k_hold) for k.
+    The apex is held on the z axis by another (group 7); the bars are group 0, the loading spring
+    group 5 ("wall_moving").
+    """
+
+    groups = {"stretch": 0, "wall_fixed": 4, "wall_moving": 5, "guide": 7}
+
+    def __init__(self, a=1.0, h=0.5, k=100.0, ks=10.0, k_hold=1e5):
+        self.a, self.h, self.ks = a, h, ks
+        self.k = k * k_hold / (k + k_hold)  # the bar in series with its support's spring
+        self.l0 = math.hypot(a, h)
+        s = openmm.System()
+        for _ in range(3):
+            s.addParticle(1.0)
+        bars = openmm.HarmonicBondForce()
+        bars.addBond(0, 2, self.l0, k)
+        bars.addBond(1, 2, self.l0, k)
+        bars.setForceGroup(0)
+        s.addForce(bars)
+        hold = openmm.CustomExternalForce("0.5*k_hold*((x - x0)^2 + (y - y0)^2 + (z - z0)^2)")
+        hold.addGlobalParameter("k_hold", k_hold)
+        for name in ("x0", "y0", "z0"):
+            hold.addPerParticleParameter(name)
+        hold.addParticle(0, [-a, 0.0, 0.0])
+        hold.addParticle(1, [a, 0.0, 0.0])
+        hold.setForceGroup(4)
+        s.addForce(hold)
+        spring = openmm.CustomExternalForce("0.5*ks*(z - wall_moving_z)^2")
+        spring.addGlobalParameter("ks", ks)
+        spring.addGlobalParameter("wall_moving_z", h)
+        spring.addParticle(2, [])
+        spring.setForceGroup(5)
+        s.addForce(spring)
+        guide = openmm.CustomExternalForce("0.5*k_hold*(x^2 + y^2)")
+        guide.addGlobalParameter("k_hold", k_hold)
+        guide.addParticle(2, [])
+        guide.setForceGroup(7)
+        s.addForce(guide)
+        self.system = s
+        self.positions = np.array([[-a, 0, 0], [a, 0, 0], [0, 0, h]], dtype=float)
+
+    def context(self, temperature=0.0, seed=1):
+        integrator = openmm.LangevinMiddleIntegrator(temperature / 0.00831446261815324, 1.0, 0.001)
+        integrator.setRandomNumberSeed(seed)
+        ctx = openmm.Context(self.system, integrator, openmm.Platform.getPlatformByName("Reference"))
+        ctx.setPositions(self.positions)
+        return ctx
+
+    def R(self, y):
+        bar = math.hypot(self.a, y)
+        return -2 * self.k * (bar - self.l0) * y / bar
+
+    def u(self, y):
+        return y - self.R(y) / self.ks
+
+    def energy(self, y, u):
+        bar = math.hypot(self.a, y)
+        return self.k * (bar - self.l0) ** 2 + 0.5 * self.ks * (y - u) ** 2
+
+    def snap(self):
+        """(y_s, u_s, P_s): the apex height, control point and load at the snap."""
+        l_s = (2 * self.k * self.l0 * self.a**2 / (2 * self.k + self.ks)) ** (1 / 3)
+        y_s = math.sqrt(l_s**2 - self.a**2)
+        return y_s, self.u(y_s), self.R(y_s)
+
+    def near_branch(self, u):
+        """The apex height on the loaded branch (y_s < y <= h) at control point u >= u_s (bisection)."""
+        lo, hi = self.snap()[0], self.h
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self.u(mid) < u else (lo, mid)
+        return 0.5 * (lo + hi)
+
+    def far_branch(self, u):
+        """The apex height on the snapped-through branch (y < 0) at control point u (bisection)."""
+        lo, hi = -3 * self.h - 10, -self.snap()[0]
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self.u(mid) < u else (lo, mid)
+        return 0.5 * (lo + hi)
