@@ -120,7 +120,9 @@ class AdaptiveWall:
         The Context parameter of the moving wall.
     """
 
-    def __init__(self, settings: AdaptiveSettings, z0: float, length, groups: dict, parameter="wall_moving_z"):
+    def __init__(
+        self, settings: AdaptiveSettings, z0: float, length, groups: dict, parameter="wall_moving_z"
+    ):
         self.settings, self.length, self.groups, self.parameter = settings, length, groups, parameter
         self.interval = settings.update_interval
         self.control = _Control(z=z0, v=settings.v)
