@@ -49,6 +49,22 @@ FORCES = ("auto", "plugin", "custom")
 MIN_RINGS = 4
 
 
+#: walls.protocol: how the wall moves.
+PROTOCOLS = ("steady", "quasistatic", "adaptive")
+#: How a quasistatic increment's state is seeded before it is relaxed.
+IMPERFECTIONS = ("random", "thermal")
+#: The quasistatic protocol's keys and the values they take when unset.
+QUASISTATIC_DEFAULTS = {
+    "force_tolerance": 1e-2,
+    "increment": 1e-3,
+    "min_increment": 1e-6,
+    "imperfection": "random",
+    "imperfection_size": 1e-3,
+    "thermal_steps": 100,
+}
+QUASISTATIC_KEYS = tuple(QUASISTATIC_DEFAULTS)
+
+
 class SceneError(ValueError):
     """A scene has an unknown key, a value of the wrong type, or an impossible value."""
 
@@ -258,8 +274,43 @@ class WallParams(_Section):
         "whose fastest vibration it does not outpace)",
         unit="epsilon/sigma^2",
     )
+    protocol: str | None = _param(
+        None,
+        doc="how the wall moves (unset: 'steady'): 'steady' (at v), 'quasistatic' (increments, the shell "
+        "relaxed after each; docs/protocols.md) or 'adaptive' (dynamics, the speed held or slowed where the "
+        "shell softens or an event releases energy)",
+        kind=PROTOCOLS,
+    )
+    force_tolerance: float | None = _param(
+        None,
+        doc="quasistatic: the largest force on a bead at a relaxed state (unset: 0.01); the walls' "
+        "imbalance is held below it times sqrt(N)",
+        unit="epsilon/sigma",
+    )
+    increment: float | None = _param(
+        None, doc="quasistatic: the largest increment of the wall, in L/L0 (unset: 0.001)", unit=""
+    )
+    min_increment: float | None = _param(
+        None,
+        doc="quasistatic: the smallest increment, to which a snap is refined, in L/L0 (unset: 1e-6)",
+        unit="",
+    )
+    imperfection: str | None = _param(
+        None,
+        doc="quasistatic: what breaks the symmetry before each relaxation (unset: 'random'): 'random' (a "
+        "seeded Gaussian displacement of rms imperfection_size) or 'thermal' (thermal_steps steps of the "
+        "dynamics at its temperature)",
+        kind=IMPERFECTIONS,
+    )
+    imperfection_size: float | None = _param(
+        None, doc="quasistatic, random: the rms displacement per bead and axis (unset: 0.001)", unit="sigma"
+    )
+    thermal_steps: int | None = _param(
+        None, doc="quasistatic, thermal: steps of dynamics before each relaxation (unset: 100)", kind=int
+    )
 
     def _validate(self):
+        self._validate_protocol()
         _check(self.epsilon > 0, "walls.epsilon", f"must be positive, got {self.epsilon}")
         _check(self.sigma > 0, "walls.sigma", f"must be positive, got {self.sigma}")
         _check(
@@ -284,6 +335,61 @@ class WallParams(_Section):
     def range(self) -> float:
         """Range of each end wall, 2^(1/6) sigma, in sigma."""
         return WCA_RANGE * self.sigma
+
+    def _validate_protocol(self):
+        protocol = self.mode
+        for key in QUASISTATIC_KEYS:
+            if getattr(self, key) is not None:
+                _check(
+                    protocol == "quasistatic",
+                    f"walls.{key}",
+                    f"applies to walls.protocol = 'quasistatic' only, not {protocol!r}",
+                )
+        if protocol != "steady":
+            _check(
+                self.v != 0, "walls.v", f"a {protocol} compression needs the wall's direction: v < 0 (or > 0)"
+            )
+        if protocol != "quasistatic":
+            return
+        q = self.quasistatic
+        _check(
+            q["force_tolerance"] > 0, "walls.force_tolerance", f"must be positive, got {q['force_tolerance']}"
+        )
+        _check(0 < q["increment"] < 1, "walls.increment", f"must lie in (0, 1), got {q['increment']}")
+        _check(
+            0 < q["min_increment"] <= q["increment"],
+            "walls.min_increment",
+            f"must lie in (0, walls.increment = {q['increment']}], got {q['min_increment']}",
+        )
+        if q["imperfection"] == "random":
+            _check(
+                self.thermal_steps is None, "walls.thermal_steps", "applies to imperfection = 'thermal' only"
+            )
+            _check(
+                q["imperfection_size"] >= 0,
+                "walls.imperfection_size",
+                f"must be >= 0, got {q['imperfection_size']}",
+            )
+        else:
+            _check(
+                self.imperfection_size is None,
+                "walls.imperfection_size",
+                "applies to imperfection = 'random' only",
+            )
+            _check(q["thermal_steps"] >= 1, "walls.thermal_steps", f"must be >= 1, got {q['thermal_steps']}")
+
+    @property
+    def mode(self) -> str:
+        """The protocol: walls.protocol, 'steady' where it is unset."""
+        return self.protocol or "steady"
+
+    @property
+    def quasistatic(self) -> dict:
+        """The quasistatic keys with the defaults of the unset ones filled in."""
+        return {
+            k: QUASISTATIC_DEFAULTS[k] if getattr(self, k) is None else getattr(self, k)
+            for k in QUASISTATIC_KEYS
+        }
 
 
 @dataclass(frozen=True)
@@ -427,8 +533,25 @@ class Scene:
                 f"the shell starts in contact with the core: the gap R0 - R_in = {gap:.3g} must exceed "
                 f"the core wall's range 2^(1/6) core.sigma = {self.core.range:.3g}",
             )
+        w = self.walls
+        if w is not None and w.mode != "steady":
+            _check(
+                self.release is None, "release", f"a release follows a steady compression, not a {w.mode} one"
+            )
+        if w is not None and w.mode == "adaptive":
+            _check(
+                self.run.report_interval % w.update_interval == 0,
+                "run.report_interval",
+                f"the adaptive wall decides at every row: it must be a multiple of walls.update_interval "
+                f"({w.update_interval}), got {self.run.report_interval}",
+            )
+        if w is not None and w.mode == "quasistatic":
+            _check(
+                s.plasticity != "permanent_set",
+                "walls.protocol",
+                "a permanent_set shell's rest angles follow its dynamics; use 'steady' or 'adaptive' with it",
+            )
         if self.run.steps is None:
-            w = self.walls
             if w is None or w.v == 0:
                 raise SceneError(
                     "run.steps: a scene whose walls do not move (no [walls], or walls.v = 0) "

@@ -34,12 +34,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import openmm
 
+from ..model.schema import IMPERFECTIONS
 from .relax import Relaxed, relax
 
-__all__ = ["IMPERFECTIONS", "QuasistaticSettings", "Event", "Increment", "Quasistatic"]
-
-#: How an increment's state is seeded before it is relaxed.
-IMPERFECTIONS = ("random", "thermal")
+__all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
 #: An increment is an event when the energy it released exceeds this fraction of the wall's work.
 EVENT_FRACTION = 0.05
 #: The increment is halved when the stiffness changes by more than this fraction of itself.
@@ -78,6 +76,33 @@ class QuasistaticSettings:
     thermal_steps: int = 100
     max_evaluations: int = 100_000
     seed: int = 1
+
+    @classmethod
+    def for_scene(cls, built) -> "QuasistaticSettings":
+        """The settings of a built scene's walls keys (increments in L/L0 turned into sigma).
+
+        Parameters
+        ----------
+        built : BuiltSystem
+            The system; its scene has walls.protocol = "quasistatic".
+
+        Returns
+        -------
+        QuasistaticSettings
+            The settings.
+        """
+        scene = built.scene
+        q = scene.walls.quasistatic
+        length = built.lattice.length
+        return cls(
+            tolerance=q["force_tolerance"],
+            increment=q["increment"] * length,
+            min_increment=q["min_increment"] * length,
+            imperfection=q["imperfection"],
+            imperfection_size=q["imperfection_size"],
+            thermal_steps=q["thermal_steps"],
+            seed=scene.dynamics.seed,
+        )
 
     def __post_init__(self):
         if self.imperfection not in IMPERFECTIONS:

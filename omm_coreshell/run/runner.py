@@ -113,6 +113,26 @@ class Run:
     #: how to resume, in status.json's message when a run stops early
     resume_hint = "omm-coreshell run --out {out} --resume (Python: Run(None, out, resume=True).run())"
 
+    def __new__(cls, *args, **kwargs):
+        """A run of the scene's walls.protocol: :class:`Run` itself for 'steady', the protocol's
+        subclass (run/protocols.py) for 'quasistatic' and 'adaptive'; a resume without a scene reads
+        it from the folder's scene.toml (errors are left to ``__init__``)."""
+        if cls is not Run:
+            return super().__new__(cls)
+        scene = args[0] if args else kwargs.get("scene")
+        out = args[1] if len(args) > 1 else kwargs.get("out", ".")
+        if scene is None and kwargs.get("resume"):
+            try:
+                scene = load_scene(Path(out) / "scene.toml")
+            except Exception:
+                scene = None
+        mode = "steady" if scene is None or scene.walls is None else scene.walls.mode
+        if mode == "steady":
+            return super().__new__(cls)
+        from .protocols import PROTOCOL_RUNS
+
+        return super().__new__(PROTOCOL_RUNS[mode])
+
     def __init__(
         self,
         scene: Scene | None,
@@ -356,11 +376,7 @@ class Run:
         else:
             write_status(self.out, "running", sim.currentStep)
         try:
-            remaining = self.total_steps - sim.currentStep
-            if remaining > 0:
-                sim.step(remaining)
-                if self.report_at_end and sim.currentStep % self.report.interval:
-                    self._report_now()
+            self._advance()
         except KeyboardInterrupt:
             self._interrupted()
             raise
@@ -386,6 +402,15 @@ class Run:
         self.checkpointer.save(sim.context)
         write_status(self.out, "finished", sim.currentStep)
         return self.out
+
+    def _advance(self) -> None:
+        """Take the run from where it stands to its end (a protocol's run says how)."""
+        sim = self.simulation
+        remaining = self.total_steps - sim.currentStep
+        if remaining > 0:
+            sim.step(remaining)
+            if self.report_at_end and sim.currentStep % self.report.interval:
+                self._report_now()
 
     def _interrupted(self, why: str = "") -> str:
         """Checkpoint where the run stopped, if every row and frame due by then is on disk

@@ -1,0 +1,270 @@
+"""The runs of the walls.protocol keys "quasistatic" and "adaptive": the steady run's folder, rows and
+resume, with the protocol's own columns (docs/protocols.md).
+
+``Run(scene, out)`` is one of these where the scene asks for it (:meth:`.runner.Run.__new__`).
+
+- :class:`QuasistaticRun`: one row per increment (:mod:`.quasistatic`), the first at the relaxed
+  start.  A row's ``step`` is the increment's number times run.report_interval (the Context's step
+  count is set to it), so rows, frames (every run.trajectory_interval "steps": every
+  trajectory_interval / report_interval increments) and checkpoints fall where a steady run's do and
+  the analysis reads the folder unchanged; ``time`` is (L - L0)/v, when a steady compression at
+  walls.v would reach the row's L.
+- :class:`AdaptiveRun`: the steady run's dynamics and rows, the wall driven by
+  :class:`~.adaptive.AdaptiveWall` (its decisions at every row), until L/L0 reaches walls.target.
+
+Both save their protocol's state beside each checkpoint (``protocol.json``, written before the
+checkpoint itself, like the permanent set's rest angles), so that a run killed at any moment resumes
+exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+from openmm import app
+
+from .adaptive import AdaptiveSettings, AdaptiveWall
+from .drivers import WallReporter
+from .folder import RunFolderError, atomic_write, write_status
+from .quasistatic import Quasistatic, QuasistaticSettings
+from .reporters import CSVReporter
+from .restart import TimeLimitReached
+from .runner import Run
+from .sampling import COLUMNS
+
+__all__ = ["PROTOCOL_FILE", "ProtocolState", "QuasistaticRun", "AdaptiveRun", "PROTOCOL_RUNS", "MODE_CODES"]
+
+#: The protocol's state beside each checkpoint.
+PROTOCOL_FILE = "protocol.json"
+#: report.csv's ``mode`` column of an adaptive run.
+MODE_CODES = {"load": 0, "slow": 1, "hold": 2}
+
+
+class ProtocolState:
+    """A checkpoint's companion: the protocol driver's ``state_dict`` beside it, as JSON.
+
+    Parameters
+    ----------
+    driver : Quasistatic or AdaptiveWall
+        Has ``state_dict()`` and ``load_state_dict(data)``.
+    """
+
+    def __init__(self, driver):
+        self.driver = driver
+
+    def save_beside(self, checkpoint: Path, step: int) -> None:
+        """Write the driver's state of ``step`` beside ``checkpoint`` (before the checkpoint itself)."""
+        data = {"step": int(step), "state": self.driver.state_dict()}
+        atomic_write(Path(checkpoint).with_name(PROTOCOL_FILE), json.dumps(data))
+
+    def load_beside(self, checkpoint: Path, step: int) -> None:
+        """Load the driver's state of ``step`` (the restored checkpoint's) from beside ``checkpoint``.
+
+        Raises
+        ------
+        RunFolderError
+            If the file is missing or holds another step.
+        """
+        path = Path(checkpoint).with_name(PROTOCOL_FILE)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise RunFolderError(f"{path}: missing; the protocol's state cannot be resumed") from None
+        if data["step"] != step:
+            raise RunFolderError(f"{path}: holds step {data['step']}, the checkpoint step {step}")
+        self.driver.load_state_dict(data["state"])
+
+
+def _columns(L_now, time_now, extra: list) -> list:
+    """report.csv's columns with L, L_over_L0 (and ``time``, where ``time_now`` is given) read from the
+    protocol, then ``extra``."""
+    out = []
+    for name, unit, get in COLUMNS:
+        if name == "L":
+            get = lambda s, b: L_now()  # noqa: E731
+        elif name == "L_over_L0":
+            get = lambda s, b: L_now() / b.scene.shell.length  # noqa: E731
+        elif name == "time" and time_now is not None:
+            get = lambda s, b: time_now()  # noqa: E731
+        out.append((name, unit, get))
+    return out + extra
+
+
+class _ProtocolRun(Run):
+    """What both protocols' runs share: the step limit (``steps`` only where given) and the target."""
+
+    def __init__(self, scene, out, *, steps=None, **kwargs):
+        super().__init__(scene, out, steps=steps, **kwargs)
+        self.step_limit = steps if steps is not None else self.scene.run.steps
+
+    def _reached(self, L: float) -> bool:
+        w = self.scene.walls
+        if self.step_limit is not None and self.simulation.currentStep >= self.step_limit:
+            return True
+        x = L / self.scene.shell.length
+        return x <= w.target if w.v < 0 else x >= w.target
+
+    def _fresh(self, sim) -> None:
+        super()._fresh(sim)
+        (self.out / PROTOCOL_FILE).unlink(missing_ok=True)
+
+
+class QuasistaticRun(_ProtocolRun):
+    """A run of walls.protocol = "quasistatic" (see the module docstring).
+
+    It checkpoints after every increment (a checkpoint costs far less than a relaxation), so an
+    interrupted run keeps the last accepted increment and never a state halfway through one.
+    """
+
+    report_at_start = True
+
+    def __init__(self, scene, out, **kwargs):
+        super().__init__(scene, out, **kwargs)
+        if self.step_limit is None:  # the progress bar's total: the increments at the largest size
+            w = self.scene.walls
+            rows = math.ceil(abs(w.target - 1.0) / w.quasistatic["increment"])
+            self.total_steps = rows * self.scene.run.report_interval
+
+    def _driver(self) -> Quasistatic:
+        built, sim = self.built, self.simulation
+        settings = QuasistaticSettings.for_scene(built)
+        direction = math.copysign(1.0, self.scene.walls.v)
+        return Quasistatic(sim.context, settings, built.wall_length, built.groups, direction=direction)
+
+    def _fresh(self, sim) -> None:
+        super()._fresh(sim)
+        sim.context.setVelocities(0 * self.built.positions)
+        self.qs = self._driver()
+        self.last = self.qs.start()
+
+    def _restore(self, sim) -> None:
+        super()._restore(sim)
+        self.qs = self._driver()
+        ProtocolState(self.qs).load_beside(self.out / "checkpoint.chk", sim.currentStep)
+        self.last = None
+
+    def _report(self, append: bool) -> CSVReporter:
+        length = self.built.lattice.length
+        v = self.scene.walls.v
+
+        def get(attr):
+            return lambda s, b: getattr(self.last, attr)
+
+        extra = [
+            ("increment", "", lambda s, b: self.last.dL / length),
+            ("evaluations", "", get("evaluations")),
+            ("tries", "", get("tries")),
+            ("residual_force", "epsilon/sigma", lambda s, b: self.last.relaxed.max_force),
+            ("imbalance", "epsilon/sigma", lambda s, b: self.last.relaxed.net_force),
+            ("converged", "", lambda s, b: int(self.last.relaxed.converged)),
+            ("released", "epsilon", get("released")),
+            ("event", "", lambda s, b: int(self.last.event is not None)),
+        ]
+        columns = _columns(lambda: self.qs.L, lambda: (self.qs.L - length) / v, extra)
+        return CSVReporter(
+            self.out / "report.csv", self.built, self.scene.run.report_interval, append, columns
+        )
+
+    def reporters(self, append_dcd: bool) -> list:
+        """The report, the trajectory, the checkpoint (with the protocol's state) and the progress bar,
+        called by this run's loop (no Simulation.step)."""
+        self.dcd = app.DCDReporter(
+            str(self.out / "trajectory.dcd"), self.scene.run.trajectory_interval, append=append_dcd
+        )
+        self.checkpointer.companions.append(ProtocolState(self.qs))
+        return [self.report, self.dcd, self.checkpointer, self.bar]
+
+    def _interrupted(self, why: str = "") -> str:
+        """Keep the checkpoint of the last accepted increment (a state halfway through an increment
+        is no state a resume could continue exactly from)."""
+        step = self.last.index * self.scene.run.report_interval if self.last else self.simulation.currentStep
+        resume = self.resume_hint.format(out=self.out)
+        message = f"the checkpoint of the last increment is kept; resume with {resume}"
+        if why:
+            message = f"{why}; {message}"
+        write_status(self.out, "interrupted", step, message)
+        return message
+
+    def _postfix(self, state) -> str:
+        return f"L/L0={self.qs.L / self.built.lattice.length:.4f} events={len(self.qs.events)}"
+
+    def _advance(self) -> None:
+        sim, r = self.simulation, self.scene.run
+        context = sim.context
+        while not self._reached(self.qs.L):
+            self.last = self.qs.advance()
+            step = self.last.index * r.report_interval
+            context.setStepCount(step)
+            state = context.getState(getPositions=True, getEnergy=True)
+            self.report.report(sim, state)
+            if step % r.trajectory_interval == 0:
+                self.dcd.report(sim, state)
+            self.checkpointer.save(context)
+            self.bar.report(SimpleNamespace(currentStep=step), state)
+            if self.deadline is not None and time.time() > self.deadline:
+                raise TimeLimitReached(step, self.max_hours)
+
+
+class AdaptiveRun(_ProtocolRun):
+    """A run of walls.protocol = "adaptive" (see the module docstring)."""
+
+    def _report(self, append: bool) -> CSVReporter:
+        def L_now():  # the row comes before the driver moves the wall's start on
+            c, s = self.wall.control, self.wall.settings
+            return self.wall.length(c.z + c.v * s.update_interval * s.dt)
+
+        def control(attr):
+            return lambda s, b: getattr(self.wall.control, attr)
+
+        extra = [
+            ("v_wall", "sigma/tau", control("v")),
+            ("mode", "", lambda s, b: MODE_CODES[self.wall.control.mode]),
+            ("held", "tau", control("held")),
+            ("kinetic_excess", "", control("kinetic_sigmas")),
+            ("imbalance", "epsilon/sigma", control("imbalance")),
+        ]
+        columns = _columns(L_now, None, extra)
+        return CSVReporter(
+            self.out / "report.csv", self.built, self.scene.run.report_interval, append, columns
+        )
+
+    def reporters(self, append_dcd: bool) -> list:
+        """The steady run's reporters with the adaptive wall in the place of the steady one."""
+        listed = super().reporters(append_dcd)
+        sim, built, scene = self.simulation, self.built, self.scene
+        d = scene.dynamics
+        n = built.lattice.n_beads
+        settings = AdaptiveSettings(
+            v=scene.walls.v,
+            update_interval=scene.walls.update_interval,
+            control_interval=scene.run.report_interval,
+            temperature=d.temperature,
+            friction=d.friction,
+            mass=n * d.mass,
+            n_beads=n,
+            dt=d.dt,
+        )
+        self.wall = AdaptiveWall(settings, built.wall_z0[1], built.wall_length, built.groups)
+        state = ProtocolState(self.wall)
+        if self.resume:
+            state.load_beside(self.checkpointer.path, sim.currentStep)
+        self.checkpointer.companions.append(state)
+        self.wall.apply(sim.context)
+        return [self.wall if isinstance(r, WallReporter) else r for r in listed]
+
+    def _postfix(self, state) -> str:
+        c = self.wall.control
+        return f"L/L0={self.wall.L / self.built.lattice.length:.4f} {c.mode} held={c.held:.3g}"
+
+    def _advance(self) -> None:
+        sim, r = self.simulation, self.scene.run
+        while not self._reached(self.wall.L):
+            sim.step(r.report_interval - sim.currentStep % r.report_interval)
+
+
+#: The run of each protocol other than "steady".
+PROTOCOL_RUNS = {"quasistatic": QuasistaticRun, "adaptive": AdaptiveRun}

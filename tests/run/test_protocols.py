@@ -1,0 +1,150 @@
+"""The quasistatic and adaptive protocols as runs: the run folder, the rows, the refusals and the resume
+after a kill."""
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import mdtraj as md
+import numpy as np
+import pandas as pd
+import pytest
+
+from omm_coreshell import Run, SceneError, build_system, dump_scene, scene_from_dict
+from omm_coreshell.run.protocols import AdaptiveRun, QuasistaticRun
+from omm_coreshell.run.sampling import COLUMNS
+
+QS = {
+    "shell": {"R0": 4.0, "L0": 8.0, "t": 0.46, "excluded_volume": False},
+    "walls": {"v": -0.05, "target": 0.985, "protocol": "quasistatic", "increment": 0.002},
+    "dynamics": {"temperature": 0.0},
+    "run": {"platform": "Reference", "report_interval": 100, "trajectory_interval": 300},
+}
+QS_EXTRA = ["increment", "evaluations", "tries", "residual_force", "imbalance", "converged", "released", "event"]
+
+
+def _tables(base, **changes):
+    d = json.loads(json.dumps(base))
+    for key, value in changes.items():
+        table, name = key.split(".")
+        d[table][name] = value
+    return d
+
+
+def test_quasistatic_run_folder(tmp_path):
+    """One row per increment after the relaxed start, numbered as a steady run numbers its rows; L is the
+    wall's, time (L - L0)/v; every row converged, its largest force below the tolerance and its walls
+    in balance; a frame every trajectory_interval / report_interval increments."""
+    scene = scene_from_dict(QS)
+    run = Run(scene, tmp_path / "q", progress=False)
+    assert isinstance(run, QuasistaticRun)
+    run.run()
+    rep = pd.read_csv(tmp_path / "q" / "report.csv")
+    assert list(rep.columns) == [c[0] for c in COLUMNS] + QS_EXTRA
+    assert list(rep.step) == [100 * k for k in range(len(rep))]
+    L0 = build_system(scene).lattice.length
+    assert rep.L.iloc[0] == pytest.approx(L0) and rep.L_over_L0.iloc[-1] <= 0.985 < rep.L_over_L0.iloc[-2]
+    assert np.allclose(rep.time, (rep.L - L0) / scene.walls.v)
+    assert np.allclose(np.diff(rep.L.values), -rep.increment.values[1:] * L0)
+    n = scene.shell.n_beads
+    assert rep.converged.all() and (rep.residual_force <= 1e-2).all() and (rep.imbalance <= 1e-2 * math.sqrt(n)).all()
+    assert np.allclose(rep.F_wall - rep.F_wall_fixed, 0, atol=1e-2 * math.sqrt(n))
+    assert (rep.E_kinetic == 0).all() and rep.event.sum() == 0 and rep.F_wall.iloc[-1] > 100
+    traj = md.load(tmp_path / "q" / "trajectory.dcd", top=tmp_path / "q" / "topology.pdb")
+    framed = rep[(rep.step % 300 == 0) & (rep.step > 0)]
+    assert traj.n_frames == len(framed) > 0
+    lo, hi = build_system(scene).lattice.end_rings
+    assert np.allclose(traj.xyz[:, hi, 2].mean(axis=1) - traj.xyz[:, lo, 2].mean(axis=1), framed.L_shell, atol=1e-5)
+    assert json.loads((tmp_path / "q" / "status.json").read_text())["status"] == "finished"
+
+
+@pytest.mark.parametrize(
+    "changes, key",
+    [
+        ({"walls.force_tolerance": 0.1, "walls.protocol": "steady"}, "walls.force_tolerance"),
+        ({"walls.protocol": "quasi"}, "walls.protocol"),
+        ({"walls.force_tolerance": -1.0}, "walls.force_tolerance"),
+        ({"walls.min_increment": 0.01}, "walls.min_increment"),
+        ({"walls.increment": 1.5}, "walls.increment"),
+        ({"walls.thermal_steps": 10}, "walls.thermal_steps"),
+        ({"walls.imperfection": "thermal", "walls.imperfection_size": 0.1}, "walls.imperfection_size"),
+        ({"walls.imperfection": "shake"}, "walls.imperfection"),
+        ({"walls.v": 0.0, "run.steps": 10}, "walls.v"),
+        ({"walls.protocol": "adaptive"}, "walls.increment"),  # a quasistatic key in an adaptive scene
+    ],
+)
+def test_bad_protocol_settings_are_refused_with_the_key_named(changes, key):
+    tables = _tables(QS, **changes)
+    with pytest.raises(SceneError, match=key.replace(".", r"\.")):
+        scene_from_dict(tables)
+
+
+def test_adaptive_needs_rows_on_wall_updates():
+    tables = _tables(QS, **{"walls.protocol": "adaptive", "run.report_interval": 105})
+    del tables["walls"]["increment"]
+    with pytest.raises(SceneError, match=r"run\.report_interval"):
+        scene_from_dict(tables)
+
+
+def _cli_kill_and_resume(tmp_path, scene, rows_before_kill):
+    path = tmp_path / "scene.toml"
+    path.write_text(dump_scene(scene))
+    cli = [sys.executable, "-m", "omm_coreshell.cli.main", "run", str(path), "--quiet"]
+    subprocess.run(cli + ["--out", str(tmp_path / "straight")], check=True, capture_output=True)
+    proc = subprocess.Popen(cli + ["--out", str(tmp_path / "killed")], stdout=subprocess.DEVNULL)
+    report = tmp_path / "killed" / "report.csv"
+    deadline = time.time() + 300
+    while proc.poll() is None and time.time() < deadline:
+        if report.exists() and len(report.read_text().splitlines()) > rows_before_kill:
+            break
+        time.sleep(0.01)
+    assert proc.poll() is None, "the run ended before the kill"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    rows_at_kill = len(report.read_text().splitlines()) - 1
+    done = subprocess.run(
+        cli[:4] + ["--out", str(tmp_path / "killed"), "--resume", "--quiet"], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    return rows_at_kill
+
+
+def test_quasistatic_resumes_exactly_after_kill_9(tmp_path):
+    """A quasistatic run killed with SIGKILL mid-run and resumed writes the straight run's report.csv
+    byte for byte, and its frames (random imperfections: the draws depend on the seed and the
+    increment's number only)."""
+    scene = scene_from_dict(_tables(QS, **{"walls.target": 0.98}))
+    rows_at_kill = _cli_kill_and_resume(tmp_path, scene, 4)
+    a, b = tmp_path / "straight", tmp_path / "killed"
+    assert 4 <= rows_at_kill < len(pd.read_csv(a / "report.csv"))
+    assert (a / "report.csv").read_bytes() == (b / "report.csv").read_bytes()
+    assert (a / "trajectory.dcd").read_bytes()[-20000:] == (b / "trajectory.dcd").read_bytes()[-20000:]
+
+
+@pytest.mark.parametrize(
+    "protocol",
+    [
+        {"walls.protocol": "quasistatic", "walls.imperfection": "thermal", "walls.thermal_steps": 20},
+        {"walls.protocol": "adaptive"},
+    ],
+    ids=["quasistatic-thermal", "adaptive"],
+)
+def test_stopped_and_resumed_equals_straight(tmp_path, protocol):
+    """A run stopped at a step limit and resumed equals the straight run, row for row and bit for bit,
+    with thermal imperfections (the compiled integrator's noise depends on the seed and the step) and
+    with the adaptive wall (its state saved beside the checkpoint)."""
+    tables = _tables(QS, **{"walls.target": 0.99, "dynamics.temperature": 0.01, **protocol})
+    if protocol["walls.protocol"] == "adaptive":
+        del tables["walls"]["increment"]
+        tables["run"].update(report_interval=100, trajectory_interval=500, checkpoint_interval=500)
+    scene = scene_from_dict(tables)
+    Run(scene, tmp_path / "a", progress=False).run()
+    first = Run(scene, tmp_path / "b", steps=700 if "increment" not in tables["walls"] else 300, progress=False)
+    assert isinstance(first, AdaptiveRun if protocol["walls.protocol"] == "adaptive" else QuasistaticRun)
+    first.run()
+    Run(None, tmp_path / "b", resume=True, progress=False).run()
+    ra, rb = (tmp_path / "a" / "report.csv").read_bytes(), (tmp_path / "b" / "report.csv").read_bytes()
+    assert len(ra.splitlines()) > 5 and ra == rb
