@@ -8,6 +8,12 @@ the rate of ``timed`` steps after ``warmup`` steps (the moving wall advanced in 
 run) plus the time of one report row (the energy of each force group and the walls' forces) for each
 row the run writes.  It writes nothing.
 
+A quasistatic scene (walls.protocol) costs relaxations, not steps: the estimate also runs its first
+``QUASISTATIC_TIMED`` increments from rest, and counts the increments to walls.target at the largest
+increment, each at the measured mean (force evaluations and seconds).  It is a floor: near an
+instability the increments shrink and snaps are refined with more tries.  An adaptive scene takes at
+least the steady run's steps (more while the wall holds or goes slow).
+
 The rate is this machine's at this moment: on a machine shared with other work it moves with the
 load (``load_average`` says what it was).
 """
@@ -25,7 +31,10 @@ from .drivers import WallReporter
 from .platform import get_platform, kelvin, make_integrator, on_platform
 from .sampling import sample
 
-__all__ = ["Estimate", "estimate", "resident_bytes"]
+__all__ = ["Estimate", "estimate", "resident_bytes", "QUASISTATIC_TIMED"]
+
+#: Increments a quasistatic estimate runs.
+QUASISTATIC_TIMED = 2
 
 
 @dataclass
@@ -61,6 +70,14 @@ class Estimate:
         The steps timed and run before.
     load_average : float or None
         The 1-minute load average while timing (None where the OS has none).
+    protocol : str, default "steady"
+        walls.protocol ("steady" without walls).
+    increments : int, default 0
+        Quasistatic: the increments to walls.target at the largest increment.
+    increment_evaluations : float, default 0
+        Quasistatic: force evaluations per increment, the mean of the timed ones.
+    increment_seconds : float, default 0
+        Quasistatic: seconds per increment, the mean of the timed ones.
     """
 
     n_beads: int
@@ -79,6 +96,10 @@ class Estimate:
     timed: int
     warmup: int
     load_average: float | None
+    protocol: str = "steady"
+    increments: int = 0
+    increment_evaluations: float = 0.0
+    increment_seconds: float = 0.0
 
     def summary(self) -> str:
         """The estimate as lines of text (what ``omm-coreshell info`` prints).
@@ -94,15 +115,33 @@ class Estimate:
             else f"{self.memory_bytes / 2**20:.1f} MiB ({self.memory_method})"
         )
         load = "" if self.load_average is None else f"; load average {self.load_average:.2f}"
+        if self.protocol == "quasistatic":
+            return "\n".join(
+                [
+                    f"beads: {self.n_beads:,}   bonds: {self.n_bonds:,}   angles: {self.n_angles:,}",
+                    f"protocol: quasistatic, at least {self.increments:,} increments (the largest increment)",
+                    f"platform: {self.platform} ({self.forces} forces)",
+                    f"memory, System + Context: {mem}",
+                    f"one increment here: {self.increment_evaluations:,.0f} force evaluations, "
+                    f"{self.increment_seconds:.2f} s (the first {QUASISTATIC_TIMED} from rest{load})",
+                    f"wall time here: at least {format_seconds(self.seconds)} "
+                    f"({self.increments:,} increments x {self.increment_seconds:.2f} s, "
+                    f"{self.build_seconds:.1f} s to build); near an instability the increments shrink and "
+                    "snaps are refined",
+                ]
+            )
+        at_least = "at least " if self.protocol == "adaptive" else ""
         return "\n".join(
             [
                 f"beads: {self.n_beads:,}   bonds: {self.n_bonds:,}   angles: {self.n_angles:,}",
-                f"steps to run: {self.steps:,}",
+                f"steps to run: {at_least}{self.steps:,}"
+                + (" (adaptive: more while the wall holds or goes slow)" if at_least else ""),
                 f"platform: {self.platform} ({self.forces} forces)",
                 f"memory, System + Context: {mem}",
                 f"speed here: {self.rate:,.0f} steps/s ({self.timed} steps timed after {self.warmup} of "
                 f"warm-up{load}); one report row {1e3 * self.report_seconds:.1f} ms",
-                f"wall time here: about {format_seconds(self.seconds)} ({self.steps:,} steps, "
+                f"wall time here: {at_least or 'about '}{format_seconds(self.seconds)} "
+                f"({self.steps:,} steps, "
                 f"{self.n_reports:,} report rows, {self.build_seconds:.1f} s to build)",
             ]
         )
@@ -225,6 +264,11 @@ def estimate(
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     n_reports = n_steps // r.report_interval
     seconds = build_seconds + n_steps * step_seconds + n_reports * report_seconds
+    protocol = "steady" if scene.walls is None else scene.walls.mode
+    quasi = {}
+    if protocol == "quasistatic":
+        quasi = _quasistatic_cost(context, built)
+        seconds = build_seconds + quasi["increments"] * quasi["increment_seconds"]
     return Estimate(
         n_beads=built.lattice.n_beads,
         n_bonds=len(built.lattice.bonds),
@@ -242,4 +286,32 @@ def estimate(
         timed=timed,
         warmup=warmup,
         load_average=load,
+        protocol=protocol,
+        **quasi,
     )
+
+
+def _quasistatic_cost(context, built) -> dict:
+    """Run QUASISTATIC_TIMED increments of a quasistatic scene from rest; their mean cost and the
+    increments to walls.target at the largest increment."""
+    from .quasistatic import Quasistatic, QuasistaticSettings
+
+    w = built.scene.walls
+    context.setPositions(built.positions)
+    context.setVelocities(0 * built.positions)
+    context.setParameter("wall_moving_z", built.wall_z0[1])
+    q = Quasistatic(
+        context,
+        QuasistaticSettings.for_scene(built),
+        built.wall_length,
+        built.groups,
+        direction=math.copysign(1.0, w.v),
+    )
+    q.start()
+    t0 = time.perf_counter()
+    spent = sum(q.advance().evaluations for _ in range(QUASISTATIC_TIMED))
+    return {
+        "increments": math.ceil(abs(w.target - 1.0) / w.quasistatic["increment"]),
+        "increment_evaluations": spent / QUASISTATIC_TIMED,
+        "increment_seconds": (time.perf_counter() - t0) / QUASISTATIC_TIMED,
+    }

@@ -33,10 +33,10 @@ from .folder import RunFolderError, atomic_write, write_status
 from .quasistatic import Quasistatic, QuasistaticSettings
 from .reporters import CSVReporter
 from .restart import TimeLimitReached
-from .runner import Run
+from .runner import PROTOCOL_RUNS, Run
 from .sampling import COLUMNS
 
-__all__ = ["PROTOCOL_FILE", "ProtocolState", "QuasistaticRun", "AdaptiveRun", "PROTOCOL_RUNS", "MODE_CODES"]
+__all__ = ["PROTOCOL_FILE", "ProtocolState", "QuasistaticRun", "AdaptiveRun", "MODE_CODES"]
 
 #: The protocol's state beside each checkpoint.
 PROTOCOL_FILE = "protocol.json"
@@ -266,5 +266,4 @@ class AdaptiveRun(_ProtocolRun):
             sim.step(r.report_interval - sim.currentStep % r.report_interval)
 
 
-#: The run of each protocol other than "steady".
-PROTOCOL_RUNS = {"quasistatic": QuasistaticRun, "adaptive": AdaptiveRun}
+PROTOCOL_RUNS.update(quasistatic=QuasistaticRun, adaptive=AdaptiveRun)

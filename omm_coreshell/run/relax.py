@@ -1,24 +1,32 @@
 """Relaxing a Context to mechanical equilibrium: every bead's force below a tolerance.
 
-:func:`relax` runs OpenMM's ``LocalEnergyMinimizer`` (L-BFGS, on every platform: in C++ on
-Reference and CPU, on the device on CUDA, OpenCL and HIP) with a ``MinimizationReporter`` that stops
-it as soon as the state meets this package's criterion, read from the gradient at each iteration:
+:func:`relax` is an L-BFGS minimiser on the host (numpy) whose forces the Context evaluates on its
+platform (the compiled shell force on Reference and CPU, the device's kernels on GPU platforms).  It
+stops at the first iterate where
 
 - the largest force on any bead, max_i |F_i|, is at most ``tolerance``, and
-- the net axial force on the shell, |sum_i F_iz|, is at most ``tolerance`` too.  The internal
-  forces sum to zero and the core's are radial, so that sum is the two walls' imbalance,
-  F_wall - F_wall_fixed: a converged state's two wall forces agree within the tolerance.
+- the net axial force on the shell, |sum_i F_iz|, is at most ``balance`` (default tolerance
+  sqrt(N)).  The internal forces sum to zero and the core's are radial, so that sum is the two
+  walls' imbalance, F_wall - F_wall_fixed.
 
-OpenMM's own criterion is weaker and is not what its documentation says: in 8.x the L-BFGS stops when
-|g| / max(1, |x|) <= tolerance / max(1, rms(x)) (Reference, CPU: liblbfgs's test with epsilon
-scaled by the positions' rms) or |g| <= tolerance sqrt(N) (the common GPU kernel), i.e. when the
-*rms force per bead* |g| / sqrt(N) reaches the tolerance (not the rms "of all force components",
-which is sqrt(3) smaller).  A state passing it can hold single beads with forces sqrt(N) times
-larger.  So the minimiser is called with a tolerance far below ours and stopped by the reporter.
+Why not OpenMM's ``LocalEnergyMinimizer``: its stopping test in 8.x is on the rms force per bead, not
+on the largest force, and not what its documentation says.  The Reference and CPU kernels stop when
+|g| / max(1, |x|) <= tolerance / max(1, rms(x)) (liblbfgs's test, its epsilon scaled by the
+positions' rms), the common GPU kernel when |g| <= tolerance sqrt(N): both when |g| / sqrt(N), the
+rms force *per bead*, reaches the tolerance (the rms "of all force components" of the documentation
+is sqrt(3) smaller).  A state passing it can hold a bead with a force up to sqrt(N) times the
+tolerance (tests/run/test_quasistatic.py shows one).  Stopping it at our criterion needs a
+``MinimizationReporter``, whose Python call copies the positions and the gradient at every
+iteration (measured: about 4.5 ms an iteration at 4,400 beads, twice a force evaluation), and a
+cascade of tighter tolerances without one loses the L-BFGS history at every restart.  FIRE, the
+damped-dynamics minimiser of the athermal quasi-static literature, took 150 to 270 times more force
+evaluations than this L-BFGS for the same criterion (scripts/bench_relax.py; docs/protocols.md).
 
-:func:`fire` is the FIRE minimiser (Bitzek et al. 2006, with the FIRE 2.0 corrections of Guenole et
-al. 2020: the half step back on P < 0), written on the Context in numpy, for comparison; see
-docs/protocols.md for the measurement that chose L-BFGS.
+The line search is Armijo backtracking on the energy; below the energy's resolution (a potential
+summed over many terms has about 1e-12 of relative resolution left, :data:`ENERGY_RESOLUTION`) a step
+is judged by the forces instead, which are still exact there: without that, a stiff system stops
+at a force floor of about sqrt(2 k_max eps E) (measured: 4e-8 on the truss of the tests, 1e-3 to
+6e-3 on a 4,400-bead shell) whatever the tolerance.
 """
 
 from __future__ import annotations
@@ -29,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import openmm
 
-__all__ = ["Relaxed", "relax", "fire", "residuals", "ENERGY_RESOLUTION"]
+__all__ = ["Relaxed", "relax", "residuals", "ENERGY_RESOLUTION"]
 
 #: The relative resolution of a potential energy summed over many terms in double precision: energy
 #: changes below it are rounding, and the line search judges a step by the forces instead.
@@ -227,73 +235,3 @@ def _direction(g: np.ndarray, pairs: list) -> np.ndarray:
         b = rho * float((y_k * q).sum())
         q += (a - b) * s_k
     return -q
-
-
-def fire(
-    context: openmm.Context,
-    tolerance: float,
-    max_iterations: int = 100_000,
-    dt: float | None = None,
-    dt_max: float | None = None,
-) -> Relaxed:
-    """Minimise by FIRE (damped dynamics with velocity mixing), in numpy on the Context.
-
-    Parameters
-    ----------
-    context : openmm.Context
-        The context; its positions are replaced and its velocities zeroed at the end.
-    tolerance : float
-        The force tolerance, in epsilon/sigma (both criteria of :func:`relax`).
-    max_iterations : int, default 100000
-        Steps at most.
-    dt : float, optional
-        The initial step, in tau; default the integrator's step size.
-    dt_max : float, optional
-        The largest step; default 10 dt.
-
-    Returns
-    -------
-    Relaxed
-        The state reached (one force evaluation per step).
-    """
-    free = _free(context)
-    system = context.getSystem()
-    mass = np.array([system.getParticleMass(i)._value for i in range(system.getNumParticles())])
-    inv_m = np.where(free, 1.0 / np.where(free, mass, 1.0), 0.0)[:, None]
-    dt = context.getIntegrator().getStepSize()._value if dt is None else dt
-    dt_max = 10 * dt if dt_max is None else dt_max
-    alpha0, alpha, n_min, f_inc, f_dec, f_alpha = 0.1, 0.1, 5, 1.1, 0.5, 0.99
-    x = context.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
-    v = np.zeros_like(x)
-    state = context.getState(getForces=True, getEnergy=True)
-    f = state.getForces(asNumpy=True)._value * free[:, None]
-    evaluations, steps_ok, it = 1, 0, 0
-    fmax, net = residuals(f, free)
-    while not (fmax <= tolerance and net <= tolerance) and it < max_iterations:
-        it += 1
-        p = float((f * v).sum())
-        if p > 0:
-            steps_ok += 1
-            if steps_ok > n_min:
-                dt = min(dt * f_inc, dt_max)
-                alpha *= f_alpha
-        else:
-            steps_ok = 0
-            dt *= f_dec
-            alpha = alpha0
-            x -= 0.5 * dt * v  # FIRE 2.0: back half a step
-            v[:] = 0.0
-        # semi-implicit Euler with the mixing of FIRE
-        v += dt * f * inv_m
-        fn, vn = np.linalg.norm(f), np.linalg.norm(v)
-        if fn > 0:
-            v = (1 - alpha) * v + alpha * vn * f / fn
-        x += dt * v
-        context.setPositions(x)
-        state = context.getState(getForces=True, getEnergy=True)
-        f = state.getForces(asNumpy=True)._value * free[:, None]
-        evaluations += 1
-        fmax, net = residuals(f, free)
-    context.setVelocities(np.zeros_like(x))
-    energy = state.getPotentialEnergy()._value
-    return Relaxed(fmax <= tolerance and net <= tolerance, it, evaluations, fmax, net, energy)

@@ -38,6 +38,11 @@ from .sampling import SimulationBlowup
 __all__ = ["Run", "RunArgumentError", "run_scene"]
 
 
+#: The run of each walls.protocol other than "steady": run/protocols.py registers its subclasses here
+#: (the run package imports it, so they are there whenever this module is).
+PROTOCOL_RUNS: dict = {}
+
+
 class RunArgumentError(ValueError):
     """An argument of a run that cannot be used (a step count that is not positive, an output
     path that is a file)."""
@@ -115,8 +120,8 @@ class Run:
 
     def __new__(cls, *args, **kwargs):
         """A run of the scene's walls.protocol: :class:`Run` itself for 'steady', the protocol's
-        subclass (run/protocols.py) for 'quasistatic' and 'adaptive'; a resume without a scene reads
-        it from the folder's scene.toml (errors are left to ``__init__``)."""
+        subclass (:data:`PROTOCOL_RUNS`, run/protocols.py) for 'quasistatic' and 'adaptive'; a resume
+        without a scene reads it from the folder's scene.toml (errors are left to ``__init__``)."""
         if cls is not Run:
             return super().__new__(cls)
         scene = args[0] if args else kwargs.get("scene")
@@ -129,8 +134,6 @@ class Run:
         mode = "steady" if scene is None or scene.walls is None else scene.walls.mode
         if mode == "steady":
             return super().__new__(cls)
-        from .protocols import PROTOCOL_RUNS
-
         return super().__new__(PROTOCOL_RUNS[mode])
 
     def __init__(

@@ -23,7 +23,7 @@ QS = {
     "dynamics": {"temperature": 0.0},
     "run": {"platform": "Reference", "report_interval": 100, "trajectory_interval": 300},
 }
-QS_EXTRA = ["increment", "evaluations", "tries", "residual_force", "imbalance", "converged", "released", "event"]
+QS_EXTRA = "increment evaluations tries residual_force imbalance converged released event".split()
 
 
 def _tables(base, **changes):
@@ -50,14 +50,16 @@ def test_quasistatic_run_folder(tmp_path):
     assert np.allclose(rep.time, (rep.L - L0) / scene.walls.v)
     assert np.allclose(np.diff(rep.L.values), -rep.increment.values[1:] * L0)
     n = scene.shell.n_beads
-    assert rep.converged.all() and (rep.residual_force <= 1e-2).all() and (rep.imbalance <= 1e-2 * math.sqrt(n)).all()
+    assert rep.converged.all() and (rep.residual_force <= 1e-2).all()
+    assert (rep.imbalance <= 1e-2 * math.sqrt(n)).all()
     assert np.allclose(rep.F_wall - rep.F_wall_fixed, 0, atol=1e-2 * math.sqrt(n))
     assert (rep.E_kinetic == 0).all() and rep.event.sum() == 0 and rep.F_wall.iloc[-1] > 100
     traj = md.load(tmp_path / "q" / "trajectory.dcd", top=tmp_path / "q" / "topology.pdb")
     framed = rep[(rep.step % 300 == 0) & (rep.step > 0)]
     assert traj.n_frames == len(framed) > 0
     lo, hi = build_system(scene).lattice.end_rings
-    assert np.allclose(traj.xyz[:, hi, 2].mean(axis=1) - traj.xyz[:, lo, 2].mean(axis=1), framed.L_shell, atol=1e-5)
+    L_frames = traj.xyz[:, hi, 2].mean(axis=1) - traj.xyz[:, lo, 2].mean(axis=1)
+    assert np.allclose(L_frames, framed.L_shell, atol=1e-5)
     assert json.loads((tmp_path / "q" / "status.json").read_text())["status"] == "finished"
 
 
@@ -142,7 +144,8 @@ def test_stopped_and_resumed_equals_straight(tmp_path, protocol):
         tables["run"].update(report_interval=100, trajectory_interval=500, checkpoint_interval=500)
     scene = scene_from_dict(tables)
     Run(scene, tmp_path / "a", progress=False).run()
-    first = Run(scene, tmp_path / "b", steps=700 if "increment" not in tables["walls"] else 300, progress=False)
+    steps = 700 if "increment" not in tables["walls"] else 300
+    first = Run(scene, tmp_path / "b", steps=steps, progress=False)
     assert isinstance(first, AdaptiveRun if protocol["walls.protocol"] == "adaptive" else QuasistaticRun)
     first.run()
     Run(None, tmp_path / "b", resume=True, progress=False).run()
