@@ -199,7 +199,7 @@ class QuasistaticRun(_ProtocolRun):
             self.last = self.qs.advance()
             step = self.last.index * r.report_interval
             context.setStepCount(step)
-            state = context.getState(getPositions=True, getEnergy=True)
+            state = context.getState(getPositions=True, getVelocities=True, getEnergy=True)
             self.report.report(sim, state)
             if step % r.trajectory_interval == 0:
                 self.dcd.report(sim, state)

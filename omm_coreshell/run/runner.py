@@ -260,6 +260,7 @@ class Run:
             r.checkpoint_interval,
             on_save=self._checkpointed,
             companions=[StateCompanion(sim.context)],
+            guard=self.report.guard,
         )
         self.bar = ProgressReporter(
             self.total_steps, r.report_interval, sim.currentStep, self.progress, self._postfix
@@ -380,6 +381,7 @@ class Run:
             write_status(self.out, "running", sim.currentStep)
         try:
             self._advance()
+            self.report.guard(sim.context)  # the last state, checkpointed below, is checked too
         except KeyboardInterrupt:
             self._interrupted()
             raise
