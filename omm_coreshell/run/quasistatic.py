@@ -12,10 +12,13 @@ compares the two relaxed states:
   smooth branch D is the trapezoid's error, O(dL^3 F''), far below it.  An increment with an
   event is refined: the state before it is put back and the increment halved, down to
   ``min_increment``; the event is then recorded (:class:`Event`) with the states on either side.
-- **the increment adapts**: it is halved when the stiffness -dF/dL of the last increment differs
-  from the one before by more than ``STIFFNESS_CHANGE`` of it (softening ahead of an instability)
-  or when a relaxation did not converge, and doubled, up to ``increment``, when it changed by less
-  than a quarter of that.
+- **the increment adapts** to the curvature of F(L): it is halved when the change of the stiffness
+  -dF/dL from one increment to the next, times the increment, exceeds ``CURVATURE`` of the force
+  (and when a relaxation did not converge), and doubled, up to ``increment``, when it is below a
+  fifth of that.  |dk| dL is what the trapezoid's error dL^2 |dk| / 12 compares with the event's
+  threshold 0.05 F dL: at ``CURVATURE`` = 0.05 a smooth branch stays at a twelfth of it, so it
+  never passes for an event, and the increments shrink where the force curve bends (ahead of a
+  snap, where dF/dL grows without bound) and grow where it is straight (an elastic branch).
 
 Seeding: a perfect cylinder compressed along its axis stays on its symmetric branch past the
 buckling load unless something breaks the symmetry.  Before each relaxation the state is kicked:
@@ -40,8 +43,8 @@ from .relax import Relaxed, relax
 __all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
 #: An increment is an event when the energy it released exceeds this fraction of the wall's work.
 EVENT_FRACTION = 0.05
-#: The increment is halved when the stiffness changes by more than this fraction of itself.
-STIFFNESS_CHANGE = 0.2
+#: The increment is halved when |change of -dF/dL| x increment exceeds this fraction of the force.
+CURVATURE = 0.05
 
 
 @dataclass(frozen=True)
@@ -197,7 +200,6 @@ class _Progress:
     index: int = 0
     dL: float = 0.0
     stiffness: float | None = None
-    reference: float = 0.0
     evaluations: int = 0
     events: list = field(default_factory=list)
 
@@ -351,16 +353,17 @@ class Quasistatic:
             p.stiffness = None  # the branch after a snap is a new one
             p.dL = s.min_increment
         else:
-            p.reference = max(p.reference, abs(stiffness))
-            change = 0.0 if before.stiffness is None else abs(stiffness - before.stiffness)
-            # relative to the stiffness before, or to a tenth of the stiffest seen (a plateau's ~0)
-            scale = max(abs(before.stiffness or 0.0), 0.1 * p.reference, 1e-300)
-            if not r.converged or change > STIFFNESS_CHANGE * scale:
-                p.dL = max(0.5 * dL, s.min_increment)
-            elif change < 0.25 * STIFFNESS_CHANGE * scale and before.stiffness is not None:
-                p.dL = min(2.0 * dL, s.increment)
+            if before.stiffness is None:
+                p.dL = dL  # no curvature yet
             else:
-                p.dL = dL
+                bend = abs(stiffness - before.stiffness) * dL
+                force = max(abs(F), abs(before.F), s.tolerance)
+                if not r.converged or bend > CURVATURE * force:
+                    p.dL = max(0.5 * dL, s.min_increment)
+                elif bend < 0.2 * CURVATURE * force:
+                    p.dL = min(2.0 * dL, s.increment)
+                else:
+                    p.dL = dL
             p.stiffness = stiffness
         p.index = index
         p.evaluations += spent

@@ -116,14 +116,16 @@ def _cli_kill_and_resume(tmp_path, scene, rows_before_kill):
 
 def test_quasistatic_resumes_exactly_after_kill_9(tmp_path):
     """A quasistatic run killed with SIGKILL mid-run and resumed writes the straight run's report.csv
-    byte for byte, and its frames (random imperfections: the draws depend on the seed and the
-    increment's number only)."""
+    byte for byte, and its frames exactly (random imperfections: the draws depend on the seed and
+    the increment's number only)."""
     scene = scene_from_dict(_tables(QS, **{"walls.target": 0.98}))
     rows_at_kill = _cli_kill_and_resume(tmp_path, scene, 4)
     a, b = tmp_path / "straight", tmp_path / "killed"
     assert 4 <= rows_at_kill < len(pd.read_csv(a / "report.csv"))
     assert (a / "report.csv").read_bytes() == (b / "report.csv").read_bytes()
-    assert (a / "trajectory.dcd").read_bytes()[-20000:] == (b / "trajectory.dcd").read_bytes()[-20000:]
+    ta = md.load(a / "trajectory.dcd", top=a / "topology.pdb")
+    tb = md.load(b / "trajectory.dcd", top=b / "topology.pdb")  # (the headers differ: a creation time)
+    assert ta.n_frames == tb.n_frames > 0 and np.array_equal(ta.xyz, tb.xyz)
 
 
 @pytest.mark.parametrize(

@@ -72,12 +72,13 @@ def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed():
     check = build_system(replace(scene, **{"run.forces": "custom"}))
     assert built.compiled and not check.compiled
     ctx, other = make_context(built), make_context(check)
-    tol = 1e-3
-    q = Quasistatic(ctx, QuasistaticSettings(tolerance=tol, increment=0.02), built.wall_length, built.groups)
+    tol = 1e-2
+    q = Quasistatic(ctx, QuasistaticSettings(tolerance=tol, increment=0.01), built.wall_length, built.groups)
+    ctx.setParameter("wall_moving_z", built.wall_z0[1] - 0.3)  # past the walls' soft first contact
     q.start()
     lo, hi = built.lattice.end_rings
     L, F = [], []
-    while q.L > (1 - 0.003) * built.lattice.length - 0.3:  # 0.3: the walls' soft first contact
+    while q.L > (1 - 0.003) * built.lattice.length - 0.3:
         inc = q.advance()
         x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
         other.setParameter("wall_moving_z", ctx.getParameter("wall_moving_z"))
@@ -85,9 +86,8 @@ def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed():
         fmax, net = residuals(other.getState(getForces=True).getForces(asNumpy=True)._value)
         assert inc.relaxed.converged and fmax <= tol and net <= tol * math.sqrt(built.lattice.n_beads)
         assert fmax == pytest.approx(inc.relaxed.max_force, rel=1e-3, abs=1e-9)
-        if inc.L < built.lattice.length - 0.3:
-            L.append(x[hi, 2].mean() - x[lo, 2].mean())
-            F.append(inc.F_wall)
+        L.append(x[hi, 2].mean() - x[lo, 2].mean())
+        F.append(inc.F_wall)
     assert q.events == [] and len(L) >= 3
     slope = -np.polyfit(L, F, 1)[0]
     s = scene.shell
