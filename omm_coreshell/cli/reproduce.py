@@ -11,6 +11,7 @@ from ..model.scene import SceneError, TOMLDecodeError, parse_toml, scene_from_di
 from ..study.experiments import EXPERIMENTS, ORDER, local_client, run_experiment
 from ..study.scaling import cost, groups, points, similar_factor
 from ..study.tables import SIZES
+from .options import positive
 
 
 def add_arguments(p) -> None:
@@ -25,7 +26,7 @@ def add_arguments(p) -> None:
     p.add_argument("--size", choices=SIZES, default="scaled")
     p.add_argument(
         "--factor",
-        type=float,
+        type=positive,
         default=None,
         help="--size similar: the scale factor of R0, t, the gap and L0 (default 0.5; raised per "
         "experiment to keep the shortest buckling wavelength at 5 a0)",

@@ -14,8 +14,13 @@ A run folder holds
                       (while running: the step of the last checkpoint, where a resume starts)
 - ``checkpoint.rest_angles.npz``  with ``plasticity = "permanent_set"``: the set rest angles of the
                       last two checkpoints (:func:`save_rest_angles`)
+- ``checkpoint.sha256``  the SHA-256 of checkpoint.chk and state.xml (:func:`write_checksums`)
+- ``.omm_coreshell``  the marker: this folder was made by omm_coreshell (:func:`check_folder`); a
+                      process writing the folder holds an exclusive lock on it (:class:`FolderLock`)
 
-Nothing here runs dynamics; the runner (``runner``) and the reporters write these files.
+Nothing here runs dynamics; the runner (``runner``) and the reporters write these files.  Which
+folders may be written, and the lock, are ``ownership``'s; the checks of what a folder holds (the
+checksums, what a resume keeps, the checked readers) are ``integrity``'s.
 """
 
 from __future__ import annotations
@@ -35,9 +40,12 @@ from ..model.scene import Scene, dump_scene, scene_to_dict
 
 __all__ = [
     "atomic_write",
+    "CHECKSUM_FILE",
     "RUN_FILES",
     "REST_ANGLES_FILE",
     "RunFolderError",
+    "FolderRepaired",
+    "write_topology",
     "truncate_report",
     "dcd_layout",
     "frame_step",
@@ -52,6 +60,8 @@ __all__ = [
     "load_rest_angles",
 ]
 
+#: The checksums of the last checkpoint and its state.xml, in ``sha256sum`` format (``sha256sum -c``).
+CHECKSUM_FILE = "checkpoint.sha256"
 RUN_FILES = (
     "scene.toml",
     "system.xml",
@@ -60,10 +70,13 @@ RUN_FILES = (
     "trajectory.dcd",
     "checkpoint.chk",
     "state.xml",
+    CHECKSUM_FILE,
     "status.json",
 )
 #: File beside checkpoint.chk that holds the set rest angles of a permanent_set run.
 REST_ANGLES_FILE = "checkpoint.rest_angles.npz"
+#: What status.json may say.
+STATUSES = ("running", "finished", "interrupted", "failed")
 #: File of a release folder that says where the release started (run/release.py writes it).
 RELEASE_FILE = "release.toml"
 
@@ -72,6 +85,8 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
     """Write ``data`` to ``path`` so that a kill at any moment leaves the old file or the new one whole.
 
     The data goes to ``path`` + ".tmp", is flushed and fsynced, then renamed over ``path``.
+    The temporary file is made anew (``O_EXCL | O_NOFOLLOW``), so a symbolic link planted at its name
+    is removed, never written through; the rename replaces a link at ``path`` itself, not its target.
 
     Parameters
     ----------
@@ -82,7 +97,9 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
     """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    tmp.unlink(missing_ok=True)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    with os.fdopen(fd, "wb") as fh:
         fh.write(data.encode() if isinstance(data, str) else data)
         fh.flush()
         os.fsync(fh.fileno())
@@ -91,6 +108,11 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
 
 class RunFolderError(RuntimeError):
     """The output folder cannot be used as asked (holds a run, or has none to resume)."""
+
+
+class FolderRepaired(UserWarning):
+    """A file of a run folder was damaged or missing and was written again (the command line says
+    so as a note)."""
 
 
 def write_description(
@@ -111,10 +133,26 @@ def write_description(
     positions : ndarray, shape (n_beads, 3)
         Bead positions in sigma, the coordinates of topology.pdb.
     """
-    (out / "scene.toml").write_text(dump_scene(scene))
+    atomic_write(out / "scene.toml", dump_scene(scene))
     (out / "system.xml").write_text(openmm.XmlSerializer.serialize(system))
-    with open(out / "topology.pdb", "w") as fh:
-        app.PDBFile.writeFile(topology, positions * unit.nanometer, fh, keepIds=True)
+    write_topology(out, topology, positions)
+
+
+def write_topology(out: Path, topology: app.Topology, positions: np.ndarray) -> None:
+    """Write topology.pdb (bonds as CONECT records), atomically.
+
+    Parameters
+    ----------
+    out : Path
+        The run folder.
+    topology : openmm.app.Topology
+        The shell's topology.
+    positions : ndarray, shape (n_beads, 3)
+        Bead positions in sigma.
+    """
+    pdb = io.StringIO()
+    app.PDBFile.writeFile(topology, positions * unit.nanometer, pdb, keepIds=True)
+    atomic_write(out / "topology.pdb", pdb.getvalue())
 
 
 def truncate_report(path: Path, last_step: int) -> int:
@@ -145,7 +183,11 @@ def truncate_report(path: Path, last_step: int) -> int:
     for line in lines[1:]:
         if not line.endswith("\n"):  # a row cut by the kill
             break
-        if int(line.split(",", 1)[0]) <= last_step:
+        try:
+            step = int(line.split(",", 1)[0])
+        except ValueError:  # no row (a resume checks the rows it keeps first: resume_problems)
+            continue
+        if step <= last_step:
             kept.append(line)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("".join(kept))
@@ -298,15 +340,16 @@ def write_status(out: Path, status: str, step: int, message: str = "", resumed: 
         One more resume from state.xml (step, from, to, reason) for ``resumes``.
     """
     out = Path(out)
-    resumes = read_status(out).get("resumes", []) if (out / "status.json").exists() else []
+    try:
+        resumes = list(read_status(out).get("resumes", []))
+    except RunFolderError:  # a damaged status.json: its list of resumes is lost, the rest is rewritten
+        resumes = []
     if resumed is not None:
         resumes.append(resumed)
     data = {"status": status, "step": step, "message": message, "time": _time.strftime("%Y-%m-%dT%H:%M:%S")}
     if resumes:
         data["resumes"] = resumes
-    tmp = out / "status.json.tmp"
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, out / "status.json")
+    atomic_write(out / "status.json", json.dumps(data, indent=1))
 
 
 def not_a_run_folder(
@@ -343,9 +386,27 @@ def read_status(out: str | Path) -> dict:
     dict
         status.json's content (status, step, message, time, and resumes if any), or {"status":
         "absent", "step": 0, "message": ""} when there is none.
+
+    Raises
+    ------
+    RunFolderError
+        If status.json is there but is no status file (not JSON, no status, or unreadable).
     """
     path = Path(out) / "status.json"
-    return json.loads(path.read_text()) if path.exists() else {"status": "absent", "step": 0, "message": ""}
+    if not path.exists():
+        return {"status": "absent", "step": 0, "message": ""}
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise RunFolderError(
+            f"{path}: is not a readable status file ({exc}); the folder is damaged"
+        ) from None
+    if not isinstance(data, dict) or data.get("status") not in STATUSES:
+        raise RunFolderError(
+            f"{path}: is not a status file (expected a JSON object whose status is one of "
+            f"{', '.join(STATUSES)}); the folder is damaged"
+        )
+    return data
 
 
 def comparable_scene(scene: Scene) -> dict:
