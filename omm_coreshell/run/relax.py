@@ -1,0 +1,237 @@
+"""Relaxing a Context to mechanical equilibrium: every bead's force below a tolerance.
+
+:func:`relax` is an L-BFGS minimiser on the host (numpy) whose forces the Context evaluates on its
+platform (the compiled shell force on Reference and CPU, the device's kernels on GPU platforms).  It
+stops at the first iterate where
+
+- the largest force on any bead, max_i |F_i|, is at most ``tolerance``, and
+- the net axial force on the shell, |sum_i F_iz|, is at most ``balance`` (default tolerance
+  sqrt(N)).  The internal forces sum to zero and the core's are radial, so that sum is the two
+  walls' imbalance, F_wall - F_wall_fixed.
+
+Why not OpenMM's ``LocalEnergyMinimizer``: its stopping test in 8.x is on the rms force per bead, not
+on the largest force, and not what its documentation says.  The Reference and CPU kernels stop when
+|g| / max(1, |x|) <= tolerance / max(1, rms(x)) (liblbfgs's test, its epsilon scaled by the
+positions' rms), the common GPU kernel when |g| <= tolerance sqrt(N): both when |g| / sqrt(N), the
+rms force *per bead*, reaches the tolerance (the rms "of all force components" of the documentation
+is sqrt(3) smaller).  A state passing it can hold a bead with a force up to sqrt(N) times the
+tolerance (tests/run/test_quasistatic.py shows one).  Stopping it at our criterion needs a
+``MinimizationReporter``, whose Python call copies the positions and the gradient at every
+iteration (measured: about 4.5 ms an iteration at 4,400 beads, twice a force evaluation), and a
+cascade of tighter tolerances without one loses the L-BFGS history at every restart.  FIRE, the
+damped-dynamics minimiser of the athermal quasi-static literature, took 150 to 270 times more force
+evaluations than this L-BFGS for the same criterion (scripts/bench_relax.py; docs/protocols.md).
+
+The line search is Armijo backtracking on the energy; below the energy's resolution (a potential
+summed over many terms has about 1e-12 of relative resolution left, :data:`ENERGY_RESOLUTION`) a step
+is judged by the forces instead, which are still exact there: without that, a stiff system stops
+at a force floor of about sqrt(2 k_max eps E) (measured: 4e-8 on the truss of the tests, 1e-3 to
+6e-3 on a 4,400-bead shell) whatever the tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import openmm
+
+__all__ = ["Relaxed", "relax", "residuals", "ENERGY_RESOLUTION"]
+
+#: The relative resolution of a potential energy summed over many terms in double precision: energy
+#: changes below it are rounding, and the line search judges a step by the forces instead.
+ENERGY_RESOLUTION = 1e-12
+
+
+@dataclass
+class Relaxed:
+    """What a relaxation reached.
+
+    Parameters
+    ----------
+    converged : bool
+        Whether both criteria were met.
+    iterations : int
+        Minimiser iterations (L-BFGS) or steps (FIRE).
+    evaluations : int
+        Force evaluations (an L-BFGS iteration's line search takes one or more).
+    max_force : float
+        The largest force on a bead at the end, in epsilon/sigma.
+    net_force : float
+        |sum of the z forces| at the end (the walls' imbalance), in epsilon/sigma.
+    energy : float
+        The potential energy at the end, in epsilon.
+    """
+
+    converged: bool
+    iterations: int
+    evaluations: int
+    max_force: float
+    net_force: float
+    energy: float
+
+
+def residuals(forces: np.ndarray, free: np.ndarray | None = None) -> tuple[float, float]:
+    """The largest bead force and |sum of the z forces| of a force array.
+
+    Parameters
+    ----------
+    forces : ndarray, shape (n, 3)
+        Forces, in epsilon/sigma.
+    free : ndarray of bool, optional
+        The beads that move (mass > 0); default all.
+
+    Returns
+    -------
+    tuple of float
+        (max_i |F_i|, |sum_i F_iz|).
+    """
+    f = np.asarray(forces, dtype=float)
+    if free is not None:
+        f = f[free]
+    return float(np.sqrt((f * f).sum(axis=1)).max()), float(abs(f[:, 2].sum()))
+
+
+def _free(context: openmm.Context) -> np.ndarray:
+    system = context.getSystem()
+    return np.array([system.getParticleMass(i)._value > 0 for i in range(system.getNumParticles())])
+
+
+class _Stop(openmm.MinimizationReporter):
+    """Stops the L-BFGS at the first iterate meeting both criteria; counts the iterations."""
+
+    def __init__(self, tolerance: float, free: np.ndarray):
+        super().__init__()
+        self.tolerance = tolerance
+        self.free = free
+        self.iterations = 0
+        self.met = False
+
+    def report(self, iteration, x, grad, args):
+        self.iterations += 1
+        g = np.asarray(grad).reshape(-1, 3)
+        fmax, net = residuals(g, self.free)
+        self.met = fmax <= self.tolerance and net <= self.tolerance
+        return self.met
+
+
+def _measure(context: openmm.Context, free: np.ndarray) -> tuple[float, float, float]:
+    state = context.getState(getForces=True, getEnergy=True)
+    fmax, net = residuals(state.getForces(asNumpy=True)._value, free)
+    return fmax, net, state.getPotentialEnergy()._value
+
+
+def relax(
+    context: openmm.Context,
+    tolerance: float,
+    balance: float | None = None,
+    max_evaluations: int = 100_000,
+    memory: int = 10,
+    max_move: float = 0.1,
+) -> Relaxed:
+    """Minimise the energy of ``context`` until the largest bead force is at most ``tolerance`` and
+    the walls' imbalance |sum F_z| at most ``balance``, by L-BFGS.
+
+    The L-BFGS (two-loop recursion over the last ``memory`` steps, Armijo backtracking, no bead
+    moved more than ``max_move`` in one step) runs on the host in numpy; the Context evaluates the
+    forces on its platform (compiled where they are), one ``getState`` per evaluation.
+
+    Parameters
+    ----------
+    context : openmm.Context
+        The context; its positions are replaced by the relaxed ones.
+    tolerance : float
+        The largest force on a bead, in epsilon/sigma.
+    balance : float, optional
+        The largest |sum of the z forces|, in epsilon/sigma; default ``tolerance`` sqrt(N), what N
+        residuals of size ``tolerance`` and random sign add up to.
+    max_evaluations : int, default 100000
+        Force evaluations at most.
+    memory : int, default 10
+        The L-BFGS's stored pairs.
+    max_move : float, default 0.1
+        The largest displacement of a bead in one step, in sigma.
+
+    Returns
+    -------
+    Relaxed
+        The state reached; ``converged`` False if the evaluations ran out or no step lowered the
+        energy (the precision's floor).
+    """
+    free = _free(context)
+    n = int(free.sum())
+    balance = tolerance * math.sqrt(max(n, 1)) if balance is None else balance
+    x_all = context.getState(getPositions=True).getPositions(asNumpy=True)._value.astype(float)
+    evaluations = 0
+
+    def evaluate(x):
+        nonlocal evaluations
+        x_all[free] = x
+        context.setPositions(x_all)
+        state = context.getState(getForces=True, getEnergy=True)
+        evaluations += 1
+        return state.getPotentialEnergy()._value, -state.getForces(asNumpy=True)._value[free]
+
+    x = x_all[free].copy()
+    e, g = evaluate(x)
+    pairs: list[tuple[np.ndarray, np.ndarray, float]] = []
+    iterations = 0
+    fmax, net = residuals(g)
+    while not (fmax <= tolerance and net <= balance) and evaluations < max_evaluations:
+        d = _direction(g, pairs)
+        slope = float((g * d).sum())
+        if slope >= 0:  # not a descent direction: forget the curvature
+            pairs.clear()
+            d, slope = -g, -float((g * g).sum())
+        step = min(1.0, max_move / float(np.sqrt((d * d).sum(axis=1)).max()))
+        gg = float((g * g).sum())
+        accepted = False
+        while evaluations < max_evaluations and step > 1e-12:
+            x_new = x + step * d
+            e_new, g_new = evaluate(x_new)
+            if e_new <= e + 1e-4 * step * slope:
+                accepted = True
+                break
+            # below the energy's resolution (its last bits) the forces still are exact: accept a
+            # step that lowers them and leaves the energy unchanged within that resolution
+            if abs(e_new - e) <= ENERGY_RESOLUTION * max(abs(e), 1.0) and float((g_new * g_new).sum()) < gg:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            if pairs:  # retry from steepest descent
+                pairs.clear()
+                x_all[free] = x
+                context.setPositions(x_all)
+                continue
+            x_all[free] = x  # the floor: keep the last accepted state
+            context.setPositions(x_all)
+            break
+        s_k, y_k = x_new - x, g_new - g
+        sy = float((s_k * y_k).sum())
+        if sy > 1e-16 * float((y_k * y_k).sum()):
+            pairs.append((s_k, y_k, 1.0 / sy))
+            if len(pairs) > memory:
+                pairs.pop(0)
+        x, e, g = x_new, e_new, g_new
+        iterations += 1
+        fmax, net = residuals(g)
+    return Relaxed(fmax <= tolerance and net <= balance, iterations, evaluations, fmax, net, e)
+
+
+def _direction(g: np.ndarray, pairs: list) -> np.ndarray:
+    """-H g by the L-BFGS two-loop recursion over ``pairs`` of (s, y, 1/(s.y))."""
+    q = g.copy()
+    alphas = []
+    for s_k, y_k, rho in reversed(pairs):
+        a = rho * float((s_k * q).sum())
+        q -= a * y_k
+        alphas.append(a)
+    if pairs:
+        s_k, y_k, rho = pairs[-1]
+        q *= 1.0 / (rho * float((y_k * y_k).sum()))
+    for (s_k, y_k, rho), a in zip(pairs, reversed(alphas)):
+        b = rho * float((y_k * q).sum())
+        q += (a - b) * s_k
+    return -q
