@@ -67,7 +67,7 @@ def main() -> int:
         shutil.rmtree(root, ignore_errors=True)
 
     every = [r for results in tables.values() for r in results]
-    keys_ = ("tried", "refused", "ok", "recovered", "failed-run", "traceback", "lost")
+    keys_ = ("tried", "refused", "ok", "recovered", "failed-run", "stopped", "traceback", "lost")
     print(f"{'table':22s}" + "".join(f"{k:>11s}" for k in keys_))
     for name, results in [*tables.items(), ("all", every)]:
         c = hs.counts(results)

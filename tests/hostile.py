@@ -10,6 +10,7 @@ lost).  A case's outcome (:func:`judge`) is one of
 - ``ok``: exit status 0 and what it wrote is right (a finished run, its rows and frames complete);
 - ``recovered``: exit status 0 after damage, with a note on stderr saying what was done;
 - ``failed-run``: exit status 3 (a blow-up, reported as one);
+- ``stopped``: exit status 75, a time limit reached and checkpointed (``--max-hours 1e-300``);
 - ``traceback``: a Python traceback, an internal error (70) or any other status;
 - ``lost``: exit status 0 but rows or frames missing, misplaced or not finite.
 """
@@ -168,7 +169,9 @@ def judge(result: Result, check=None) -> Result:
     for exit status 0."""
     s, err = result.status, result.err
     lines = [line for line in err.strip().splitlines() if line.strip()]
-    if "Traceback" in err or s not in (0, 2, 3):
+    if "Traceback" not in err and s == 75:  # a time limit reached, checkpointed (--max-hours tiny)
+        result.outcome, result.why = "stopped", lines[0] if lines else ""
+    elif "Traceback" in err or s not in (0, 2, 3):
         result.outcome, result.why = "traceback", (lines[-1] if lines else f"exit {s}")
     elif s == 2:
         named = bool(lines) and len(lines) <= 12
@@ -399,6 +402,6 @@ def fresh(tmp: Path, name: str) -> Path:
 def counts(results: list[Result]) -> dict:
     """Outcome -> number of cases."""
     out = {"tried": len(results)}
-    for key in ("refused", "ok", "recovered", "failed-run", "traceback", "lost"):
+    for key in ("refused", "ok", "recovered", "failed-run", "stopped", "traceback", "lost"):
         out[key] = sum(r.outcome == key for r in results)
     return out

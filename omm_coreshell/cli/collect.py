@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..sweep.collect import collect
-from .options import count
+from .options import at_most
 
 
 def add_arguments(p) -> None:
@@ -34,7 +34,7 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--workers",
-        type=count,
+        type=at_most(4096),
         help="analyze the points on a LocalCluster of this many processes (default: here, one by one)",
     )
 

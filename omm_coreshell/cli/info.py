@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from .errors import guarded
-from .options import count, nonnegative_count
+from .options import at_most, count
 
 
 def add_arguments(p) -> None:
@@ -17,9 +17,11 @@ def add_arguments(p) -> None:
     p.add_argument("scene", help="scene file (TOML), or the name of a shipped scene (omm-coreshell scenes)")
     p.add_argument("--steps", type=count, help="steps the run would take (default: until walls.target)")
     p.add_argument("--platform", help="OpenMM platform to time (default: the scene's run.platform)")
-    p.add_argument("--timed-steps", type=count, default=200, help="steps timed for the rate (default 200)")
     p.add_argument(
-        "--warmup", type=nonnegative_count, default=50, help="steps run before timing (default 50)"
+        "--timed-steps", type=at_most(10**9), default=200, help="steps timed for the rate (default 200)"
+    )
+    p.add_argument(
+        "--warmup", type=at_most(10**9, 0), default=50, help="steps run before timing (default 50)"
     )
     p.add_argument(
         "--allow-huge", action="store_true", help="build even a shell larger than the memory available here"

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..analysis.movie import make_movie
-from .options import count
+from .options import at_most, count
 
 
 def add_arguments(p) -> None:
@@ -26,8 +26,8 @@ def add_arguments(p) -> None:
         help="gif (Pillow, always there), mp4 (needs ffmpeg), auto: mp4 if ffmpeg exists (default)",
     )
     p.add_argument("--every", type=count, default=1, help="use every n-th trajectory frame (default 1)")
-    p.add_argument("--fps", type=count, default=8, help="frames per second (default 8)")
-    p.add_argument("--dpi", type=count, default=80, help="resolution (default 80)")
+    p.add_argument("--fps", type=at_most(1000), default=8, help="frames per second (default 8)")
+    p.add_argument("--dpi", type=at_most(2400), default=80, help="resolution (default 80)")
     p.add_argument("--no-modes", action="store_true", help="do not classify frames for the titles")
 
 

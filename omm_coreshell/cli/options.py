@@ -6,7 +6,10 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["count", "positive", "nonnegative_count"]
+__all__ = ["count", "positive", "at_most"]
+
+#: The largest count any option takes (steps, intervals, frames): OpenMM's step counts are int64.
+MAX_COUNT = 2**62
 
 
 def _number(text: str, kind):
@@ -35,28 +38,35 @@ def count(text: str) -> int:
         The value.
     """
     value = _number(text, int)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    if not 1 <= value <= MAX_COUNT:
+        raise argparse.ArgumentTypeError(f"must be at least 1 and at most 2^62, got {value}")
     return value
 
 
-def nonnegative_count(text: str) -> int:
-    """An integer >= 0 (warm-up steps).
+def at_most(limit: int, lowest: int = 1):
+    """A count type of at least ``lowest`` and at most ``limit`` (workers, threads, dpi, timed steps:
+    a value beyond it would allocate without bound before anything useful happens).
 
     Parameters
     ----------
-    text : str
-        The option's text.
+    limit : int
+        The largest value.
+    lowest : int, default 1
+        The smallest value.
 
     Returns
     -------
-    int
-        The value.
+    callable
+        The argparse type.
     """
-    value = _number(text, int)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
-    return value
+
+    def kind(text: str) -> int:
+        value = _number(text, int)
+        if not lowest <= value <= limit:
+            raise argparse.ArgumentTypeError(f"must lie in [{lowest}, {limit}], got {value}")
+        return value
+
+    return kind
 
 
 def positive(text: str) -> float:

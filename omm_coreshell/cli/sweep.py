@@ -9,7 +9,7 @@ from pathlib import Path
 from ..sweep.execute import point_status, run_sweep
 from ..sweep.spec import SweepError, load_sweep
 from .errors import EX_TEMPFAIL
-from .options import count, positive
+from .options import at_most, positive
 
 
 def add_arguments(p) -> None:
@@ -34,12 +34,12 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--workers",
-        type=count,
+        type=at_most(4096),
         help="LocalCluster worker processes (default: one per core, at most one per point to run)",
     )
     p.add_argument(
         "--threads-per-run",
-        type=count,
+        type=at_most(4096),
         help="OpenMM CPU threads of each run (default: cores // concurrent runs on the host)",
     )
     p.add_argument(
