@@ -186,7 +186,9 @@ class ShellParams(_Section):
         )
         _check(self.wca_epsilon > 0, "shell.wca_epsilon", f"must be positive, got {self.wca_epsilon}")
         _check(
-            self.wca_sigma >= TINY, "shell.wca_sigma", f"must be at least {TINY:g} sigma, got {self.wca_sigma}"
+            self.wca_sigma >= TINY,
+            "shell.wca_sigma",
+            f"must be at least {TINY:g} sigma, got {self.wca_sigma}",
         )
 
     # Derived quantities -------------------------------------------------
