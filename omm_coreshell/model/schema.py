@@ -156,7 +156,7 @@ class ShellParams(_Section):
 
     def _validate(self):
         _check(self.R0 > 0, "shell.R0", f"must be positive, got {self.R0}")
-        _check(self.a0 >= TINY, "shell.a0", f"must be at least {TINY:g} sigma, got {self.a0}")
+        _check(self.a0 >= TINY, "shell.a0", f"must be positive (at least {TINY:g} sigma), got {self.a0}")
         _check(
             round(2 * math.pi * self.R0 / self.a0) >= 6,
             "shell.R0",
@@ -188,7 +188,7 @@ class ShellParams(_Section):
         _check(
             self.wca_sigma >= TINY,
             "shell.wca_sigma",
-            f"must be at least {TINY:g} sigma, got {self.wca_sigma}",
+            f"must be positive (at least {TINY:g} sigma), got {self.wca_sigma}",
         )
 
     # Derived quantities -------------------------------------------------
@@ -252,7 +252,9 @@ class CoreParams(_Section):
     def _validate(self):
         _check(self.R_in > 0, "core.R_in", f"must be positive, got {self.R_in}")
         _check(self.epsilon > 0, "core.epsilon", f"must be positive, got {self.epsilon}")
-        _check(self.sigma >= TINY, "core.sigma", f"must be at least {TINY:g} sigma, got {self.sigma}")
+        _check(
+            self.sigma >= TINY, "core.sigma", f"must be positive (at least {TINY:g} sigma), got {self.sigma}"
+        )
         _check(self.friction >= 0, "core.friction", f"must be >= 0, got {self.friction}")
 
     @property
@@ -337,7 +339,9 @@ class WallParams(_Section):
         self._validate_protocol()
         _check(self.epsilon > 0, "walls.epsilon", f"must be positive, got {self.epsilon}")
         _check(self.friction >= 0, "walls.friction", f"must be >= 0, got {self.friction}")
-        _check(self.sigma >= TINY, "walls.sigma", f"must be at least {TINY:g} sigma, got {self.sigma}")
+        _check(
+            self.sigma >= TINY, "walls.sigma", f"must be positive (at least {TINY:g} sigma), got {self.sigma}"
+        )
         _check(
             self.update_interval >= 1, "walls.update_interval", f"must be >= 1, got {self.update_interval}"
         )
@@ -446,7 +450,7 @@ class DynamicsParams(_Section):
     def _validate(self):
         _check(self.temperature >= 0, "dynamics.temperature", f"must be >= 0, got {self.temperature}")
         _check(self.friction >= 0, "dynamics.friction", f"must be >= 0, got {self.friction}")
-        _check(self.dt >= TINY, "dynamics.dt", f"must be at least {TINY:g} tau, got {self.dt}")
+        _check(self.dt >= TINY, "dynamics.dt", f"must be positive (at least {TINY:g} tau), got {self.dt}")
         _check(self.mass > 0, "dynamics.mass", f"must be positive, got {self.mass}")
         _check(0 <= self.seed < 2**31, "dynamics.seed", f"must lie in [0, 2^31), got {self.seed}")
 
