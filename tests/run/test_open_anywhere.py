@@ -75,8 +75,8 @@ def test_bad_run_arguments_are_refused_in_the_api(tmp_path):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--steps", "-5"], "argument --steps: must be at least 1, got -5"),
-        (["--steps", "0"], "argument --steps: must be at least 1, got 0"),
+        (["--steps", "-5"], "argument --steps: must be at least 1 and at most 2^62, got -5"),
+        (["--steps", "0"], "argument --steps: must be at least 1 and at most 2^62, got 0"),
         ("file", "is a file, not a folder"),
     ],
     ids=["negative-steps", "zero-steps", "out-is-a-file"],
