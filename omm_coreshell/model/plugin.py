@@ -120,7 +120,13 @@ def _load():
         return None, f"the compiled shell force is not built ({skipped})"
     if shellforce_build.OPENMM_VERSION != openmm.__version__:
         return None, _mismatch(shellforce_build.OPENMM_VERSION)
-    why = _register_kernels(plugin_library())
+    path = plugin_library()
+    if path is None:  # a build of an older layout (its shellforce_build.py names no kernel library)
+        return None, (
+            "the compiled shell force was built by an older omm_coreshell (no kernel library in "
+            "OpenMM's plugins directory); rebuild it: pip install -e ."
+        )
+    why = _register_kernels(path)
     if why:
         return None, why
     try:
