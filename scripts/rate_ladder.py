@@ -1,0 +1,184 @@
+"""The rate ladder (issue 18; docs/results.md, "The rate ladder down to the slow limit"): the runs of
+one or more rate-ladder sweeps (systems/sweeps/rate_ladder_*.toml), each point analysed, its modes in
+order with their onsets, where each starts and E_b/E_s on its region; the onsets against |v| with the
+quasistatic and adaptive limits beside them; F(L) and E(L) of every run; the shell at each mode's
+first frame (one seed per rung).
+
+    python scripts/rate_ladder.py OUT NAME=SWEEP_DIR [NAME=SWEEP_DIR ...] [--no-shells]
+
+OUT gets ``ladder.csv`` (one row per run and mode), ``runs.csv`` (one per run: protocol, v, seed,
+depth reached, force evaluations and their count per unit of L/L0, F_max, the first jump of F),
+``<NAME>_onsets.png``, ``<NAME>_curves.png`` and ``<NAME>_<run>_shells.png``.  Unfinished points are
+skipped (and listed).  A point is analysed in place (modes.csv, transitions.csv in its folder) once;
+a second call reads them.  Reduced LJ units.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from similar_figures import shells_at_onsets, where_it_starts  # noqa: E402
+
+from omm_coreshell.analysis.plot import MODE_COLORS  # noqa: E402
+from omm_coreshell.analysis.pipeline import analyze_run  # noqa: E402
+from omm_coreshell.analysis.summaries import mode_onsets  # noqa: E402
+from omm_coreshell.model.scene import load_scene  # noqa: E402
+
+#: The study's order for the thick response shell (docs/model.md), written on the figure.
+STUDY_ORDER = "study (v = -1e-4): groove (either end) > spiral (two lines) > ladder (spirals as rails)\n> sagging"
+
+
+def run_label(scene) -> str:
+    w = scene.walls
+    p = w.mode
+    return f"{p}" if p == "quasistatic" else f"{p} v={w.v:g}"
+
+
+def evaluations(run: Path, report: pd.DataFrame, protocol: str) -> int:
+    """Force evaluations the run spent: the quasistatic rows' ``evaluations``, else the steps."""
+    if protocol == "quasistatic":
+        return int(report["evaluations"].sum())
+    return int(json.loads((run / "status.json").read_text())["step"])
+
+
+def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    scene = load_scene(run / "scene.toml")
+    modes = pd.read_csv(run / "modes.csv") if (run / "modes.csv").exists() else analyze_run(run, pictures=False)
+    report = pd.read_csv(run / "report.csv")
+    tr = pd.read_csv(run / "transitions.csv")
+    protocol = scene.walls.mode
+    on = mode_onsets(modes)
+    on["starts_at"] = [where_it_starts(modes, m, scene.shell.length) for m in on["mode"]]
+    depth = 1.0 - float(report["L_over_L0"].iloc[-1])
+    n = evaluations(run, report, protocol)
+    jumps = tr[tr["kind"] == "jump_F"]
+    info = {
+        "run": run.name,
+        "protocol": protocol,
+        "v": scene.walls.v,
+        "seed": scene.dynamics.seed,
+        "core_friction": scene.core.friction if scene.core is not None else 0.0,
+        "n_beads": scene.shell.n_beads,
+        "L_over_L0_reached": 1.0 - depth,
+        "evaluations": n,
+        "evaluations_per_unit_L_over_L0": n / depth if depth > 0 else np.nan,
+        "F_max": float(report["F_wall"].max()),
+        "first_jump_L_over_L0": float(jumps["L_over_L0"].iloc[0]) if len(jumps) else np.nan,
+        "modes": " > ".join(f"{m} ({x:.3f}, {s})" for m, x, s in zip(on["mode"], on["L_first"], on["starts_at"])),
+    }
+    if protocol == "quasistatic":
+        info["events"] = int(report["event"].sum())
+        info["max_residual_force"] = float(report["residual_force"].max())
+    if protocol == "adaptive":
+        info["time_held"] = float(report["held"].iloc[-1])
+    return info, on, modes, report
+
+
+def onsets_figure(name: str, runs: pd.DataFrame, table: pd.DataFrame, path: Path) -> None:
+    """Each mode's onset against |v| (log), the quasistatic limit left of the slowest rung, the
+    adaptive runs as open markers at their top speed."""
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    speeds = sorted({abs(v) for v, p in zip(runs["v"], runs["protocol"]) if p == "steady"})
+    qx = min(speeds) / 4 if speeds else 1e-3
+    jitter = {1: 0.94, 2: 1.06}
+    seen = set()
+    for _, r in table[table["mode"] != "smooth"].iterrows():
+        info = runs.loc[runs["run"] == r["run"]].iloc[0]
+        p = info["protocol"]
+        x = qx if p == "quasistatic" else abs(info["v"]) * (1.12 if p == "adaptive" else 1.0)
+        x *= jitter.get(int(info["seed"]), 1.0)
+        c = MODE_COLORS.get(r["mode"], "0.5")
+        marker = {"steady": "o", "adaptive": "D", "quasistatic": "s"}[p]
+        face = "none" if p == "adaptive" else c
+        label = r["mode"] if r["mode"] not in seen else None
+        seen.add(r["mode"])
+        ax.scatter([x], [r["L_first"]], s=36, marker=marker, facecolors=face, edgecolors=c, label=label, zorder=3)
+    ax.axvline(qx * 1.6, color="0.6", lw=0.8, ls="--")
+    ax.set_xscale("log")
+    ax.set_xlim(qx / 1.6, (max(speeds) if speeds else 0.1) * 1.6)
+    ax.text(qx, 0.01, "quasistatic\n(v -> 0)", ha="center", va="bottom", fontsize=8,
+            transform=ax.get_xaxis_transform())
+    ax.set_xlabel(r"$|v|$ ($\sigma/\tau$); squares: quasistatic; open diamonds: adaptive at its top speed")
+    ax.set_ylabel(r"onset: first frame showing the mode, $L/L_0$")
+    ax.set_title(f"{name}: mode onsets against the rate\n{STUDY_ORDER}", fontsize=9)
+    ax.legend(frameon=False, fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def curves_figure(name: str, runs: pd.DataFrame, reports: dict, path: Path) -> None:
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for _, info in runs.iterrows():
+        rep = reports[info["run"]]
+        lab = ("quasistatic" if info["protocol"] == "quasistatic" else f"{info['protocol']} {info['v']:g}")
+        lab += f" s{info['seed']}"
+        ls = {"steady": "-", "adaptive": "--", "quasistatic": ":"}[info["protocol"]]
+        lw = 1.6 if info["protocol"] == "quasistatic" else 0.8
+        a.plot(rep["L_over_L0"], rep["F_wall"], ls=ls, lw=lw, label=lab)
+        b.plot(rep["L_over_L0"], rep["E_stretch"] + rep["E_bend"], ls=ls, lw=lw, label=lab)
+    for ax, y in ((a, r"$F$ on the moving wall ($\epsilon/\sigma$)"), (b, r"$E_s + E_b$ ($\epsilon$)")):
+        ax.invert_xaxis()
+        ax.set_xlabel(r"$L/L_0$")
+        ax.set_ylabel(y)
+    b.set_yscale("log")
+    a.legend(frameon=False, fontsize=7, ncol=2)
+    a.set_title(f"{name}: F(L)", fontsize=9)
+    b.set_title(f"{name}: shell energy E(L)", fontsize=9)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("out")
+    p.add_argument("sweeps", nargs="+", metavar="NAME=SWEEP_DIR")
+    p.add_argument("--no-shells", action="store_true")
+    args = p.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    all_runs, all_modes = [], []
+    for item in args.sweeps:
+        name, _, d = item.partition("=")
+        runs, tables, reports = [], [], {}
+        for run in sorted(Path(d).iterdir()):
+            status = run / "status.json"
+            if not status.exists():
+                continue
+            if json.loads(status.read_text())["status"] != "finished":
+                print(f"{name}: {run.name} not finished, skipped")
+                continue
+            info, on, modes, report = one_run(run)
+            info["shell"] = name
+            on.insert(0, "run", run.name)
+            on.insert(0, "shell", name)
+            for k in ("protocol", "v", "seed", "core_friction"):
+                on[k] = info[k]
+            runs.append(info)
+            tables.append(on)
+            reports[run.name] = report
+            if not args.no_shells and info["seed"] == 1:
+                shells_at_onsets(run, modes, out / f"{name}_{run_label(load_scene(run / 'scene.toml'))}_shells.png"
+                                 .replace(" ", "_").replace("=", ""))
+        runs = pd.DataFrame(runs).sort_values(["protocol", "v", "seed"], ascending=[False, True, True])
+        table = pd.concat(tables, ignore_index=True)
+        onsets_figure(name, runs, table, out / f"{name}_onsets.png")
+        curves_figure(name, runs, reports, out / f"{name}_curves.png")
+        all_runs.append(runs)
+        all_modes.append(table)
+    pd.concat(all_runs).to_csv(out / "runs.csv", index=False, float_format="%.6g")
+    pd.concat(all_modes).to_csv(out / "ladder.csv", index=False, float_format="%.6g")
+
+
+if __name__ == "__main__":
+    main()
