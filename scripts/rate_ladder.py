@@ -30,13 +30,15 @@ import pandas as pd  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from similar_figures import shells_at_onsets, where_it_starts  # noqa: E402
 
-from omm_coreshell.analysis.plot import MODE_COLORS  # noqa: E402
 from omm_coreshell.analysis.pipeline import analyze_run  # noqa: E402
+from omm_coreshell.analysis.plot import MODE_COLORS  # noqa: E402
 from omm_coreshell.analysis.summaries import mode_onsets  # noqa: E402
 from omm_coreshell.model.scene import load_scene  # noqa: E402
 
 #: The study's order for the thick response shell (docs/model.md), written on the figure.
-STUDY_ORDER = "study (v = -1e-4): groove (either end) > spiral (two lines) > ladder (spirals as rails)\n> sagging"
+STUDY_ORDER = (
+    "study (v = -1e-4): groove (either end) > spiral (two lines) > ladder (spirals as rails)\n> sagging"
+)
 
 
 def run_label(scene) -> str:
@@ -54,7 +56,9 @@ def evaluations(run: Path, report: pd.DataFrame, protocol: str) -> int:
 
 def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     scene = load_scene(run / "scene.toml")
-    modes = pd.read_csv(run / "modes.csv") if (run / "modes.csv").exists() else analyze_run(run, pictures=False)
+    modes = (
+        pd.read_csv(run / "modes.csv") if (run / "modes.csv").exists() else analyze_run(run, pictures=False)
+    )
     report = pd.read_csv(run / "report.csv")
     tr = pd.read_csv(run / "transitions.csv")
     protocol = scene.walls.mode
@@ -75,7 +79,9 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
         "evaluations_per_unit_L_over_L0": n / depth if depth > 0 else np.nan,
         "F_max": float(report["F_wall"].max()),
         "first_jump_L_over_L0": float(jumps["L_over_L0"].iloc[0]) if len(jumps) else np.nan,
-        "modes": " > ".join(f"{m} ({x:.3f}, {s})" for m, x, s in zip(on["mode"], on["L_first"], on["starts_at"])),
+        "modes": " > ".join(
+            f"{m} ({x:.3f}, {s})" for m, x, s in zip(on["mode"], on["L_first"], on["starts_at"])
+        ),
     }
     if protocol == "quasistatic":
         info["events"] = int(report["event"].sum())
@@ -103,12 +109,21 @@ def onsets_figure(name: str, runs: pd.DataFrame, table: pd.DataFrame, path: Path
         face = "none" if p == "adaptive" else c
         label = r["mode"] if r["mode"] not in seen else None
         seen.add(r["mode"])
-        ax.scatter([x], [r["L_first"]], s=36, marker=marker, facecolors=face, edgecolors=c, label=label, zorder=3)
+        ax.scatter(
+            [x], [r["L_first"]], s=36, marker=marker, facecolors=face, edgecolors=c, label=label, zorder=3
+        )
     ax.axvline(qx * 1.6, color="0.6", lw=0.8, ls="--")
     ax.set_xscale("log")
     ax.set_xlim(qx / 1.6, (max(speeds) if speeds else 0.1) * 1.6)
-    ax.text(qx, 0.01, "quasistatic\n(v -> 0)", ha="center", va="bottom", fontsize=8,
-            transform=ax.get_xaxis_transform())
+    ax.text(
+        qx,
+        0.01,
+        "quasistatic\n(v -> 0)",
+        ha="center",
+        va="bottom",
+        fontsize=8,
+        transform=ax.get_xaxis_transform(),
+    )
     ax.set_xlabel(r"$|v|$ ($\sigma/\tau$); squares: quasistatic; open diamonds: adaptive at its top speed")
     ax.set_ylabel(r"onset: first frame showing the mode, $L/L_0$")
     ax.set_title(f"{name}: mode onsets against the rate\n{STUDY_ORDER}", fontsize=9)
@@ -121,7 +136,7 @@ def curves_figure(name: str, runs: pd.DataFrame, reports: dict, path: Path) -> N
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for _, info in runs.iterrows():
         rep = reports[info["run"]]
-        lab = ("quasistatic" if info["protocol"] == "quasistatic" else f"{info['protocol']} {info['v']:g}")
+        lab = "quasistatic" if info["protocol"] == "quasistatic" else f"{info['protocol']} {info['v']:g}"
         lab += f" s{info['seed']}"
         ls = {"steady": "-", "adaptive": "--", "quasistatic": ":"}[info["protocol"]]
         lw = 1.6 if info["protocol"] == "quasistatic" else 0.8
@@ -168,8 +183,14 @@ def main() -> None:
             tables.append(on)
             reports[run.name] = report
             if not args.no_shells and info["seed"] == 1:
-                shells_at_onsets(run, modes, out / f"{name}_{run_label(load_scene(run / 'scene.toml'))}_shells.png"
-                                 .replace(" ", "_").replace("=", ""))
+                shells_at_onsets(
+                    run,
+                    modes,
+                    out
+                    / f"{name}_{run_label(load_scene(run / 'scene.toml'))}_shells.png".replace(
+                        " ", "_"
+                    ).replace("=", ""),
+                )
         runs = pd.DataFrame(runs).sort_values(["protocol", "v", "seed"], ascending=[False, True, True])
         table = pd.concat(tables, ignore_index=True)
         onsets_figure(name, runs, table, out / f"{name}_onsets.png")

@@ -23,23 +23,16 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from .schema import *  # noqa: F403  (schema's public names, re-exported: see __all__)
 from .schema import (
-    GAP,
     SECTIONS,
     WCA_RANGE,
-    CoreParams,
-    DynamicsParams,
-    ReleaseParams,
-    RunParams,
     Scene,
     SceneError,
-    ShellParams,
-    WallParams,
-    apply_changes,
-    replace,
     scene_from_dict,
     scene_to_dict,
 )
+from .schema import __all__ as _schema_all
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -50,22 +43,10 @@ else:  # pragma: no cover
 parse_toml = tomllib.loads
 TOMLDecodeError = tomllib.TOMLDecodeError
 
+#: Schema's public names (re-exported, see the module's docstring) and this module's own.
 __all__ = [
-    "SceneError",
-    "ShellParams",
-    "CoreParams",
-    "WallParams",
-    "ReleaseParams",
-    "DynamicsParams",
-    "RunParams",
-    "Scene",
-    "SECTIONS",
-    "GAP",
+    *_schema_all,
     "WCA_RANGE",
-    "scene_from_dict",
-    "scene_to_dict",
-    "apply_changes",
-    "replace",
     "parse_toml",
     "TOMLDecodeError",
     "read_toml",
