@@ -34,7 +34,7 @@ from .quasistatic import Quasistatic, QuasistaticSettings
 from .reporters import CSVReporter
 from .restart import TimeLimitReached
 from .runner import PROTOCOL_RUNS, Run
-from .sampling import COLUMNS
+from .sampling import columns_for
 
 __all__ = ["PROTOCOL_FILE", "ProtocolState", "QuasistaticRun", "AdaptiveRun", "MODE_CODES"]
 
@@ -79,11 +79,12 @@ class ProtocolState:
         self.driver.load_state_dict(data["state"])
 
 
-def _columns(L_now, time_now, extra: list) -> list:
-    """report.csv's columns with L, L_over_L0 (and ``time``, where ``time_now`` is given) read from the
-    protocol, then ``extra``."""
+def _columns(built, L_now, time_now, extra: list) -> list:
+    """report.csv's columns of a steady run of ``built`` (the friction's included where it has any)
+    with L, L_over_L0 (and ``time``, where ``time_now`` is given) read from the protocol, then
+    ``extra``."""
     out = []
-    for name, unit, get in COLUMNS:
+    for name, unit, get in columns_for(built):
         if name == "L":
             get = lambda s, b: L_now()  # noqa: E731
         elif name == "L_over_L0":
@@ -164,7 +165,7 @@ class QuasistaticRun(_ProtocolRun):
             ("released", "epsilon", get("released")),
             ("event", "", lambda s, b: int(self.last.event is not None)),
         ]
-        columns = _columns(lambda: self.qs.L, lambda: (self.qs.L - length) / v, extra)
+        columns = _columns(self.built, lambda: self.qs.L, lambda: (self.qs.L - length) / v, extra)
         return CSVReporter(
             self.out / "report.csv", self.built, self.scene.run.report_interval, append, columns
         )
@@ -227,7 +228,7 @@ class AdaptiveRun(_ProtocolRun):
             ("kinetic_excess", "", control("kinetic_sigmas")),
             ("imbalance", "epsilon/sigma", control("imbalance")),
         ]
-        columns = _columns(L_now, None, extra)
+        columns = _columns(self.built, L_now, None, extra)
         return CSVReporter(
             self.out / "report.csv", self.built, self.scene.run.report_interval, append, columns
         )

@@ -253,3 +253,27 @@ def test_gpu_platforms_refuse_friction_with_the_key(platform):
         replace(scene_from_dict(SMALL), **{"run.platform": platform})
     plain = replace(scene_from_dict(SMALL), **{"core.friction": 0.0, "walls.friction": 0.0})
     assert replace(plain, **{"run.platform": platform}).run.platform == platform
+
+
+def test_adaptive_protocol_with_friction_resumes_exactly(tmp_path):
+    """Friction works under the adaptive wall (the same ShellIntegrator): its columns and the adaptive
+    protocol's are both in report.csv, the friction work grows, and a stopped run resumed equals a
+    straight one."""
+    scene = replace(scene_from_dict(SMALL), **{"walls.protocol": "adaptive", "run.steps": 1500})
+    a = Run(scene, tmp_path / "a", progress=False).run()
+    b = tmp_path / "b"
+    Run(scene, b, steps=1000, progress=False).run()
+    Run(None, b, resume=True, progress=False).run()
+    ra, rb = pd.read_csv(a / "report.csv"), pd.read_csv(b / "report.csv")
+    assert {"W_friction", "F_friction_core", "v_wall", "held"} <= set(ra.columns)
+    assert ra.W_friction.iloc[-1] > 0 and ra.W_friction.is_monotonic_increasing
+    assert np.array_equal(ra.values, rb.values)
+
+
+@pytest.mark.parametrize("key", ["core.friction", "walls.friction"])
+def test_quasistatic_protocol_refuses_friction_with_the_key(key):
+    tables = {**SMALL, "core": {"R_in": 3.0}, "walls": {"v": -0.05, "target": 0.97, "protocol": "quasistatic"}}
+    section, name = key.split(".")
+    tables[section] = {**tables[section], name: 0.3}
+    with pytest.raises(SceneError, match=rf"{key}.*minimiser"):
+        scene_from_dict(tables)
