@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .folder import CHECKSUM_FILE, RELEASE_FILE, REST_ANGLES_FILE, RUN_FILES, RunFolderError, atomic_write
 
-__all__ = ["MARKER", "check_folder", "mark_folder", "check_output_file", "FolderLock"]
+__all__ = ["MARKER", "check_folder", "mark_folder", "check_output_file", "FolderLock", "is_locked"]
 
 #: The marker file of every folder omm_coreshell makes to write into (run, release, sweep, export):
 #: a folder without it that holds other files is not written unless ``overwrite`` is given.
@@ -156,6 +156,37 @@ def mark_folder(out: str | Path) -> Path:
 
         atomic_write(marker, f"omm_coreshell {__version__}: a folder made by omm_coreshell\n")
     return out
+
+
+def is_locked(folder: str | Path) -> bool:
+    """Whether a process holds the :class:`FolderLock` of ``folder`` now (False where it has no
+    marker, or where fcntl is missing).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder.
+
+    Returns
+    -------
+    bool
+        True while another process (or this one) writes it.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        return False
+    try:
+        fd = os.open(Path(folder) / MARKER, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # also releases a shared lock taken here
+    return False
 
 
 class FolderLock:

@@ -4,7 +4,7 @@
 and writes ``DIR/summary.parquet`` and ``DIR/summary.csv``: one row per point
 and analyzed frame, with the columns
 
-- ``point``, ``status`` (finished, failed, running, interrupted, absent), ``error``
+- ``point``, ``status`` (finished, failed, running, interrupted, stopped, absent), ``error``
   (the first line of a failed point's error, else empty);
 - the point's parameters, read from its resolved scene.toml: ``R0``, ``L0``
   (as requested), ``L0_built`` (the built length, which L/L0 divides by),

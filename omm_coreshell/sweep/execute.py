@@ -56,10 +56,13 @@ def point_status(folder: str | Path) -> str:
     Returns
     -------
     str
-        "absent", "running", "interrupted", "finished" or "failed": the run's status.json, except that
-        an error.txt beside an unfinished run, or a damaged status.json, means failed.
+        "absent", "running", "interrupted", "stopped", "finished" or "failed": the run's status.json,
+        except that an error.txt beside an unfinished run, or a damaged status.json, means failed, and
+        a "running" run whose folder no process holds (:func:`~omm_coreshell.run.ownership.is_locked`)
+        is "stopped": killed (kill -9, a worker lost), to be resumed from its last checkpoint.
     """
     from ..run.folder import RunFolderError, read_status
+    from ..run.ownership import is_locked
 
     folder = Path(folder)
     try:
@@ -68,6 +71,8 @@ def point_status(folder: str | Path) -> str:
         return "failed"
     if status != "finished" and (folder / ERROR_FILE).exists():
         return "failed"
+    if status == "running" and not is_locked(folder):
+        return "stopped"
     return status
 
 

@@ -272,7 +272,8 @@ def test_adaptive_protocol_with_friction_resumes_exactly(tmp_path):
 
 @pytest.mark.parametrize("key", ["core.friction", "walls.friction"])
 def test_quasistatic_protocol_refuses_friction_with_the_key(key):
-    tables = {**SMALL, "core": {"R_in": 3.0}, "walls": {"v": -0.05, "target": 0.97, "protocol": "quasistatic"}}
+    walls = {"v": -0.05, "target": 0.97, "protocol": "quasistatic"}
+    tables = {**SMALL, "core": {"R_in": 3.0}, "walls": walls}
     section, name = key.split(".")
     tables[section] = {**tables[section], name: 0.3}
     with pytest.raises(SceneError, match=rf"{key}.*minimiser"):

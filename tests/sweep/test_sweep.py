@@ -654,3 +654,20 @@ def test_hardness_map_on_a_log_axis():
 def test_collect_on_the_cluster_equals_collect_here(baseline, client):
     out, _, base_summary = baseline
     pd.testing.assert_frame_equal(collect(out, analysis=False, write=False, client=client), base_summary)
+
+
+def test_a_running_point_no_process_holds_reads_stopped(tmp_path):
+    """A point whose status.json says running but whose folder lock nobody holds (its worker was
+    killed) is "stopped"; while a process holds the lock it is "running"."""
+    import json
+
+    from omm_coreshell.run.ownership import FolderLock, is_locked
+    from omm_coreshell.sweep.execute import point_status
+
+    folder = tmp_path / "p"
+    with FolderLock(folder):
+        (folder / "status.json").write_text(json.dumps({"status": "running", "step": 10}))
+        assert is_locked(folder)
+        assert point_status(folder) == "running"
+    assert not is_locked(folder)
+    assert point_status(folder) == "stopped"
