@@ -590,10 +590,11 @@ class Scene:
                 "a permanent_set shell's rest angles follow its dynamics; use 'steady' or 'adaptive' with it",
             )
             _check(
-                not self.has_friction,
-                "core.friction" if self.core_friction > 0 else "walls.friction",
-                "Coulomb friction acts in the dynamics, and a quasistatic increment is relaxed by a "
-                "minimiser; use 'steady' or 'adaptive' with it",
+                not (self.has_friction and w.quasistatic["imperfection"] == "thermal"),
+                "walls.imperfection",
+                "with friction a quasistatic increment's friction is that of the relaxation "
+                "(run/static_friction.py), and thermal seeding would add the dynamics' friction to it; "
+                "use imperfection = 'random'",
             )
         if self.run.steps is None:
             if w is None or w.v == 0:

@@ -35,6 +35,7 @@ from .reporters import CSVReporter
 from .restart import TimeLimitReached
 from .runner import PROTOCOL_RUNS, Run
 from .sampling import columns_for
+from .static_friction import StaticFriction
 
 __all__ = ["PROTOCOL_FILE", "ProtocolState", "QuasistaticRun", "AdaptiveRun", "MODE_CODES"]
 
@@ -79,12 +80,15 @@ class ProtocolState:
         self.driver.load_state_dict(data["state"])
 
 
-def _columns(built, L_now, time_now, extra: list) -> list:
+def _columns(built, L_now, time_now, extra: list, friction=None) -> list:
     """report.csv's columns of a steady run of ``built`` (the friction's included where it has any)
     with L, L_over_L0 (and ``time``, where ``time_now`` is given) read from the protocol, then
-    ``extra``."""
+    ``extra``.  ``friction``: getters of W_friction and F_friction_core by name, where the protocol
+    (not the integrator) computes them."""
     out = []
     for name, unit, get in columns_for(built):
+        if friction and name in friction:
+            get = friction[name]
         if name == "L":
             get = lambda s, b: L_now()  # noqa: E731
         elif name == "L_over_L0":
@@ -134,7 +138,10 @@ class QuasistaticRun(_ProtocolRun):
         built, sim = self.built, self.simulation
         settings = QuasistaticSettings.for_scene(built)
         direction = math.copysign(1.0, self.scene.walls.v)
-        return Quasistatic(sim.context, settings, built.wall_length, built.groups, direction=direction)
+        friction = StaticFriction.for_scene(built)
+        return Quasistatic(
+            sim.context, settings, built.wall_length, built.groups, direction=direction, friction=friction
+        )
 
     def _fresh(self, sim) -> None:
         super()._fresh(sim)
@@ -165,7 +172,11 @@ class QuasistaticRun(_ProtocolRun):
             ("released", "epsilon", get("released")),
             ("event", "", lambda s, b: int(self.last.event is not None)),
         ]
-        columns = _columns(self.built, lambda: self.qs.L, lambda: (self.qs.L - length) / v, extra)
+        friction = {
+            "W_friction": lambda s, b: self.last.friction_work,
+            "F_friction_core": lambda s, b: self.last.friction_core_z,
+        }
+        columns = _columns(self.built, lambda: self.qs.L, lambda: (self.qs.L - length) / v, extra, friction)
         return CSVReporter(
             self.out / "report.csv", self.built, self.scene.run.report_interval, append, columns
         )

@@ -39,6 +39,7 @@ import openmm
 
 from ..model.schema import IMPERFECTIONS
 from .relax import Relaxed, relax
+from .static_friction import StaticFriction
 
 __all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
 #: An increment is an event when the energy it released exceeds this fraction of the wall's work.
@@ -166,9 +167,13 @@ class Increment:
     tries : int
         Relaxations tried (refinements and retries included).
     released : float
-        W - dE over the increment, in epsilon.
+        W - dE - W_f over the increment, in epsilon (W_f: the friction's work, 0 without friction).
     event : Event or None
         The event, if the increment was one.
+    friction_work : float
+        The work dissipated by Coulomb friction since the start, in epsilon (0 without friction).
+    friction_core_z : float
+        The z component of the core's friction force on the shell, in epsilon/sigma.
     """
 
     index: int
@@ -181,6 +186,8 @@ class Increment:
     tries: int
     released: float
     event: Event | None = None
+    friction_work: float = 0.0
+    friction_core_z: float = 0.0
 
 
 @dataclass
@@ -202,6 +209,8 @@ class _Progress:
     stiffness: float | None = None
     evaluations: int = 0
     events: list = field(default_factory=list)
+    friction_work: float = 0.0
+    friction_core_z: float = 0.0
 
 
 class Quasistatic:
@@ -221,6 +230,8 @@ class Quasistatic:
         The Context parameter that places the moving wall.
     direction : float, default -1
         The sign of the wall's motion (-1 compresses).
+    friction : StaticFriction, optional
+        Coulomb friction over each increment (run/static_friction.py); None: none.
 
     Attributes
     ----------
@@ -238,8 +249,10 @@ class Quasistatic:
         groups: dict,
         parameter: str = "wall_moving_z",
         direction: float = -1.0,
+        friction: StaticFriction | None = None,
     ):
         self.context, self.settings, self.length = context, settings, length
+        self.friction = friction
         self.groups, self.parameter, self.direction = groups, parameter, float(direction)
         self.progress = _Progress(dL=settings.increment)
         self._point: _Point | None = None
@@ -282,9 +295,9 @@ class Quasistatic:
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
         return _Point(self.length(z), z, energy, self._wall_forces()[0], x, self.progress.stiffness)
 
-    def _relax(self) -> Relaxed:
+    def _relax(self, extra=None) -> Relaxed:
         s = self.settings
-        return relax(self.context, s.tolerance, max_evaluations=s.max_evaluations)
+        return relax(self.context, s.tolerance, max_evaluations=s.max_evaluations, extra=extra)
 
     def start(self) -> Increment:
         """Relax the starting state (no imperfection): increment 0."""
@@ -327,11 +340,14 @@ class Quasistatic:
         index = p.index + 1
         dL = p.dL
         spent = tries = 0
+        # Coulomb friction from the state before the increment: its anchors and normal forces
+        friction = self.friction.start(self.context) if self.friction is not None else None
+        term = friction.term if friction is not None else None
         while True:
             tries += 1
             self.context.setParameter(self.parameter, before.z + self.direction * dL)
             self._seed(index, tries)
-            r = self._relax()
+            r = self._relax(term)
             F, Ff = self._wall_forces()
             spent += r.evaluations + 2  # the relaxation's, and the two walls' forces
             L = self.length(self.context.getParameter(self.parameter))
@@ -344,6 +360,12 @@ class Quasistatic:
                 continue
             break
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
+        energy = r.energy  # the potential energy (r.energy holds the friction term too)
+        if friction is not None:
+            dissipated = friction.work(x)
+            energy -= dissipated
+            p.friction_work += dissipated
+            p.friction_core_z = friction.core_axial(x)
         stiffness = (F - before.F) / (before.L - L)
         event = None
         if is_event:
@@ -367,5 +389,7 @@ class Quasistatic:
             p.stiffness = stiffness
         p.index = index
         p.evaluations += spent
-        self._point = _Point(L, self.context.getParameter(self.parameter), r.energy, F, x.copy(), p.stiffness)
-        return Increment(index, L, dL, r, F, Ff, spent, tries, released, event)
+        self._point = _Point(L, self.context.getParameter(self.parameter), energy, F, x.copy(), p.stiffness)
+        return Increment(
+            index, L, dL, r, F, Ff, spent, tries, released, event, p.friction_work, p.friction_core_z
+        )

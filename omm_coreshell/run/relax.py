@@ -129,6 +129,7 @@ def relax(
     max_evaluations: int = 100_000,
     memory: int = 10,
     max_move: float = 0.1,
+    extra=None,
 ) -> Relaxed:
     """Minimise the energy of ``context`` until the largest bead force is at most ``tolerance`` and
     the walls' imbalance |sum F_z| at most ``balance``, by L-BFGS.
@@ -152,6 +153,10 @@ def relax(
         The L-BFGS's stored pairs.
     max_move : float, default 0.1
         The largest displacement of a bead in one step, in sigma.
+    extra : callable, optional
+        ``extra(x) -> (energy, forces)`` of all beads' positions x (n, 3): a term added to the
+        Context's energy and forces (the quasistatic protocol's friction, run/static_friction.py).
+        The criteria apply to the sum, and ``Relaxed.energy`` includes it.
 
     Returns
     -------
@@ -171,7 +176,11 @@ def relax(
         context.setPositions(x_all)
         state = context.getState(getForces=True, getEnergy=True)
         evaluations += 1
-        return state.getPotentialEnergy()._value, -state.getForces(asNumpy=True)._value[free]
+        e, f = state.getPotentialEnergy()._value, state.getForces(asNumpy=True)._value
+        if extra is not None:
+            e_extra, f_extra = extra(x_all)
+            e, f = e + e_extra, f + f_extra
+        return e, -f[free]
 
     x = x_all[free].copy()
     e, g = evaluate(x)

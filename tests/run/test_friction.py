@@ -271,10 +271,14 @@ def test_adaptive_protocol_with_friction_resumes_exactly(tmp_path):
 
 
 @pytest.mark.parametrize("key", ["core.friction", "walls.friction"])
-def test_quasistatic_protocol_refuses_friction_with_the_key(key):
+def test_quasistatic_friction_refuses_thermal_seeding_with_the_key(key):
+    """The quasistatic protocol's friction is the relaxation's (tests/run/test_static_friction.py);
+    thermal seeding would add the dynamics' friction to it, so it is refused, naming the key."""
     walls = {"v": -0.05, "target": 0.97, "protocol": "quasistatic"}
     tables = {**SMALL, "core": {"R_in": 3.0}, "walls": walls}
     section, name = key.split(".")
     tables[section] = {**tables[section], name: 0.3}
-    with pytest.raises(SceneError, match=rf"{key}.*minimiser"):
+    assert scene_from_dict(tables).has_friction  # random seeding (the default) takes it
+    tables["walls"] = {**tables["walls"], "imperfection": "thermal"}
+    with pytest.raises(SceneError, match=r"walls.imperfection.*friction"):
         scene_from_dict(tables)
