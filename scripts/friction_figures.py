@@ -46,13 +46,18 @@ def finished(run: Path) -> bool:
 
 
 def contacts(run: Path) -> pd.DataFrame:
-    """Per frame: its step and the beads within the core's range (r - R_in < 2^(1/6) core.sigma)."""
+    """Per frame: its step, the beads within the core's range (r - R_in < 2^(1/6) core.sigma) and the
+    sum of their normal forces on the core (the core force's formula, its WCA at d = r - R_in)."""
     scene = load_scene(run / "scene.toml")
-    reach = scene.core.R_in + CUT * scene.core.sigma
-    rows = [
-        {"step": step, "contacts": int((np.hypot(x[:, 0], x[:, 1]) < reach).sum())}
-        for _, step, x in iter_frames(run)
-    ]
+    c = scene.core
+    rows = []
+    for _, step, x in iter_frames(run):
+        d = np.hypot(x[:, 0], x[:, 1]) - c.R_in
+        d = d[d < CUT * c.sigma]
+        q = (c.sigma / d) ** 6
+        rows.append(
+            {"step": step, "contacts": len(d), "normal": float((24 * c.epsilon * q * (2 * q - 1) / d).sum())}
+        )
     return pd.DataFrame(rows)
 
 
@@ -117,6 +122,7 @@ def force_part(sweep: Path, out: Path) -> tuple[pd.DataFrame, list]:
                 "friction_share_last_fifth": float(Ff[late].mean() / F[late].mean()),
                 "balance_residual_last_fifth": float(balance),
                 "contacts_at_end": int(c["contacts"].iloc[-1]),
+                "normal_force_on_core_at_end": float(c["normal"].iloc[-1]),
                 "contacts_per_sigma": slope(c["dL"].to_numpy(), c["contacts"].to_numpy(float)),
                 "W_friction_end": float(W[-1]),
                 "first_jump_L_over_L0": float(jumps["L_over_L0"].iloc[0]) if len(jumps) else np.nan,
@@ -130,7 +136,7 @@ def force_part(sweep: Path, out: Path) -> tuple[pd.DataFrame, list]:
     table.to_csv(out / "force.csv", index=False, float_format="%.6g")
     plasts = sorted({c[0] for c in curves}, reverse=True)
     fig, axes = plt.subplots(
-        3, len(plasts), figsize=(5.5 * len(plasts), 9), sharex=True, squeeze=False, constrained_layout=True
+        4, len(plasts), figsize=(5.5 * len(plasts), 11.5), sharex=True, squeeze=False, constrained_layout=True
     )
     mus = sorted({c[1] for c in curves})
     colors = dict(zip(mus, plt.cm.viridis(np.linspace(0, 0.85, len(mus)))))
@@ -140,15 +146,20 @@ def force_part(sweep: Path, out: Path) -> tuple[pd.DataFrame, list]:
                 continue
             axes[0, j].plot(dL, F, lw=0.8, color=colors[mu], label=f"mu = {mu:g}")
             axes[1, j].plot(dL, Ff, lw=0.8, color=colors[mu])
+            if mu > 0:
+                axes[1, j].plot(c["dL"], mu * c["normal"], lw=0.8, ls="--", color=colors[mu])
             axes[2, j].plot(c["dL"], c["contacts"], lw=1.0, color=colors[mu])
+            axes[3, j].plot(c["dL"], c["normal"], lw=1.0, color=colors[mu])
         axes[0, j].set_title(f"{pl}: force on the moving wall", fontsize=9)
-        axes[1, j].set_title("axial friction force of the core on the shell", fontsize=9)
+        axes[1, j].set_title("core friction on the shell, axial (dashed: mu x normal force)", fontsize=9)
         axes[2, j].set_title("beads in contact with the core", fontsize=9)
+        axes[3, j].set_title("the shell's normal force on the core, summed", fontsize=9)
         axes[0, j].legend(frameon=False, fontsize=8)
         axes[0, j].set_ylabel(r"$F$ ($\epsilon/\sigma$)")
         axes[1, j].set_ylabel(r"$F_\mathrm{friction,core}$ ($\epsilon/\sigma$)")
         axes[2, j].set_ylabel("contacts")
-        axes[2, j].set_xlabel(r"$L_0 - L$ ($\sigma$)")
+        axes[3, j].set_ylabel(r"$\sum N$ ($\epsilon/\sigma$)")
+        axes[3, j].set_xlabel(r"$L_0 - L$ ($\sigma$)")
     fig.savefig(out / "force.png", dpi=100)
     plt.close(fig)
     return table, mode_tables
