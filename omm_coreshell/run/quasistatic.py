@@ -211,6 +211,9 @@ class _Progress:
     events: list = field(default_factory=list)
     friction_work: float = 0.0
     friction_core_z: float = 0.0
+    #: The seed of the random imperfections where the scene's is 0 ("a different one every run"):
+    #: drawn once, kept for a resume.
+    seed: int | None = None
 
 
 class Quasistatic:
@@ -255,6 +258,8 @@ class Quasistatic:
         self.friction = friction
         self.groups, self.parameter, self.direction = groups, parameter, float(direction)
         self.progress = _Progress(dL=settings.increment)
+        if settings.seed == 0:  # as dynamics.seed = 0 gives the thermostat: a different one every run
+            self.progress.seed = int(np.random.SeedSequence().generate_state(1)[0] % (2**31 - 1)) + 1
         self._point: _Point | None = None
 
     # State ---------------------------------------------------------------------------------
@@ -312,7 +317,8 @@ class Quasistatic:
         if s.imperfection == "thermal":
             self.context.getIntegrator().step(s.thermal_steps)
             return
-        rng = np.random.default_rng([s.seed, index, attempt])
+        seed = self.progress.seed if self.progress.seed is not None else s.seed
+        rng = np.random.default_rng([seed, index, attempt])
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         free = np.array([self.context.getSystem().getParticleMass(i)._value > 0 for i in range(x.shape[0])])[
             :, None

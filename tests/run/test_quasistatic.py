@@ -111,3 +111,20 @@ def test_relax_meets_the_tolerance_where_openmm_s_own_test_does_not():
     ctx.setPositions(x0)
     r = relax(ctx, 1e-2)
     assert r.converged and residuals(ctx.getState(getForces=True).getForces(asNumpy=True)._value)[0] <= 1e-2
+
+
+def test_seed_zero_draws_other_imperfections_each_run_and_keeps_them_for_a_resume():
+    """dynamics.seed = 0 means a different stream every run, for the quasistatic seeding as for the
+    thermostat; the seed drawn is in the protocol's state, so a resume draws what the run would."""
+    t = Truss()
+    settings = QuasistaticSettings(tolerance=1e-8, increment=0.05, seed=0)
+    a = Quasistatic(t.context(), settings, lambda z: z, t.groups)
+    b = Quasistatic(t.context(), settings, lambda z: z, t.groups)
+    assert a.progress.seed != b.progress.seed and a.progress.seed > 0
+    c = Quasistatic(t.context(), settings, lambda z: z, t.groups)
+    c.load_state_dict(a.state_dict())
+    assert c.progress.seed == a.progress.seed
+    fixed = Quasistatic(
+        t.context(), QuasistaticSettings(tolerance=1e-8, increment=0.05, seed=3), lambda z: z, t.groups
+    )
+    assert fixed.progress.seed is None  # a scene's own seed is used as it is
