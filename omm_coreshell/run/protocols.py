@@ -37,10 +37,12 @@ from .runner import PROTOCOL_RUNS, Run
 from .sampling import columns_for
 from .static_friction import StaticFriction
 
-__all__ = ["PROTOCOL_FILE", "ProtocolState", "QuasistaticRun", "AdaptiveRun", "MODE_CODES"]
+__all__ = ["PROTOCOL_FILE", "EVENTS_FILE", "ProtocolState", "QuasistaticRun", "AdaptiveRun", "MODE_CODES"]
 
 #: The protocol's state beside each checkpoint.
 PROTOCOL_FILE = "protocol.json"
+#: The quasistatic run's events (snaps), one row each, rewritten after each one from protocol.json's list.
+EVENTS_FILE = "events.csv"
 #: report.csv's ``mode`` column of an adaptive run.
 MODE_CODES = {"load": 0, "slow": 1, "hold": 2}
 
@@ -116,6 +118,7 @@ class _ProtocolRun(Run):
     def _fresh(self, sim) -> None:
         super()._fresh(sim)
         (self.out / PROTOCOL_FILE).unlink(missing_ok=True)
+        (self.out / EVENTS_FILE).unlink(missing_ok=True)
 
 
 class QuasistaticRun(_ProtocolRun):
@@ -204,6 +207,16 @@ class QuasistaticRun(_ProtocolRun):
     def _postfix(self, state) -> str:
         return f"L/L0={self.qs.L / self.built.lattice.length:.4f} events={len(self.qs.events)}"
 
+    def _write_events(self) -> None:
+        """events.csv: each event's increment, step, L/L0 and F on either side, the energy released
+        and the largest jump of a bead (from the protocol's state, so it matches the checkpoint)."""
+        length, interval = self.built.lattice.length, self.scene.run.report_interval
+        lines = ["index,step,L_over_L0_before,L_over_L0_after,F_before,F_after,released,jump"]
+        for e in self.qs.events:
+            values = (e.L_before / length, e.L_after / length, e.F_before, e.F_after, e.released, e.jump)
+            lines.append(f"{e.index},{e.index * interval}," + ",".join(repr(float(v)) for v in values))
+        atomic_write(self.out / EVENTS_FILE, "\n".join(lines) + "\n")
+
     def _advance(self) -> None:
         sim, r = self.simulation, self.scene.run
         context = sim.context
@@ -216,6 +229,8 @@ class QuasistaticRun(_ProtocolRun):
             if step % r.trajectory_interval == 0:
                 self.dcd.report(sim, state)
             self.checkpointer.save(context)
+            if self.last.event is not None:
+                self._write_events()
             self.bar.report(SimpleNamespace(currentStep=step), state)
             if self.deadline is not None and time.time() > self.deadline:
                 raise TimeLimitReached(step, self.max_hours)

@@ -153,3 +153,32 @@ def test_stopped_and_resumed_equals_straight(tmp_path, protocol):
     Run(None, tmp_path / "b", resume=True, progress=False).run()
     ra, rb = (tmp_path / "a" / "report.csv").read_bytes(), (tmp_path / "b" / "report.csv").read_bytes()
     assert len(ra.splitlines()) > 5 and ra == rb
+
+
+@pytest.mark.slow
+def test_events_file_lists_the_snaps_report_csv_flags(tmp_path):
+    """A thin shell compressed quasistatically past its buckling snaps; events.csv has one row per
+    row of report.csv flagged as an event, at its step, L/L0 and force, with energy released."""
+    scene = scene_from_dict(
+        {
+            "shell": {"R0": 4.0, "L0": 10.0},
+            "core": {"R_in": 3.4},
+            "walls": {
+                "v": -0.05,
+                "target": 0.925,
+                "protocol": "quasistatic",
+                "increment": 0.004,
+                "min_increment": 1e-4,
+            },
+            "dynamics": {"temperature": 0.0},
+            "run": {"report_interval": 10, "trajectory_interval": 20, "checkpoint_interval": 10},
+        }
+    )
+    out = Run(scene, tmp_path / "qs", progress=False).run()
+    rep, ev = pd.read_csv(out / "report.csv"), pd.read_csv(out / "events.csv")
+    flagged = rep[rep.event == 1]
+    assert len(ev) >= 1 and len(ev) == len(flagged)
+    assert list(ev.step) == list(flagged.step)
+    assert np.allclose(ev.L_over_L0_after, flagged.L_over_L0, rtol=0, atol=1e-12)
+    assert np.allclose(ev.F_after, flagged.F_wall, rtol=1e-12)
+    assert (ev.released > 0).all() and (ev.L_over_L0_before > ev.L_over_L0_after).all()
