@@ -134,6 +134,7 @@ def force_part(sweep: Path, out: Path) -> tuple[pd.DataFrame, list]:
         curves.append((plast, mu, dL, F, Ff, c))
     table = pd.DataFrame(rows).sort_values(["plasticity", "core_friction"], ascending=[False, True])
     table.to_csv(out / "force.csv", index=False, float_format="%.6g")
+    curves.sort(key=lambda c: (c[0], c[1]))
     plasts = sorted({c[0] for c in curves}, reverse=True)
     fig, axes = plt.subplots(
         4, len(plasts), figsize=(5.5 * len(plasts), 11.5), sharex=True, squeeze=False, constrained_layout=True
@@ -150,7 +151,7 @@ def force_part(sweep: Path, out: Path) -> tuple[pd.DataFrame, list]:
                 axes[1, j].plot(c["dL"], mu * c["normal"], lw=0.8, ls="--", color=colors[mu])
             axes[2, j].plot(c["dL"], c["contacts"], lw=1.0, color=colors[mu])
             axes[3, j].plot(c["dL"], c["normal"], lw=1.0, color=colors[mu])
-        axes[0, j].set_title(f"{pl}: force on the moving wall", fontsize=9)
+        axes[0, j].set_title(f"{'elastic' if pl == 'none' else pl}: force on the moving wall", fontsize=9)
         axes[1, j].set_title("core friction on the shell, axial (dashed: mu x normal force)", fontsize=9)
         axes[2, j].set_title("beads in contact with the core", fontsize=9)
         axes[3, j].set_title("the shell's normal force on the core, summed", fontsize=9)
