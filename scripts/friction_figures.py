@@ -30,7 +30,6 @@ import pandas as pd  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from similar_figures import where_it_starts  # noqa: E402
 
-from omm_coreshell.analysis.modes import detect_modes  # noqa: E402
 from omm_coreshell.analysis.pipeline import analyze_run, iter_frames  # noqa: E402
 from omm_coreshell.analysis.plot import plot_shell  # noqa: E402
 from omm_coreshell.analysis.summaries import mode_onsets  # noqa: E402
@@ -178,9 +177,8 @@ def release_part(rel: Path, sweep: Path, out: Path) -> pd.DataFrame:
         t = rep["t_release"].to_numpy(float)
         e = E / E[0]
         tail = t >= t[-1] - 5.0
-        L_rel = float(rep["L"].iloc[0])
+        L_rel = float(rep["L_shell"].iloc[0])  # the shell's own length (the free shell may drift up)
         L0 = scene.shell.length
-        z = rep["z_free"].to_numpy(float)
         fit = pd.read_csv(r / "relax.csv").iloc[0] if (r / "relax.csv").exists() else {}
         rows.append(
             {
@@ -190,7 +188,7 @@ def release_part(rel: Path, sweep: Path, out: Path) -> pd.DataFrame:
                 "at": float(at),
                 "E_over_E0_last_5_tau": float(e[tail].mean()),
                 "E_over_E0_slope_last_5_tau": slope(t[tail], e[tail]),
-                "length_recovered": float((z[-1] - L_rel) / (L0 - L_rel)),
+                "length_recovered": float((rep["L_shell"].iloc[-1] - L_rel) / (L0 - L_rel)),
                 "tau_fit": float(fit.get("tau", np.nan)) if len(fit) else np.nan,
                 "E_min_fit": float(fit.get("e_min", np.nan)) if len(fit) else np.nan,
                 "W_friction_during_release": float(rep["W_friction"].iloc[-1] - rep["W_friction"].iloc[0])
@@ -222,9 +220,10 @@ def release_part(rel: Path, sweep: Path, out: Path) -> pd.DataFrame:
         ax.legend(frameon=False, fontsize=8)
     fig.savefig(out / "releases.png", dpi=100)
     plt.close(fig)
-    # the shapes at the end of the releases at the deeper point, mu = 0 against the largest
+    # the shapes at the end of the releases at the deeper point: mu = 0, the largest, and any that kept
+    # more than 1% of its energy
     deep = min(s[2] for s in series)
-    pick = [s for s in series if s[2] == deep and s[1] in (min(mus), max(mus))]
+    pick = [s for s in series if s[2] == deep and (s[1] in (min(mus), max(mus)) or s[4][-1] > 0.01)]
     pick.sort(key=lambda s: (s[0] != "none", s[1]))
     imgs = []
     for plast, mu, at, t, e, r in pick:
@@ -233,13 +232,13 @@ def release_part(rel: Path, sweep: Path, out: Path) -> pd.DataFrame:
         last = None
         for _, step, x in iter_frames(r):
             last = x
-        fm = detect_modes(last, lat, sc.shell.R0, sc.core.R_in, t=sc.shell.thickness)
+        L_end = float(pd.read_csv(r / "report.csv")["L_shell"].iloc[-1])
         f = plot_shell(
             last,
             lat,
-            title=f"{'elastic' if plast == 'none' else plast}, mu = {mu:g}: {t[-1]:.0f} tau "
-            f"after the release at {at:g}, E/E0 = {e[-1]:.3f}, {fm.label().replace(';', ' + ')}",
-            regions=fm.regions,
+            title=f"{'elastic' if plast == 'none' else plast}, mu = {mu:g}: {t[-1]:.0f} tau after release "
+            f"at {at:g}: E/E0 = {e[-1]:.4f}, L_shell/L0 = {L_end / sc.shell.length:.3f}",
+            center="centroid",
         )
         f.canvas.draw()
         imgs.append(np.asarray(f.canvas.buffer_rgba()))
