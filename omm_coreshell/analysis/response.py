@@ -172,7 +172,12 @@ class Transition:
 def _batch_rss(X, y):
     """Least squares for a stack of problems: X shape=(b, n, p), y shape=(b, n) -> (rss (b,), coef (b, p))."""
     Xt = np.swapaxes(X, 1, 2)
-    coef = np.linalg.solve(Xt @ X, Xt @ y[..., None])
+    A, b = Xt @ X, Xt @ y[..., None]
+    try:
+        coef = np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:  # a window whose x repeat (an adaptive run holding its wall)
+        coef = np.linalg.pinv(A) @ b  # the minimum-norm least-squares fit
+
     r = y - (X @ coef)[..., 0]
     return (r * r).sum(axis=1), coef[..., 0]
 

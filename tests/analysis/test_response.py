@@ -105,3 +105,15 @@ def test_a_jump_and_a_kink_on_one_curve():
     y = smooth_curve(rng) - 0.5 * (X < 0.85) + 15 * np.maximum(0, 0.95 - X)
     tr = find_transitions(X, y, "F")
     assert [(t.kind, round(t.x, 2)) for t in tr] == [("kink", 0.95), ("jump", 0.85)]
+
+
+def test_a_jump_while_x_holds_still_is_found():
+    """An adaptive run holds its wall: x repeats over many rows while y relaxes. The windows with one
+    x are singular least-squares problems; the drop is still found, at the held x."""
+    rng = np.random.default_rng(3)
+    x = np.concatenate([np.linspace(1.0, 0.95, 120), np.full(40, 0.95), np.linspace(0.95, 0.9, 120)])
+    y = np.where(np.arange(len(x)) < 140, 100.0 * (1.0 - x), 2.0 + 100.0 * (1.0 - x) - 3.0)
+    y = y + rng.normal(0.0, 0.05, len(x))
+    found = find_transitions(x, y, "F", kinds=("jump",))
+    assert found and abs(found[0].x - 0.95) < 1e-9
+    assert found[0].after < found[0].before
