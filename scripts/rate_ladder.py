@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from datetime import datetime
 from pathlib import Path
 
 import matplotlib
@@ -67,6 +68,9 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     depth = 1.0 - float(report["L_over_L0"].iloc[-1])
     n = evaluations(run, report, protocol)
     jumps = tr[tr["kind"] == "jump_F"]
+    # wall time: from the folder's system.xml (written when the run starts) to its last status (a run
+    # stopped and resumed counts its pause too: say so where it matters)
+    end = datetime.fromisoformat(json.loads((run / "status.json").read_text())["time"]).timestamp()
     info = {
         "run": run.name,
         "protocol": protocol,
@@ -77,6 +81,7 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
         "L_over_L0_reached": 1.0 - depth,
         "evaluations": n,
         "evaluations_per_unit_L_over_L0": n / depth if depth > 0 else np.nan,
+        "wall_s": end - (run / "system.xml").stat().st_mtime,
         "F_max": float(report["F_wall"].max()),
         "first_jump_L_over_L0": float(jumps["L_over_L0"].iloc[0]) if len(jumps) else np.nan,
         "modes": " > ".join(
