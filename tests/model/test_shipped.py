@@ -114,7 +114,8 @@ def test_a_sweep_by_name_is_the_shipped_file(tmp_path, monkeypatch):
     by_name, by_path = load_sweep("tiny"), load_sweep(SYSTEMS / "sweeps" / "tiny.toml")
     assert [p.name for p in by_name.points] == [p.name for p in by_path.points]
     assert by_name.text == by_path.text
-    with pytest.raises(SweepError, match="no shipped sweep of that name; shipped: hardness, "):
+    shipped = ", ".join(sorted(p.stem for p in (SYSTEMS / "sweeps").glob("*.toml")))
+    with pytest.raises(SweepError, match=f"no shipped sweep of that name; shipped: {shipped} "):
         load_sweep("tiny_typo")
     with pytest.raises(SweepError, match="no such sweep file"):
         load_sweep(Path("nowhere") / "tiny.toml")
