@@ -81,7 +81,12 @@ def main(args) -> int:
         return 2
     out = Path(args.out)
     if args.dry_run:
+        listed = set()
         for p in sweep.points:
+            if p.name in listed:  # the same scene as an earlier point: the run runs it once
+                print(f"{p.name}  (the same scene as above)  {json.dumps(p.params)}")
+                continue
+            listed.add(p.name)
             status = "invalid" if p.scene is None else point_status(out / p.name)
             print(f"{p.name}  {status:11s}  {json.dumps(p.params)}" + (f"  {p.error}" if p.error else ""))
         return 0

@@ -671,3 +671,18 @@ def test_a_running_point_no_process_holds_reads_stopped(tmp_path):
         assert point_status(folder) == "running"
     assert not is_locked(folder)
     assert point_status(folder) == "stopped"
+
+
+def test_dry_run_lists_a_repeated_point_once_with_its_status(tmp_path, capsys):
+    """Two points that are the same scene run once; the dry run says so for the second."""
+    from omm_coreshell.cli import main as cli
+
+    sweep = tmp_path / "dup.toml"
+    sweep.write_text(
+        '[base.shell]\nR0 = 4.0\nL0 = 12.0\n[base.walls]\nv = -0.05\ntarget = 0.9\n'
+        '[[points]]\n"shell.t" = 0.23\n[[points]]\n"shell.t" = 0.230\n[[points]]\n"shell.t" = 0.3\n'
+    )
+    assert cli.main(cli.parse_args(["sweep", str(sweep), "--out", str(tmp_path / "o"), "--dry-run"])) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[1] for line in lines] == ["absent", "(the", "absent"]
+    assert lines[0].split()[0] == lines[1].split()[0] != lines[2].split()[0]
