@@ -36,10 +36,17 @@ from omm_coreshell.analysis.plot import MODE_COLORS  # noqa: E402
 from omm_coreshell.analysis.summaries import mode_onsets  # noqa: E402
 from omm_coreshell.model.scene import load_scene  # noqa: E402
 
-#: The study's order for the thick response shell (docs/model.md), written on the figure.
-STUDY_ORDER = (
-    "study (v = -1e-4): groove (either end) > spiral (two lines) > ladder (spirals as rails)\n> sagging"
-)
+#: The study's order (docs/model.md), written on the figure: for the thick response shell and for
+#: the thin one (told apart by R0/t: 8.7 and 43 in the study).
+STUDY_ORDER = {
+    "thick": "study (v = -1e-4): groove (either end) > spiral (two lines) > ladder (spirals as rails)"
+    "\n> sagging",
+    "thin": "study (v = -1e-4): diamond > diamond with wrinkles > sagging, all from the moving end",
+}
+
+
+def shell_kind(scene) -> str:
+    return "thin" if scene.shell.R0 / scene.shell.t > 20 else "thick"
 
 
 def run_label(scene) -> str:
@@ -96,7 +103,7 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     return info, on, modes, report
 
 
-def onsets_figure(name: str, runs: pd.DataFrame, table: pd.DataFrame, path: Path) -> None:
+def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame, path: Path) -> None:
     """Each mode's onset against |v| (log), the quasistatic limit left of the slowest rung, the
     adaptive runs as open markers at their top speed."""
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
@@ -131,7 +138,7 @@ def onsets_figure(name: str, runs: pd.DataFrame, table: pd.DataFrame, path: Path
     )
     ax.set_xlabel(r"$|v|$ ($\sigma/\tau$); squares: quasistatic; open diamonds: adaptive at its top speed")
     ax.set_ylabel(r"onset: first frame showing the mode, $L/L_0$")
-    ax.set_title(f"{name}: mode onsets against the rate\n{STUDY_ORDER}", fontsize=9)
+    ax.set_title(f"{name}: mode onsets against the rate\n{STUDY_ORDER[kind]}", fontsize=9)
     ax.legend(frameon=False, fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -179,6 +186,7 @@ def main() -> None:
                 print(f"{name}: {run.name} not finished, skipped")
                 continue
             info, on, modes, report = one_run(run)
+            kind = shell_kind(load_scene(run / "scene.toml"))
             info["shell"] = name
             on.insert(0, "run", run.name)
             on.insert(0, "shell", name)
@@ -198,7 +206,7 @@ def main() -> None:
                 )
         runs = pd.DataFrame(runs).sort_values(["protocol", "v", "seed"], ascending=[False, True, True])
         table = pd.concat(tables, ignore_index=True)
-        onsets_figure(name, runs, table, out / f"{name}_onsets.png")
+        onsets_figure(name, kind, runs, table, out / f"{name}_onsets.png")
         curves_figure(name, runs, reports, out / f"{name}_curves.png")
         all_runs.append(runs)
         all_modes.append(table)
