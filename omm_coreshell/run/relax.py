@@ -90,36 +90,12 @@ def residuals(forces: np.ndarray, free: np.ndarray | None = None) -> tuple[float
     f = np.asarray(forces, dtype=float)
     if free is not None:
         f = f[free]
-    return float(np.sqrt((f * f).sum(axis=1)).max()), float(abs(f[:, 2].sum()))
+    return math.sqrt(float(np.einsum("ij,ij->i", f, f).max())), float(abs(f[:, 2].sum()))
 
 
 def _free(context: openmm.Context) -> np.ndarray:
     system = context.getSystem()
     return np.array([system.getParticleMass(i)._value > 0 for i in range(system.getNumParticles())])
-
-
-class _Stop(openmm.MinimizationReporter):
-    """Stops the L-BFGS at the first iterate meeting both criteria; counts the iterations."""
-
-    def __init__(self, tolerance: float, free: np.ndarray):
-        super().__init__()
-        self.tolerance = tolerance
-        self.free = free
-        self.iterations = 0
-        self.met = False
-
-    def report(self, iteration, x, grad, args):
-        self.iterations += 1
-        g = np.asarray(grad).reshape(-1, 3)
-        fmax, net = residuals(g, self.free)
-        self.met = fmax <= self.tolerance and net <= self.tolerance
-        return self.met
-
-
-def _measure(context: openmm.Context, free: np.ndarray) -> tuple[float, float, float]:
-    state = context.getState(getForces=True, getEnergy=True)
-    fmax, net = residuals(state.getForces(asNumpy=True)._value, free)
-    return fmax, net, state.getPotentialEnergy()._value
 
 
 def relax(
@@ -166,21 +142,29 @@ def relax(
     """
     free = _free(context)
     n = int(free.sum())
+    everyone = n == len(free)  # no fixed beads: no masked copies
     balance = tolerance * math.sqrt(max(n, 1)) if balance is None else balance
     x_all = context.getState(getPositions=True).getPositions(asNumpy=True)._value.astype(float)
     evaluations = 0
 
+    def put(x):
+        if everyone:
+            x_all[...] = x
+        else:
+            x_all[free] = x
+        context.setPositions(x_all)
+
     def evaluate(x):
         nonlocal evaluations
-        x_all[free] = x
-        context.setPositions(x_all)
+        put(x)
         state = context.getState(getForces=True, getEnergy=True)
         evaluations += 1
         e, f = state.getPotentialEnergy()._value, state.getForces(asNumpy=True)._value
         if extra is not None:
             e_extra, f_extra = extra(x_all)
             e, f = e + e_extra, f + f_extra
-        return e, -f[free]
+        g = -(f if everyone else f[free])
+        return e, g
 
     x = x_all[free].copy()
     e, g = evaluate(x)
@@ -189,12 +173,12 @@ def relax(
     fmax, net = residuals(g)
     while not (fmax <= tolerance and net <= balance) and evaluations < max_evaluations:
         d = _direction(g, pairs)
-        slope = float((g * d).sum())
+        slope = _dot(g, d)
         if slope >= 0:  # not a descent direction: forget the curvature
             pairs.clear()
-            d, slope = -g, -float((g * g).sum())
-        step = min(1.0, max_move / float(np.sqrt((d * d).sum(axis=1)).max()))
-        gg = float((g * g).sum())
+            d, slope = -g, -_dot(g, g)
+        step = min(1.0, max_move / math.sqrt(float(np.einsum("ij,ij->i", d, d).max())))
+        gg = _dot(g, g)
         accepted = False
         while evaluations < max_evaluations and step > 1e-12:
             x_new = x + step * d
@@ -204,22 +188,20 @@ def relax(
                 break
             # below the energy's resolution (its last bits) the forces still are exact: accept a
             # step that lowers them and leaves the energy unchanged within that resolution
-            if abs(e_new - e) <= ENERGY_RESOLUTION * max(abs(e), 1.0) and float((g_new * g_new).sum()) < gg:
+            if abs(e_new - e) <= ENERGY_RESOLUTION * max(abs(e), 1.0) and _dot(g_new, g_new) < gg:
                 accepted = True
                 break
             step *= 0.5
         if not accepted:
             if pairs:  # retry from steepest descent
                 pairs.clear()
-                x_all[free] = x
-                context.setPositions(x_all)
+                put(x)
                 continue
-            x_all[free] = x  # the floor: keep the last accepted state
-            context.setPositions(x_all)
+            put(x)  # the floor: keep the last accepted state
             break
         s_k, y_k = x_new - x, g_new - g
-        sy = float((s_k * y_k).sum())
-        if sy > 1e-16 * float((y_k * y_k).sum()):
+        sy = _dot(s_k, y_k)
+        if sy > 1e-16 * _dot(y_k, y_k):
             pairs.append((s_k, y_k, 1.0 / sy))
             if len(pairs) > memory:
                 pairs.pop(0)
@@ -229,18 +211,29 @@ def relax(
     return Relaxed(fmax <= tolerance and net <= balance, iterations, evaluations, fmax, net, e)
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """sum(a * b) of two arrays of one shape, without a temporary.
+
+    ``np.einsum``, not ``np.dot``: a BLAS dot runs on as many threads as the BLAS likes (a
+    relaxation beside another run then took 2 to 4 times longer, measured) and sums in an order
+    that depends on their number, so a resumed run would not repeat the uninterrupted one.
+    """
+    return float(np.einsum("i,i->", a.ravel(), b.ravel()))
+
+
 def _direction(g: np.ndarray, pairs: list) -> np.ndarray:
     """-H g by the L-BFGS two-loop recursion over ``pairs`` of (s, y, 1/(s.y))."""
     q = g.copy()
     alphas = []
     for s_k, y_k, rho in reversed(pairs):
-        a = rho * float((s_k * q).sum())
+        a = rho * _dot(s_k, q)
         q -= a * y_k
         alphas.append(a)
     if pairs:
         s_k, y_k, rho = pairs[-1]
-        q *= 1.0 / (rho * float((y_k * y_k).sum()))
+        q *= 1.0 / (rho * _dot(y_k, y_k))
     for (s_k, y_k, rho), a in zip(pairs, reversed(alphas)):
-        b = rho * float((y_k * q).sum())
+        b = rho * _dot(y_k, q)
         q += (a - b) * s_k
-    return -q
+    q *= -1.0
+    return q
