@@ -420,6 +420,7 @@ def _quasistatic_cost(context, built) -> dict:
         built.wall_length,
         built.groups,
         direction=math.copysign(1.0, w.v),
+        force_floor=0.0,
     )
     q.start()
     t0 = time.perf_counter()

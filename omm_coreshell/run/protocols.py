@@ -143,7 +143,13 @@ class QuasistaticRun(_ProtocolRun):
         direction = math.copysign(1.0, self.scene.walls.v)
         friction = StaticFriction.for_scene(built)
         return Quasistatic(
-            sim.context, settings, built.wall_length, built.groups, direction=direction, friction=friction
+            sim.context,
+            settings,
+            built.wall_length,
+            built.groups,
+            direction=direction,
+            friction=friction,
+            force_floor=0.0,  # the walls only push (WCA): F >= 0
         )
 
     def _fresh(self, sim) -> None:

@@ -38,7 +38,7 @@ import numpy as np
 import openmm
 
 from ..model.schema import IMPERFECTIONS
-from .relax import Relaxed, relax
+from .relax import ENERGY_RESOLUTION, Relaxed, relax
 from .static_friction import StaticFriction
 
 __all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
@@ -235,6 +235,11 @@ class Quasistatic:
         The sign of the wall's motion (-1 compresses).
     friction : StaticFriction, optional
         Coulomb friction over each increment (run/static_friction.py); None: none.
+    force_floor : float, optional
+        A lower bound of the moving wall's force F (0 for the shells' walls, which only push).  With
+        it a try that will be refined is stopped as soon as it is certainly an event (see
+        :meth:`_certain_event`): the accepted increments are the same, for fewer evaluations.
+        None: every try is relaxed to the end.
 
     Attributes
     ----------
@@ -253,9 +258,10 @@ class Quasistatic:
         parameter: str = "wall_moving_z",
         direction: float = -1.0,
         friction: StaticFriction | None = None,
+        force_floor: float | None = None,
     ):
         self.context, self.settings, self.length = context, settings, length
-        self.friction = friction
+        self.friction, self.force_floor = friction, force_floor
         self.groups, self.parameter, self.direction = groups, parameter, float(direction)
         self.progress = _Progress(dL=settings.increment)
         if settings.seed == 0:  # as dynamics.seed = 0 gives the thermostat: a different one every run
@@ -300,9 +306,35 @@ class Quasistatic:
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
         return _Point(self.length(z), z, energy, self._wall_forces()[0], x, self.progress.stiffness)
 
-    def _relax(self, extra=None) -> Relaxed:
+    def _relax(self, extra=None, stop=None) -> Relaxed:
         s = self.settings
-        return relax(self.context, s.tolerance, max_evaluations=s.max_evaluations, extra=extra)
+        return relax(self.context, s.tolerance, max_evaluations=s.max_evaluations, extra=extra, stop=stop)
+
+    def _certain_event(self, before: _Point, dL: float):
+        """``stop(energy)`` for a try of increment dL that will be refined if it is an event: True once
+        the relaxation's energy shows that it is one, whatever the rest of the relaxation does.
+
+        The try is an event when W - dE > EVENT_FRACTION |W| + tolerance dL, W = (F_before + F) dL / 2
+        (advance).  Where the wall's force is at least ``force_floor`` and F_before + force_floor >= 0,
+        W >= (F_before + force_floor) dL / 2 >= 0, and the final energy is at most the present one
+        (plus rounding: ENERGY_RESOLUTION per remaining evaluation), so W - dE - EVENT_FRACTION W
+        is bounded below by what the present energy gives.  None where no such bound holds (no floor,
+        or the wall moving out: then W <= 0).
+        """
+        if self.force_floor is None:
+            return None
+        moved = before.L - self.length(before.z + self.direction * dL)
+        low = 0.5 * (before.F + self.force_floor) * moved
+        if moved <= 0 or low < 0:
+            return None
+        s = self.settings
+        need = s.tolerance * dL - before.energy
+
+        def stop(energy: float) -> bool:
+            rounding = s.max_evaluations * ENERGY_RESOLUTION * max(abs(energy), 1.0)
+            return (1.0 - EVENT_FRACTION) * low - energy - rounding > need
+
+        return stop
 
     def start(self) -> Increment:
         """Relax the starting state (no imperfection): increment 0."""
@@ -353,14 +385,20 @@ class Quasistatic:
             tries += 1
             self.context.setParameter(self.parameter, before.z + self.direction * dL)
             self._seed(index, tries)
-            r = self._relax(term)
+            refinable = dL > s.min_increment * (1 + 1e-9)
+            r = self._relax(term, self._certain_event(before, dL) if refinable else None)
+            if r.stopped:  # certainly an event: refine without finishing this relaxation
+                spent += r.evaluations
+                self._put_back(before)
+                dL = max(0.5 * dL, s.min_increment)
+                continue
             F, Ff = self._wall_forces()
             spent += r.evaluations + 2  # the relaxation's, and the two walls' forces
             L = self.length(self.context.getParameter(self.parameter))
             work = 0.5 * (before.F + F) * (before.L - L)
             released = work - (r.energy - before.energy)
             is_event = released > EVENT_FRACTION * abs(work) + s.tolerance * dL
-            if (is_event or not r.converged) and dL > s.min_increment * (1 + 1e-9):
+            if (is_event or not r.converged) and refinable:
                 self._put_back(before)
                 dL = max(0.5 * dL, s.min_increment)
                 continue

@@ -62,6 +62,8 @@ class Relaxed:
         |sum of the z forces| at the end (the walls' imbalance), in epsilon/sigma.
     energy : float
         The potential energy at the end, in epsilon.
+    stopped : bool
+        Whether ``stop`` ended it before convergence.
     """
 
     converged: bool
@@ -70,6 +72,7 @@ class Relaxed:
     max_force: float
     net_force: float
     energy: float
+    stopped: bool = False
 
 
 def residuals(forces: np.ndarray, free: np.ndarray | None = None) -> tuple[float, float]:
@@ -106,6 +109,7 @@ def relax(
     memory: int = 10,
     max_move: float = 0.1,
     extra=None,
+    stop=None,
 ) -> Relaxed:
     """Minimise the energy of ``context`` until the largest bead force is at most ``tolerance`` and
     the walls' imbalance |sum F_z| at most ``balance``, by L-BFGS.
@@ -133,6 +137,11 @@ def relax(
         ``extra(x) -> (energy, forces)`` of all beads' positions x (n, 3): a term added to the
         Context's energy and forces (the quasistatic protocol's friction, run/static_friction.py).
         The criteria apply to the sum, and ``Relaxed.energy`` includes it.
+    stop : callable, optional
+        ``stop(energy) -> bool``, asked after every iteration that has not converged: True ends the
+        relaxation there (``Relaxed.stopped``).  The energy only falls from one iteration to the
+        next (by Armijo's test; by at most ENERGY_RESOLUTION of it where the forces judge a step),
+        so the quasistatic protocol uses it to cut short a relaxation that is certainly a snap.
 
     Returns
     -------
@@ -208,6 +217,8 @@ def relax(
         x, e, g = x_new, e_new, g_new
         iterations += 1
         fmax, net = residuals(g)
+        if stop is not None and not (fmax <= tolerance and net <= balance) and stop(e):
+            return Relaxed(False, iterations, evaluations, fmax, net, e, stopped=True)
     return Relaxed(fmax <= tolerance and net <= balance, iterations, evaluations, fmax, net, e)
 
 

@@ -95,6 +95,38 @@ def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed():
     assert slope == pytest.approx((2 * s.ks / math.sqrt(3)) * perimeter / built.lattice.length, rel=0.03)
 
 
+def test_a_try_that_is_certainly_a_snap_is_cut_short_with_the_same_increments():
+    """With force_floor = 0 (the walls only push) a try that will be refined stops once its energy
+    proves it a snap; every accepted increment, the event and the final state are those of relaxing
+    every try to the end, for fewer evaluations where the increment was refined."""
+    scene = replace(scene_from_dict(SHELL), **{"run.platform": "CPU", "run.threads": 1})
+    built = build_system(scene)
+    settings = QuasistaticSettings(tolerance=1e-2, increment=0.04, min_increment=2e-3)
+
+    def compress(floor):
+        ctx = make_context(built)
+        q = Quasistatic(ctx, settings, built.wall_length, built.groups, force_floor=floor)
+        ctx.setParameter("wall_moving_z", built.wall_z0[1] - 0.3)  # past the walls' soft first contact
+        q.start()
+        rows = []
+        while not q.events and len(rows) < 40:
+            rows.append(q.advance())
+        return rows, ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+
+    full, x_full = compress(None)
+    short, x_short = compress(0.0)
+    assert full[-1].event is not None and full[-1].tries >= 2  # ends on a refined snap
+    assert [(r.L, r.dL, r.F_wall, r.released, r.tries) for r in short] == [
+        (r.L, r.dL, r.F_wall, r.released, r.tries) for r in full
+    ]
+    assert short[-1].event == full[-1].event
+    assert np.array_equal(x_short, x_full)
+    # the tries thrown away (all but the last relaxation and its two wall-force evaluations)
+    thrown = [r.evaluations - r.relaxed.evaluations - 2 for r in (short[-1], full[-1])]
+    assert thrown[0] < 0.5 * thrown[1]
+    assert all(a.evaluations == b.evaluations for a, b in zip(short, full) if a.tries == 1)
+
+
 def test_relax_meets_the_tolerance_where_openmm_s_own_test_does_not():
     """OpenMM's LocalEnergyMinimizer stops at an rms force per bead (|g|/sqrt(N)) of its tolerance, so a
     bead may keep a larger force; relax() bounds the largest."""
