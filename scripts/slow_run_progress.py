@@ -1,0 +1,75 @@
+"""The progress of a long quasistatic run (docs/results.md, "The full-size thick shell in the slow
+limit"): its report.csv so far, and a figure of F(L) and of the force evaluations each increment
+took, against L/L0 (where the increments shrink and the relaxations slow down ahead of a snap).
+
+    python scripts/slow_run_progress.py RUN_DIR OUT_DIR
+
+OUT_DIR gets ``progress.csv`` (report.csv's columns that matter here) and ``progress.png``.  Reads
+the run folder only; safe beside the running run.  Reduced LJ units.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+
+COLUMNS = [
+    "step",
+    "L_over_L0",
+    "F_wall",
+    "F_wall_fixed",
+    "E_stretch",
+    "E_bend",
+    "increment",
+    "evaluations",
+    "tries",
+    "residual_force",
+    "imbalance",
+    "converged",
+    "event",
+]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("run")
+    p.add_argument("out")
+    args = p.parse_args()
+    run, out = Path(args.run), Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = pd.read_csv(run / "report.csv")[COLUMNS]
+    report.to_csv(out / "progress.csv", index=False, float_format="%.6g")
+    status = json.loads((run / "status.json").read_text())
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, constrained_layout=True)
+    x = report["L_over_L0"]
+    a.plot(x, report["F_wall"], ".-", ms=3, lw=0.8, label="moving wall")
+    a.plot(x, report["F_wall_fixed"], "--", lw=0.8, label="fixed wall")
+    for _, e in report[report["event"] == 1].iterrows():
+        a.axvline(e["L_over_L0"], color="C3", lw=0.8)
+    a.set_ylabel(r"$F$ ($\epsilon/\sigma$)")
+    a.legend(frameon=False, fontsize=8)
+    a.set_title(
+        f"{run.name}: {len(report) - 1} increments, {int(report['evaluations'].sum()):,} force evaluations,"
+        f" {int(report['event'].sum())} events (red); status {status['status']} at {status['time']}",
+        fontsize=9,
+    )
+    b.semilogy(x, report["evaluations"].clip(lower=1), ".-", ms=3, lw=0.8, label="evaluations")
+    b2 = b.twinx()
+    b2.semilogy(x, report["increment"].where(report["increment"] > 0), "C2.", ms=3, label="increment")
+    b.set_ylabel("force evaluations of the increment")
+    b2.set_ylabel(r"increment ($L/L_0$)", color="C2")
+    b.set_xlabel(r"$L/L_0$")
+    b.invert_xaxis()
+    fig.savefig(out / "progress.png", dpi=100)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
