@@ -186,7 +186,8 @@ def main() -> None:
                 print(f"{name}: {run.name} not finished, skipped")
                 continue
             info, on, modes, report = one_run(run)
-            kind = shell_kind(load_scene(run / "scene.toml"))
+            scene = load_scene(run / "scene.toml")
+            kind = shell_kind(scene)
             info["shell"] = name
             on.insert(0, "run", run.name)
             on.insert(0, "shell", name)
@@ -199,10 +200,7 @@ def main() -> None:
                 shells_at_onsets(
                     run,
                     modes,
-                    out
-                    / f"{name}_{run_label(load_scene(run / 'scene.toml'))}_shells.png".replace(
-                        " ", "_"
-                    ).replace("=", ""),
+                    out / f"{name}_{run_label(scene)}_shells.png".replace(" ", "_").replace("=", ""),
                 )
         runs = pd.DataFrame(runs).sort_values(["protocol", "v", "seed"], ascending=[False, True, True])
         table = pd.concat(tables, ignore_index=True)

@@ -38,7 +38,7 @@ import numpy as np
 import openmm
 
 from ..model.schema import IMPERFECTIONS
-from .relax import ENERGY_RESOLUTION, Relaxed, relax
+from .relax import ENERGY_RESOLUTION, Relaxed, moving_beads, relax
 from .static_friction import StaticFriction
 
 __all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
@@ -352,9 +352,7 @@ class Quasistatic:
         seed = self.progress.seed if self.progress.seed is not None else s.seed
         rng = np.random.default_rng([seed, index, attempt])
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
-        free = np.array([self.context.getSystem().getParticleMass(i)._value > 0 for i in range(x.shape[0])])[
-            :, None
-        ]
+        free = moving_beads(self.context)[:, None]
         self.context.setPositions(x + free * rng.normal(0.0, s.imperfection_size, x.shape))
 
     def _put_back(self, point: _Point) -> None:

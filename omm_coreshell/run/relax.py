@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import openmm
 
-__all__ = ["Relaxed", "relax", "residuals", "ENERGY_RESOLUTION"]
+__all__ = ["Relaxed", "relax", "residuals", "moving_beads", "ENERGY_RESOLUTION"]
 
 #: The relative resolution of a potential energy summed over many terms in double precision: energy
 #: changes below it are rounding, and the line search judges a step by the forces instead.
@@ -96,7 +96,8 @@ def residuals(forces: np.ndarray, free: np.ndarray | None = None) -> tuple[float
     return math.sqrt(float(np.einsum("ij,ij->i", f, f).max())), float(abs(f[:, 2].sum()))
 
 
-def _free(context: openmm.Context) -> np.ndarray:
+def moving_beads(context: openmm.Context) -> np.ndarray:
+    """The beads that move (mass > 0), as a boolean array over the Context's particles."""
     system = context.getSystem()
     return np.array([system.getParticleMass(i)._value > 0 for i in range(system.getNumParticles())])
 
@@ -149,7 +150,7 @@ def relax(
         The state reached; ``converged`` False if the evaluations ran out or no step lowered the
         energy (the precision's floor).
     """
-    free = _free(context)
+    free = moving_beads(context)
     n = int(free.sum())
     everyone = n == len(free)  # no fixed beads: no masked copies
     balance = tolerance * math.sqrt(max(n, 1)) if balance is None else balance
