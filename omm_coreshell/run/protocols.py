@@ -115,6 +115,14 @@ class _ProtocolRun(Run):
         x = L / self.scene.shell.length
         return x <= w.target if w.v < 0 else x >= w.target
 
+    def _L(self) -> float:
+        raise NotImplementedError
+
+    def _checkpoint_message(self, step: int) -> str:
+        """A protocol's steps are rows, not a schedule with a known total: say how far the wall is."""
+        x = self._L() / self.scene.shell.length
+        return f"last checkpoint at step {step}, L/L0 = {x:.5f} (target {self.scene.walls.target:g})"
+
     def _fresh(self, sim) -> None:
         super()._fresh(sim)
         (self.out / PROTOCOL_FILE).unlink(missing_ok=True)
@@ -210,6 +218,9 @@ class QuasistaticRun(_ProtocolRun):
         write_status(self.out, "interrupted", step, message)
         return message
 
+    def _L(self) -> float:
+        return self.qs.L
+
     def _postfix(self, state) -> str:
         return f"L/L0={self.qs.L / self.built.lattice.length:.4f} events={len(self.qs.events)}"
 
@@ -288,6 +299,9 @@ class AdaptiveRun(_ProtocolRun):
         self.checkpointer.companions.append(state)
         self.wall.apply(sim.context)
         return [self.wall if isinstance(r, WallReporter) else r for r in listed]
+
+    def _L(self) -> float:
+        return self.wall.L
 
     def _postfix(self, state) -> str:
         c = self.wall.control

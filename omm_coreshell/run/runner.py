@@ -407,7 +407,10 @@ class Run:
         if self._platform_moved:
             (self.out / "scene.toml").write_text(dump_scene(self.scene))
             self._platform_moved = False
-        write_status(self.out, "running", step, f"last checkpoint at step {step} of {self.total_steps}")
+        write_status(self.out, "running", step, self._checkpoint_message(step))
+
+    def _checkpoint_message(self, step: int) -> str:
+        return f"last checkpoint at step {step} of {self.total_steps}"
 
     def _report_now(self) -> None:
         self.report.report(

@@ -107,21 +107,27 @@ def _cli_kill_and_resume(tmp_path, scene, rows_before_kill):
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     rows_at_kill = len(report.read_text().splitlines()) - 1
+    killed_status = json.loads((tmp_path / "killed" / "status.json").read_text())
     done = subprocess.run(
         cli[:4] + ["--out", str(tmp_path / "killed"), "--resume", "--quiet"], capture_output=True, text=True
     )
     assert done.returncode == 0, done.stderr
-    return rows_at_kill
+    return rows_at_kill, killed_status
 
 
 def test_quasistatic_resumes_exactly_after_kill_9(tmp_path):
     """A quasistatic run killed with SIGKILL mid-run and resumed writes the straight run's report.csv
     byte for byte, and its frames exactly (random imperfections: the draws depend on the seed and
-    the increment's number only)."""
+    the increment's number only). The killed run's status.json names the step of its last checkpoint
+    and that row's L/L0 (a protocol's run has no total of steps to count against)."""
     scene = scene_from_dict(_tables(QS, **{"walls.target": 0.98}))
-    rows_at_kill = _cli_kill_and_resume(tmp_path, scene, 4)
+    rows_at_kill, status = _cli_kill_and_resume(tmp_path, scene, 4)
     a, b = tmp_path / "straight", tmp_path / "killed"
-    assert 4 <= rows_at_kill < len(pd.read_csv(a / "report.csv"))
+    straight = pd.read_csv(a / "report.csv")
+    assert 4 <= rows_at_kill < len(straight)
+    assert status["status"] == "running" and status["step"] > 0
+    x = straight.set_index("step").L_over_L0[status["step"]]
+    assert status["message"] == f"last checkpoint at step {status['step']}, L/L0 = {x:.5f} (target 0.98)"
     assert (a / "report.csv").read_bytes() == (b / "report.csv").read_bytes()
     ta = md.load(a / "trajectory.dcd", top=a / "topology.pdb")
     tb = md.load(b / "trajectory.dcd", top=b / "topology.pdb")  # (the headers differ: a creation time)
