@@ -1,6 +1,7 @@
-"""How many force evaluations a relaxation takes: this package's L-BFGS (run/relax.py), OpenMM's
-LocalEnergyMinimizer (stopped at the same criterion by a tolerance cascade, its iterations counted by a
-MinimizationReporter) and FIRE (Bitzek et al. 2006 with FIRE 2.0's half step back; numpy on the Context).
+"""How many force evaluations a relaxation takes: this package's L-BFGS (run/relax.py) with and
+without its preconditioner (run/precondition.py), OpenMM's LocalEnergyMinimizer (stopped at the same
+criterion by a tolerance cascade, its iterations counted by a MinimizationReporter) and FIRE (Bitzek
+et al. 2006 with FIRE 2.0's half step back; numpy on the Context).
 
 The state: a small free-ended shell (no excluded volume, T = 0) with its moving wall pushed in by
 0.35 sigma (into contact) and by a further 0.1% of L0, relaxed to the largest bead force ``--tol`` and
@@ -8,6 +9,13 @@ a wall imbalance of tol sqrt(N).  Prints, per method and platform, force evaluat
 the load average (timings on a shared machine move with it; the counts do not).
 
     .venv/bin/python scripts/bench_relax.py [--tol 1e-3] [--platform Reference] [--no-fire]
+
+With ``--state DIR`` (a quasistatic run's folder: its scene.toml and state.xml, the last accepted
+increment) it times the next increment instead, of ``--increment`` of L/L0, without and with the
+preconditioner, on the CPU platform with one thread, at the scene's tolerance: the bent shells'
+relaxations, where the preconditioner matters most.
+
+    .venv/bin/python scripts/bench_relax.py --state runs/full_qs --increment 5e-4
 """
 
 import argparse
@@ -19,6 +27,8 @@ import numpy as np
 import openmm
 
 from omm_coreshell import build_system, make_context, scene_from_dict
+from omm_coreshell.model.scene import load_scene
+from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.relax import relax, residuals
 
 
@@ -105,12 +115,46 @@ def fire(ctx, tol, n, max_steps=200_000):
     return False, steps + 1, *residuals(f)
 
 
+def from_state(folder, increment):
+    """The next increment of a quasistatic run's folder, relaxed without and with the preconditioner."""
+    scene = load_scene(f"{folder}/scene.toml")
+    built = build_system(scene)
+    cpu = openmm.Platform.getPlatformByName("CPU")
+    ctx = openmm.Context(built.system, openmm.VerletIntegrator(0.001), cpu, {"Threads": "1"})
+    with open(f"{folder}/state.xml") as fh:
+        ctx.setState(openmm.XmlSerializer.deserialize(fh.read()))
+    tol = scene.walls.quasistatic["force_tolerance"]
+    z = ctx.getParameter("wall_moving_z") - increment * built.lattice.length
+    x0 = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
+    n = built.lattice.n_beads
+    load = os.getloadavg()[0]
+    print(f"{n} beads, CPU 1 thread, tol {tol:g}, increment {increment:g}, load average {load:.2f}")
+    seconds = {}
+    for name, precondition in (("L-BFGS", None), ("preconditioned L-BFGS", shell_preconditioner(built, ctx))):
+        ctx.setParameter("wall_moving_z", z)
+        ctx.setPositions(x0)
+        t = time.perf_counter()
+        r = relax(ctx, tol, precondition=precondition)
+        seconds[name] = time.perf_counter() - t
+        print(
+            f"{name:22s} {r.evaluations:7d} evaluations {seconds[name]:8.1f} s"
+            f"  converged {r.converged} max {r.max_force:.2e} energy {r.energy:.6e}"
+            f"  load average {os.getloadavg()[0]:.2f}"
+        )
+    print(f"time ratio plain / preconditioned: {seconds['L-BFGS'] / seconds['preconditioned L-BFGS']:.2f}")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tol", type=float, default=1e-3)
     p.add_argument("--platform", default="Reference")
     p.add_argument("--no-fire", action="store_true")
+    p.add_argument("--state", help="a quasistatic run folder: time its next increment instead")
+    p.add_argument("--increment", type=float, default=1e-3, help="with --state: the increment, in L/L0")
     a = p.parse_args()
+    if a.state:
+        from_state(a.state, a.increment)
+        return
     built = shell(a.platform)
     n = built.lattice.n_beads
     print(f"{n} beads, {a.platform}, tol {a.tol:g}, load average {os.getloadavg()[0]:.2f}")
@@ -120,6 +164,14 @@ def main():
         r = relax(ctx, a.tol)
         print(
             f"strain {strain}: relax (L-BFGS)       {r.evaluations:7d} evaluations "
+            f"{time.perf_counter() - t:7.2f} s"
+            f"  converged {r.converged} max {r.max_force:.2e} imbalance {r.net_force:.2e}"
+        )
+        ctx = loaded(built, strain)
+        t = time.perf_counter()
+        r = relax(ctx, a.tol, precondition=shell_preconditioner(built, ctx))
+        print(
+            f"strain {strain}: relax (preconditioned){r.evaluations:7d} evaluations "
             f"{time.perf_counter() - t:7.2f} s"
             f"  converged {r.converged} max {r.max_force:.2e} imbalance {r.net_force:.2e}"
         )

@@ -408,6 +408,7 @@ def estimate(
 def _quasistatic_cost(context, built) -> dict:
     """Run QUASISTATIC_TIMED increments of a quasistatic scene from rest; their mean cost and the
     increments to walls.target at the largest increment."""
+    from .precondition import shell_preconditioner
     from .quasistatic import Quasistatic, QuasistaticSettings
 
     w = built.scene.walls
@@ -421,6 +422,7 @@ def _quasistatic_cost(context, built) -> dict:
         built.groups,
         direction=math.copysign(1.0, w.v),
         force_floor=0.0,
+        precondition=shell_preconditioner(built, context),
     )
     q.start()
     t0 = time.perf_counter()

@@ -30,6 +30,7 @@ from openmm import app
 from .adaptive import AdaptiveSettings, AdaptiveWall
 from .drivers import WallReporter
 from .folder import RunFolderError, atomic_write, write_status
+from .precondition import shell_preconditioner
 from .quasistatic import Quasistatic, QuasistaticSettings
 from .reporters import CSVReporter
 from .restart import TimeLimitReached
@@ -158,6 +159,7 @@ class QuasistaticRun(_ProtocolRun):
             direction=direction,
             friction=friction,
             force_floor=0.0,  # the walls only push (WCA): F >= 0
+            precondition=shell_preconditioner(built, sim.context),
         )
 
     def _fresh(self, sim) -> None:

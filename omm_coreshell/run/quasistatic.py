@@ -240,6 +240,9 @@ class Quasistatic:
         it a try that will be refined is stopped as soon as it is certainly an event (see
         :meth:`_certain_event`): the accepted increments are the same, for fewer evaluations.
         None: every try is relaxed to the end.
+    precondition : callable, optional
+        The relaxations' preconditioner (:func:`.precondition.shell_preconditioner` for a shell;
+        :func:`.relax.relax`).  None: none.
 
     Attributes
     ----------
@@ -259,8 +262,10 @@ class Quasistatic:
         direction: float = -1.0,
         friction: StaticFriction | None = None,
         force_floor: float | None = None,
+        precondition=None,
     ):
         self.context, self.settings, self.length = context, settings, length
+        self.precondition = precondition
         self.friction, self.force_floor = friction, force_floor
         self.groups, self.parameter, self.direction = groups, parameter, float(direction)
         self.progress = _Progress(dL=settings.increment)
@@ -308,7 +313,14 @@ class Quasistatic:
 
     def _relax(self, extra=None, stop=None) -> Relaxed:
         s = self.settings
-        return relax(self.context, s.tolerance, max_evaluations=s.max_evaluations, extra=extra, stop=stop)
+        return relax(
+            self.context,
+            s.tolerance,
+            max_evaluations=s.max_evaluations,
+            extra=extra,
+            stop=stop,
+            precondition=self.precondition,
+        )
 
     def _certain_event(self, before: _Point, dL: float):
         """``stop(energy)`` for a try of increment dL that will be refined if it is an event: True once

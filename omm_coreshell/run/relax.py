@@ -111,6 +111,7 @@ def relax(
     max_move: float = 0.1,
     extra=None,
     stop=None,
+    precondition=None,
 ) -> Relaxed:
     """Minimise the energy of ``context`` until the largest bead force is at most ``tolerance`` and
     the walls' imbalance |sum F_z| at most ``balance``, by L-BFGS.
@@ -143,6 +144,11 @@ def relax(
         relaxation there (``Relaxed.stopped``).  The energy only falls from one iteration to the
         next (by Armijo's test; by at most ENERGY_RESOLUTION of it where the forces judge a step),
         so the quasistatic protocol uses it to cut short a relaxation that is certainly a snap.
+    precondition : callable, optional
+        ``precondition(g) -> P^-1 g`` over the free beads' (n, 3) gradient, P symmetric positive
+        definite (:class:`.precondition.LatticePreconditioner` for a shell): the L-BFGS's initial
+        inverse Hessian, scaled by s.y / y.P^-1 y of the newest pair, in the place of the identity
+        scaled by s.y / y.y.  None: no preconditioner.
 
     Returns
     -------
@@ -178,15 +184,19 @@ def relax(
 
     x = x_all[free].copy()
     e, g = evaluate(x)
-    pairs: list[tuple[np.ndarray, np.ndarray, float]] = []
+    # h = P^-1 g, once per accepted point: the two-loop recursion's P^-1 q and each pair's P^-1 y
+    # follow from it by linearity (one solve an iteration)
+    h = None if precondition is None else precondition(g)
+    pairs: list[tuple[np.ndarray, np.ndarray, float, np.ndarray]] = []
     iterations = 0
     fmax, net = residuals(g)
     while not (fmax <= tolerance and net <= balance) and evaluations < max_evaluations:
-        d = _direction(g, pairs)
+        d = _direction(g, pairs, h)
         slope = _dot(g, d)
         if slope >= 0:  # not a descent direction: forget the curvature
             pairs.clear()
-            d, slope = -g, -_dot(g, g)
+            d = -g if h is None else -h
+            slope = _dot(g, d)
         step = min(1.0, max_move / math.sqrt(float(np.einsum("ij,ij->i", d, d).max())))
         gg = _dot(g, g)
         accepted = False
@@ -210,12 +220,13 @@ def relax(
             put(x)  # the floor: keep the last accepted state
             break
         s_k, y_k = x_new - x, g_new - g
+        h_new = None if h is None else precondition(g_new)
         sy = _dot(s_k, y_k)
         if sy > 1e-16 * _dot(y_k, y_k):
-            pairs.append((s_k, y_k, 1.0 / sy))
+            pairs.append((s_k, y_k, 1.0 / sy, y_k if h is None else h_new - h))
             if len(pairs) > memory:
                 pairs.pop(0)
-        x, e, g = x_new, e_new, g_new
+        x, e, g, h = x_new, e_new, g_new, h_new
         iterations += 1
         fmax, net = residuals(g)
         if stop is not None and not (fmax <= tolerance and net <= balance) and stop(e):
@@ -233,18 +244,24 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.einsum("i,i->", a.ravel(), b.ravel()))
 
 
-def _direction(g: np.ndarray, pairs: list) -> np.ndarray:
-    """-H g by the L-BFGS two-loop recursion over ``pairs`` of (s, y, 1/(s.y))."""
+def _direction(g: np.ndarray, pairs: list, h: np.ndarray | None = None) -> np.ndarray:
+    """-H g by the L-BFGS two-loop recursion over ``pairs`` of (s, y, 1/(s.y), P^-1 y), the initial
+    inverse Hessian gamma P^-1 with gamma = s.y / y.P^-1 y of the newest pair; ``h`` = P^-1 g (None:
+    P = I, gamma = s.y / y.y).  P^-1 q, q = g - sum a_k y_k, is taken as h - sum a_k P^-1 y_k."""
     q = g.copy()
     alphas = []
-    for s_k, y_k, rho in reversed(pairs):
+    for s_k, y_k, rho, _ in reversed(pairs):
         a = rho * _dot(s_k, q)
         q -= a * y_k
         alphas.append(a)
+    if h is not None:
+        q = h.copy()
+        for (_, _, _, z_k), a in zip(reversed(pairs), alphas):
+            q -= a * z_k
     if pairs:
-        s_k, y_k, rho = pairs[-1]
-        q *= 1.0 / (rho * _dot(y_k, y_k))
-    for (s_k, y_k, rho), a in zip(pairs, reversed(alphas)):
+        s_k, y_k, rho, z_k = pairs[-1]
+        q *= 1.0 / (rho * _dot(y_k, z_k))
+    for (s_k, y_k, rho, _), a in zip(pairs, reversed(alphas)):
         b = rho * _dot(y_k, q)
         q += (a - b) * s_k
     q *= -1.0

@@ -8,6 +8,7 @@ import pytest
 from toys import Truss
 
 from omm_coreshell import build_system, make_context, replace, scene_from_dict
+from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
 from omm_coreshell.run.relax import relax, residuals
 
@@ -62,18 +63,26 @@ SHELL = {
 }
 
 
-def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed():
+@pytest.mark.parametrize("preconditioned", [False, True], ids=["plain", "preconditioned"])
+def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed(preconditioned):
     """F = (Y2D P / L0) (L0 - L_shell) on the elastic branch, Y2D = 2 ks / sqrt(3) (docs/model.md), P the
     ring's perimeter, through the protocol's own increments; and each relaxed state, recomputed by
     OpenMM's Custom forces in a fresh Context (not the compiled force the protocol ran with), has
-    every bead's force below the tolerance."""
+    every bead's force below the tolerance.  With and without the preconditioner (the runs' relaxation
+    has it)."""
     scene = scene_from_dict(SHELL)
     built = build_system(scene)
     check = build_system(replace(scene, **{"run.forces": "custom"}))
     assert built.compiled and not check.compiled
     ctx, other = make_context(built), make_context(check)
     tol = 1e-2
-    q = Quasistatic(ctx, QuasistaticSettings(tolerance=tol, increment=0.01), built.wall_length, built.groups)
+    q = Quasistatic(
+        ctx,
+        QuasistaticSettings(tolerance=tol, increment=0.01),
+        built.wall_length,
+        built.groups,
+        precondition=shell_preconditioner(built, ctx) if preconditioned else None,
+    )
     ctx.setParameter("wall_moving_z", built.wall_z0[1] - 0.3)  # past the walls' soft first contact
     q.start()
     lo, hi = built.lattice.end_rings
