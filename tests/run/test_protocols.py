@@ -188,3 +188,19 @@ def test_events_file_lists_the_snaps_report_csv_flags(tmp_path):
     assert np.allclose(ev.L_over_L0_after, flagged.L_over_L0, rtol=0, atol=1e-12)
     assert np.allclose(ev.F_after, flagged.F_wall, rtol=1e-12)
     assert (ev.released > 0).all() and (ev.L_over_L0_before > ev.L_over_L0_after).all()
+
+
+def test_the_estimate_of_a_quasistatic_run_counts_its_first_increments(tmp_path):
+    """`omm-coreshell info`'s estimate relaxes the first QUASISTATIC_TIMED increments from rest as the
+    run does (the same relaxation, preconditioner and seeded imperfections): its evaluations per
+    increment are the run's own, read from report.csv, and its count of increments is the distance to
+    walls.target at the largest increment."""
+    from omm_coreshell.run.estimate import QUASISTATIC_TIMED, estimate
+
+    scene = scene_from_dict(QS)
+    e = estimate(scene, timed=5, warmup=0)
+    Run(scene, tmp_path / "q", progress=False).run()
+    rep = pd.read_csv(tmp_path / "q" / "report.csv")
+    first = rep.evaluations.iloc[1 : 1 + QUASISTATIC_TIMED]
+    assert e.protocol == "quasistatic" and e.increment_evaluations == first.mean()
+    assert e.increments == math.ceil((1 - 0.985) / 0.002)
