@@ -4,7 +4,12 @@ order with their onsets, where each starts and E_b/E_s on its region; the onsets
 quasistatic and adaptive limits beside them; F(L) and E(L) of every run; the shell at each mode's
 first frame (one seed per rung).
 
-    python scripts/rate_ladder.py OUT NAME=SWEEP_DIR [NAME=SWEEP_DIR ...] [--no-shells]
+    python scripts/rate_ladder.py OUT NAME=SWEEP_DIR[,DIR...] [NAME=SWEEP_DIR ...] [--no-shells]
+
+A NAME may take several folders of runs, comma-separated (a sweep's and the quasistatic points run
+again with the preconditioned relaxation, say).  A quasistatic run begun before protocol.json
+recorded its relaxation is "quasistatic plain" (the plain L-BFGS): open squares left of the
+preconditioned ones.
 
 OUT gets ``ladder.csv`` (one row per run and mode), ``runs.csv`` (one per run: protocol, v, seed,
 depth reached, force evaluations and their count per unit of L/L0, F_max, the first jump of F),
@@ -49,15 +54,22 @@ def shell_kind(scene) -> str:
     return "thin" if scene.shell.R0 / scene.shell.t > 20 else "thick"
 
 
-def run_label(scene) -> str:
+def run_label(scene, protocol: str | None = None) -> str:
     w = scene.walls
-    p = w.mode
-    return f"{p}" if p == "quasistatic" else f"{p} v={w.v:g}"
+    p = protocol or w.mode
+    return p.replace(" ", "_") if p.startswith("quasistatic") else f"{p} v={w.v:g}"
+
+
+def quasistatic_kind(run: Path) -> str:
+    """ "quasistatic" (preconditioned relaxations, run/precondition.py) or "quasistatic plain" (the
+    plain L-BFGS of the runs begun before protocol.json recorded the relaxation)."""
+    state = json.loads((run / "protocol.json").read_text())["state"]
+    return "quasistatic" if state.get("preconditioned") else "quasistatic plain"
 
 
 def evaluations(run: Path, report: pd.DataFrame, protocol: str) -> int:
     """Force evaluations the run spent: the quasistatic rows' ``evaluations``, else the steps."""
-    if protocol == "quasistatic":
+    if protocol.startswith("quasistatic"):
         return int(report["evaluations"].sum())
     return int(json.loads((run / "status.json").read_text())["step"])
 
@@ -70,6 +82,8 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     report = pd.read_csv(run / "report.csv")
     tr = pd.read_csv(run / "transitions.csv")
     protocol = scene.walls.mode
+    if protocol == "quasistatic":
+        protocol = quasistatic_kind(run)
     on = mode_onsets(modes)
     on["starts_at"] = [where_it_starts(modes, m, scene.shell.length) for m in on["mode"]]
     depth = 1.0 - float(report["L_over_L0"].iloc[-1])
@@ -95,7 +109,7 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
             f"{m} ({x:.3f}, {s})" for m, x, s in zip(on["mode"], on["L_first"], on["starts_at"])
         ),
     }
-    if protocol == "quasistatic":
+    if protocol.startswith("quasistatic"):
         info["events"] = int(report["event"].sum())
         info["max_residual_force"] = float(report["residual_force"].max())
     if protocol == "adaptive":
@@ -104,8 +118,9 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
 
 
 def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame, path: Path) -> None:
-    """Each mode's onset against |v| (log), the quasistatic limit left of the slowest rung, the
-    adaptive runs as open markers at their top speed."""
+    """Each mode's onset against |v| (log), the quasistatic limit left of the slowest rung (the runs
+    with the plain L-BFGS as open squares further left), the adaptive runs as open markers at their
+    top speed."""
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
     speeds = sorted({abs(v) for v, p in zip(runs["v"], runs["protocol"]) if p == "steady"})
     qx = min(speeds) / 4 if speeds else 1e-3
@@ -114,11 +129,14 @@ def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame,
     for _, r in table[table["mode"] != "smooth"].iterrows():
         info = runs.loc[runs["run"] == r["run"]].iloc[0]
         p = info["protocol"]
-        x = qx if p == "quasistatic" else abs(info["v"]) * (1.12 if p == "adaptive" else 1.0)
+        if p.startswith("quasistatic"):
+            x = qx if p == "quasistatic" else qx / 2.2
+        else:
+            x = abs(info["v"]) * (1.12 if p == "adaptive" else 1.0)
         x *= jitter.get(int(info["seed"]), 1.0)
         c = MODE_COLORS.get(r["mode"], "0.5")
-        marker = {"steady": "o", "adaptive": "D", "quasistatic": "s"}[p]
-        face = "none" if p == "adaptive" else c
+        marker = {"steady": "o", "adaptive": "D", "quasistatic": "s", "quasistatic plain": "s"}[p]
+        face = "none" if p in ("adaptive", "quasistatic plain") else c
         label = r["mode"] if r["mode"] not in seen else None
         seen.add(r["mode"])
         ax.scatter(
@@ -126,7 +144,19 @@ def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame,
         )
     ax.axvline(qx * 1.6, color="0.6", lw=0.8, ls="--")
     ax.set_xscale("log")
-    ax.set_xlim(qx / 1.6, (max(speeds) if speeds else 0.1) * 1.6)
+    plain = any(p == "quasistatic plain" for p in runs["protocol"])
+    ax.set_xlim(qx / (4.0 if plain else 1.6), (max(speeds) if speeds else 0.1) * 1.6)
+    if plain:
+        ax.text(
+            qx / 2.2,
+            0.01,
+            "plain\nL-BFGS",
+            ha="center",
+            va="bottom",
+            fontsize=7,
+            color="0.4",
+            transform=ax.get_xaxis_transform(),
+        )
     ax.text(
         qx,
         0.01,
@@ -136,7 +166,10 @@ def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame,
         fontsize=8,
         transform=ax.get_xaxis_transform(),
     )
-    ax.set_xlabel(r"$|v|$ ($\sigma/\tau$); squares: quasistatic; open diamonds: adaptive at its top speed")
+    ax.set_xlabel(
+        r"$|v|$ ($\sigma/\tau$); squares: quasistatic (open: plain L-BFGS); open diamonds: adaptive at"
+        " its top speed"
+    )
     ax.set_ylabel(r"onset: first frame showing the mode, $L/L_0$")
     ax.set_title(f"{name}: mode onsets against the rate\n{STUDY_ORDER[kind]}", fontsize=9)
     ax.legend(frameon=False, fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
@@ -148,10 +181,11 @@ def curves_figure(name: str, runs: pd.DataFrame, reports: dict, path: Path) -> N
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for _, info in runs.iterrows():
         rep = reports[info["run"]]
-        lab = "quasistatic" if info["protocol"] == "quasistatic" else f"{info['protocol']} {info['v']:g}"
+        p = info["protocol"]
+        lab = p if p.startswith("quasistatic") else f"{p} {info['v']:g}"
         lab += f" s{info['seed']}"
-        ls = {"steady": "-", "adaptive": "--", "quasistatic": ":"}[info["protocol"]]
-        lw = 1.6 if info["protocol"] == "quasistatic" else 0.8
+        ls = {"steady": "-", "adaptive": "--", "quasistatic": ":", "quasistatic plain": "-."}[p]
+        lw = 1.6 if p.startswith("quasistatic") else 0.8
         a.plot(rep["L_over_L0"], rep["F_wall"], ls=ls, lw=lw, label=lab)
         b.plot(rep["L_over_L0"], rep["E_stretch"] + rep["E_bend"], ls=ls, lw=lw, label=lab)
     for ax, y in ((a, r"$F$ on the moving wall ($\epsilon/\sigma$)"), (b, r"$E_s + E_b$ ($\epsilon$)")):
@@ -178,7 +212,8 @@ def main() -> None:
     for item in args.sweeps:
         name, _, d = item.partition("=")
         runs, tables, reports = [], [], {}
-        for run in sorted(Path(d).iterdir()):
+        folders = [run for part in d.split(",") for run in sorted(Path(part).iterdir())]
+        for run in folders:
             status = run / "status.json"
             if not status.exists():
                 continue
@@ -200,7 +235,10 @@ def main() -> None:
                 shells_at_onsets(
                     run,
                     modes,
-                    out / f"{name}_{run_label(scene)}_shells.png".replace(" ", "_").replace("=", ""),
+                    out
+                    / f"{name}_{run_label(scene, info['protocol'])}_shells.png".replace(" ", "_").replace(
+                        "=", ""
+                    ),
                 )
         runs = pd.DataFrame(runs).sort_values(["protocol", "v", "seed"], ascending=[False, True, True])
         table = pd.concat(tables, ignore_index=True)

@@ -214,6 +214,9 @@ class _Progress:
     #: The seed of the random imperfections where the scene's is 0 ("a different one every run"):
     #: drawn once, kept for a resume.
     seed: int | None = None
+    #: Whether the relaxations are preconditioned (run/precondition.py); None in the state of a run
+    #: begun before this was recorded (2026-12-17), whose relaxations were not.
+    preconditioned: bool | None = None
 
 
 class Quasistatic:
@@ -268,7 +271,7 @@ class Quasistatic:
         self.precondition = precondition
         self.friction, self.force_floor = friction, force_floor
         self.groups, self.parameter, self.direction = groups, parameter, float(direction)
-        self.progress = _Progress(dL=settings.increment)
+        self.progress = _Progress(dL=settings.increment, preconditioned=precondition is not None)
         if settings.seed == 0:  # as dynamics.seed = 0 gives the thermostat: a different one every run
             self.progress.seed = int(np.random.SeedSequence().generate_state(1)[0] % (2**31 - 1)) + 1
         self._point: _Point | None = None
