@@ -1,0 +1,176 @@
+"""Two checks of the quasistatic protocol's relaxation (docs/protocols.md, "The minimiser"):
+
+``saddle``: run a quasistatic scene's protocol from rest, with the preconditioned relaxation or the
+plain L-BFGS (``--plain``), and at the first increments past each ``--at`` L/L0 print the lowest
+Hessian eigenvalues of the accepted state (LOBPCG preconditioned by run/precondition.py,
+Hessian-vector products by central differences of the forces on the Reference platform; its Ritz
+values bound the eigenvalues from above, so a negative one proves the state unstable), the centre
+line's largest distance from the axis, and what a relaxation to a tolerance ten times tighter does
+from it with either minimiser.
+
+    python scripts/relaxation_checks.py saddle SCENE [--plain] --at 0.980 0.978 0.976 0.972
+
+``path``: from a quasistatic run folder's last accepted state (scene.toml, state.xml), one increment
+of ``--increment`` of L/L0 relaxed in one step and in ``--substeps`` sub-steps, with and without the
+preconditioner; prints each end state's energy and evaluations and their distances pair by pair
+(the sub-stepped states are the loading path's).
+
+    python scripts/relaxation_checks.py path RUN_DIR --increment 1e-3 --substeps 10
+
+CPU platform, one thread, for the protocol's relaxations; reduced LJ units.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+import openmm
+import scipy.sparse.linalg as spl
+
+from omm_coreshell import build_system, make_context
+from omm_coreshell.model.scene import load_scene
+from omm_coreshell.run.precondition import shell_preconditioner
+from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
+from omm_coreshell.run.relax import relax
+
+
+def positions(ctx) -> np.ndarray:
+    return ctx.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
+
+
+def centre_line_offset(built, x) -> float:
+    """The largest distance of a ring's centroid from the axis, sigma."""
+    lat = built.lattice
+    c = x.reshape(lat.n_rings, lat.n_per_ring, 3)[:, :, :2].mean(axis=1)
+    return float(np.sqrt((c**2).sum(axis=1)).max())
+
+
+def lowest_eigenvalues(ref, precondition, x, z, k=4, iterations=300) -> np.ndarray:
+    """The k lowest Ritz values of the Hessian at (x, z) by LOBPCG, on the Reference Context ``ref``."""
+    n = len(x)
+    ref.setParameter("wall_moving_z", z)
+
+    def force(y):
+        ref.setPositions(y.reshape(n, 3))
+        return ref.getState(getForces=True).getForces(asNumpy=True)._value.ravel()
+
+    def hessian_times(v):
+        v = np.asarray(v).ravel()
+        h = 1e-4 / max(float(np.abs(v).max()), 1e-30)
+        return -(force(x.ravel() + h * v) - force(x.ravel() - h * v)) / (2 * h)
+
+    a = spl.LinearOperator((3 * n, 3 * n), matvec=hessian_times, dtype=float)
+    m = spl.LinearOperator(
+        (3 * n, 3 * n), matvec=lambda v: precondition(np.asarray(v).reshape(n, 3)).ravel(), dtype=float
+    )
+    start = np.random.default_rng(0).normal(size=(3 * n, k))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "not reaching the requested tolerance": the bound holds anyway
+        values, _ = spl.lobpcg(a, start, M=m, largest=False, tol=1e-6, maxiter=iterations)
+    return np.sort(values)
+
+
+def saddle(args) -> None:
+    scene = load_scene(args.scene)
+    built = build_system(scene)
+    ctx = make_context(built, platform="CPU", threads=1)
+    ref = make_context(built, platform="Reference")
+    ctx.setVelocities(0 * built.positions)
+    pre = shell_preconditioner(built, ctx)
+    q = Quasistatic(
+        ctx,
+        QuasistaticSettings.for_scene(built),
+        built.wall_length,
+        built.groups,
+        force_floor=0.0,
+        precondition=None if args.plain else pre,
+    )
+    q.start()
+    tol = scene.walls.quasistatic["force_tolerance"]
+    marks = sorted(args.at, reverse=True)
+    kind = "plain L-BFGS" if args.plain else "preconditioned"
+    load = os.getloadavg()[0]
+    print(f"{built.lattice.n_beads} beads, protocol relaxed by the {kind}; load average {load:.2f}")
+    while marks:
+        inc = q.advance()
+        x_over = q.L / built.lattice.length
+        if x_over > marks[0]:
+            continue
+        while marks and x_over <= marks[0]:
+            marks.pop(0)
+        z, x = ctx.getParameter("wall_moving_z"), positions(ctx)
+        values = lowest_eigenvalues(ref, pre, x, z)
+        line = (
+            f"L/L0 {x_over:.4f}: E {inc.relaxed.energy:.4f}, centre line {centre_line_offset(built, x):.4f},"
+            f" lowest eigenvalues {np.array2string(values, precision=4)}"
+        )
+        for name, p in (("plain", None), ("preconditioned", pre)):
+            ctx.setPositions(x)
+            r = relax(ctx, tol / 10, precondition=p)
+            y = positions(ctx)
+            line += (
+                f"\n    to {tol / 10:g} by the {name}: dE {r.energy - inc.relaxed.energy:+.4f},"
+                f" centre line {centre_line_offset(built, y):.4f}, {r.evaluations} evaluations"
+            )
+        ctx.setPositions(x)
+        print(line, flush=True)
+
+
+def path(args) -> None:
+    scene = load_scene(f"{args.run}/scene.toml")
+    built = build_system(scene)
+    cpu = openmm.Platform.getPlatformByName("CPU")
+    ctx = openmm.Context(built.system, openmm.VerletIntegrator(0.001), cpu, {"Threads": "1"})
+    with open(f"{args.run}/state.xml") as fh:
+        ctx.setState(openmm.XmlSerializer.deserialize(fh.read()))
+    tol = scene.walls.quasistatic["force_tolerance"]
+    z0, x0 = ctx.getParameter("wall_moving_z"), positions(ctx)
+    pre = shell_preconditioner(built, ctx)
+    dL = args.increment * built.lattice.length
+    print(f"{built.lattice.n_beads} beads, from L/L0 = {built.wall_length(z0) / built.lattice.length:.5f}")
+    ends = {}
+    for name, p in (("plain", None), ("preconditioned", pre)):
+        for k in (1, args.substeps):
+            ctx.setPositions(x0)
+            spent, t = 0, time.perf_counter()
+            for i in range(1, k + 1):
+                ctx.setParameter("wall_moving_z", z0 - dL * i / k)
+                r = relax(ctx, tol, precondition=p)
+                spent += r.evaluations
+            ends[(name, k)] = (positions(ctx), r.energy)
+            print(
+                f"{name:15s} in {k:3d} steps: E {r.energy:.4f}, {spent} evaluations,"
+                f" {time.perf_counter() - t:.0f} s (load average {os.getloadavg()[0]:.2f})",
+                flush=True,
+            )
+    keys = list(ends)
+    for i, a in enumerate(keys):
+        for b in keys[i + 1 :]:
+            d = float(np.sqrt(((ends[a][0] - ends[b][0]) ** 2).sum(axis=1)).max())
+            print(f"{a} against {b}: largest distance {d:.3g} sigma, dE {ends[b][1] - ends[a][1]:+.4f}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="check", required=True)
+    s = sub.add_parser("saddle")
+    s.add_argument("scene")
+    s.add_argument("--plain", action="store_true")
+    s.add_argument("--at", type=float, nargs="+", required=True)
+    s.set_defaults(func=saddle)
+    q = sub.add_parser("path")
+    q.add_argument("run")
+    q.add_argument("--increment", type=float, default=1e-3)
+    q.add_argument("--substeps", type=int, default=10)
+    q.set_defaults(func=path)
+    args = p.parse_args()
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
