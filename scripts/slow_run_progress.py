@@ -6,12 +6,22 @@ took, against L/L0 (where the increments shrink and the relaxations slow down ah
 
 OUT_DIR gets ``progress.csv`` (report.csv's columns that matter here) and ``progress.png``.  Reads
 the run folder only; safe beside the running run.  Reduced LJ units.
+
+With ``--modes`` it also analyses the frames so far (on a copy of the folder's scene, report,
+topology and trajectory, so nothing is written into the running run's folder) and writes
+``modes_so_far.csv`` (modes.csv of those frames) and ``shells_so_far.png`` (the shell at the first
+frame showing each mode, scripts/similar_figures.py).
+
+    python scripts/slow_run_progress.py RUN_DIR OUT_DIR --modes
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -37,10 +47,29 @@ COLUMNS = [
 ]
 
 
+def modes_so_far(run: Path, out: Path) -> None:
+    """modes_so_far.csv and shells_so_far.png from a copy of the run's frames so far."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from similar_figures import shells_at_onsets
+
+    from omm_coreshell.analysis.pipeline import analyze_run, frame_count
+
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / run.name
+        copy.mkdir()
+        for name in ("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd", "status.json"):
+            shutil.copy2(run / name, copy / name)
+        print(f"{frame_count(copy / 'trajectory.dcd')} frames so far")
+        modes = analyze_run(copy, pictures=False)
+        modes.to_csv(out / "modes_so_far.csv", index=False, float_format="%.6g")
+        shells_at_onsets(copy, modes, out / "shells_so_far.png")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("run")
     p.add_argument("out")
+    p.add_argument("--modes", action="store_true", help="analyse the frames so far too")
     args = p.parse_args()
     run, out = Path(args.run), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -69,6 +98,8 @@ def main() -> None:
     b.invert_xaxis()
     fig.savefig(out / "progress.png", dpi=100)
     plt.close(fig)
+    if args.modes:
+        modes_so_far(run, out)
 
 
 if __name__ == "__main__":

@@ -26,8 +26,6 @@ definite.
 from __future__ import annotations
 
 import numpy as np
-import scipy.fft
-from scipy.linalg import lapack
 
 __all__ = ["LatticePreconditioner", "SHIFT", "shell_preconditioner"]
 
@@ -54,6 +52,8 @@ class LatticePreconditioner:
     """
 
     def __init__(self, lattice, ks: float, free: np.ndarray | None = None, shift: float = SHIFT):
+        from scipy.linalg import lapack  # here, not at import: `omm-coreshell run` imports no scipy
+
         if ks <= 0 or shift <= 0:
             raise ValueError(f"need ks > 0 and shift > 0, got {ks} and {shift}")
         self.n_rings, self.n_per_ring = int(lattice.n_rings), int(lattice.n_per_ring)
@@ -88,6 +88,9 @@ class LatticePreconditioner:
         -------
         ndarray, shape (n_free, 3)
         """
+        import scipy.fft
+        from scipy.linalg import lapack
+
         if self.free is not None:
             full = np.zeros((self.n_beads, 3))
             full[self.free] = g
