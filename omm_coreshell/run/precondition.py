@@ -52,7 +52,8 @@ class LatticePreconditioner:
     """
 
     def __init__(self, lattice, ks: float, free: np.ndarray | None = None, shift: float = SHIFT):
-        from scipy.linalg import lapack  # here, not at import: `omm-coreshell run` imports no scipy
+        import scipy.fft  # here, not at import: `omm-coreshell run` imports no scipy
+        from scipy.linalg import lapack
 
         if ks <= 0 or shift <= 0:
             raise ValueError(f"need ks > 0 and shift > 0, got {ks} and {shift}")
@@ -75,6 +76,7 @@ class LatticePreconditioner:
             if info != 0:  # cannot happen for shift > 0: the matrix is diagonally dominant
                 raise np.linalg.LinAlgError(f"the preconditioner's mode {t} is not positive definite")
             self.factors.append((d, e))
+        self._rfft, self._irfft, self._solve = scipy.fft.rfft, scipy.fft.irfft, lapack.dpttrs
 
     def __call__(self, g: np.ndarray) -> np.ndarray:
         """P^-1 g.
@@ -88,20 +90,17 @@ class LatticePreconditioner:
         -------
         ndarray, shape (n_free, 3)
         """
-        import scipy.fft
-        from scipy.linalg import lapack
-
         if self.free is not None:
             full = np.zeros((self.n_beads, 3))
             full[self.free] = g
             g = full
         R, N = self.n_rings, self.n_per_ring
-        q = scipy.fft.rfft(g.reshape(R, N, 3), axis=1) * self.phase
+        q = self._rfft(g.reshape(R, N, 3), axis=1) * self.phase
         out = np.empty_like(q)
         for m, (d, e) in enumerate(self.factors):
-            x, _ = lapack.dpttrs(d, e, np.ascontiguousarray(q[:, m, :]).view(float))
+            x, _ = self._solve(d, e, np.ascontiguousarray(q[:, m, :]).view(float))
             out[:, m, :] = np.ascontiguousarray(x).view(complex)
-        x = scipy.fft.irfft(out * np.conj(self.phase), n=N, axis=1).reshape(-1, 3)
+        x = self._irfft(out * np.conj(self.phase), n=N, axis=1).reshape(-1, 3)
         x *= self.scale
         return x[self.free] if self.free is not None else x
 

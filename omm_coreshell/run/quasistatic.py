@@ -269,6 +269,7 @@ class Quasistatic:
     ):
         self.context, self.settings, self.length = context, settings, length
         self.precondition = precondition
+        self.free = moving_beads(context)  # read once: a call per particle
         self.friction, self.force_floor = friction, force_floor
         self.groups, self.parameter, self.direction = groups, parameter, float(direction)
         self.progress = _Progress(dL=settings.increment, preconditioned=precondition is not None)
@@ -323,6 +324,7 @@ class Quasistatic:
             extra=extra,
             stop=stop,
             precondition=self.precondition,
+            free=self.free,
         )
 
     def _certain_event(self, before: _Point, dL: float):
@@ -367,8 +369,7 @@ class Quasistatic:
         seed = self.progress.seed if self.progress.seed is not None else s.seed
         rng = np.random.default_rng([seed, index, attempt])
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
-        free = moving_beads(self.context)[:, None]
-        self.context.setPositions(x + free * rng.normal(0.0, s.imperfection_size, x.shape))
+        self.context.setPositions(x + self.free[:, None] * rng.normal(0.0, s.imperfection_size, x.shape))
 
     def _put_back(self, point: _Point) -> None:
         self.context.setParameter(self.parameter, point.z)

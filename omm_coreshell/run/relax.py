@@ -112,6 +112,7 @@ def relax(
     extra=None,
     stop=None,
     precondition=None,
+    free: np.ndarray | None = None,
 ) -> Relaxed:
     """Minimise the energy of ``context`` until the largest bead force is at most ``tolerance`` and
     the walls' imbalance |sum F_z| at most ``balance``, by L-BFGS.
@@ -149,6 +150,9 @@ def relax(
         definite (:class:`.precondition.LatticePreconditioner` for a shell): the L-BFGS's initial
         inverse Hessian, scaled by s.y / y.P^-1 y of the newest pair, in the place of the identity
         scaled by s.y / y.y.  None: no preconditioner.
+    free : ndarray of bool, optional
+        :func:`moving_beads` of ``context``, where the caller holds it (reading it costs a call per
+        particle: 61 ms at 43,722 beads, ten force evaluations); default read here.
 
     Returns
     -------
@@ -156,7 +160,7 @@ def relax(
         The state reached; ``converged`` False if the evaluations ran out or no step lowered the
         energy (the precision's floor).
     """
-    free = moving_beads(context)
+    free = moving_beads(context) if free is None else free
     n = int(free.sum())
     everyone = n == len(free)  # no fixed beads: no masked copies
     balance = tolerance * math.sqrt(max(n, 1)) if balance is None else balance
