@@ -21,15 +21,19 @@ relaxations, where the preconditioner matters most.
 import argparse
 import math
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import openmm
 
 from omm_coreshell import build_system, make_context, scene_from_dict
-from omm_coreshell.model.scene import load_scene
 from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.relax import relax, residuals
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from relaxation_checks import last_increment  # noqa: E402
 
 
 def shell(platform, R0=5.0, L0=16.0):
@@ -117,12 +121,7 @@ def fire(ctx, tol, n, max_steps=200_000):
 
 def from_state(folder, increment):
     """The next increment of a quasistatic run's folder, relaxed without and with the preconditioner."""
-    scene = load_scene(f"{folder}/scene.toml")
-    built = build_system(scene)
-    cpu = openmm.Platform.getPlatformByName("CPU")
-    ctx = openmm.Context(built.system, openmm.VerletIntegrator(0.001), cpu, {"Threads": "1"})
-    with open(f"{folder}/state.xml") as fh:
-        ctx.setState(openmm.XmlSerializer.deserialize(fh.read()))
+    scene, built, ctx = last_increment(folder)
     tol = scene.walls.quasistatic["force_tolerance"]
     z = ctx.getParameter("wall_moving_z") - increment * built.lattice.length
     x0 = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()

@@ -25,9 +25,9 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from pathlib import Path
 
 import numpy as np
-import openmm
 import scipy.sparse.linalg as spl
 
 from omm_coreshell import build_system, make_context
@@ -35,6 +35,19 @@ from omm_coreshell.model.scene import load_scene
 from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
 from omm_coreshell.run.relax import relax
+from omm_coreshell.run.restart import STATE_FILE, load_state
+
+
+def last_increment(folder):
+    """(scene, built, Context) of a quasistatic run folder at its last accepted increment: its
+    scene.toml built, and its state.xml on the CPU platform with one thread (the protocol's own
+    relaxations'; state.xml loads on any platform, checkpoint.chk only on the one that wrote it)."""
+    folder = Path(folder)
+    scene = load_scene(folder / "scene.toml")
+    built = build_system(scene)
+    ctx = make_context(built, platform="CPU", threads=1)
+    ctx.setState(load_state(folder / STATE_FILE))
+    return scene, built, ctx
 
 
 def positions(ctx) -> np.ndarray:
@@ -122,12 +135,7 @@ def saddle(args) -> None:
 
 
 def path(args) -> None:
-    scene = load_scene(f"{args.run}/scene.toml")
-    built = build_system(scene)
-    cpu = openmm.Platform.getPlatformByName("CPU")
-    ctx = openmm.Context(built.system, openmm.VerletIntegrator(0.001), cpu, {"Threads": "1"})
-    with open(f"{args.run}/state.xml") as fh:
-        ctx.setState(openmm.XmlSerializer.deserialize(fh.read()))
+    scene, built, ctx = last_increment(args.run)
     tol = scene.walls.quasistatic["force_tolerance"]
     z0, x0 = ctx.getParameter("wall_moving_z"), positions(ctx)
     pre = shell_preconditioner(built, ctx)
