@@ -55,7 +55,7 @@ class LatticePreconditioner:
         import scipy.fft  # here, not at import: `omm-coreshell run` imports no scipy
         from scipy.linalg import lapack
 
-        if ks <= 0 or shift <= 0:
+        if not (ks > 0 and shift > 0):  # NaN too
             raise ValueError(f"need ks > 0 and shift > 0, got {ks} and {shift}")
         self.n_rings, self.n_per_ring = int(lattice.n_rings), int(lattice.n_per_ring)
         self.n_beads = self.n_rings * self.n_per_ring

@@ -53,6 +53,8 @@ def test_bad_settings_are_refused():
         LatticePreconditioner(lattice, ks=0.0)
     with pytest.raises(ValueError, match="shift > 0"):
         LatticePreconditioner(lattice, ks=1.0, shift=0.0)
+    with pytest.raises(ValueError, match="ks > 0"):
+        LatticePreconditioner(lattice, ks=float("nan"))
 
 
 def test_a_preconditioned_relaxation_reaches_the_plain_one_s_equilibrium_in_fewer_evaluations():
