@@ -63,6 +63,7 @@ QUASISTATIC_DEFAULTS = {
     "imperfection": "random",
     "imperfection_size": 1e-3,
     "thermal_steps": 100,
+    "stability_check": False,
 }
 QUASISTATIC_KEYS = tuple(QUASISTATIC_DEFAULTS)
 
@@ -333,6 +334,13 @@ class WallParams(_Section):
     )
     thermal_steps: int | None = _param(
         None, doc="quasistatic, thermal: steps of dynamics before each relaxation (unset: 100)", kind=int
+    )
+    stability_check: bool | None = _param(
+        None,
+        doc="quasistatic: test each relaxed state for a negative Hessian eigenvalue (LOBPCG) and, where "
+        "one is found, leave the saddle along its mode and relax again (unset: false; about 250 force "
+        "evaluations an increment)",
+        kind=bool,
     )
 
     def _validate(self):

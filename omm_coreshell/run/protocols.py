@@ -191,6 +191,11 @@ class QuasistaticRun(_ProtocolRun):
             ("released", "epsilon", get("released")),
             ("event", "", lambda s, b: int(self.last.event is not None)),
         ]
+        if self.scene.walls.quasistatic["stability_check"]:
+            extra += [
+                ("curvature", "epsilon/sigma^2", get("curvature")),
+                ("departed", "", lambda s, b: int(self.last.departed)),
+            ]
         friction = {
             "W_friction": lambda s, b: self.last.friction_work,
             "F_friction_core": lambda s, b: self.last.friction_core_z,

@@ -39,6 +39,7 @@ import openmm
 
 from ..model.schema import IMPERFECTIONS
 from .relax import ENERGY_RESOLUTION, Relaxed, moving_beads, relax
+from .stability import lowest_curvatures, rigid_modes
 from .static_friction import StaticFriction
 
 __all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
@@ -46,6 +47,17 @@ __all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
 EVENT_FRACTION = 0.05
 #: The increment is halved when |change of -dF/dL| x increment exceeds this fraction of the force.
 CURVATURE = 0.05
+#: stability_check: a state is unstable when the lowest Ritz value of its Hessian is below this, in
+#: epsilon/sigma^2 (the shell's zero modes, its translations across the axis before it touches the
+#: core, come out at +1e-5 to +1e-4; a Ritz value bounds the eigenvalue from above).
+UNSTABLE = -1e-3
+#: stability_check: LOBPCG's block and iterations (block x (iterations + 1) Hessian-vector products,
+#: two force evaluations each).  Measured on the small thick shell (docs/protocols.md): from a random
+#: start, 4 x 40 gives -0.126 where 4 x 80 converges to -0.152 and 4 x 20 still reads +0.12.
+STABILITY_BLOCK, STABILITY_ITERATIONS = 4, 40
+#: stability_check: an unstable state is moved along its lowest mode by this much (the largest bead
+#: displacement, in sigma) before it is relaxed again.
+DEPARTURE = 1e-2
 
 
 @dataclass(frozen=True)
@@ -70,6 +82,8 @@ class QuasistaticSettings:
         Force evaluations at most per relaxation.
     seed : int
         The random seed ("random").
+    stability_check : bool
+        Whether each relaxed state is tested for a negative Hessian eigenvalue (see :class:`Quasistatic`).
     """
 
     tolerance: float = 1e-2
@@ -80,6 +94,7 @@ class QuasistaticSettings:
     thermal_steps: int = 100
     max_evaluations: int = 100_000
     seed: int = 1
+    stability_check: bool = False
 
     @classmethod
     def for_scene(cls, built) -> "QuasistaticSettings":
@@ -106,6 +121,7 @@ class QuasistaticSettings:
             imperfection_size=q["imperfection_size"],
             thermal_steps=q["thermal_steps"],
             seed=scene.dynamics.seed,
+            stability_check=q["stability_check"],
         )
 
     def __post_init__(self):
@@ -174,6 +190,12 @@ class Increment:
         The work dissipated by Coulomb friction since the start, in epsilon (0 without friction).
     friction_core_z : float
         The z component of the core's friction force on the shell, in epsilon/sigma.
+    curvature : float
+        With stability_check: the lowest Ritz value of the Hessian at the accepted try's relaxed state,
+        before any departure, in epsilon/sigma^2; NaN without it.
+    departed : bool
+        With stability_check: whether that state was unstable and the shell was moved off it along
+        its lowest mode and relaxed again (a bifurcation, located within min_increment).
     """
 
     index: int
@@ -188,6 +210,8 @@ class Increment:
     event: Event | None = None
     friction_work: float = 0.0
     friction_core_z: float = 0.0
+    curvature: float = math.nan
+    departed: bool = False
 
 
 @dataclass
@@ -406,16 +430,27 @@ class Quasistatic:
                 self._put_back(before)
                 dL = max(0.5 * dL, s.min_increment)
                 continue
-            F, Ff = self._wall_forces()
             spent += r.evaluations + 2  # the relaxation's, and the two walls' forces
-            L = self.length(self.context.getParameter(self.parameter))
-            work = 0.5 * (before.F + F) * (before.L - L)
-            released = work - (r.energy - before.energy)
-            is_event = released > EVENT_FRACTION * abs(work) + s.tolerance * dL
+            F, Ff, L, released, is_event = self._compare(before, r, dL)
             if (is_event or not r.converged) and refinable:
                 self._put_back(before)
                 dL = max(0.5 * dL, s.min_increment)
                 continue
+            curvature, departed = math.nan, False
+            if s.stability_check and r.converged:
+                c = self._curvatures(index, tries)
+                spent += c.evaluations
+                curvature = c.lowest
+                if curvature < UNSTABLE:
+                    if refinable:  # locate the bifurcation within min_increment, as a snap is
+                        self._put_back(before)
+                        dL = max(0.5 * dL, s.min_increment)
+                        continue
+                    self._depart(c, index, tries)
+                    r = self._relax(term)
+                    spent += r.evaluations + 2
+                    F, Ff, L, released, is_event = self._compare(before, r, dL)
+                    departed = True
             break
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         energy = r.energy  # the potential energy (r.energy holds the friction term too)
@@ -430,7 +465,8 @@ class Quasistatic:
             jump = float(np.sqrt(((x - before.positions) ** 2).sum(axis=1)).max())
             event = Event(index, before.L, L, before.F, F, released, jump)
             p.events.append(asdict(event))
-            p.stiffness = None  # the branch after a snap is a new one
+        if is_event or departed:
+            p.stiffness = None  # the branch after a snap or a bifurcation is a new one
             p.dL = s.min_increment
         else:
             if before.stiffness is None:
@@ -449,5 +485,52 @@ class Quasistatic:
         p.evaluations += spent
         self._point = _Point(L, self.context.getParameter(self.parameter), energy, F, x.copy(), p.stiffness)
         return Increment(
-            index, L, dL, r, F, Ff, spent, tries, released, event, p.friction_work, p.friction_core_z
+            index,
+            L,
+            dL,
+            r,
+            F,
+            Ff,
+            spent,
+            tries,
+            released,
+            event,
+            p.friction_work,
+            p.friction_core_z,
+            curvature,
+            departed,
         )
+
+    def _compare(self, before: _Point, r: Relaxed, dL: float):
+        """(F, F_fixed, L, released, is_event) of the relaxed state r against the state before the
+        increment."""
+        F, Ff = self._wall_forces()
+        L = self.length(self.context.getParameter(self.parameter))
+        work = 0.5 * (before.F + F) * (before.L - L)
+        released = work - (r.energy - before.energy)
+        return F, Ff, L, released, released > EVENT_FRACTION * abs(work) + self.settings.tolerance * dL
+
+    def _curvatures(self, index: int, attempt: int):
+        """The lowest Ritz values of the Hessian at the Context's state (run/stability.py), the
+        rotation about the axis projected out, from a start seeded by the increment and the try."""
+        seed = self.progress.seed if self.progress.seed is not None else self.settings.seed
+        x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
+        return lowest_curvatures(
+            self.context,
+            self.free,
+            self.precondition,
+            constraints=rigid_modes(x, self.free, translations=False),
+            block=STABILITY_BLOCK,
+            iterations=STABILITY_ITERATIONS,
+            seed=[seed, index, attempt, 1],
+        )
+
+    def _depart(self, c, index: int, attempt: int) -> None:
+        """Move the shell along the lowest Ritz vector of c, by DEPARTURE at the bead that moves most,
+        in a direction drawn from the increment's seed (the two are alike for a symmetric shell)."""
+        seed = self.progress.seed if self.progress.seed is not None else self.settings.seed
+        sign = 1.0 if np.random.default_rng([seed, index, attempt, 2]).random() < 0.5 else -1.0
+        v = c.vectors[:, :, 0]
+        x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
+        x[self.free] += sign * DEPARTURE / float(np.sqrt((v**2).sum(axis=1)).max()) * v
+        self.context.setPositions(x)

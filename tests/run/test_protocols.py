@@ -74,6 +74,7 @@ def test_quasistatic_run_folder(tmp_path):
         ({"walls.thermal_steps": 10}, "walls.thermal_steps"),
         ({"walls.imperfection": "thermal", "walls.imperfection_size": 0.1}, "walls.imperfection_size"),
         ({"walls.imperfection": "shake"}, "walls.imperfection"),
+        ({"walls.stability_check": 1}, "walls.stability_check"),  # true or false, not a number
         ({"walls.v": 0.0, "run.steps": 10}, "walls.v"),
         ({"walls.protocol": "adaptive"}, "walls.increment"),  # a quasistatic key in an adaptive scene
     ],
@@ -138,9 +139,10 @@ def test_quasistatic_resumes_exactly_after_kill_9(tmp_path):
     "protocol",
     [
         {"walls.protocol": "quasistatic", "walls.imperfection": "thermal", "walls.thermal_steps": 20},
+        {"walls.protocol": "quasistatic", "walls.stability_check": True},
         {"walls.protocol": "adaptive"},
     ],
-    ids=["quasistatic-thermal", "adaptive"],
+    ids=["quasistatic-thermal", "quasistatic-stability", "adaptive"],
 )
 def test_stopped_and_resumed_equals_straight(tmp_path, protocol):
     """A run stopped at a step limit and resumed equals the straight run, row for row and bit for bit,

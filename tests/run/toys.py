@@ -97,3 +97,67 @@ class Truss:
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if self.u(mid) < u else (lo, mid)
         return 0.5 * (lo + hi)
+
+
+class Strut:
+    """A two-bar Euler strut: beads 0, 1, 2 on the z axis joined by bars (stiffness k_bar, rest length
+    l0), bead 1's bending held by k_b |x_0 - 2 x_1 + x_2|^2 / 2 over the x and y components (a discrete
+    beam's curvature), bead 0 held at the origin and bead 2 on the axis by stiff springs (k_hold), and
+    bead 2 loaded along z by a spring of stiffness k_w from the control point u (``wall_moving_z``).
+
+    Straight, under a load P, each bar is l = l0 - P / k_bar long and bead 1's sideways stiffness is
+    4 k_b (the bending) - 2 P / l (each compressed bar's geometric stiffness, -P / l): the straight
+    strut is stable below P_c = 2 k_b l, i.e. P_c = 2 k_b l0 / (1 + 2 k_b / k_bar), and a saddle
+    above it (up to O(k_b / k_hold)).  The straight state has no force across the axis, so a
+    minimiser started on the axis stays there past P_c.
+    """
+
+    groups = {"stretch": 0, "bend": 1, "wall_fixed": 4, "wall_moving": 5, "guide": 7}
+
+    def __init__(self, l0=1.0, k_bar=1e3, k_b=1.0, k_w=100.0, k_hold=1e5):
+        self.l0, self.k_bar, self.k_b, self.k_w = l0, k_bar, k_b, k_w
+        s = openmm.System()
+        for _ in range(3):
+            s.addParticle(1.0)
+        bars = openmm.HarmonicBondForce()
+        bars.addBond(0, 1, l0, k_bar)
+        bars.addBond(1, 2, l0, k_bar)
+        bars.setForceGroup(0)
+        s.addForce(bars)
+        bend = openmm.CustomCompoundBondForce(3, "0.5*k_b*((x1 - 2*x2 + x3)^2 + (y1 - 2*y2 + y3)^2)")
+        bend.addGlobalParameter("k_b", k_b)
+        bend.addBond([0, 1, 2], [])
+        bend.setForceGroup(1)
+        s.addForce(bend)
+        hold = openmm.CustomExternalForce("0.5*k_hold*(x^2 + y^2 + z^2)")
+        hold.addGlobalParameter("k_hold", k_hold)
+        hold.addParticle(0, [])
+        hold.setForceGroup(4)
+        s.addForce(hold)
+        spring = openmm.CustomExternalForce("0.5*k_w*(z - wall_moving_z)^2")
+        spring.addGlobalParameter("k_w", k_w)
+        spring.addGlobalParameter("wall_moving_z", 2 * l0)
+        spring.addParticle(2, [])
+        spring.setForceGroup(5)
+        s.addForce(spring)
+        guide = openmm.CustomExternalForce("0.5*k_hold*(x^2 + y^2)")
+        guide.addGlobalParameter("k_hold", k_hold)
+        guide.addParticle(2, [])
+        guide.setForceGroup(7)
+        s.addForce(guide)
+        self.system = s
+        self.positions = np.array([[0, 0, 0], [0, 0, l0], [0, 0, 2 * l0]], dtype=float)
+
+    def context(self):
+        integrator = openmm.VerletIntegrator(0.001)
+        ctx = openmm.Context(self.system, integrator, openmm.Platform.getPlatformByName("Reference"))
+        ctx.setPositions(self.positions)
+        return ctx
+
+    def critical_load(self):
+        """P_c, the load above which the straight strut is unstable."""
+        return 2 * self.k_b * self.l0 / (1 + 2 * self.k_b / self.k_bar)
+
+    def sideways_stiffness(self, P):
+        """The straight strut's lowest Hessian eigenvalue under the load P (a degenerate pair)."""
+        return 4 * self.k_b - 2 * P / (self.l0 - P / self.k_bar)

@@ -1,0 +1,86 @@
+"""The quasistatic protocol's stability test (run/stability.py) against an Euler strut's closed form:
+the lowest Hessian eigenvalue of the straight strut under load, and the load at which a quasistatic
+compression leaves the straight branch, which a relaxation alone never leaves."""
+
+import math
+
+import numpy as np
+import pytest
+from toys import Strut
+
+from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
+from omm_coreshell.run.relax import moving_beads
+from omm_coreshell.run.stability import lowest_curvatures, rigid_modes
+
+
+def _compress(strut, check, load, more=0):
+    """Increments of the control point until the wall's force passes ``load``, or ``more``
+    increments past the first departure from the axis; the driver and its rows."""
+    settings = QuasistaticSettings(
+        tolerance=1e-9, increment=2e-3, min_increment=1e-5, imperfection_size=0.0, stability_check=check
+    )
+    q = Quasistatic(strut.context(), settings, lambda z: z, strut.groups)
+    rows = [q.start()]
+    while rows[-1].F_wall < load and len(rows) < 500:
+        rows.append(q.advance())
+        if rows[-1].departed:
+            rows += [q.advance() for _ in range(more)]
+            break
+    return q, rows
+
+
+def _sideways(q) -> float:
+    x = q.context.getState(getPositions=True).getPositions(asNumpy=True)._value
+    return float(math.hypot(x[1, 0], x[1, 1]))
+
+
+def test_the_lowest_curvature_of_the_loaded_straight_strut_is_its_closed_form():
+    """4 k_b - 2 P / l, a degenerate pair (x and y), at loads below and above P_c; the Context's
+    positions are left as they were."""
+    strut = Strut()
+    ctx = strut.context()
+    free = moving_beads(ctx)
+    for fraction in (0.5, 1.3):
+        P = fraction * strut.critical_load()
+        l = strut.l0 - P / strut.k_bar
+        x = np.array([[0, 0, 0], [0, 0, l], [0, 0, 2 * l]], dtype=float)
+        x[:, 2] -= P / 1e5  # bead 0's hold gives way by P / k_hold
+        ctx.setPositions(x)
+        ctx.setParameter("wall_moving_z", x[2, 2] - P / strut.k_w)
+        c = lowest_curvatures(ctx, free, constraints=rigid_modes(x, free, translations=False))
+        assert c.values[0] == pytest.approx(strut.sideways_stiffness(P), rel=1e-4, abs=1e-4)
+        assert c.values[1] == pytest.approx(c.values[0], rel=1e-6, abs=1e-6)
+        assert abs(c.vectors[1, 2, 0]) < 1e-6 and np.hypot(*c.vectors[1, :2, 0]) > 0.99  # bead 1 sideways
+        after = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+        assert np.array_equal(after, x)
+
+
+def test_without_the_check_the_strut_stays_straight_past_its_critical_load():
+    """The saddle the check exists for: relaxed from the axis, the straight strut is an equilibrium at
+    any load."""
+    strut = Strut()
+    q, rows = _compress(strut, False, 1.5 * strut.critical_load())
+    assert rows[-1].F_wall >= 1.5 * strut.critical_load() and _sideways(q) < 1e-12
+
+
+def test_with_the_check_the_strut_buckles_at_its_critical_load():
+    """Each straight state's curvature is the closed form's at its load; the strut leaves the axis at
+    the first increment past P_c, refined to min_increment, and stays off it."""
+    strut = Strut()
+    P_c = strut.critical_load()
+    q, rows = _compress(strut, True, 1.2 * P_c, more=30)
+    k = next(i for i, r in enumerate(rows) if r.departed)
+    assert sum(r.departed for r in rows) == 1
+    before, at = rows[k - 1], rows[k]
+    for r in rows[1:k]:  # straight and stable, as the closed form says
+        assert r.curvature == pytest.approx(strut.sideways_stiffness(r.F_wall), rel=1e-3, abs=1e-3)
+        assert r.curvature > 0 and r.F_wall < P_c
+    assert at.curvature < 0 and at.dL == pytest.approx(1e-5)
+    # the straight state's load at the departing increment is past P_c, the one before it is not
+    straight_load = before.F_wall + (before.F_wall - rows[k - 2].F_wall) / rows[k - 1].dL * at.dL
+    assert before.F_wall < P_c <= straight_load * (1 + 1e-6)
+    assert P_c - before.F_wall < 2e-3 * P_c
+    # off the axis from there on, further at each increment, carrying no more than P_c: the buckled
+    # branch under the stiff loading spring is stable (its curvature positive)
+    assert _sideways(q) > 0.05 and not any(r.event for r in rows)
+    assert all(r.F_wall <= P_c * (1 + 1e-4) and r.curvature > 0 for r in rows[k + 1 :])
