@@ -39,7 +39,7 @@ import openmm
 
 from ..model.schema import IMPERFECTIONS
 from .relax import ENERGY_RESOLUTION, Relaxed, moving_beads, relax
-from .stability import lowest_curvatures, rigid_modes
+from .stability import lowest_curvatures
 from .static_friction import StaticFriction
 
 __all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
@@ -48,13 +48,14 @@ EVENT_FRACTION = 0.05
 #: The increment is halved when |change of -dF/dL| x increment exceeds this fraction of the force.
 CURVATURE = 0.05
 #: stability_check: a state is unstable when the lowest Ritz value of its Hessian is below this, in
-#: epsilon/sigma^2 (the shell's zero modes, its translations across the axis before it touches the
-#: core, come out at +1e-5 to +1e-4; a Ritz value bounds the eigenvalue from above).
+#: epsilon/sigma^2 (a Ritz value bounds its eigenvalue from above; the shell's null symmetries are
+#: projected out, run/stability.py).
 UNSTABLE = -1e-3
 #: stability_check: LOBPCG's block and iterations (block x (iterations + 1) Hessian-vector products,
-#: two force evaluations each).  Measured on the small thick shell (docs/protocols.md): from a random
-#: start, 4 x 40 gives -0.126 where 4 x 80 converges to -0.152 and 4 x 20 still reads +0.12.
-STABILITY_BLOCK, STABILITY_ITERATIONS = 4, 40
+#: two force evaluations each, 170 in all).  Measured on the small thick shell's straight state
+#: (docs/protocols.md), the null symmetries projected out, from a random start: at L/L0 = 0.976,
+#: where the bending pair's converged value is -0.152, 2 x 40 gives -0.127, 2 x 30 +0.007.
+STABILITY_BLOCK, STABILITY_ITERATIONS = 2, 40
 #: stability_check: an unstable state is moved along its lowest mode by this much (the largest bead
 #: displacement, in sigma) before it is relaxed again.
 DEPARTURE = 1e-2
@@ -511,15 +512,13 @@ class Quasistatic:
         return F, Ff, L, released, released > EVENT_FRACTION * abs(work) + self.settings.tolerance * dL
 
     def _curvatures(self, index: int, attempt: int):
-        """The lowest Ritz values of the Hessian at the Context's state (run/stability.py), the
-        rotation about the axis projected out, from a start seeded by the increment and the try."""
+        """The lowest Ritz values of the Hessian at the Context's state (run/stability.py), its null
+        symmetries projected out, from a start seeded by the increment and the try."""
         seed = self.progress.seed if self.progress.seed is not None else self.settings.seed
-        x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         return lowest_curvatures(
             self.context,
             self.free,
             self.precondition,
-            constraints=rigid_modes(x, self.free, translations=False),
             block=STABILITY_BLOCK,
             iterations=STABILITY_ITERATIONS,
             seed=[seed, index, attempt, 1],

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 from toys import Strut
 
+from omm_coreshell import build_system, make_context, scene_from_dict
+from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
-from omm_coreshell.run.relax import moving_beads
-from omm_coreshell.run.stability import lowest_curvatures, rigid_modes
+from omm_coreshell.run.relax import moving_beads, relax
+from omm_coreshell.run.stability import lowest_curvatures, zero_modes
 
 
 def _compress(strut, check, load, more=0):
@@ -42,12 +44,13 @@ def test_the_lowest_curvature_of_the_loaded_straight_strut_is_its_closed_form():
     free = moving_beads(ctx)
     for fraction in (0.5, 1.3):
         P = fraction * strut.critical_load()
-        l = strut.l0 - P / strut.k_bar
-        x = np.array([[0, 0, 0], [0, 0, l], [0, 0, 2 * l]], dtype=float)
+        bar = strut.l0 - P / strut.k_bar
+        x = np.array([[0, 0, 0], [0, 0, bar], [0, 0, 2 * bar]], dtype=float)
         x[:, 2] -= P / 1e5  # bead 0's hold gives way by P / k_hold
         ctx.setPositions(x)
         ctx.setParameter("wall_moving_z", x[2, 2] - P / strut.k_w)
-        c = lowest_curvatures(ctx, free, constraints=rigid_modes(x, free, translations=False))
+        c = lowest_curvatures(ctx, free)
+        assert c.constraints == 0  # the supports hold every translation; the beads sit on the axis
         assert c.values[0] == pytest.approx(strut.sideways_stiffness(P), rel=1e-4, abs=1e-4)
         assert c.values[1] == pytest.approx(c.values[0], rel=1e-6, abs=1e-6)
         assert abs(c.vectors[1, 2, 0]) < 1e-6 and np.hypot(*c.vectors[1, :2, 0]) > 0.99  # bead 1 sideways
@@ -84,3 +87,43 @@ def test_with_the_check_the_strut_buckles_at_its_critical_load():
     # branch under the stiff loading spring is stable (its curvature positive)
     assert _sideways(q) > 0.05 and not any(r.event for r in rows)
     assert all(r.F_wall <= P_c * (1 + 1e-4) and r.curvature > 0 for r in rows[k + 1 :])
+
+
+def test_on_a_shell_lobpcg_finds_the_dense_hessian_s_lowest_deformation():
+    """A 247-bead free shell pushed into its walls and relaxed: the rotation about the axis and the two
+    translations across it are its null directions, and the lowest Ritz values of LOBPCG in their
+    complement (preconditioned, converged) are the lowest eigenvalues of the dense Hessian (built
+    column by column, numpy's eigh) once its three null ones are set aside."""
+    scene = scene_from_dict(
+        {
+            "shell": {"R0": 3.0, "L0": 10.0, "t": 0.23, "excluded_volume": False},
+            "walls": {"v": -0.05, "target": 0.95},
+            "dynamics": {"temperature": 0.0},
+            "run": {"platform": "Reference"},
+        }
+    )
+    built = build_system(scene)
+    ctx = make_context(built)
+    ctx.setParameter("wall_moving_z", built.wall_z0[1] - 0.4)
+    free = moving_beads(ctx)
+    relax(ctx, 1e-6, precondition=shell_preconditioner(built, ctx), free=free)
+    null, _ = zero_modes(ctx, free)
+    assert null.shape[1] == 3
+    c = lowest_curvatures(ctx, free, shell_preconditioner(built, ctx), block=3, iterations=300, seed=1)
+    assert c.constraints == 3
+    x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+    n = len(x)
+    dense = np.empty((3 * n, 3 * n))
+    for j in range(3 * n):  # the same central difference, one unit vector at a time
+        e = np.zeros(3 * n)
+        e[j] = 1e-4
+        forces = []
+        for sign in (-1, 1):
+            ctx.setPositions(x + sign * e.reshape(n, 3))
+            forces.append(ctx.getState(getForces=True).getForces(asNumpy=True)._value.ravel())
+        dense[:, j] = (forces[0] - forces[1]) / 2e-4
+    values = np.linalg.eigvalsh(0.5 * (dense + dense.T))
+    nulls = np.argsort(np.abs(values))[:3]
+    assert np.abs(values[nulls]).max() < 1e-3 * np.abs(values).max()
+    rest = np.sort(np.delete(values, nulls))
+    assert c.values[:2] == pytest.approx(rest[:2], rel=1e-4, abs=1e-6)  # the block's last converges last
