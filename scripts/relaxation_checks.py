@@ -2,9 +2,9 @@
 
 ``saddle``: run a quasistatic scene's protocol from rest, with the preconditioned relaxation or the
 plain L-BFGS (``--plain``), and at the first increments past each ``--at`` L/L0 print the lowest
-Hessian eigenvalues of the accepted state (LOBPCG preconditioned by run/precondition.py,
-Hessian-vector products by central differences of the forces on the Reference platform; its Ritz
-values bound the eigenvalues from above, so a negative one proves the state unstable), the centre
+Hessian eigenvalues of the accepted state (run/stability.py's LOBPCG, converged: 300 iterations,
+on the Reference platform; its Ritz values bound the eigenvalues from above, so a negative one
+proves the state unstable; the null symmetries projected out), the centre
 line's largest distance from the axis, and what a relaxation to a tolerance ten times tighter does
 from it with either minimiser.
 
@@ -28,7 +28,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse.linalg as spl
 
 from omm_coreshell import build_system, make_context
 from omm_coreshell.model.scene import load_scene
@@ -36,6 +35,7 @@ from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
 from omm_coreshell.run.relax import relax
 from omm_coreshell.run.restart import STATE_FILE, load_state
+from omm_coreshell.run.stability import lowest_curvatures
 
 
 def last_increment(folder):
@@ -61,31 +61,13 @@ def centre_line_offset(built, x) -> float:
     return float(np.sqrt((c**2).sum(axis=1)).max())
 
 
-def lowest_eigenvalues(ref, precondition, x, z, k=4, iterations=300) -> np.ndarray:
-    """The k lowest Ritz values of the Hessian at (x, z) by LOBPCG, on the Reference Context ``ref``."""
-    n = len(x)
+def lowest_eigenvalues(ref, precondition, x, z, free, block=4, iterations=300) -> np.ndarray:
+    """The ``block`` lowest Ritz values of the Hessian at (x, z), converged (run/stability.py's test
+    with many more iterations than a run's), on the Reference Context ``ref``, the null symmetries
+    projected out."""
     ref.setParameter("wall_moving_z", z)
-
-    def force(y):
-        ref.setPositions(y.reshape(n, 3))
-        return ref.getState(getForces=True).getForces(asNumpy=True)._value.ravel()
-
-    def hessian_times(v):
-        v = np.asarray(v).ravel()
-        h = 1e-4 / max(float(np.abs(v).max()), 1e-30)
-        return -(force(x.ravel() + h * v) - force(x.ravel() - h * v)) / (2 * h)
-
-    a = spl.LinearOperator((3 * n, 3 * n), matvec=hessian_times, dtype=float)
-    m = spl.LinearOperator(
-        (3 * n, 3 * n), matvec=lambda v: precondition(np.asarray(v).reshape(n, 3)).ravel(), dtype=float
-    )
-    start = np.random.default_rng(0).normal(size=(3 * n, k))
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "not reaching the requested tolerance": the bound holds anyway
-        values, _ = spl.lobpcg(a, start, M=m, largest=False, tol=1e-6, maxiter=iterations)
-    return np.sort(values)
+    ref.setPositions(x)
+    return lowest_curvatures(ref, free, precondition, block=block, iterations=iterations).values
 
 
 def saddle(args) -> None:
@@ -117,7 +99,7 @@ def saddle(args) -> None:
         while marks and x_over <= marks[0]:
             marks.pop(0)
         z, x = ctx.getParameter("wall_moving_z"), positions(ctx)
-        values = lowest_eigenvalues(ref, pre, x, z)
+        values = lowest_eigenvalues(ref, pre, x, z, q.free)
         line = (
             f"L/L0 {x_over:.4f}: E {inc.relaxed.energy:.4f}, centre line {centre_line_offset(built, x):.4f},"
             f" lowest eigenvalues {np.array2string(values, precision=4)}"
