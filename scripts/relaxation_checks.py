@@ -43,7 +43,12 @@ def last_increment(folder):
     scene.toml built, and its state.xml on the CPU platform with one thread (the protocol's own
     relaxations'; state.xml loads on any platform, checkpoint.chk only on the one that wrote it)."""
     folder = Path(folder)
+    for name in ("scene.toml", STATE_FILE):
+        if not (folder / name).is_file():
+            raise SystemExit(f"{folder} has no {name}: not a run folder, or one without a checkpoint yet")
     scene = load_scene(folder / "scene.toml")
+    if scene.walls.mode != "quasistatic":
+        raise SystemExit(f"{folder} is a {scene.walls.mode} run; these checks need a quasistatic one")
     built = build_system(scene)
     ctx = make_context(built, platform="CPU", threads=1)
     ctx.setState(load_state(folder / STATE_FILE))

@@ -72,8 +72,18 @@ def main() -> None:
     p.add_argument("--modes", action="store_true", help="analyse the frames so far too")
     args = p.parse_args()
     run, out = Path(args.run), Path(args.out)
+    for name in ("report.csv", "status.json"):
+        if not (run / name).is_file():
+            sys.exit(f"slow_run_progress: {run} has no {name}: not a run folder, or one not started")
+    report = pd.read_csv(run / "report.csv")
+    missing = [c for c in COLUMNS if c not in report.columns]
+    if missing:
+        sys.exit(
+            f"slow_run_progress: {run}/report.csv has no {', '.join(missing)}: "
+            "not a quasistatic run (walls.protocol = 'quasistatic')"
+        )
+    report = report[COLUMNS]
     out.mkdir(parents=True, exist_ok=True)
-    report = pd.read_csv(run / "report.csv")[COLUMNS]
     report.to_csv(out / "progress.csv", index=False, float_format="%.6g")
     status = json.loads((run / "status.json").read_text())
     fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, constrained_layout=True)
