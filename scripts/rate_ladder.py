@@ -9,7 +9,8 @@ first frame (one seed per rung).
 A NAME may take several folders of runs, comma-separated (a sweep's and the quasistatic points run
 again with the preconditioned relaxation, say).  A quasistatic run begun before protocol.json
 recorded its relaxation is "quasistatic plain" (the plain L-BFGS): open squares left of the
-preconditioned ones.
+preconditioned ones; a preconditioned one with walls.stability_check is "quasistatic checked":
+stars between the two.
 
 OUT gets ``ladder.csv`` (one row per run and mode), ``runs.csv`` (one per run: protocol, v, seed,
 depth reached, force evaluations and their count per unit of L/L0, F_max, the first jump of F),
@@ -50,6 +51,10 @@ STUDY_ORDER = {
 }
 
 
+#: Where each quasistatic kind sits on the onsets figure: |v| = (the slowest rung / 4) / this.
+QUASISTATIC_SHIFT = {"quasistatic": 1.0, "quasistatic checked": 2.2, "quasistatic plain": 4.8}
+
+
 def shell_kind(scene) -> str:
     return "thin" if scene.shell.R0 / scene.shell.t > 20 else "thick"
 
@@ -60,11 +65,14 @@ def run_label(scene, protocol: str | None = None) -> str:
     return p.replace(" ", "_") if p.startswith("quasistatic") else f"{p} v={w.v:g}"
 
 
-def quasistatic_kind(run: Path) -> str:
-    """ "quasistatic" (preconditioned relaxations, run/precondition.py) or "quasistatic plain" (the
-    plain L-BFGS of the runs begun before protocol.json recorded the relaxation)."""
+def quasistatic_kind(run: Path, scene) -> str:
+    """ "quasistatic" (preconditioned relaxations, run/precondition.py), "quasistatic checked" (and
+    walls.stability_check, run/stability.py) or "quasistatic plain" (the plain L-BFGS of the runs
+    begun before protocol.json recorded the relaxation)."""
     state = json.loads((run / "protocol.json").read_text())["state"]
-    return "quasistatic" if state.get("preconditioned") else "quasistatic plain"
+    if not state.get("preconditioned"):
+        return "quasistatic plain"
+    return "quasistatic checked" if scene.walls.quasistatic["stability_check"] else "quasistatic"
 
 
 def evaluations(run: Path, report: pd.DataFrame, protocol: str) -> int:
@@ -83,7 +91,7 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     tr = pd.read_csv(run / "transitions.csv")
     protocol = scene.walls.mode
     if protocol == "quasistatic":
-        protocol = quasistatic_kind(run)
+        protocol = quasistatic_kind(run, scene)
     on = mode_onsets(modes)
     on["starts_at"] = [where_it_starts(modes, m, scene.shell.length) for m in on["mode"]]
     depth = 1.0 - float(report["L_over_L0"].iloc[-1])
@@ -119,8 +127,8 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
 
 def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame, path: Path) -> None:
     """Each mode's onset against |v| (log), the quasistatic limit left of the slowest rung (the runs
-    with the plain L-BFGS as open squares further left), the adaptive runs as open markers at their
-    top speed."""
+    with the stability test as stars further left, those with the plain L-BFGS as open squares
+    further still), the adaptive runs as open markers at their top speed."""
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
     speeds = sorted({abs(v) for v, p in zip(runs["v"], runs["protocol"]) if p == "steady"})
     qx = min(speeds) / 4 if speeds else 1e-3
@@ -130,33 +138,42 @@ def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame,
         info = runs.loc[runs["run"] == r["run"]].iloc[0]
         p = info["protocol"]
         if p.startswith("quasistatic"):
-            x = qx if p == "quasistatic" else qx / 2.2
+            x = qx / QUASISTATIC_SHIFT[p]
         else:
             x = abs(info["v"]) * (1.12 if p == "adaptive" else 1.0)
         x *= jitter.get(int(info["seed"]), 1.0)
         c = MODE_COLORS.get(r["mode"], "0.5")
-        marker = {"steady": "o", "adaptive": "D", "quasistatic": "s", "quasistatic plain": "s"}[p]
+        marker = {"steady": "o", "adaptive": "D", "quasistatic checked": "*"}.get(p, "s")
         face = "none" if p in ("adaptive", "quasistatic plain") else c
         label = r["mode"] if r["mode"] not in seen else None
         seen.add(r["mode"])
         ax.scatter(
-            [x], [r["L_first"]], s=36, marker=marker, facecolors=face, edgecolors=c, label=label, zorder=3
+            [x],
+            [r["L_first"]],
+            s=70 if marker == "*" else 36,
+            marker=marker,
+            facecolors=face,
+            edgecolors=c,
+            label=label,
+            zorder=3,
         )
     ax.axvline(qx * 1.6, color="0.6", lw=0.8, ls="--")
     ax.set_xscale("log")
-    plain = any(p == "quasistatic plain" for p in runs["protocol"])
-    ax.set_xlim(qx / (4.0 if plain else 1.6), (max(speeds) if speeds else 0.1) * 1.6)
-    if plain:
-        ax.text(
-            qx / 2.2,
-            0.01,
-            "plain\nL-BFGS",
-            ha="center",
-            va="bottom",
-            fontsize=7,
-            color="0.4",
-            transform=ax.get_xaxis_transform(),
-        )
+    kinds = [p for p in QUASISTATIC_SHIFT if p in set(runs["protocol"])]
+    left = max((QUASISTATIC_SHIFT[p] for p in kinds), default=1.0)
+    ax.set_xlim(qx / left / 1.6, (max(speeds) if speeds else 0.1) * 1.6)
+    for p, text in (("quasistatic checked", "stability\ntest"), ("quasistatic plain", "plain\nL-BFGS")):
+        if p in kinds:
+            ax.text(
+                qx / QUASISTATIC_SHIFT[p],
+                0.01,
+                text,
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color="0.4",
+                transform=ax.get_xaxis_transform(),
+            )
     ax.text(
         qx,
         0.01,
@@ -167,7 +184,8 @@ def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame,
         transform=ax.get_xaxis_transform(),
     )
     ax.set_xlabel(
-        r"$|v|$ ($\sigma/\tau$); squares: quasistatic (open: plain L-BFGS); open diamonds: adaptive at"
+        r"$|v|$ ($\sigma/\tau$); squares: quasistatic (stars: with the stability test; open: plain"
+        " L-BFGS); open diamonds: adaptive at"
         " its top speed"
     )
     ax.set_ylabel(r"onset: first frame showing the mode, $L/L_0$")
@@ -184,7 +202,9 @@ def curves_figure(name: str, runs: pd.DataFrame, reports: dict, path: Path) -> N
         p = info["protocol"]
         lab = p if p.startswith("quasistatic") else f"{p} {info['v']:g}"
         lab += f" s{info['seed']}"
-        ls = {"steady": "-", "adaptive": "--", "quasistatic": ":", "quasistatic plain": "-."}[p]
+        ls = {"steady": "-", "adaptive": "--", "quasistatic": ":", "quasistatic plain": "-."}.get(
+            p, (0, (1, 3))
+        )
         lw = 1.6 if p.startswith("quasistatic") else 0.8
         a.plot(rep["L_over_L0"], rep["F_wall"], ls=ls, lw=lw, label=lab)
         b.plot(rep["L_over_L0"], rep["E_stretch"] + rep["E_bend"], ls=ls, lw=lw, label=lab)
