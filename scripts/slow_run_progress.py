@@ -9,8 +9,10 @@ the run folder only; safe beside the running run.  Reduced LJ units.
 
 With ``--modes`` it also analyses the frames so far (on a copy of the folder's scene, report,
 topology and trajectory, so nothing is written into the running run's folder) and writes
-``modes_so_far.csv`` (modes.csv of those frames) and ``shells_so_far.png`` (the shell at the first
-frame showing each mode, scripts/similar_figures.py).
+``modes_so_far.csv`` (modes.csv of those frames), ``shells_so_far.png`` (the shell at the first
+frame showing each mode, scripts/similar_figures.py), ``response_so_far.png`` (the study's
+Fig. 3(c, d) quantities: E_b/E_s, E_tot/E_0, F/F_0 and Y against L/L0, transitions marked) and
+``transitions_so_far.csv``.
 
     python scripts/slow_run_progress.py RUN_DIR OUT_DIR --modes
 """
@@ -63,6 +65,9 @@ def modes_so_far(run: Path, out: Path) -> None:
         modes = analyze_run(copy, pictures=False)
         modes.to_csv(out / "modes_so_far.csv", index=False, float_format="%.6g")
         shells_at_onsets(copy, modes, out / "shells_so_far.png")
+        # the study's Fig. 3(c, d) quantities against L/L0, transitions marked (analysis/response.py)
+        shutil.copy2(copy / "response.png", out / "response_so_far.png")
+        shutil.copy2(copy / "transitions.csv", out / "transitions_so_far.csv")
 
 
 def main() -> None:
