@@ -604,6 +604,15 @@ class Scene:
                 "(run/static_friction.py), and thermal seeding would add the dynamics' friction to it; "
                 "use imperfection = 'random'",
             )
+            _check(
+                not w.quasistatic["stability_check"]
+                or self.run.platform in ("Reference", "CPU")
+                or self.run.precision == "double",
+                "walls.stability_check",
+                f"its Hessian-vector products are differences of forces 1e-4 sigma apart, which single "
+                f"and mixed precision cannot resolve (measured on OpenCL: Ritz values 40% to 90% off); "
+                f"set run.precision = 'double' on {self.run.platform}, or run on CPU",
+            )
         if self.run.steps is None:
             if w is None or w.v == 0:
                 raise SceneError(

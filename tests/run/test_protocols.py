@@ -75,6 +75,7 @@ def test_quasistatic_run_folder(tmp_path):
         ({"walls.imperfection": "thermal", "walls.imperfection_size": 0.1}, "walls.imperfection_size"),
         ({"walls.imperfection": "shake"}, "walls.imperfection"),
         ({"walls.stability_check": 1}, "walls.stability_check"),  # true or false, not a number
+        ({"walls.stability_check": True, "run.platform": "OpenCL"}, "walls.stability_check"),  # single
         ({"walls.v": 0.0, "run.steps": 10}, "walls.v"),
         ({"walls.protocol": "adaptive"}, "walls.increment"),  # a quasistatic key in an adaptive scene
     ],

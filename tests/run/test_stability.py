@@ -89,24 +89,54 @@ def test_with_the_check_the_strut_buckles_at_its_critical_load():
     assert all(r.F_wall <= P_c * (1 + 1e-4) and r.curvature > 0 for r in rows[k + 1 :])
 
 
+def _shell(platform="Reference", precision=None):
+    """The 247-bead free shell pushed 0.4 sigma into its walls and relaxed to 1e-6 on Reference; a
+    Context on ``platform`` at that state, and its moving beads."""
+    tables = {
+        "shell": {"R0": 3.0, "L0": 10.0, "t": 0.23, "excluded_volume": False},
+        "walls": {"v": -0.05, "target": 0.95},
+        "dynamics": {"temperature": 0.0},
+        "run": {"platform": "Reference"},
+    }
+    built = build_system(scene_from_dict(tables))
+    ctx = make_context(built)
+    ctx.setParameter("wall_moving_z", built.wall_z0[1] - 0.4)
+    free = moving_beads(ctx)
+    relax(ctx, 1e-6, precondition=shell_preconditioner(built, ctx), free=free)
+    if platform != "Reference":
+        tables["run"] = {"platform": platform, "precision": precision, "forces": "custom"}
+        if precision is None:
+            del tables["run"]["precision"]
+        other = make_context(build_system(scene_from_dict(tables)), platform=platform, precision=precision)
+        other.setParameter("wall_moving_z", ctx.getParameter("wall_moving_z"))
+        other.setState(ctx.getState(getPositions=True, getVelocities=True))
+        ctx = other
+    return built, ctx, free
+
+
+def test_the_test_reads_alike_on_every_double_precision_platform(platform):
+    """The same lowest Ritz value (within 1e-5) on CPU and on the GPU kernels in double precision (PoCL's
+    OpenCL here) as on Reference; single and mixed precision are refused by the scene
+    (tests/run/test_protocols.py), since their force differences 1e-4 sigma apart are noise."""
+    name, precision = platform
+    if precision in ("single", "mixed"):
+        pytest.skip("refused by the scene: walls.stability_check needs double precision")
+    built, ref, free = _shell()
+    _, ctx, _ = _shell(name, precision)
+    pre = shell_preconditioner(built, ref)
+    a = lowest_curvatures(ref, free, pre, block=2, iterations=40, seed=3)
+    b = lowest_curvatures(ctx, free, pre, block=2, iterations=40, seed=3)
+    assert a.constraints == b.constraints == 3
+    assert b.lowest == pytest.approx(a.lowest, rel=1e-5)
+    assert b.values == pytest.approx(a.values, rel=1e-4)  # the block's last, unconverged, is touchier
+
+
 def test_on_a_shell_lobpcg_finds_the_dense_hessian_s_lowest_deformation():
     """A 247-bead free shell pushed into its walls and relaxed: the rotation about the axis and the two
     translations across it are its null directions, and the lowest Ritz values of LOBPCG in their
     complement (preconditioned, converged) are the lowest eigenvalues of the dense Hessian (built
     column by column, numpy's eigh) once its three null ones are set aside."""
-    scene = scene_from_dict(
-        {
-            "shell": {"R0": 3.0, "L0": 10.0, "t": 0.23, "excluded_volume": False},
-            "walls": {"v": -0.05, "target": 0.95},
-            "dynamics": {"temperature": 0.0},
-            "run": {"platform": "Reference"},
-        }
-    )
-    built = build_system(scene)
-    ctx = make_context(built)
-    ctx.setParameter("wall_moving_z", built.wall_z0[1] - 0.4)
-    free = moving_beads(ctx)
-    relax(ctx, 1e-6, precondition=shell_preconditioner(built, ctx), free=free)
+    built, ctx, free = _shell()
     null, _ = zero_modes(ctx, free)
     assert null.shape[1] == 3
     c = lowest_curvatures(ctx, free, shell_preconditioner(built, ctx), block=3, iterations=300, seed=1)
