@@ -19,12 +19,14 @@ exactly.
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 import time
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 from openmm import app
 
 from .adaptive import AdaptiveSettings, AdaptiveWall
@@ -48,13 +50,25 @@ EVENTS_FILE = "events.csv"
 MODE_CODES = {"load": 0, "slow": 1, "hold": 2}
 
 
+def _encode(a: np.ndarray) -> dict:
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return {"shape": list(a.shape), "float64": base64.b64encode(a.tobytes()).decode("ascii")}
+
+
+def _decode(d: dict) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(d["float64"]), dtype=np.float64).reshape(d["shape"]).copy()
+
+
 class ProtocolState:
-    """A checkpoint's companion: the protocol driver's ``state_dict`` beside it, as JSON.
+    """A checkpoint's companion: the protocol driver's ``state_dict`` beside it, as JSON, with its
+    arrays (``arrays()``, where it has the method: the stability test's Ritz vectors, say) in the same
+    file, as base64 of their float64 bytes, so that one atomic write keeps them in step.
 
     Parameters
     ----------
     driver : Quasistatic or AdaptiveWall
-        Has ``state_dict()`` and ``load_state_dict(data)``.
+        Has ``state_dict()`` and ``load_state_dict(data)``; optionally ``arrays()`` (a dict of
+        ndarrays) and ``load_arrays(dict)``.
     """
 
     def __init__(self, driver):
@@ -63,6 +77,9 @@ class ProtocolState:
     def save_beside(self, checkpoint: Path, step: int) -> None:
         """Write the driver's state of ``step`` beside ``checkpoint`` (before the checkpoint itself)."""
         data = {"step": int(step), "state": self.driver.state_dict()}
+        arrays = self.driver.arrays() if hasattr(self.driver, "arrays") else {}
+        if arrays:
+            data["arrays"] = {name: _encode(a) for name, a in arrays.items()}
         atomic_write(Path(checkpoint).with_name(PROTOCOL_FILE), json.dumps(data))
 
     def load_beside(self, checkpoint: Path, step: int) -> None:
@@ -81,6 +98,13 @@ class ProtocolState:
         if data["step"] != step:
             raise RunFolderError(f"{path}: holds step {data['step']}, the checkpoint step {step}")
         self.driver.load_state_dict(data["state"])
+        if "arrays" in data:
+            try:
+                arrays = {name: _decode(d) for name, d in data["arrays"].items()}
+            except (KeyError, TypeError, ValueError) as exc:
+                why = f"a damaged array ({exc}); the protocol's state cannot be resumed"
+                raise RunFolderError(f"{path}: {why}") from None
+            self.driver.load_arrays(arrays)
 
 
 def _columns(built, L_now, time_now, extra: list, friction=None) -> list:

@@ -301,6 +301,8 @@ class Quasistatic:
         if settings.seed == 0:  # as dynamics.seed = 0 gives the thermostat: a different one every run
             self.progress.seed = int(np.random.SeedSequence().generate_state(1)[0] % (2**31 - 1)) + 1
         self._point: _Point | None = None
+        #: stability_check: the Ritz vectors of the last accepted state, the next test's start
+        self._ritz: np.ndarray | None = None
 
     # State ---------------------------------------------------------------------------------
     @property
@@ -323,6 +325,15 @@ class Quasistatic:
         """Continue from :meth:`state_dict`'s output (the Context restored to the same increment)."""
         self.progress = _Progress(**data)
         self._point = None
+
+    def arrays(self) -> dict:
+        """What a resume needs beyond :meth:`state_dict` that is an array: the stability test's last
+        Ritz vectors (its next start), where there are any."""
+        return {} if self._ritz is None else {"ritz": self._ritz}
+
+    def load_arrays(self, arrays: dict) -> None:
+        """Continue from :meth:`arrays`' output."""
+        self._ritz = arrays.get("ritz")
 
     # The protocol --------------------------------------------------------------------------
     def _wall_forces(self) -> tuple[float, float]:
@@ -437,11 +448,11 @@ class Quasistatic:
                 self._put_back(before)
                 dL = max(0.5 * dL, s.min_increment)
                 continue
-            curvature, departed = math.nan, False
+            curvature, departed, ritz = math.nan, False, None
             if s.stability_check and r.converged:
                 c = self._curvatures(index, tries)
                 spent += c.evaluations
-                curvature = c.lowest
+                curvature, ritz = c.lowest, c.vectors
                 if curvature < UNSTABLE:
                     if refinable:  # locate the bifurcation within min_increment, as a snap is
                         self._put_back(before)
@@ -453,6 +464,8 @@ class Quasistatic:
                     F, Ff, L, released, is_event = self._compare(before, r, dL)
                     departed = True
             break
+        if ritz is not None:
+            self._ritz = ritz
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         energy = r.energy  # the potential energy (r.energy holds the friction term too)
         if friction is not None:
@@ -513,7 +526,8 @@ class Quasistatic:
 
     def _curvatures(self, index: int, attempt: int):
         """The lowest Ritz values of the Hessian at the Context's state (run/stability.py), its null
-        symmetries projected out, from a start seeded by the increment and the try."""
+        symmetries projected out, from the last accepted state's Ritz vectors (a random block seeded by
+        the increment and the try at the first test)."""
         seed = self.progress.seed if self.progress.seed is not None else self.settings.seed
         return lowest_curvatures(
             self.context,
@@ -522,6 +536,7 @@ class Quasistatic:
             block=STABILITY_BLOCK,
             iterations=STABILITY_ITERATIONS,
             seed=[seed, index, attempt, 1],
+            start=self._ritz,
         )
 
     def _depart(self, c, index: int, attempt: int) -> None:

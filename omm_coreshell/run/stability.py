@@ -170,6 +170,7 @@ def lowest_curvatures(
     block: int = 2,
     iterations: int = 40,
     seed=0,
+    start: np.ndarray | None = None,
 ) -> Curvatures:
     """The ``block`` lowest Ritz values of the Hessian at the Context's state (see the module docstring).
 
@@ -192,6 +193,9 @@ def lowest_curvatures(
         LOBPCG iterations.
     seed : int or sequence of int, default 0
         The random starting block's seed (numpy's default_rng): the same seed, the same answer.
+    start : ndarray, shape (n_free, 3, block), optional
+        The starting block instead (the Ritz vectors of a nearby state: a warm start, which carries
+        the iteration on from one state to the next).
 
     Returns
     -------
@@ -229,11 +233,13 @@ def lowest_curvatures(
             projected = basis.T @ h.times_block(basis)
             values, small = np.linalg.eigh(0.5 * (projected + projected.T))
             return values[:block], basis @ small[:, :block]
-        start = np.random.default_rng(seed).normal(size=(size, block))
+        x = np.random.default_rng(seed).normal(size=(size, block))
+        if start is not None and np.shape(start) == (n_free, 3, block):
+            x = np.asarray(start, dtype=float).reshape(size, block).copy()
         with warnings.catch_warnings():
             # "not reaching the requested tolerance": the Ritz values bound the eigenvalues anyway
             warnings.simplefilter("ignore")
-            return spl.lobpcg(a, start, M=m, Y=constraints, largest=False, tol=1e-8, maxiter=iterations)
+            return spl.lobpcg(a, x, M=m, Y=constraints, largest=False, tol=1e-8, maxiter=iterations)
 
     try:
         values, vectors = solve()

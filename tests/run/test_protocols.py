@@ -207,3 +207,41 @@ def test_the_estimate_of_a_quasistatic_run_counts_its_first_increments(tmp_path)
     first = rep.evaluations.iloc[1 : 1 + QUASISTATIC_TIMED]
     assert e.protocol == "quasistatic" and e.increment_evaluations == first.mean()
     assert e.increments == math.ceil((1 - 0.985) / 0.002)
+
+
+class _Driver:
+    """A protocol driver's interface, with one array."""
+
+    def __init__(self):
+        self.state, self.held = {"index": 3}, {"ritz": np.arange(12.0).reshape(2, 3, 2)}
+
+    def state_dict(self):
+        return self.state
+
+    def load_state_dict(self, data):
+        self.state = data
+
+    def arrays(self):
+        return self.held
+
+    def load_arrays(self, arrays):
+        self.held = arrays
+
+
+def test_protocol_state_keeps_the_driver_s_arrays_and_refuses_a_damaged_one(tmp_path):
+    """The arrays come back bit for bit with the state of the same step; a cut one is refused with
+    the file named, not resumed from."""
+    from omm_coreshell.run.folder import RunFolderError
+    from omm_coreshell.run.protocols import PROTOCOL_FILE, ProtocolState
+
+    chk = tmp_path / "checkpoint.chk"
+    ProtocolState(_Driver()).save_beside(chk, 700)
+    back = _Driver()
+    back.held = {}
+    ProtocolState(back).load_beside(chk, 700)
+    assert back.state == {"index": 3} and np.array_equal(back.held["ritz"], _Driver().held["ritz"])
+    data = json.loads((tmp_path / PROTOCOL_FILE).read_text())
+    data["arrays"]["ritz"]["float64"] = data["arrays"]["ritz"]["float64"][:-8]
+    (tmp_path / PROTOCOL_FILE).write_text(json.dumps(data))
+    with pytest.raises(RunFolderError, match=PROTOCOL_FILE.replace(".", r"\.")):
+        ProtocolState(_Driver()).load_beside(chk, 700)
