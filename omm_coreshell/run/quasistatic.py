@@ -54,7 +54,9 @@ UNSTABLE = -1e-3
 #: stability_check: LOBPCG's block and iterations (block x (iterations + 1) Hessian-vector products,
 #: two force evaluations each, 170 in all).  Measured on the small thick shell's straight state
 #: (docs/protocols.md), the null symmetries projected out, from a random start: at L/L0 = 0.976,
-#: where the bending pair's converged value is -0.152, 2 x 40 gives -0.127, 2 x 30 +0.007.
+#: where the bending pair's converged value is -0.152, 2 x 40 gives -0.127, 2 x 30 +0.007.  Each
+#: test after the first starts from the last accepted state's Ritz vectors, so the iteration carries
+#: on along the run (cold, 2 x 40 never saw the half-size shell's bend).
 STABILITY_BLOCK, STABILITY_ITERATIONS = 2, 40
 #: stability_check: an unstable state is moved along its lowest mode by this much (the largest bead
 #: displacement, in sigma) before it is relaxed again.
