@@ -157,3 +157,20 @@ def test_on_a_shell_lobpcg_finds_the_dense_hessian_s_lowest_deformation():
     assert np.abs(values[nulls]).max() < 1e-3 * np.abs(values).max()
     rest = np.sort(np.delete(values, nulls))
     assert c.values[:2] == pytest.approx(rest[:2], rel=1e-4, abs=1e-6)  # the block's last converges last
+
+
+def test_a_warm_start_carries_the_iteration_on():
+    """Started from the Ritz vectors of a short first try, a second try of the same length gets
+    closer to the converged values than the first, and closer than a fresh start of the same length:
+    the start is used, and it is what lets a run's tests converge along the run."""
+    built, ctx, free = _shell()
+    pre = shell_preconditioner(built, ctx)
+    exact = lowest_curvatures(ctx, free, pre, block=2, iterations=300, seed=1).values
+    first = lowest_curvatures(ctx, free, pre, block=2, iterations=4, seed=1)
+    warm = lowest_curvatures(ctx, free, pre, block=2, iterations=4, seed=2, start=first.vectors)
+    cold = lowest_curvatures(ctx, free, pre, block=2, iterations=4, seed=2)
+    err = {
+        k: float(np.abs(c.values - exact).max())
+        for k, c in (("first", first), ("warm", warm), ("cold", cold))
+    }
+    assert err["warm"] < 0.5 * err["first"] and err["warm"] < 0.5 * err["cold"], err
