@@ -49,8 +49,11 @@ EVENT_FRACTION = 0.05
 CURVATURE = 0.05
 #: stability_check: a state is unstable when the lowest Ritz value of its Hessian is below this, in
 #: epsilon/sigma^2 (a Ritz value bounds its eigenvalue from above; the shell's null symmetries are
-#: projected out, run/stability.py).
-UNSTABLE = -1e-3
+#: projected out, run/stability.py).  Bent shells pressed on the core read -1e-3 to -4e-3 for many
+#: rows (the half-size thick shell): modes too weak for a relaxation to the force tolerance to
+#: follow, whose departures moved nothing.  At -1e-2 the first bifurcation of the thick shells is
+#: seen within 1e-4 of L/L0 (their lowest eigenvalue falls by 0.08 to 0.2 per 1e-3 of L/L0).
+UNSTABLE = -1e-2
 #: stability_check: LOBPCG's block and iterations (block x (iterations + 1) Hessian-vector products,
 #: two force evaluations each, 170 in all).  Measured on the small thick shell's straight state
 #: (docs/protocols.md), the null symmetries projected out, from a random start: at L/L0 = 0.976,
@@ -244,6 +247,9 @@ class _Progress:
     #: Whether the relaxations are preconditioned (run/precondition.py); None in the state of a run
     #: begun before this was recorded (2026-12-17), whose relaxations were not.
     preconditioned: bool | None = None
+    #: stability_check: whether the last accepted state was found unstable (and the shell moved off
+    #: it): an instability that is not new is left at once, without refining the increment again.
+    unstable: bool = False
 
 
 class Quasistatic:
@@ -456,7 +462,7 @@ class Quasistatic:
                 spent += c.evaluations
                 curvature, ritz = c.lowest, c.vectors
                 if curvature < UNSTABLE:
-                    if refinable:  # locate the bifurcation within min_increment, as a snap is
+                    if refinable and not p.unstable:  # a new instability: locate it as a snap is
                         self._put_back(before)
                         dL = max(0.5 * dL, s.min_increment)
                         continue
@@ -481,7 +487,9 @@ class Quasistatic:
             jump = float(np.sqrt(((x - before.positions) ** 2).sum(axis=1)).max())
             event = Event(index, before.L, L, before.F, F, released, jump)
             p.events.append(asdict(event))
-        if is_event or departed:
+        new_branch = is_event or (departed and not p.unstable)
+        p.unstable = departed
+        if new_branch:
             p.stiffness = None  # the branch after a snap or a bifurcation is a new one
             p.dL = s.min_increment
         else:

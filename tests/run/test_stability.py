@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 from toys import Strut
 
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.run.precondition import shell_preconditioner
-from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
+from omm_coreshell.run.quasistatic import UNSTABLE, Quasistatic, QuasistaticSettings
 from omm_coreshell.run.relax import moving_beads, relax
 from omm_coreshell.run.stability import lowest_curvatures, zero_modes
 
@@ -68,25 +69,29 @@ def test_without_the_check_the_strut_stays_straight_past_its_critical_load():
 
 def test_with_the_check_the_strut_buckles_at_its_critical_load():
     """Each straight state's curvature is the closed form's at its load; the strut leaves the axis at
-    the first increment past P_c, refined to min_increment, and stays off it."""
+    the first increment past the load P_u where that curvature crosses the threshold UNSTABLE (just
+    past P_c), refined to min_increment, and stays off it."""
     strut = Strut()
     P_c = strut.critical_load()
+    # the closed form's curvature falls by about 2 / l0 per unit of load: P_u sits UNSTABLE l0 / 2 past P_c
+    P_u = brentq(lambda P: strut.sideways_stiffness(P) - UNSTABLE, P_c, 1.1 * P_c)
+    assert 0 < P_u - P_c < 5e-3 * P_c
     q, rows = _compress(strut, True, 1.2 * P_c, more=30)
     k = next(i for i, r in enumerate(rows) if r.departed)
     assert sum(r.departed for r in rows) == 1
     before, at = rows[k - 1], rows[k]
-    for r in rows[1:k]:  # straight and stable, as the closed form says
+    for r in rows[1:k]:  # straight, as the closed form says
         assert r.curvature == pytest.approx(strut.sideways_stiffness(r.F_wall), rel=1e-3, abs=1e-3)
-        assert r.curvature > 0 and r.F_wall < P_c
-    assert at.curvature < 0 and at.dL == pytest.approx(1e-5)
-    # the straight state's load at the departing increment is past P_c, the one before it is not
+        assert r.curvature >= UNSTABLE and r.F_wall < P_u
+    assert at.curvature < UNSTABLE and at.dL == pytest.approx(1e-5)
+    # the straight state's load at the departing increment is past P_u, the one before it is not
     straight_load = before.F_wall + (before.F_wall - rows[k - 2].F_wall) / rows[k - 1].dL * at.dL
-    assert before.F_wall < P_c <= straight_load * (1 + 1e-6)
-    assert P_c - before.F_wall < 2e-3 * P_c
-    # off the axis from there on, further at each increment, carrying no more than P_c: the buckled
+    assert before.F_wall < P_u <= straight_load * (1 + 1e-6)
+    assert P_u - before.F_wall < 2e-3 * P_c
+    # off the axis from there on, further at each increment, carrying no more than P_u: the buckled
     # branch under the stiff loading spring is stable (its curvature positive)
     assert _sideways(q) > 0.05 and not any(r.event for r in rows)
-    assert all(r.F_wall <= P_c * (1 + 1e-4) and r.curvature > 0 for r in rows[k + 1 :])
+    assert all(r.F_wall <= P_u * (1 + 1e-4) and r.curvature > 0 for r in rows[k + 1 :])
 
 
 def _shell(platform="Reference", precision=None):
@@ -174,3 +179,29 @@ def test_a_warm_start_carries_the_iteration_on():
         for k, c in (("first", first), ("warm", warm), ("cold", cold))
     }
     assert err["warm"] < 0.5 * err["first"] and err["warm"] < 0.5 * err["cold"], err
+
+
+def test_an_instability_that_persists_is_left_at_each_row_without_refining_again(monkeypatch):
+    """Only a new instability is refined to min_increment: where the state stays unstable after the
+    departure (a weak mode the relaxation cannot follow within its tolerance: made here by a test
+    that reads -0.05 from the first departure on), each row departs in one try and the increments
+    grow back to their largest."""
+    from omm_coreshell.run import quasistatic as qs
+    from omm_coreshell.run.stability import Curvatures
+
+    real = qs.Quasistatic._curvatures
+
+    def stuck(self, index, attempt):
+        c = real(self, index, attempt)
+        if self.progress.unstable:
+            return Curvatures(np.array([-0.05, -0.05]), c.vectors, c.evaluations, c.constraints)
+        return c
+
+    monkeypatch.setattr(qs.Quasistatic, "_curvatures", stuck)
+    strut = Strut()
+    q, rows = _compress(strut, True, 1.2 * strut.critical_load(), more=25)
+    k = next(i for i, r in enumerate(rows) if r.departed)
+    assert rows[k].dL == pytest.approx(1e-5) and rows[k].tries > 1  # the new one, refined
+    after = rows[k + 1 :]
+    assert all(r.departed and r.tries == 1 for r in after)
+    assert after[-1].dL == pytest.approx(q.settings.increment)
