@@ -405,18 +405,22 @@ def run_sweep(
     )
 
     if pending:
-        with _cluster(client, scheduler, n_workers, len(pending), log) as (cl, local_workers, dashboard):
-            if local_workers:
-                threads = threads_per_run or max(1, cpu_cores() // local_workers)
-            else:
-                threads = threads_per_run
-            slots = _host_slots(cl)
-            link = _dashboard(cl) if dashboard else None
-            if link:
-                log(f"Dask dashboard: {link}")
-            _run_pending(
-                cl, out, pending, threads, slots, retry_failed, results, n_points, progress, deadline
-            )
+        try:
+            with _cluster(client, scheduler, n_workers, len(pending), log) as (cl, local_workers, dashboard):
+                if local_workers:
+                    threads = threads_per_run or max(1, cpu_cores() // local_workers)
+                else:
+                    threads = threads_per_run
+                slots = _host_slots(cl)
+                link = _dashboard(cl) if dashboard else None
+                if link:
+                    log(f"Dask dashboard: {link}")
+                _run_pending(
+                    cl, out, pending, threads, slots, retry_failed, results, n_points, progress, deadline
+                )
+        except KeyboardInterrupt:  # SIGINT, SIGTERM, SIGHUP: the workers went with the cluster
+            mark_interrupted(out, pending)
+            raise
     _write_index(out, sweep)
     ordered = []
     seen = set()
@@ -428,6 +432,43 @@ def run_sweep(
     for r in failed:
         log(f"failed: {r['name']} {r['params']}: {r['error']}")
     return ordered
+
+
+def mark_interrupted(out: Path, points) -> list[str]:
+    """After a sweep is stopped by a signal: each point whose status.json still says "running" and whose
+    folder no process holds (its worker died with the cluster before the run could say so) is marked
+    "interrupted", with its last checkpoint's step.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep folder.
+    points : iterable of Point
+        The points that were pending.
+
+    Returns
+    -------
+    list of str
+        The names of the points marked.
+    """
+    from ..run.folder import RunFolderError, read_status, write_status
+    from ..run.ownership import is_locked
+
+    marked = []
+    for p in points:
+        folder = Path(out) / p.name
+        try:
+            status = read_status(folder)
+        except (RunFolderError, OSError):
+            continue
+        if status["status"] == "running" and not is_locked(folder):
+            message = (
+                "the sweep was stopped while this point ran; its last checkpoint is kept: run the same "
+                "sweep command again to resume it"
+            )
+            write_status(folder, "interrupted", int(status.get("step", 0)), message)
+            marked.append(p.name)
+    return marked
 
 
 @contextmanager

@@ -679,10 +679,46 @@ def test_dry_run_lists_a_repeated_point_once_with_its_status(tmp_path, capsys):
 
     sweep = tmp_path / "dup.toml"
     sweep.write_text(
-        '[base.shell]\nR0 = 4.0\nL0 = 12.0\n[base.walls]\nv = -0.05\ntarget = 0.9\n'
+        "[base.shell]\nR0 = 4.0\nL0 = 12.0\n[base.walls]\nv = -0.05\ntarget = 0.9\n"
         '[[points]]\n"shell.t" = 0.23\n[[points]]\n"shell.t" = 0.230\n[[points]]\n"shell.t" = 0.3\n'
     )
     assert cli.main(cli.parse_args(["sweep", str(sweep), "--out", str(tmp_path / "o"), "--dry-run"])) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[1] for line in lines] == ["absent", "(the", "absent"]
     assert lines[0].split()[0] == lines[1].split()[0] != lines[2].split()[0]
+
+
+def test_a_sweep_stopped_by_sigterm_says_its_running_point_was_interrupted(tmp_path):
+    """SIGTERM to `omm-coreshell sweep` exits 143, and the point that was running, whose worker died
+    with the cluster before its run could write its status, reads "interrupted" in its own
+    status.json (it read "running" before), with its last checkpoint's step."""
+    long = (
+        BASE.replace("v = -0.2", "v = -0.001")
+        .replace(f"steps = {STEPS}", "steps = 2000000")
+        .replace("checkpoint_interval = 500", "checkpoint_interval = 2000")
+    )
+    path = tmp_path / "long.toml"
+    path.write_text(long + '\n[[points]]\n"dynamics.seed" = 1\n')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "omm_coreshell", "sweep", str(path), "--out", str(out), "--workers", "1"]
+    p = subprocess.Popen(cmd + ["--threads-per-run", "1", "--quiet"], start_new_session=True)
+    try:
+        deadline = time.time() + 180
+        while time.time() < deadline:
+            folders = [f for f in out.glob("*") if (f / "checkpoint.chk").exists()]
+            if folders and json.loads((folders[0] / "status.json").read_text())["status"] == "running":
+                break
+            time.sleep(0.5)
+        else:
+            pytest.fail("the point never started")
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(timeout=120) == 143
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    status = json.loads((folders[0] / "status.json").read_text())
+    assert status["status"] == "interrupted" and "run the same sweep command" in status["message"]
+    assert status["step"] > 0 and status["step"] % 2000 == 0
+    from omm_coreshell.sweep.execute import point_status
+
+    assert point_status(folders[0]) == "interrupted"
