@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import PLATFORMS
 from scipy.optimize import brentq
 from toys import Strut
 
@@ -119,13 +120,15 @@ def _shell(platform="Reference", precision=None):
     return built, ctx, free
 
 
+DOUBLE = [(name, p) for name, p in PLATFORMS if p in (None, "double")]
+
+
+@pytest.mark.parametrize("platform", DOUBLE, ids=[n if p is None else f"{n}-{p}" for n, p in DOUBLE])
 def test_the_test_reads_alike_on_every_double_precision_platform(platform):
     """The same lowest Ritz value (within 1e-5) on CPU and on the GPU kernels in double precision (PoCL's
     OpenCL here) as on Reference; single and mixed precision are refused by the scene
     (tests/run/test_protocols.py), since their force differences 1e-4 sigma apart are noise."""
     name, precision = platform
-    if precision in ("single", "mixed"):
-        pytest.skip("refused by the scene: walls.stability_check needs double precision")
     built, ref, free = _shell()
     _, ctx, _ = _shell(name, precision)
     pre = shell_preconditioner(built, ref)
