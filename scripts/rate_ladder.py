@@ -184,9 +184,10 @@ def onsets_figure(name: str, kind: str, runs: pd.DataFrame, table: pd.DataFrame,
         transform=ax.get_xaxis_transform(),
     )
     ax.set_xlabel(
-        r"$|v|$ ($\sigma/\tau$); squares: quasistatic (stars: with the stability test; open: plain"
-        " L-BFGS); open diamonds: adaptive at"
-        " its top speed"
+        r"$|v|$ ($\sigma/\tau$)"
+        "\nsquares: quasistatic (stars: with the stability test; open: plain L-BFGS);"
+        " open diamonds: adaptive at its top speed",
+        fontsize=8,
     )
     ax.set_ylabel(r"onset: first frame showing the mode, $L/L_0$")
     ax.set_title(f"{name}: mode onsets against the rate\n{STUDY_ORDER[kind]}", fontsize=9)
