@@ -52,7 +52,7 @@ CURVATURE = 0.05
 #: projected out, run/stability.py).  Bent shells pressed on the core read -1e-3 to -4e-3 for many
 #: rows (the half-size thick shell): modes too weak for a relaxation to the force tolerance to
 #: follow, whose departures moved nothing.  At -1e-2 the first bifurcation of the thick shells is
-#: seen within 1e-4 of L/L0 (their lowest eigenvalue falls by 0.08 to 0.2 per 1e-3 of L/L0).
+#: seen within 1.5e-4 of L/L0 (their lowest eigenvalue falls by 0.08 to 0.2 per 1e-3 of L/L0).
 UNSTABLE = -1e-2
 #: stability_check: LOBPCG's block and iterations (block x (iterations + 1) Hessian-vector products,
 #: two force evaluations each, 170 in all).  Measured on the small thick shell's straight state
