@@ -21,11 +21,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import mdtraj as md  # noqa: E402
-import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from omm_coreshell import build_system  # noqa: E402
 from omm_coreshell.model.scene import load_scene  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from relaxation_checks import centre_line_offset  # noqa: E402
 
 
 def centre_line(run: Path) -> pd.DataFrame:
@@ -34,13 +36,12 @@ def centre_line(run: Path) -> pd.DataFrame:
         if not (run / name).is_file():
             sys.exit(f"bifurcation_figure: {run} has no {name}: not a run folder with frames")
     scene = load_scene(run / "scene.toml")
-    lattice = build_system(scene).lattice
+    built = build_system(scene)
     report = pd.read_csv(run / "report.csv")
     framed = report[(report["step"] % scene.run.trajectory_interval == 0) & (report["step"] > 0)]
     traj = md.load(str(run / "trajectory.dcd"), top=str(run / "topology.pdb"))
     n = min(len(framed), traj.n_frames)
-    rings = traj.xyz[:n].reshape(n, lattice.n_rings, lattice.n_per_ring, 3)[..., :2].mean(axis=2)
-    offset = np.sqrt((rings**2).sum(axis=-1)).max(axis=1)  # sigma: the DCD holds sigma as nm
+    offset = [centre_line_offset(built, x) for x in traj.xyz[:n]]  # sigma: the DCD holds sigma as nm
     return pd.DataFrame({"L_over_L0": framed["L_over_L0"].values[:n], "offset": offset})
 
 

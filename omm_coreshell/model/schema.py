@@ -338,7 +338,7 @@ class WallParams(_Section):
     stability_check: bool | None = _param(
         None,
         doc="quasistatic: test each relaxed state for a negative Hessian eigenvalue (LOBPCG) and, where "
-        "one is found, leave the saddle along its mode and relax again (unset: false; about 250 force "
+        "one is found, leave the saddle along its mode and relax again (unset: false; about 180 force "
         "evaluations an increment)",
         kind=bool,
     )

@@ -100,11 +100,10 @@ class ProtocolState:
         self.driver.load_state_dict(data["state"])
         if "arrays" in data:
             try:
-                arrays = {name: _decode(d) for name, d in data["arrays"].items()}
+                self.driver.load_arrays({name: _decode(d) for name, d in data["arrays"].items()})
             except (KeyError, TypeError, ValueError) as exc:
                 why = f"a damaged array ({exc}); the protocol's state cannot be resumed"
                 raise RunFolderError(f"{path}: {why}") from None
-            self.driver.load_arrays(arrays)
 
 
 def _columns(built, L_now, time_now, extra: list, friction=None) -> list:

@@ -340,8 +340,18 @@ class Quasistatic:
         return {} if self._ritz is None else {"ritz": self._ritz}
 
     def load_arrays(self, arrays: dict) -> None:
-        """Continue from :meth:`arrays`' output."""
-        self._ritz = arrays.get("ritz")
+        """Continue from :meth:`arrays`' output.
+
+        Raises
+        ------
+        ValueError
+            If the Ritz vectors are not of this shell's moving beads and the test's block.
+        """
+        ritz = arrays.get("ritz")
+        shape = (int(self.free.sum()), 3, STABILITY_BLOCK)
+        if ritz is not None and ritz.shape != shape:
+            raise ValueError(f"Ritz vectors of shape {ritz.shape}, not {shape}: another run's")
+        self._ritz = ritz
 
     # The protocol --------------------------------------------------------------------------
     def _wall_forces(self) -> tuple[float, float]:
@@ -405,15 +415,24 @@ class Quasistatic:
         F, Ff = self._wall_forces()
         return Increment(self.progress.index, self._point.L, 0.0, r, F, Ff, r.evaluations, 1, 0.0)
 
+    @property
+    def _random_seed(self) -> int:
+        """The seed of the random draws: the scene's, or the one drawn for dynamics.seed = 0."""
+        return self.progress.seed if self.progress.seed is not None else self.settings.seed
+
     def _seed(self, index: int, attempt: int) -> None:
         s = self.settings
         if s.imperfection == "thermal":
             self.context.getIntegrator().step(s.thermal_steps)
             return
-        seed = self.progress.seed if self.progress.seed is not None else s.seed
-        rng = np.random.default_rng([seed, index, attempt])
+        rng = np.random.default_rng([self._random_seed, index, attempt])
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         self.context.setPositions(x + self.free[:, None] * rng.normal(0.0, s.imperfection_size, x.shape))
+
+    def _smaller(self, before: _Point, dL: float) -> float:
+        """Put the state before the increment back; the next try's increment, halved (a refinement)."""
+        self._put_back(before)
+        return max(0.5 * dL, self.settings.min_increment)
 
     def _put_back(self, point: _Point) -> None:
         self.context.setParameter(self.parameter, point.z)
@@ -447,14 +466,12 @@ class Quasistatic:
             r = self._relax(term, self._certain_event(before, dL) if refinable else None)
             if r.stopped:  # certainly an event: refine without finishing this relaxation
                 spent += r.evaluations
-                self._put_back(before)
-                dL = max(0.5 * dL, s.min_increment)
+                dL = self._smaller(before, dL)
                 continue
             spent += r.evaluations + 2  # the relaxation's, and the two walls' forces
             F, Ff, L, released, is_event = self._compare(before, r, dL)
             if (is_event or not r.converged) and refinable:
-                self._put_back(before)
-                dL = max(0.5 * dL, s.min_increment)
+                dL = self._smaller(before, dL)
                 continue
             curvature, departed, ritz = math.nan, False, None
             if s.stability_check and r.converged:
@@ -463,8 +480,7 @@ class Quasistatic:
                 curvature, ritz = c.lowest, c.vectors
                 if curvature < UNSTABLE:
                     if refinable and not p.unstable:  # a new instability: locate it as a snap is
-                        self._put_back(before)
-                        dL = max(0.5 * dL, s.min_increment)
+                        dL = self._smaller(before, dL)
                         continue
                     self._depart(c, index, tries)
                     r = self._relax(term)
@@ -538,22 +554,20 @@ class Quasistatic:
         """The lowest Ritz values of the Hessian at the Context's state (run/stability.py), its null
         symmetries projected out, from the last accepted state's Ritz vectors (a random block seeded by
         the increment and the try at the first test)."""
-        seed = self.progress.seed if self.progress.seed is not None else self.settings.seed
         return lowest_curvatures(
             self.context,
             self.free,
             self.precondition,
             block=STABILITY_BLOCK,
             iterations=STABILITY_ITERATIONS,
-            seed=[seed, index, attempt, 1],
+            seed=[self._random_seed, index, attempt, 1],
             start=self._ritz,
         )
 
     def _depart(self, c, index: int, attempt: int) -> None:
         """Move the shell along the lowest Ritz vector of c, by DEPARTURE at the bead that moves most,
         in a direction drawn from the increment's seed (the two are alike for a symmetric shell)."""
-        seed = self.progress.seed if self.progress.seed is not None else self.settings.seed
-        sign = 1.0 if np.random.default_rng([seed, index, attempt, 2]).random() < 0.5 else -1.0
+        sign = 1.0 if np.random.default_rng([self._random_seed, index, attempt, 2]).random() < 0.5 else -1.0
         v = c.vectors[:, :, 0]
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value.copy()
         x[self.free] += sign * DEPARTURE / float(np.sqrt((v**2).sum(axis=1)).max()) * v

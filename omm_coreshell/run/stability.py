@@ -152,14 +152,18 @@ def zero_modes(context, free: np.ndarray) -> tuple[np.ndarray, int]:
     """
     h = _Hessian(context, free)
     try:
-        null = []
-        for v in _symmetries(h.x0[h.free]):
-            norm = float(np.linalg.norm(v))
-            if norm > 0 and np.linalg.norm(h.times(v)) <= NULL * norm:
-                null.append(v)
+        return _null_modes(h), h.evaluations
     finally:
         h.restore()
-    return _orthonormal(null, h.size), h.evaluations
+
+
+def _null_modes(h: _Hessian) -> np.ndarray:
+    null = []
+    for v in _symmetries(h.x0[h.free]):
+        norm = float(np.linalg.norm(v))
+        if norm > 0 and np.linalg.norm(h.times(v)) <= NULL * norm:
+            null.append(v)
+    return _orthonormal(null, h.size)
 
 
 def lowest_curvatures(
@@ -203,11 +207,16 @@ def lowest_curvatures(
     """
     import scipy.sparse.linalg as spl  # here, not at import: `omm-coreshell run` imports no scipy
 
-    constraints, spent = zero_modes(context, free) if project_null else (None, 0)
     h = _Hessian(context, free)
     size, n_free = h.size, h.n_free
+    if start is not None and np.shape(start) != (n_free, 3, block):
+        raise ValueError(f"start has shape {np.shape(start)}, not {(n_free, 3, block)}")
+    try:
+        constraints = _null_modes(h) if project_null else None
+    finally:
+        h.restore()
     m_constraints = 0 if constraints is None else constraints.shape[1]
-    if constraints is not None and m_constraints == 0:
+    if m_constraints == 0:
         constraints = None
     if block < 1 or size <= block + m_constraints:
         raise ValueError(f"a block of {block} needs more than {size - m_constraints} free coordinates")
@@ -233,8 +242,9 @@ def lowest_curvatures(
             projected = basis.T @ h.times_block(basis)
             values, small = np.linalg.eigh(0.5 * (projected + projected.T))
             return values[:block], basis @ small[:, :block]
-        x = np.random.default_rng(seed).normal(size=(size, block))
-        if start is not None and np.shape(start) == (n_free, 3, block):
+        if start is None:
+            x = np.random.default_rng(seed).normal(size=(size, block))
+        else:
             x = np.asarray(start, dtype=float).reshape(size, block).copy()
         with warnings.catch_warnings():
             # "not reaching the requested tolerance": the Ritz values bound the eigenvalues anyway
@@ -248,6 +258,4 @@ def lowest_curvatures(
     order = np.argsort(values)
     vectors = vectors[:, order]
     vectors /= np.linalg.norm(vectors, axis=0)
-    return Curvatures(
-        np.asarray(values)[order], vectors.reshape(n_free, 3, -1), spent + h.evaluations, m_constraints
-    )
+    return Curvatures(np.asarray(values)[order], vectors.reshape(n_free, 3, -1), h.evaluations, m_constraints)

@@ -208,3 +208,17 @@ def test_an_instability_that_persists_is_left_at_each_row_without_refining_again
     after = rows[k + 1 :]
     assert all(r.departed and r.tries == 1 for r in after)
     assert after[-1].dL == pytest.approx(q.settings.increment)
+
+
+def test_a_start_or_saved_vectors_of_another_shape_are_refused():
+    """Ritz vectors that are not of this system's moving beads and the test's block (another run's,
+    a damaged protocol.json) are refused, never silently replaced by a random start."""
+    strut = Strut()
+    ctx = strut.context()
+    free = moving_beads(ctx)
+    with pytest.raises(ValueError, match="shape"):
+        lowest_curvatures(ctx, free, start=np.zeros((5, 3, 2)))
+    q = Quasistatic(ctx, QuasistaticSettings(stability_check=True), lambda z: z, strut.groups)
+    with pytest.raises(ValueError, match="another run's"):
+        q.load_arrays({"ritz": np.zeros((5, 3, 2))})
+    q.load_arrays({"ritz": np.zeros((3, 3, 2))})  # the strut's three beads, a block of 2

@@ -6,6 +6,18 @@ import numpy as np
 import openmm
 
 
+def _external(system, expression, group, particles, **parameters):
+    """A CustomExternalForce of ``expression`` on ``particles`` in force group ``group``, its global
+    parameters ``parameters`` (in order), added to ``system``."""
+    force = openmm.CustomExternalForce(expression)
+    for name, value in parameters.items():
+        force.addGlobalParameter(name, value)
+    for i in particles:
+        force.addParticle(i, [])
+    force.setForceGroup(group)
+    system.addForce(force)
+
+
 class Truss:
     """The von Mises truss: two bars (stiffness k, rest length l0 = sqrt(a^2 + h^2)) from supports at
     (+-a, 0, 0) to an apex at (0, 0, h), the apex loaded along z by a spring of stiffness ks from the
@@ -44,17 +56,8 @@ class Truss:
         hold.addParticle(1, [a, 0.0, 0.0])
         hold.setForceGroup(4)
         s.addForce(hold)
-        spring = openmm.CustomExternalForce("0.5*ks*(z - wall_moving_z)^2")
-        spring.addGlobalParameter("ks", ks)
-        spring.addGlobalParameter("wall_moving_z", h)
-        spring.addParticle(2, [])
-        spring.setForceGroup(5)
-        s.addForce(spring)
-        guide = openmm.CustomExternalForce("0.5*k_hold*(x^2 + y^2)")
-        guide.addGlobalParameter("k_hold", k_hold)
-        guide.addParticle(2, [])
-        guide.setForceGroup(7)
-        s.addForce(guide)
+        _external(s, "0.5*ks*(z - wall_moving_z)^2", 5, [2], ks=ks, wall_moving_z=h)
+        _external(s, "0.5*k_hold*(x^2 + y^2)", 7, [2], k_hold=k_hold)
         self.system = s
         self.positions = np.array([[-a, 0, 0], [a, 0, 0], [0, 0, h]], dtype=float)
 
@@ -129,22 +132,9 @@ class Strut:
         bend.addBond([0, 1, 2], [])
         bend.setForceGroup(1)
         s.addForce(bend)
-        hold = openmm.CustomExternalForce("0.5*k_hold*(x^2 + y^2 + z^2)")
-        hold.addGlobalParameter("k_hold", k_hold)
-        hold.addParticle(0, [])
-        hold.setForceGroup(4)
-        s.addForce(hold)
-        spring = openmm.CustomExternalForce("0.5*k_w*(z - wall_moving_z)^2")
-        spring.addGlobalParameter("k_w", k_w)
-        spring.addGlobalParameter("wall_moving_z", 2 * l0)
-        spring.addParticle(2, [])
-        spring.setForceGroup(5)
-        s.addForce(spring)
-        guide = openmm.CustomExternalForce("0.5*k_hold*(x^2 + y^2)")
-        guide.addGlobalParameter("k_hold", k_hold)
-        guide.addParticle(2, [])
-        guide.setForceGroup(7)
-        s.addForce(guide)
+        _external(s, "0.5*k_hold*(x^2 + y^2 + z^2)", 4, [0], k_hold=k_hold)
+        _external(s, "0.5*k_w*(z - wall_moving_z)^2", 5, [2], k_w=k_w, wall_moving_z=2 * l0)
+        _external(s, "0.5*k_hold*(x^2 + y^2)", 7, [2], k_hold=k_hold)
         self.system = s
         self.positions = np.array([[0, 0, 0], [0, 0, l0], [0, 0, 2 * l0]], dtype=float)
 
