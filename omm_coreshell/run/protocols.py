@@ -13,8 +13,8 @@ resume, with the protocol's own columns (docs/protocols.md).
   :class:`~.adaptive.AdaptiveWall` (its decisions at every row), until L/L0 reaches walls.target.
 
 Both save their protocol's state beside each checkpoint (``protocol.json``, written before the
-checkpoint itself, like the permanent set's rest angles), so that a run killed at any moment resumes
-exactly.
+checkpoint itself and keeping the state before, like the permanent set's rest angles), so that a run
+killed at any moment resumes exactly.
 """
 
 from __future__ import annotations
@@ -75,32 +75,56 @@ class ProtocolState:
         self.driver = driver
 
     def save_beside(self, checkpoint: Path, step: int) -> None:
-        """Write the driver's state of ``step`` beside ``checkpoint`` (before the checkpoint itself)."""
+        """Write the driver's state of ``step`` beside ``checkpoint`` (before the checkpoint itself),
+        keeping the state the file held (the checkpoint's still on disk) as ``previous``: a run
+        killed between this write and the checkpoint's resumes from the checkpoint before."""
+        path = Path(checkpoint).with_name(PROTOCOL_FILE)
         data = {"step": int(step), "state": self.driver.state_dict()}
         arrays = self.driver.arrays() if hasattr(self.driver, "arrays") else {}
         if arrays:
             data["arrays"] = {name: _encode(a) for name, a in arrays.items()}
-        atomic_write(Path(checkpoint).with_name(PROTOCOL_FILE), json.dumps(data))
+        try:  # the newest state of another step the file holds: the checkpoint's on disk
+            old = json.loads(path.read_text())
+            kept = [e for e in (old, old.get("previous")) if isinstance(e, dict) and e.get("step") != step]
+            if kept:
+                kept[0].pop("previous", None)
+                data["previous"] = kept[0]
+        except (OSError, ValueError, TypeError, AttributeError):
+            pass  # none yet (or unreadable): the new state alone
+        atomic_write(path, json.dumps(data))
 
     def load_beside(self, checkpoint: Path, step: int) -> None:
-        """Load the driver's state of ``step`` (the restored checkpoint's) from beside ``checkpoint``.
+        """Load the driver's state of ``step`` (the restored checkpoint's) from beside ``checkpoint``:
+        the file's current state, or its previous one where the run stopped between the two writes.
 
         Raises
         ------
         RunFolderError
-            If the file is missing or holds another step.
+            If the file is missing, unreadable or holds neither state of that step.
         """
         path = Path(checkpoint).with_name(PROTOCOL_FILE)
         try:
             data = json.loads(path.read_text())
         except FileNotFoundError:
             raise RunFolderError(f"{path}: missing; the protocol's state cannot be resumed") from None
-        if data["step"] != step:
-            raise RunFolderError(f"{path}: holds step {data['step']}, the checkpoint step {step}")
-        self.driver.load_state_dict(data["state"])
-        if "arrays" in data:
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            why = f"unreadable ({exc}); the protocol's state cannot be resumed"
+            raise RunFolderError(f"{path}: {why}") from None
+        entries = [data, data.get("previous")] if isinstance(data, dict) else []
+        found = [e for e in entries if isinstance(e, dict) and e.get("step") == step]
+        if not found:
+            held = [e.get("step") for e in entries if isinstance(e, dict)]
+            held = " and ".join(str(h) for h in held) or "no step"
+            raise RunFolderError(f"{path}: holds step {held}, the checkpoint step {step}")
+        entry = found[0]
+        try:
+            self.driver.load_state_dict(entry["state"])
+        except (KeyError, TypeError, ValueError) as exc:
+            why = f"a damaged state ({exc!r}); the protocol's state cannot be resumed"
+            raise RunFolderError(f"{path}: {why}") from None
+        if "arrays" in entry:
             try:
-                self.driver.load_arrays({name: _decode(d) for name, d in data["arrays"].items()})
+                self.driver.load_arrays({name: _decode(d) for name, d in entry["arrays"].items()})
             except (KeyError, TypeError, ValueError) as exc:
                 why = f"a damaged array ({exc}); the protocol's state cannot be resumed"
                 raise RunFolderError(f"{path}: {why}") from None
@@ -196,6 +220,8 @@ class QuasistaticRun(_ProtocolRun):
         self.qs = self._driver()
         ProtocolState(self.qs).load_beside(self.out / "checkpoint.chk", sim.currentStep)
         self.last = None
+        if self.qs.events:  # a run killed after a checkpoint and before its events.csv
+            self._write_events()
 
     def _report(self, append: bool) -> CSVReporter:
         length = self.built.lattice.length

@@ -136,6 +136,62 @@ def test_quasistatic_resumes_exactly_after_kill_9(tmp_path):
     assert ta.n_frames == tb.n_frames > 0 and np.array_equal(ta.xyz, tb.xyz)
 
 
+# A run that dies inside a checkpoint's writes: the n-th checkpoint's companions (state.xml, protocol.json)
+# are on disk, and the checksums too or not, but not the checkpoint itself.
+_DIE_IN_CHECKPOINT = """
+import os, sys
+from omm_coreshell.run import reporters
+window, n = sys.argv[1], int(sys.argv[2])
+calls = {"n": 0}
+write_checksums, atomic_write = reporters.write_checksums, reporters.atomic_write
+
+def checksums(path, data):
+    calls["n"] += 1
+    if window == "before-checksums" and calls["n"] == n:
+        os._exit(9)
+    write_checksums(path, data)
+
+def write(path, data):
+    if window == "before-checkpoint" and calls["n"] == n:
+        os._exit(9)
+    atomic_write(path, data)
+
+reporters.write_checksums, reporters.atomic_write = checksums, write
+from omm_coreshell.cli.main import entry_point
+sys.argv = ["omm-coreshell"] + sys.argv[3:]
+entry_point()
+"""
+
+
+@pytest.fixture(scope="module")
+def checked_straight(tmp_path_factory):
+    """A quasistatic run with the stability test (protocol.json holds arrays too), run straight."""
+    root = tmp_path_factory.mktemp("checked")
+    scene = scene_from_dict(_tables(QS, **{"walls.target": 0.99, "walls.stability_check": True}))
+    (root / "scene.toml").write_text(dump_scene(scene))
+    cli = [sys.executable, "-m", "omm_coreshell.cli.main", "run", "--quiet"]
+    subprocess.run(cli + [str(root / "scene.toml"), "--out", str(root / "straight")], check=True)
+    return root, cli
+
+
+@pytest.mark.parametrize("window", ["before-checksums", "before-checkpoint"])
+def test_a_kill_inside_a_checkpoint_s_writes_resumes_exactly(checked_straight, tmp_path, window):
+    """Killed after the 4th checkpoint's companions are written, before its checksums (the resume reads
+    the checkpoint before; protocol.json must still hold that step's state) or before the checkpoint
+    itself (the resume reads state.xml, of the new step): resumed, report.csv equals the straight run's
+    byte for byte.  (protocol.json kept only the newest state: the first window failed to resume.)"""
+    root, cli = checked_straight
+    out = tmp_path / "killed"
+    args = [window, "4", "run", str(root / "scene.toml"), "--quiet", "--out", str(out)]
+    died = subprocess.run([sys.executable, "-c", _DIE_IN_CHECKPOINT, *args], capture_output=True, text=True)
+    assert died.returncode == 9, died.stderr
+    protocol = json.loads((out / "protocol.json").read_text())
+    assert protocol["step"] == 300 and protocol["previous"]["step"] == 200
+    done = subprocess.run(cli + ["--out", str(out), "--resume"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (root / "straight" / "report.csv").read_bytes() == (out / "report.csv").read_bytes()
+
+
 @pytest.mark.parametrize(
     "protocol",
     [
