@@ -12,6 +12,11 @@ compares the two relaxed states:
   smooth branch D is the trapezoid's error, O(dL^3 F''), far below it.  An increment with an
   event is refined: the state before it is put back and the increment halved, down to
   ``min_increment``; the event is then recorded (:class:`Event`) with the states on either side.
+  The nearest wall position found to hold an event is kept (``bound``) until the run reaches it: the
+  next rows go no more than half the way to it (a bisection toward the snap across rows, never a
+  try past a position already known to snap), down to ``min_increment``.  Without it each row
+  began at its own increment again, past the known snap: at full size half of one snap's last
+  rows' evaluations went to such tries (docs/protocols.md).
 - **the increment adapts** to the curvature of F(L): it is halved when the change of the stiffness
   -dF/dL from one increment to the next, times the increment, exceeds ``CURVATURE`` of the force
   (and when a relaxation did not converge), and doubled, up to ``increment``, when it is below a
@@ -250,6 +255,9 @@ class _Progress:
     #: stability_check: whether the last accepted state was found unstable (and the shell moved off
     #: it): an instability that is not new is left at once, without refining the increment again.
     unstable: bool = False
+    #: The nearest wall position (the parameter's value, sigma) ahead of the accepted state where a
+    #: try was an event; None where none is known (a run begun before it was kept: 2026-12-18).
+    bound: float | None = None
 
 
 class Quasistatic:
@@ -279,6 +287,10 @@ class Quasistatic:
     precondition : callable, optional
         The relaxations' preconditioner (:func:`.precondition.shell_preconditioner` for a shell;
         :func:`.relax.relax`).  None: none.
+    bracket : bool, default True
+        Keep the nearest wall position where a try was an event and bisect toward it across rows
+        (the module docstring).  False: each row's first try is its increment, wherever earlier
+        tries snapped (the protocol before 2026-12-18; for comparison, scripts/bench_relax.py).
 
     Attributes
     ----------
@@ -299,8 +311,10 @@ class Quasistatic:
         friction: StaticFriction | None = None,
         force_floor: float | None = None,
         precondition=None,
+        bracket: bool = True,
     ):
         self.context, self.settings, self.length = context, settings, length
+        self.bracket = bool(bracket)
         self.precondition = precondition
         self.free = moving_beads(context)  # read once: a call per particle
         self.friction, self.force_floor = friction, force_floor
@@ -429,6 +443,22 @@ class Quasistatic:
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         self.context.setPositions(x + self.free[:, None] * rng.normal(0.0, s.imperfection_size, x.shape))
 
+    def _first_try(self, before: _Point, dL: float) -> float:
+        """The row's first increment: ``dL``, or half the way to the known snap (``bound``) where that
+        is shorter (not below min_increment)."""
+        bound = self.progress.bound
+        if not self.bracket or bound is None:
+            return dL
+        ahead = self.direction * (bound - before.z)
+        return min(dL, max(0.5 * ahead, self.settings.min_increment))
+
+    def _snapped_at(self, before: _Point, dL: float) -> None:
+        """A try of dL from ``before`` was an event: keep its wall position where it is the nearest."""
+        z = before.z + self.direction * dL
+        bound = self.progress.bound
+        if self.bracket and (bound is None or self.direction * (z - bound) < 0):
+            self.progress.bound = z
+
     def _smaller(self, before: _Point, dL: float) -> float:
         """Put the state before the increment back; the next try's increment, halved (a refinement)."""
         self._put_back(before)
@@ -453,7 +483,7 @@ class Quasistatic:
         s, p = self.settings, self.progress
         before = self._point
         index = p.index + 1
-        dL = p.dL
+        dL = self._first_try(before, p.dL)
         spent = tries = 0
         # Coulomb friction from the state before the increment: its anchors and normal forces
         friction = self.friction.start(self.context) if self.friction is not None else None
@@ -466,11 +496,14 @@ class Quasistatic:
             r = self._relax(term, self._certain_event(before, dL) if refinable else None)
             if r.stopped:  # certainly an event: refine without finishing this relaxation
                 spent += r.evaluations
+                self._snapped_at(before, dL)
                 dL = self._smaller(before, dL)
                 continue
             spent += r.evaluations + 2  # the relaxation's, and the two walls' forces
             F, Ff, L, released, is_event = self._compare(before, r, dL)
             if (is_event or not r.converged) and refinable:
+                if is_event and r.converged:  # (a try the relaxation gave up on is no snap)
+                    self._snapped_at(before, dL)
                 dL = self._smaller(before, dL)
                 continue
             curvature, departed, ritz = math.nan, False, None
@@ -504,6 +537,8 @@ class Quasistatic:
             event = Event(index, before.L, L, before.F, F, released, jump)
             p.events.append(asdict(event))
         new_branch = is_event or (departed and not p.unstable)
+        if new_branch or (p.bound is not None and self.direction * (p.bound - before.z) <= dL * (1 + 1e-9)):
+            p.bound = None  # it snapped, or the row reached the position without snapping
         p.unstable = departed
         if new_branch:
             p.stiffness = None  # the branch after a snap or a bifurcation is a new one

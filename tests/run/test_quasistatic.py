@@ -104,6 +104,32 @@ def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed(preco
     assert slope == pytest.approx((2 * s.ks / math.sqrt(3)) * perimeter / built.lattice.length, rel=0.03)
 
 
+@pytest.mark.parametrize("increment", [0.05, 0.2])
+def test_the_known_snap_is_not_tried_again(increment):
+    """Rows after a try that snapped go at most half the way to its wall position (the bracket): on
+    the truss the accepted increments and the located snap are those of trying each row's own
+    increment first (and within the closed form's), for fewer tries and evaluations."""
+    runs = {}
+    for bracket in (False, True):
+        t = Truss()
+        settings = QuasistaticSettings(
+            tolerance=1e-8, increment=increment, min_increment=1e-6, imperfection_size=1e-6
+        )
+        q = Quasistatic(t.context(), settings, lambda z: z, t.groups, bracket=bracket)
+        q.start()
+        rows = []
+        while not q.events:
+            rows.append(q.advance())
+        runs[bracket] = rows, q.events[0], q.evaluations
+    (plain, e0, n0), (bracketed, e1, n1) = runs[False], runs[True]
+    assert np.allclose([r.dL for r in bracketed], [r.dL for r in plain], rtol=0, atol=1e-12)
+    assert e1.L_before == pytest.approx(e0.L_before, abs=1e-12)
+    u_s = Truss().snap()[1]
+    assert e1.L_before > u_s > e1.L_after and e1.L_before - e1.L_after <= 1e-6 * (1 + 1e-9)
+    assert sum(r.tries for r in bracketed) < sum(r.tries for r in plain) and n1 < 0.8 * n0
+    assert q.progress.bound is None  # the snap cleared it
+
+
 def test_a_try_that_is_certainly_a_snap_is_cut_short_with_the_same_increments():
     """With force_floor = 0 (the walls only push) a try that will be refined stops once its energy
     proves it a snap; every accepted increment, the event and the final state are those of relaxing
