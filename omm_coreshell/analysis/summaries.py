@@ -169,4 +169,3 @@ def force_summary(
         "Y_initial": k * L0 / (2 * np.pi * R0 * t),
         "Y_lattice": 2 * ks / (np.sqrt(3) * t),
     }
-

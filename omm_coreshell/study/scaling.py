@@ -160,7 +160,6 @@ def similar_entry(name: str, factor: float | None = None) -> dict:
     return out
 
 
-
 # ---------------------------------------------------------------------------------------------
 # Scenes of an experiment at a size
 
@@ -320,4 +319,3 @@ def cost(specs: list[PointSpec]) -> dict:
             }
         )
     return {"points": rows, "bead_steps": sum(r["bead_steps"] for r in rows)}
-

@@ -286,4 +286,3 @@ SIMILAR_EXTRA = {
         ("permanent_set", "softening", {"shell.plasticity": "permanent_set"}),
     ),
 }
-

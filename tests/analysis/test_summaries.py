@@ -51,5 +51,3 @@ def test_value_at_interpolates_either_direction():
     y = 3 * x + 1
     assert value_at(x, y, [0.95, 0.81]) == pytest.approx([3.85, 3.43])
     assert np.isnan(value_at(x, y, [0.5])[0])
-
-

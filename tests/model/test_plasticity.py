@@ -26,7 +26,6 @@ YIELD = np.deg2rad(10.0)
 small = partial(scene, TINY, core=None, **{"shell.plasticity": "permanent_set", "dynamics.seed": 3})
 
 
-
 def deformed(built, seed=0):
     rng = np.random.default_rng(seed)
     x = built.positions.copy()

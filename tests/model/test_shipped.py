@@ -49,7 +49,7 @@ def test_a_name_loads_the_shipped_scene_from_any_folder(tmp_path, monkeypatch):
 def test_a_path_is_read_as_ever_even_where_a_name_matches(tmp_path, monkeypatch):
     """A file in the current folder wins over the shipped scene of the same name."""
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "demo").write_text('[shell]\nR0 = 4.0\nL0 = 8.0\n[walls]\nv = -0.01\ntarget = 0.9\n')
+    (tmp_path / "demo").write_text("[shell]\nR0 = 4.0\nL0 = 8.0\n[walls]\nv = -0.01\ntarget = 0.9\n")
     assert find_scene("demo") == Path("demo")
     assert load_scene("demo").shell.R0 == 4.0
     with pytest.raises(SceneError, match=r"nowhere/demo.toml: no such scene file$"):
@@ -73,9 +73,10 @@ def test_copy_writes_the_scene_out_and_keeps_an_edit(tmp_path):
     assert target.read_text().endswith("# edited\n")
     assert copy_scene("demo.toml", target, overwrite=True) == target
     assert target.read_bytes() == (SYSTEMS / "demo.toml").read_bytes()
-    assert copy_scene("release_demo", tmp_path / "mine.toml").read_bytes() == (
-        SYSTEMS / "release_demo.toml"
-    ).read_bytes()
+    assert (
+        copy_scene("release_demo", tmp_path / "mine.toml").read_bytes()
+        == (SYSTEMS / "release_demo.toml").read_bytes()
+    )
     with pytest.raises(FileNotFoundError, match="no shipped scene 'nope'"):
         copy_scene("nope", tmp_path)
 
