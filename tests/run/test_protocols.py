@@ -247,6 +247,13 @@ def test_events_file_lists_the_snaps_report_csv_flags(tmp_path):
     assert np.allclose(ev.L_over_L0_after, flagged.L_over_L0, rtol=0, atol=1e-12)
     assert np.allclose(ev.F_after, flagged.F_wall, rtol=1e-12)
     assert (ev.released > 0).all() and (ev.L_over_L0_before > ev.L_over_L0_after).all()
+    # killed after the first snap's checkpoint and before its events.csv: the resume writes it
+    first = int(ev.step.iloc[0])
+    Run(scene, tmp_path / "b", steps=first, progress=False).run()
+    (tmp_path / "b" / "events.csv").unlink()
+    Run(None, tmp_path / "b", resume=True, steps=first + 10, progress=False).run()
+    back = pd.read_csv(tmp_path / "b" / "events.csv")
+    assert list(back.step) == [first] and back.released.iloc[0] == ev.released.iloc[0]
 
 
 def test_the_estimate_of_a_quasistatic_run_counts_its_first_increments(tmp_path):
