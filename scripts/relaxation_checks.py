@@ -89,6 +89,7 @@ def saddle(args) -> None:
         built.groups,
         force_floor=0.0,
         precondition=None if args.plain else pre,
+        carry_range=scene.walls.range,
     )
     q.start()
     tol = scene.walls.quasistatic["force_tolerance"]

@@ -423,6 +423,7 @@ def _quasistatic_cost(context, built) -> dict:
         direction=math.copysign(1.0, w.v),
         force_floor=0.0,
         precondition=shell_preconditioner(built, context),
+        carry_range=w.range,
     )
     q.start()
     t0 = time.perf_counter()

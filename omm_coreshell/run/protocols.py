@@ -207,6 +207,7 @@ class QuasistaticRun(_ProtocolRun):
             friction=friction,
             force_floor=0.0,  # the walls only push (WCA): F >= 0
             precondition=shell_preconditioner(built, sim.context),
+            carry_range=self.scene.walls.range,
         )
 
     def _fresh(self, sim) -> None:

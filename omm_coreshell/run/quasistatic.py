@@ -287,6 +287,12 @@ class Quasistatic:
     precondition : callable, optional
         The relaxations' preconditioner (:func:`.precondition.shell_preconditioner` for a shell;
         :func:`.relax.relax`).  None: none.
+    carry_range : float, optional
+        The moving wall's range (sigma; the shells' ``walls.range``): before each try the beads within
+        it ahead of a wall that moves into the shell are moved with the wall, the relaxation's start.
+        Without it a try longer than the end ring's gap to the wall starts from beads inside the
+        wall's core (energies of 1e20 and more) and the relaxation gives up at once.  None: the beads
+        start where they were.
     bracket : bool, default True
         Keep the nearest wall position where a try was an event and bisect toward it across rows
         (the module docstring).  False: each row's first try is its increment, wherever earlier
@@ -311,10 +317,11 @@ class Quasistatic:
         friction: StaticFriction | None = None,
         force_floor: float | None = None,
         precondition=None,
+        carry_range: float | None = None,
         bracket: bool = True,
     ):
         self.context, self.settings, self.length = context, settings, length
-        self.bracket = bool(bracket)
+        self.bracket, self.carry_range = bool(bracket), carry_range
         self.precondition = precondition
         self.free = moving_beads(context)  # read once: a call per particle
         self.friction, self.force_floor = friction, force_floor
@@ -443,6 +450,18 @@ class Quasistatic:
         x = self.context.getState(getPositions=True).getPositions(asNumpy=True)._value
         self.context.setPositions(x + self.free[:, None] * rng.normal(0.0, s.imperfection_size, x.shape))
 
+    def _carry(self, before: _Point, dL: float) -> None:
+        """Move the beads within carry_range ahead of the moving wall with it (see ``carry_range``)."""
+        if self.carry_range is None or dL <= 0:
+            return
+        x = before.positions
+        ahead = self.direction * (x[:, 2] - before.z)  # >= 0 ahead of a wall moving into the beads
+        near = self.free & (ahead >= 0.0) & (ahead < self.carry_range)
+        if near.any():
+            x = x.copy()
+            x[near, 2] += self.direction * dL
+            self.context.setPositions(x)
+
     def _first_try(self, before: _Point, dL: float) -> float:
         """The row's first increment: ``dL``, or half the way to the known snap (``bound``) where that
         is shorter (not below min_increment)."""
@@ -491,6 +510,7 @@ class Quasistatic:
         while True:
             tries += 1
             self.context.setParameter(self.parameter, before.z + self.direction * dL)
+            self._carry(before, dL)
             self._seed(index, tries)
             refinable = dL > s.min_increment * (1 + 1e-9)
             r = self._relax(term, self._certain_event(before, dL) if refinable else None)

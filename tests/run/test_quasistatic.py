@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from toys import Truss
+from toys import Column, Truss
 
 from omm_coreshell import build_system, make_context, replace, scene_from_dict
 from omm_coreshell.run.precondition import shell_preconditioner
@@ -102,6 +102,30 @@ def test_elastic_branch_has_the_lattice_modulus_and_every_state_is_relaxed(preco
     s = scene.shell
     perimeter = s.n_per_ring * 2 * s.R0 * math.sin(math.pi / s.n_per_ring)
     assert slope == pytest.approx((2 * s.ks / math.sqrt(3)) * perimeter / built.lattice.length, rel=0.03)
+
+
+@pytest.mark.parametrize("carried", [False, True], ids=["beads-left", "beads-carried"])
+def test_a_try_longer_than_the_wall_gap_starts_from_the_carried_beads(carried):
+    """A column between two WCA walls, its moving wall advanced by 1.2 sigma in one try, more than
+    its end bead's gap of 1.0: with the beads in the wall's range carried with it, the try relaxes to
+    the closed-form equilibrium (the load at which the walls are L apart); left where they were, the
+    end bead starts behind the wall, at an energy far past the line search's reach, and the
+    relaxation gives up at once (the full-size shell's tries of 1e-3 of L0 after its first buckle,
+    where the end ring's gap was 0.31 sigma)."""
+    c = Column(b=3.0)
+    ctx = c.context()
+    settings = QuasistaticSettings(tolerance=1e-6, increment=1.2, min_increment=1.2, imperfection_size=0.0)
+    carry = c.wall_range if carried else None
+    q = Quasistatic(ctx, settings, lambda z: z, c.groups, carry_range=carry, force_floor=0.0)
+    ctx.setParameter("wall_moving_z", c.D0 - 0.3)
+    q.start()
+    x = ctx.getState(getPositions=True).getPositions(asNumpy=True)._value
+    assert 0.9 < q.L - x[-1, 2] < 1.1  # the gap, below the try's 1.2
+    row = q.advance()
+    if carried:
+        assert row.relaxed.converged and row.F_wall == pytest.approx(c.load(row.L), rel=1e-6)
+    else:
+        assert not row.relaxed.converged and row.relaxed.evaluations == 1 and row.F_wall < 0
 
 
 @pytest.mark.parametrize("increment", [0.05, 0.2])

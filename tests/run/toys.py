@@ -151,3 +151,58 @@ class Strut:
     def sideways_stiffness(self, P):
         """The straight strut's lowest Hessian eigenvalue under the load P (a degenerate pair)."""
         return 4 * self.k_b - 2 * P / (self.l0 - P / self.k_bar)
+
+
+class Column:
+    """A column of n beads on the z axis between two walls: harmonic bonds (stiffness k, rest length b)
+    between neighbours, bead 0 pushed by a WCA wall at z = 0 (the shells' wall, force group 4) and bead
+    n - 1 by one at z = ``wall_moving_z`` (group 5), the beads held on the axis (group 7).
+
+    In equilibrium every bond and both walls carry one compressive load P: the walls' gaps g are where
+    the WCA force 24 (2 g^-13 - g^-7) is P, the bonds are b - P/k long, so that the walls are
+    D(P) = 2 g(P) + (n - 1)(b - P/k) apart (:meth:`load` inverts it).
+    """
+
+    groups = {"stretch": 0, "wall_fixed": 4, "wall_moving": 5, "guide": 7}
+    wall_range = 2.0 ** (1.0 / 6.0)
+
+    def __init__(self, n=6, b=1.0, k=1e3, k_hold=1e5):
+        from omm_coreshell.model.forces import wca_expression
+
+        self.n, self.b, self.k = n, b, k
+        s = openmm.System()
+        for _ in range(n):
+            s.addParticle(1.0)
+        bonds = openmm.HarmonicBondForce()
+        for i in range(n - 1):
+            bonds.addBond(i, i + 1, b, k)
+        s.addForce(bonds)
+        self.D0 = 2 * self.wall_range + (n - 1) * b  # the walls just touching, no load
+        _external(s, wca_expression("z - wall_fixed_z", "1", "1"), 4, [0], wall_fixed_z=0.0)
+        _external(s, wca_expression("wall_moving_z - z", "1", "1"), 5, [n - 1], wall_moving_z=self.D0)
+        _external(s, "0.5*k_hold*(x^2 + y^2)", 7, range(n), k_hold=k_hold)
+        self.system = s
+        self.positions = np.array([[0, 0, self.wall_range + i * b] for i in range(n)], dtype=float)
+
+    def context(self):
+        integrator = openmm.VerletIntegrator(0.001)
+        ctx = openmm.Context(self.system, integrator, openmm.Platform.getPlatformByName("Reference"))
+        ctx.setPositions(self.positions)
+        return ctx
+
+    @staticmethod
+    def gap(P):
+        """The wall gap g at which the WCA force 24 (2 g^-13 - g^-7) is P > 0 (bisection)."""
+        lo, hi = 0.1, 2.0 ** (1.0 / 6.0)
+        for _ in range(200):
+            g = 0.5 * (lo + hi)
+            lo, hi = (g, hi) if 24 * (2 * g**-13 - g**-7) > P else (lo, g)
+        return 0.5 * (lo + hi)
+
+    def load(self, D):
+        """The load P at which the walls are D apart (D below D0), by bisection on D(P)."""
+        lo, hi = 0.0, 1e7
+        for _ in range(200):
+            P = 0.5 * (lo + hi)
+            lo, hi = (P, hi) if 2 * self.gap(P) + (self.n - 1) * (self.b - P / self.k) > D else (lo, P)
+        return 0.5 * (lo + hi)
