@@ -296,7 +296,7 @@ class Quasistatic:
     bracket : bool, default True
         Keep the nearest wall position where a try was an event and bisect toward it across rows
         (the module docstring).  False: each row's first try is its increment, wherever earlier
-        tries snapped (the protocol before 2026-12-18; for comparison, scripts/bench_relax.py).
+        tries snapped (the protocol before 2026-12-18; tests/run/test_quasistatic.py compares the two).
 
     Attributes
     ----------
