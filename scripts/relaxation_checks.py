@@ -32,7 +32,7 @@ import numpy as np
 from omm_coreshell import build_system, make_context
 from omm_coreshell.model.scene import load_scene
 from omm_coreshell.run.precondition import shell_preconditioner
-from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
+from omm_coreshell.run.quasistatic import Quasistatic
 from omm_coreshell.run.relax import relax
 from omm_coreshell.run.restart import STATE_FILE, load_state
 from omm_coreshell.run.stability import lowest_curvatures
@@ -82,15 +82,7 @@ def saddle(args) -> None:
     ref = make_context(built, platform="Reference")
     ctx.setVelocities(0 * built.positions)
     pre = shell_preconditioner(built, ctx)
-    q = Quasistatic(
-        ctx,
-        QuasistaticSettings.for_scene(built),
-        built.wall_length,
-        built.groups,
-        force_floor=0.0,
-        precondition=None if args.plain else pre,
-        carry_range=scene.walls.range,
-    )
+    q = Quasistatic.for_scene(built, ctx, precondition=None if args.plain else pre)
     q.start()
     tol = scene.walls.quasistatic["force_tolerance"]
     marks = sorted(args.at, reverse=True)

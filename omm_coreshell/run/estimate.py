@@ -409,22 +409,13 @@ def _quasistatic_cost(context, built) -> dict:
     """Run QUASISTATIC_TIMED increments of a quasistatic scene from rest; their mean cost and the
     increments to walls.target at the largest increment."""
     from .precondition import shell_preconditioner
-    from .quasistatic import Quasistatic, QuasistaticSettings
+    from .quasistatic import Quasistatic
 
     w = built.scene.walls
     context.setPositions(built.positions)
     context.setVelocities(0 * built.positions)
     context.setParameter("wall_moving_z", built.wall_z0[1])
-    q = Quasistatic(
-        context,
-        QuasistaticSettings.for_scene(built),
-        built.wall_length,
-        built.groups,
-        direction=math.copysign(1.0, w.v),
-        force_floor=0.0,
-        precondition=shell_preconditioner(built, context),
-        carry_range=w.range,
-    )
+    q = Quasistatic.for_scene(built, context, precondition=shell_preconditioner(built, context))
     q.start()
     t0 = time.perf_counter()
     spent = sum(q.advance().evaluations for _ in range(QUASISTATIC_TIMED))

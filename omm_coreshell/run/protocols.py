@@ -33,7 +33,7 @@ from .adaptive import AdaptiveSettings, AdaptiveWall
 from .drivers import WallReporter
 from .folder import RunFolderError, atomic_write, write_status
 from .precondition import shell_preconditioner
-from .quasistatic import Quasistatic, QuasistaticSettings
+from .quasistatic import Quasistatic
 from .reporters import CSVReporter
 from .restart import TimeLimitReached
 from .runner import PROTOCOL_RUNS, Run
@@ -194,20 +194,12 @@ class QuasistaticRun(_ProtocolRun):
             self.total_steps = rows * self.scene.run.report_interval
 
     def _driver(self) -> Quasistatic:
-        built, sim = self.built, self.simulation
-        settings = QuasistaticSettings.for_scene(built)
-        direction = math.copysign(1.0, self.scene.walls.v)
-        friction = StaticFriction.for_scene(built)
-        return Quasistatic(
-            sim.context,
-            settings,
-            built.wall_length,
-            built.groups,
-            direction=direction,
-            friction=friction,
-            force_floor=0.0,  # the walls only push (WCA): F >= 0
-            precondition=shell_preconditioner(built, sim.context),
-            carry_range=self.scene.walls.range,
+        built, context = self.built, self.simulation.context
+        return Quasistatic.for_scene(
+            built,
+            context,
+            friction=StaticFriction.for_scene(built),
+            precondition=shell_preconditioner(built, context),
         )
 
     def _fresh(self, sim) -> None:

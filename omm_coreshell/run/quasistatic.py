@@ -333,6 +333,40 @@ class Quasistatic:
         #: stability_check: the Ritz vectors of the last accepted state, the next test's start
         self._ritz: np.ndarray | None = None
 
+    @classmethod
+    def for_scene(cls, built, context: openmm.Context, *, friction=None, precondition=None) -> "Quasistatic":
+        """The protocol of a built shell scene on its Context: the walls keys' settings, the wall's
+        length and groups, its direction from walls.v, the walls' force floor (they only push: F >= 0)
+        and their range as ``carry_range``.
+
+        Parameters
+        ----------
+        built : BuiltSystem
+            The system; its scene has walls.protocol = "quasistatic".
+        context : openmm.Context
+            Its Context, at the state to start from.
+        friction : StaticFriction, optional
+            The scene's friction (:meth:`.static_friction.StaticFriction.for_scene`); None: none.
+        precondition : callable, optional
+            The relaxations' preconditioner (:func:`.precondition.shell_preconditioner`); None: none.
+
+        Returns
+        -------
+        Quasistatic
+        """
+        w = built.scene.walls
+        return cls(
+            context,
+            QuasistaticSettings.for_scene(built),
+            built.wall_length,
+            built.groups,
+            direction=math.copysign(1.0, w.v),
+            friction=friction,
+            force_floor=0.0,
+            precondition=precondition,
+            carry_range=w.range,
+        )
+
     # State ---------------------------------------------------------------------------------
     @property
     def events(self) -> list[Event]:
@@ -462,13 +496,17 @@ class Quasistatic:
             x[near, 2] += self.direction * dL
             self.context.setPositions(x)
 
+    def _to_bound(self, before: _Point) -> float | None:
+        """How far the wall is from the known snap (``bound``) at ``before``, sigma; None: none known."""
+        bound = self.progress.bound
+        return None if bound is None else self.direction * (bound - before.z)
+
     def _first_try(self, before: _Point, dL: float) -> float:
         """The row's first increment: ``dL``, or half the way to the known snap (``bound``) where that
         is shorter (not below min_increment)."""
-        bound = self.progress.bound
-        if not self.bracket or bound is None:
+        ahead = self._to_bound(before)
+        if not self.bracket or ahead is None:
             return dL
-        ahead = self.direction * (bound - before.z)
         return min(dL, max(0.5 * ahead, self.settings.min_increment))
 
     def _snapped_at(self, before: _Point, dL: float) -> None:
@@ -557,7 +595,8 @@ class Quasistatic:
             event = Event(index, before.L, L, before.F, F, released, jump)
             p.events.append(asdict(event))
         new_branch = is_event or (departed and not p.unstable)
-        if new_branch or (p.bound is not None and self.direction * (p.bound - before.z) <= dL * (1 + 1e-9)):
+        ahead = self._to_bound(before)
+        if new_branch or (ahead is not None and ahead <= dL * (1 + 1e-9)):
             p.bound = None  # it snapped, or the row reached the position without snapping
         p.unstable = departed
         if new_branch:
