@@ -30,6 +30,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import openmm
 
+from .integrity import dataclass_from_json, json_is
+
 __all__ = ["AdaptiveSettings", "AdaptiveWall", "HOLD_SIGMAS", "RESUME_SIGMAS", "SOFT", "SLOW"]
 
 #: Hold when the kinetic energy exceeds its expected value by this many of its thermal spreads.
@@ -133,10 +135,22 @@ class AdaptiveWall:
         return asdict(self.control)
 
     def load_state_dict(self, data: dict) -> None:
-        """Continue from :meth:`state_dict`'s output."""
-        data = dict(data)
-        data["history"] = [tuple(p) for p in data.get("history", [])]
-        self.control = _Control(**data)
+        """Continue from :meth:`state_dict`'s output.
+
+        Raises
+        ------
+        ValueError
+            Naming the field, if one is of the wrong type or not finite, the mode is none of
+            :data:`MODES` or the history holds anything but (L, F) pairs of numbers.
+        """
+        control = dataclass_from_json(_Control, data)
+        if control.mode not in MODES:
+            raise ValueError(f"field 'mode' is {control.mode!r}, not one of {', '.join(MODES)}")
+        for point in control.history:
+            if not (isinstance(point, list) and len(point) == 2 and all(json_is(v, float) for v in point)):
+                raise ValueError(f"field 'history' holds {point!r}, not an (L, F) pair")
+        control.history = [tuple(p) for p in control.history]
+        self.control = control
 
     @property
     def L(self) -> float:

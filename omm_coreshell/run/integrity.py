@@ -5,9 +5,13 @@ keeps, and the readers of scene.toml, report.csv and topology.pdb that refuse a 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
+import math
 import struct
+import types
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +27,8 @@ __all__ = [
     "read_run_scene",
     "read_report",
     "read_topology",
+    "dataclass_from_json",
+    "json_is",
 ]
 
 
@@ -320,3 +326,49 @@ def read_topology(out: str | Path):
             "writes it again)"
         )
     return top
+
+
+def dataclass_from_json(cls, data):
+    """``cls(**data)`` for a dataclass whose fields are int, float, bool, str, list or one of them or
+    None, each value of ``data`` (a JSON object, as json.loads gave it) checked first: a protocol's
+    state read back from protocol.json, which no checksum guards.
+
+    A float field takes an int too; a number must be finite (json.loads reads NaN and Infinity); a
+    bool is no number.  Fields absent from ``data`` take their defaults.
+
+    Raises
+    ------
+    ValueError
+        Naming the field: an unknown one, a missing one without a default, or a value of another type.
+    """
+    if not isinstance(data, dict):
+        raise ValueError(f"expected a JSON object, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ValueError(f"unknown field {unknown[0]!r}")
+    for name, value in data.items():
+        hint = hints[name]
+        allowed = typing.get_args(hint) if isinstance(hint, types.UnionType) else (hint,)
+        if not any(json_is(value, kind) for kind in allowed):
+            want = " or ".join("null" if k is type(None) else k.__name__ for k in allowed)
+            raise ValueError(f"field {name!r} is {value!r}, not {want}")
+    try:
+        return cls(**data)
+    except TypeError as exc:  # a field without a default left out
+        raise ValueError(str(exc)) from None
+
+
+def json_is(value, kind) -> bool:
+    """Whether a value json.loads gave is of ``kind`` (None's type, bool, int, float, str or list), as
+    :func:`dataclass_from_json` reads it: a float finite and an int taken for one, a bool no number."""
+    if kind is type(None):
+        return value is None
+    if kind is bool:
+        return isinstance(value, bool)
+    if kind is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if kind is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return isinstance(value, typing.get_origin(kind) or kind)

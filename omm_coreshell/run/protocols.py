@@ -113,14 +113,14 @@ class ProtocolState:
         entries = [data, data.get("previous")] if isinstance(data, dict) else []
         found = [e for e in entries if isinstance(e, dict) and e.get("step") == step]
         if not found:
-            held = [e.get("step") for e in entries if isinstance(e, dict)]
-            held = " and ".join(str(h) for h in held) or "no step"
-            raise RunFolderError(f"{path}: holds step {held}, the checkpoint step {step}")
+            held = [str(e.get("step")) for e in entries if isinstance(e, dict) and "step" in e]
+            holds = f"holds step {' and '.join(held)}" if held else "holds no step's state"
+            raise RunFolderError(f"{path}: {holds}, the checkpoint step {step}")
         entry = found[0]
         try:
             self.driver.load_state_dict(entry["state"])
         except (KeyError, TypeError, ValueError) as exc:
-            why = f"a damaged state ({exc!r}); the protocol's state cannot be resumed"
+            why = f"a damaged state ({exc}); the protocol's state cannot be resumed"
             raise RunFolderError(f"{path}: {why}") from None
         if "arrays" in entry:
             try:

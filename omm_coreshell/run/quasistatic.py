@@ -43,6 +43,7 @@ import numpy as np
 import openmm
 
 from ..model.schema import IMPERFECTIONS
+from .integrity import dataclass_from_json
 from .relax import ENERGY_RESOLUTION, Relaxed, moving_beads, relax
 from .stability import lowest_curvatures
 from .static_friction import StaticFriction
@@ -385,8 +386,24 @@ class Quasistatic:
         return asdict(self.progress)
 
     def load_state_dict(self, data: dict) -> None:
-        """Continue from :meth:`state_dict`'s output (the Context restored to the same increment)."""
-        self.progress = _Progress(**data)
+        """Continue from :meth:`state_dict`'s output (the Context restored to the same increment).
+
+        Raises
+        ------
+        ValueError
+            Naming the field, if one is of the wrong type, not finite or out of its range (the
+            increment outside [min_increment, increment], a count below zero, an event damaged).
+        """
+        p = dataclass_from_json(_Progress, data)
+        s = self.settings
+        if not s.min_increment * (1 - 1e-9) <= p.dL <= s.increment * (1 + 1e-9):
+            raise ValueError(f"increment dL = {p.dL} outside [{s.min_increment}, {s.increment}]")
+        for name in ("index", "evaluations"):
+            if getattr(p, name) < 0:
+                raise ValueError(f"field {name!r} is {getattr(p, name)}, below 0")
+        for e in p.events:
+            dataclass_from_json(Event, e)
+        self.progress = p
         self._point = None
 
     def arrays(self) -> dict:

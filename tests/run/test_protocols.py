@@ -3,6 +3,7 @@ after a kill."""
 
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -308,3 +309,71 @@ def test_protocol_state_keeps_the_driver_s_arrays_and_refuses_a_damaged_one(tmp_
     (tmp_path / PROTOCOL_FILE).write_text(json.dumps(data))
     with pytest.raises(RunFolderError, match=PROTOCOL_FILE.replace(".", r"\.")):
         ProtocolState(_Driver()).load_beside(chk, 700)
+
+
+_GOOD_STATE = {"index": 3, "dL": 0.01, "stiffness": None, "evaluations": 254, "events": [], "bound": None}
+
+
+@pytest.mark.parametrize(
+    "change, named",
+    [
+        ({"index": "a"}, "'index'"),
+        ({"index": True}, "'index'"),
+        ({"index": -4}, "'index'"),
+        ({"dL": float("nan")}, "'dL'"),
+        ({"dL": -1.0}, "dL = -1.0"),
+        ({"dL": 1.0}, "dL = 1.0"),
+        ({"bound": "x"}, "'bound'"),
+        ({"seed": 2.5}, "'seed'"),
+        ({"bogus": 1}, "'bogus'"),
+        ({"events": [{"index": 1}]}, "L_before"),
+        ({"events": "none"}, "'events'"),
+    ],
+)
+def test_a_damaged_quasistatic_state_is_refused_with_its_field_named(tmp_path, change, named):
+    """protocol.json has no checksum: a state of the wrong type, not finite or out of range (which
+    resumed, and ran on, with the increment negative or the index a string) is refused by name."""
+    from toys import Truss
+
+    from omm_coreshell.run.folder import RunFolderError
+    from omm_coreshell.run.protocols import PROTOCOL_FILE, ProtocolState
+    from omm_coreshell.run.quasistatic import Quasistatic, QuasistaticSettings
+
+    t = Truss()
+    q = Quasistatic(
+        t.context(), QuasistaticSettings(increment=0.05, min_increment=1e-3), lambda z: z, t.groups
+    )
+    (tmp_path / PROTOCOL_FILE).write_text(json.dumps({"step": 700, "state": _GOOD_STATE}))
+    ProtocolState(q).load_beside(tmp_path / "checkpoint.chk", 700)  # the undamaged one loads
+    assert q.progress.index == 3 and q.progress.dL == 0.01
+    (tmp_path / PROTOCOL_FILE).write_text(json.dumps({"step": 700, "state": {**_GOOD_STATE, **change}}))
+    with pytest.raises(RunFolderError, match=re.escape(named)):
+        ProtocolState(q).load_beside(tmp_path / "checkpoint.chk", 700)
+
+
+@pytest.mark.parametrize(
+    "change", [{"mode": "fly"}, {"z": float("inf")}, {"history": [[1.0]]}, {"history": [["a", 2.0]]}]
+)
+def test_a_damaged_adaptive_state_is_refused(change):
+    """The adaptive wall's state: a mode it does not know, a position not finite, a history of other
+    than (L, F) pairs of numbers are refused; the state it wrote loads back equal."""
+    from omm_coreshell.run.adaptive import AdaptiveSettings, AdaptiveWall
+
+    settings = AdaptiveSettings(
+        v=-0.05,
+        update_interval=10,
+        control_interval=100,
+        temperature=0.01,
+        friction=1.0,
+        mass=10.0,
+        n_beads=10,
+        dt=1e-3,
+    )
+    wall = AdaptiveWall(settings, 10.0, lambda z: z, {"wall_moving": 5, "wall_fixed": 4})
+    wall.control.history = [(9.0, 1.5), (8.9, 1.7)]
+    saved = json.loads(json.dumps(wall.state_dict()))
+    back = AdaptiveWall(settings, 10.0, lambda z: z, {"wall_moving": 5, "wall_fixed": 4})
+    back.load_state_dict(saved)
+    assert back.control == wall.control
+    with pytest.raises(ValueError, match="'" + next(iter(change)) + "'"):
+        back.load_state_dict({**saved, **change})
