@@ -30,9 +30,11 @@ optional extra, never a dependency of the package.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -380,11 +382,198 @@ def run_lammps(
         return json.loads((Path(tmp) / "result.json").read_text())
 
 
+def minimize_lammps(
+    job: dict,
+    walls: list[float],
+    tolerance: float,
+    style: str = "cg",
+    carry_range: float | None = None,
+    kicks: np.ndarray | None = None,
+    max_evaluations: int = 100_000,
+    timestep: float | None = None,
+    modify: str = "",
+    threads: int = 1,
+    timeout: float = 3600,
+) -> dict:
+    """Relax a job from :func:`write_model` at each moving-wall position in turn, by LAMMPS's
+    ``minimize``: the quasi-static protocol's loading path with LAMMPS's minimisers.
+
+    Before each relaxation the moving wall is put at the next position (``fix wall/lj126 zhi`` at a
+    constant z), the beads within ``carry_range`` ahead of it are moved with it (as
+    run/quasistatic.py's ``carry_range`` does) and ``kicks[k]`` is added to the positions (the
+    protocol's seeded imperfection); then ``minimize 0 tolerance max_evaluations max_evaluations``
+    with ``min_modify norm max``: the largest per-bead force at most ``tolerance``, the criterion of
+    :func:`omm_coreshell.run.relax.relax` (which asks, besides, for the walls' balance).
+
+    Parameters
+    ----------
+    job : dict
+        The job of :func:`write_model` (its ``wall_z`` the start's).
+    walls : list of float
+        The moving wall's positions, one relaxation each, in sigma.
+    tolerance : float
+        The largest force on a bead, epsilon/sigma.
+    style : str, default "cg"
+        LAMMPS's ``min_style`` (cg, sd, fire, quickmin, hftn).
+    carry_range : float, optional
+        The wall's range, sigma; None: the beads start where they were.
+    kicks : ndarray, shape (len(walls), n_beads, 3), optional
+        Displacements added before each relaxation, sigma.
+    max_evaluations : int, default 100000
+        ``maxiter`` and ``maxeval`` of each ``minimize``.
+    timestep : float, optional
+        The ``timestep`` of the damped-dynamics minimisers (fire, quickmin; their largest step is
+        ``tmax`` = 10 of it); default the job's (the scene's dt).
+    modify : str, default ""
+        More ``min_modify`` keywords (``"line forcezero"``, ``"dmax 0.2"``, ``"tmax 20"``...).
+    threads : int, default 1
+        OpenMP threads (LAMMPS's OMP package when > 1).
+    timeout : float, default 3600
+        Seconds the child process may take.
+
+    Returns
+    -------
+    dict
+        ``steps``: one dict per wall position with ``z``, ``evaluations`` and ``iterations`` (LAMMPS's
+        count), ``stop`` (its stopping criterion), ``seconds`` (wall clock of the ``minimize``),
+        ``energy`` (epsilon), ``wall_force`` (the force on the moving wall, epsilon/sigma),
+        ``max_force`` and ``net_force`` (the largest bead force and |sum F_z|); ``positions``: the
+        last relaxed state, (n_beads, 3) as a list; ``style`` and ``threads``.
+    """
+    reason = lammps_available()
+    if reason:
+        raise RuntimeError(reason)
+    with tempfile.TemporaryDirectory() as tmp:
+        kick_path = ""
+        if kicks is not None:
+            kicks = np.asarray(kicks, dtype=float)
+            if kicks.shape != (len(walls), job["n_beads"], 3):
+                raise ValueError(
+                    f"kicks must have shape {(len(walls), job['n_beads'], 3)}, got {kicks.shape}"
+                )
+            kick_path = str(Path(tmp) / "kicks.npy")
+            np.save(kick_path, kicks)
+        spec = dict(
+            job,
+            threads=threads,
+            minimize=dict(
+                walls=[float(z) for z in walls],
+                tolerance=float(tolerance),
+                style=style,
+                carry_range=None if carry_range is None else float(carry_range),
+                kicks=kick_path,
+                max_evaluations=int(max_evaluations),
+                timestep=None if timestep is None else float(timestep),
+                modify=str(modify),
+                log=str(Path(tmp) / "log.lammps"),
+            ),
+        )
+        path = Path(tmp) / "job.json"
+        path.write_text(json.dumps(spec))
+        env = lammps_env()
+        env["OMP_NUM_THREADS"] = str(threads)
+        env.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+        p = subprocess.run(
+            [sys.executable, "-m", WORKER_MODULE, "--worker", str(path)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+        if p.returncode != 0:
+            raise RuntimeError(
+                "LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:])
+            )
+        return json.loads((Path(tmp) / "result.json").read_text())
+
+
+def _carry(x: np.ndarray, z_wall: float, dz: float, reach: float) -> np.ndarray:
+    """x with the beads within ``reach`` below a wall at ``z_wall`` moving by ``dz`` < 0 moved with it."""
+    ahead = z_wall - x[:, 2]
+    near = (ahead >= 0.0) & (ahead < reach)
+    x = x.copy()
+    x[near, 2] += dz
+    return x
+
+
+def _minimize_sequence(lmp, spec: dict) -> dict:
+    m = spec["minimize"]
+    n = int(spec["n_beads"])
+    moving = dict(spec["fixes"]).get("wall_moving")
+    if moving is None:
+        raise ValueError("the job has no moving wall to place")
+    line = next(ln for ln in Path(spec["model"]).read_text().splitlines() if ln.startswith(f"fix {moving} "))
+    words = line.split()  # fix whi all wall/lj126 zhi v_zmov eps sigma range units box
+    kicks = np.load(m["kicks"]) if m["kicks"] else None
+    if m.get("timestep"):
+        lmp.command(f"timestep {m['timestep']!r}")  # the damped-dynamics minimisers' (fire, quickmin) step
+    lmp.command(f"min_style {m['style']}")
+    lmp.command("min_modify norm max")
+    if m.get("modify"):
+        lmp.command(f"min_modify {m['modify']}")
+    lmp.command("thermo_style custom step pe fnorm fmax")
+    lmp.command("thermo_modify norm no")  # thermo_style resets it: pe summed, not per atom
+    lmp.command("run 0")
+    z_now = lmp.extract_variable("zmov", None, 0)
+    steps, n_runs = [], 0
+    for k, z in enumerate(m["walls"]):
+        x = np.array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3)
+        if m["carry_range"] is not None and z < z_now:
+            x = _carry(x, z_now, z - z_now, m["carry_range"])
+        if kicks is not None:
+            x = x + kicks[k]
+        lmp.scatter_atoms("x", 1, 3, (n * 3 * ctypes.c_double)(*x.ravel()))
+        lmp.command(f"unfix {moving}")
+        lmp.command(" ".join(words[:5] + [repr(float(z))] + words[6:]))
+        lmp.command(f"fix_modify {moving} energy yes")
+        t = time.perf_counter()
+        lmp.command(f"minimize 0.0 {m['tolerance']!r} {m['max_evaluations']} {m['max_evaluations']}")
+        seconds = time.perf_counter() - t
+        n_runs += 1
+        f = np.array(lmp.gather_atoms("f", 1, 3)).reshape(n, 3)
+        steps.append(
+            {
+                "z": float(z),
+                "seconds": seconds,
+                "energy": lmp.get_thermo("pe"),
+                "wall_force": lmp.extract_fix(moving, 0, 1, 0),
+                "max_force": float(np.sqrt((f**2).sum(axis=1)).max()),
+                "net_force": float(abs(f[:, 2].sum())),
+            }
+        )
+        z_now = z
+    x = np.array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3)
+    return {"steps": steps, "positions": x.tolist(), "n_runs": n_runs}
+
+
+def _minimize_stats(log: str) -> list[tuple[int, int, str]]:
+    """(iterations, force evaluations, stopping criterion) of each ``minimize`` in a LAMMPS log."""
+    counts = re.findall(r"Iterations, force evaluations = (\d+) (\d+)", log)
+    stops = re.findall(r"Stopping criterion = (.+)", log)
+    return [(int(i), int(e), s.strip()) for (i, e), s in zip(counts, stops)]
+
+
 def _worker(path: str) -> None:
     import lammps
 
     spec = json.loads(Path(path).read_text())
     threads = int(spec["threads"])
+    if "minimize" in spec:
+        args = ["-log", spec["minimize"]["log"], "-screen", "none", "-nocite"]
+        if threads > 1:
+            args += ["-sf", "omp", "-pk", "omp", str(threads)]
+        lmp = lammps.lammps(cmdargs=args)
+        lmp.file(spec["model"])
+        out = _minimize_sequence(lmp, spec)
+        lmp.close()
+        stats = _minimize_stats(Path(spec["minimize"]["log"]).read_text())
+        if len(stats) != out.pop("n_runs"):
+            raise RuntimeError(f"the log holds {len(stats)} minimizations, not {len(out['steps'])}")
+        for step, (iterations, evaluations, stop) in zip(out["steps"], stats):
+            step.update(iterations=iterations, evaluations=evaluations, stop=stop)
+        out.update(style=spec["minimize"]["style"], threads=threads)
+        Path(path).with_name("result.json").write_text(json.dumps(out))
+        return
     args = ["-log", "none", "-screen", "none", "-nocite"]
     if threads > 1:
         args += ["-sf", "omp", "-pk", "omp", str(threads)]
