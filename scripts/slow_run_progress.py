@@ -9,8 +9,9 @@ the run folder only; safe beside the running run.  Reduced LJ units.
 
 With ``--modes`` it also analyses the frames so far (on a copy of the folder's scene, report,
 topology and trajectory, so nothing is written into the running run's folder) and writes
-``modes_so_far.csv`` (modes.csv of those frames), ``shells_so_far.png`` (the shell at the first
-frame showing each mode, scripts/similar_figures.py), ``response_so_far.png`` (the study's
+``modes_so_far.csv`` (modes.csv of those frames), ``mode_order_so_far.csv`` (each mode's first and
+last frame, frames, median E_b/E_s on its region and where it starts), ``shells_so_far.png`` (the
+shell at the first frame showing each mode, scripts/similar_figures.py), ``response_so_far.png`` (the study's
 Fig. 3(c, d) quantities: E_b/E_s, E_tot/E_0, F/F_0 and Y against L/L0, transitions marked) and
 ``transitions_so_far.csv``.
 
@@ -52,9 +53,11 @@ COLUMNS = [
 def modes_so_far(run: Path, out: Path) -> None:
     """modes_so_far.csv and shells_so_far.png from a copy of the run's frames so far."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from similar_figures import shells_at_onsets
+    from similar_figures import shells_at_onsets, where_it_starts
 
     from omm_coreshell.analysis.pipeline import analyze_run, frame_count
+    from omm_coreshell.analysis.summaries import mode_onsets
+    from omm_coreshell.model.scene import load_scene
 
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / run.name
@@ -64,6 +67,10 @@ def modes_so_far(run: Path, out: Path) -> None:
         print(f"{frame_count(copy / 'trajectory.dcd')} frames so far")
         modes = analyze_run(copy, pictures=False)
         modes.to_csv(out / "modes_so_far.csv", index=False, float_format="%.6g")
+        order = mode_onsets(modes)
+        L0 = load_scene(copy / "scene.toml").shell.L0
+        order["starts"] = [where_it_starts(modes, m, L0) for m in order["mode"]]
+        order.to_csv(out / "mode_order_so_far.csv", index=False, float_format="%.6g")
         shells_at_onsets(copy, modes, out / "shells_so_far.png")
         # the study's Fig. 3(c, d) quantities against L/L0, transitions marked (analysis/response.py)
         shutil.copy2(copy / "response.png", out / "response_so_far.png")
