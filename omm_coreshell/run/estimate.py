@@ -11,7 +11,9 @@ row the run writes.  It writes nothing.
 A quasistatic scene (walls.protocol) costs relaxations, not steps: the estimate also runs its first
 ``QUASISTATIC_TIMED`` increments from rest, and counts the increments to walls.target at the largest
 increment, each at the measured mean (force evaluations and seconds).  It is a floor: near an
-instability the increments shrink and snaps are refined with more tries.  An adaptive scene takes at
+instability the increments shrink and snaps are refined with more tries; whole runs past their first
+buckling cost 7 to 15 times as much per unit of L/L0 (``QUASISTATIC_BUCKLED``, measured), the range
+it prints beside the floor.  An adaptive scene takes at
 least the steady run's steps (more while the wall holds or goes slow).
 
 The rate is this machine's at this moment: on a machine shared with other work it moves with the
@@ -46,6 +48,13 @@ __all__ = [
 
 #: Increments a quasistatic estimate runs.
 QUASISTATIC_TIMED = 2
+
+#: What whole quasistatic runs past their first buckling cost per unit of L/L0, over what the
+#: estimate's first increments (the elastic branch) give: measured 2026-12-18 with ``omm-coreshell
+#: info`` on each run's scene against its report.csv (docs/protocols.md, "What the estimate says"):
+#: the small thick shell to 0.88, 7.1; the half-size thick shell to 0.919, 15.2; the thin response
+#: shell to 0.80, 15.0; the full-size thick shell to 0.759, 14.4.
+QUASISTATIC_BUCKLED = (7.0, 15.0)
 
 #: Peak memory of a run per bead, in bytes, and the fixed part (the interpreter, OpenMM, the plugin),
 #: with a margin of about 1.4: the peak resident set of a 20-step ``Run`` on CPU was 127 MB at 744
@@ -209,6 +218,13 @@ class Estimate:
     increment_evaluations: float = 0.0
     increment_seconds: float = 0.0
 
+    @property
+    def buckled_seconds(self) -> tuple[float, float]:
+        """Quasistatic: the wall time if the shell buckles on the way, as the measured runs did
+        (QUASISTATIC_BUCKLED times the increments' share of ``seconds``, plus the build), seconds."""
+        rest = self.seconds - self.build_seconds
+        return tuple(self.build_seconds + f * rest for f in QUASISTATIC_BUCKLED)
+
     def summary(self) -> str:
         """The estimate as lines of text (what ``omm-coreshell info`` prints).
 
@@ -236,6 +252,10 @@ class Estimate:
                     f"({self.increments:,} increments x {self.increment_seconds:.2f} s, "
                     f"{self.build_seconds:.1f} s to build); near an instability the increments shrink and "
                     "snaps are refined",
+                    f"if the shell buckles on the way: {format_seconds(self.buckled_seconds[0])} to "
+                    f"{format_seconds(self.buckled_seconds[1])} (runs past their first buckling took "
+                    f"{QUASISTATIC_BUCKLED[0]:g} to {QUASISTATIC_BUCKLED[1]:g} times the first increments' "
+                    "cost per unit of L/L0)",
                 ]
             )
         at_least = "at least " if self.protocol == "adaptive" else ""

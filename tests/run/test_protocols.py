@@ -262,7 +262,7 @@ def test_the_estimate_of_a_quasistatic_run_counts_its_first_increments(tmp_path)
     run does (the same relaxation, preconditioner and seeded imperfections): its evaluations per
     increment are the run's own, read from report.csv, and its count of increments is the distance to
     walls.target at the largest increment."""
-    from omm_coreshell.run.estimate import QUASISTATIC_TIMED, estimate
+    from omm_coreshell.run.estimate import QUASISTATIC_TIMED, estimate, format_seconds
 
     scene = scene_from_dict(QS)
     e = estimate(scene, timed=5, warmup=0)
@@ -271,6 +271,13 @@ def test_the_estimate_of_a_quasistatic_run_counts_its_first_increments(tmp_path)
     first = rep.evaluations.iloc[1 : 1 + QUASISTATIC_TIMED]
     assert e.protocol == "quasistatic" and e.increment_evaluations == first.mean()
     assert e.increments == math.ceil((1 - 0.985) / 0.002)
+    # the range if it buckles: the measured factors on the increments' time, the build once
+    lo, hi = e.buckled_seconds
+    rest = e.seconds - e.build_seconds
+    assert lo - e.build_seconds == pytest.approx(7.0 * rest) and hi - e.build_seconds == pytest.approx(
+        15.0 * rest
+    )
+    assert format_seconds(lo) in e.summary() and format_seconds(hi) in e.summary()
 
 
 class _Driver:
