@@ -20,6 +20,10 @@ The same energies as ``omm_coreshell.model.forces`` (reduced LJ units, ``units l
   form on ``z - z_fixed`` and ``z_moving - z``.
 - Langevin: ``fix nve`` + ``fix langevin T T 1/gamma seed``.
 
+:func:`minimize_lammps` relaxes the same model at a sequence of moving-wall positions with
+LAMMPS's ``minimize``: the quasi-static protocol's loading path in LAMMPS
+(``scripts/bench_quasistatic_lammps.py``, ``tests/validation/test_lammps_agreement.py``).
+
 ``import lammps`` needs ``libmpi.so.12``; Debian's libmpich12 ships it as
 ``libmpich.so.12``.  :func:`lammps_env` makes a symlink in a cache folder and
 returns an environment whose ``LD_LIBRARY_PATH`` holds it; since the loader
@@ -414,7 +418,7 @@ def minimize_lammps(
     tolerance : float
         The largest force on a bead, epsilon/sigma.
     style : str, default "cg"
-        LAMMPS's ``min_style`` (cg, sd, fire, quickmin, hftn).
+        LAMMPS's ``min_style`` (cg, sd, fire, quickmin; hftn refuses ``norm max``).
     carry_range : float, optional
         The wall's range, sigma; None: the beads start where they were.
     kicks : ndarray, shape (len(walls), n_beads, 3), optional
