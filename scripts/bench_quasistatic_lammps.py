@@ -32,6 +32,7 @@ import numpy as np
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.model.scene import load_scene
 from omm_coreshell.run.precondition import shell_preconditioner
+from omm_coreshell.run.quasistatic import carried
 from omm_coreshell.run.relax import moving_beads, relax
 from omm_coreshell.validation import lammps_model
 
@@ -47,19 +48,13 @@ SMALL_THICK = {
 }
 
 
-def carry(x, z_wall, dz, reach):
-    """The beads within ``reach`` below a wall at z_wall moving by dz < 0 moved with it (the
-    protocol's carry_range; lammps_model._carry does the same on the LAMMPS side)."""
-    return lammps_model._carry(x, z_wall, dz, reach)
-
-
 def ours(built, ctx, x0, z0, walls, kicks, tol, precondition, reach):
     """The loading path with this package's relax: one row per wall position."""
     free = moving_beads(ctx)
     group = built.groups["wall_moving"]
     rows, x, z_now = [], x0, z0
     for z, kick in zip(walls, kicks):
-        x = carry(x, z_now, z - z_now, reach) + kick
+        x = carried(x, z_now, z_now - z, reach) + kick
         ctx.setParameter("wall_moving_z", z)
         ctx.setPositions(x)
         t = time.perf_counter()

@@ -48,7 +48,7 @@ from .relax import ENERGY_RESOLUTION, Relaxed, moving_beads, relax
 from .stability import lowest_curvatures
 from .static_friction import StaticFriction
 
-__all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic"]
+__all__ = ["QuasistaticSettings", "Event", "Increment", "Quasistatic", "carried"]
 #: An increment is an event when the energy it released exceeds this fraction of the wall's work.
 EVENT_FRACTION = 0.05
 #: The increment is halved when |change of -dF/dL| x increment exceeds this fraction of the force.
@@ -70,6 +70,50 @@ STABILITY_BLOCK, STABILITY_ITERATIONS = 2, 40
 #: stability_check: an unstable state is moved along its lowest mode by this much (the largest bead
 #: displacement, in sigma) before it is relaxed again.
 DEPARTURE = 1e-2
+
+
+def carried(
+    x: np.ndarray,
+    z_wall: float,
+    dL: float,
+    reach: float,
+    direction: float = -1.0,
+    free: np.ndarray | None = None,
+) -> np.ndarray:
+    """``x`` with the beads within ``reach`` ahead of a wall at ``z_wall`` that moves by ``dL`` (> 0)
+    along ``direction`` (-1: toward lower z, into the shell) moved with it: the start of a try
+    (:class:`Quasistatic`'s ``carry_range``; LAMMPS's side of the same path,
+    omm_coreshell.validation.lammps_model).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, 3)
+        Positions, sigma.
+    z_wall : float
+        The wall's position before it moves, sigma.
+    dL : float
+        How far it moves, sigma.
+    reach : float
+        The wall's range, sigma.
+    direction : float, default -1
+        The sign of its motion along z.
+    free : ndarray of bool, optional
+        The beads that may move; default all.
+
+    Returns
+    -------
+    ndarray
+        A moved copy, or ``x`` itself where no bead is within reach.
+    """
+    ahead = direction * (x[:, 2] - z_wall)  # >= 0 ahead of a wall moving into the beads
+    near = (ahead >= 0.0) & (ahead < reach)
+    if free is not None:
+        near &= free
+    if not near.any():
+        return x
+    x = x.copy()
+    x[near, 2] += direction * dL
+    return x
 
 
 @dataclass(frozen=True)
@@ -505,12 +549,8 @@ class Quasistatic:
         """Move the beads within carry_range ahead of the moving wall with it (see ``carry_range``)."""
         if self.carry_range is None or dL <= 0:
             return
-        x = before.positions
-        ahead = self.direction * (x[:, 2] - before.z)  # >= 0 ahead of a wall moving into the beads
-        near = self.free & (ahead >= 0.0) & (ahead < self.carry_range)
-        if near.any():
-            x = x.copy()
-            x[near, 2] += self.direction * dL
+        x = carried(before.positions, before.z, dL, self.carry_range, self.direction, self.free)
+        if x is not before.positions:
             self.context.setPositions(x)
 
     def _to_bound(self, before: _Point) -> float | None:

@@ -48,6 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..run.quasistatic import carried
+
 WCA_RANGE = 2.0 ** (1.0 / 6.0)
 MPICH = Path("/usr/lib/x86_64-linux-gnu/libmpich.so.12")
 CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "omm_coreshell" / "mpi"
@@ -367,23 +369,27 @@ def run_lammps(
         raise RuntimeError(reason)
     with tempfile.TemporaryDirectory() as tmp:
         spec = dict(job, steps=steps, threads=threads, energies=energies, forces=forces, repeats=repeats)
-        path = Path(tmp) / "job.json"
-        path.write_text(json.dumps(spec))
-        env = lammps_env()
-        env["OMP_NUM_THREADS"] = str(threads)
-        env.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # spinning OpenMP threads lose badly on a shared machine
-        p = subprocess.run(
-            [sys.executable, "-m", WORKER_MODULE, "--worker", str(path)],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-        )
-        if p.returncode != 0:
-            raise RuntimeError(
-                "LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:])
-            )
-        return json.loads((Path(tmp) / "result.json").read_text())
+        return _run_worker(spec, Path(tmp), threads, timeout)
+
+
+def _run_worker(spec: dict, tmp: Path, threads: int, timeout: float) -> dict:
+    """Write ``spec`` to ``tmp``/job.json, run this module's worker on it in a child process with
+    :func:`lammps_env` and ``threads`` OpenMP threads, and return its result.json."""
+    path = tmp / "job.json"
+    path.write_text(json.dumps(spec))
+    env = lammps_env()
+    env["OMP_NUM_THREADS"] = str(threads)
+    env.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # spinning OpenMP threads lose badly on a shared machine
+    p = subprocess.run(
+        [sys.executable, "-m", WORKER_MODULE, "--worker", str(path)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    if p.returncode != 0:
+        raise RuntimeError("LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:]))
+    return json.loads((tmp / "result.json").read_text())
 
 
 def minimize_lammps(
@@ -472,32 +478,7 @@ def minimize_lammps(
                 log=str(Path(tmp) / "log.lammps"),
             ),
         )
-        path = Path(tmp) / "job.json"
-        path.write_text(json.dumps(spec))
-        env = lammps_env()
-        env["OMP_NUM_THREADS"] = str(threads)
-        env.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-        p = subprocess.run(
-            [sys.executable, "-m", WORKER_MODULE, "--worker", str(path)],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-        )
-        if p.returncode != 0:
-            raise RuntimeError(
-                "LAMMPS worker failed:\n" + "\n".join((p.stdout + p.stderr).splitlines()[-20:])
-            )
-        return json.loads((Path(tmp) / "result.json").read_text())
-
-
-def _carry(x: np.ndarray, z_wall: float, dz: float, reach: float) -> np.ndarray:
-    """x with the beads within ``reach`` below a wall at ``z_wall`` moving by ``dz`` < 0 moved with it."""
-    ahead = z_wall - x[:, 2]
-    near = (ahead >= 0.0) & (ahead < reach)
-    x = x.copy()
-    x[near, 2] += dz
-    return x
+        return _run_worker(spec, Path(tmp), threads, timeout)
 
 
 def _minimize_sequence(lmp, spec: dict) -> dict:
@@ -519,11 +500,11 @@ def _minimize_sequence(lmp, spec: dict) -> dict:
     lmp.command("thermo_modify norm no")  # thermo_style resets it: pe summed, not per atom
     lmp.command("run 0")
     z_now = lmp.extract_variable("zmov", None, 0)
-    steps, n_runs = [], 0
+    steps = []
     for k, z in enumerate(m["walls"]):
         x = np.array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3)
         if m["carry_range"] is not None and z < z_now:
-            x = _carry(x, z_now, z - z_now, m["carry_range"])
+            x = carried(x, z_now, z_now - z, m["carry_range"])
         if kicks is not None:
             x = x + kicks[k]
         lmp.scatter_atoms("x", 1, 3, (n * 3 * ctypes.c_double)(*x.ravel()))
@@ -533,7 +514,6 @@ def _minimize_sequence(lmp, spec: dict) -> dict:
         t = time.perf_counter()
         lmp.command(f"minimize 0.0 {m['tolerance']!r} {m['max_evaluations']} {m['max_evaluations']}")
         seconds = time.perf_counter() - t
-        n_runs += 1
         f = np.array(lmp.gather_atoms("f", 1, 3)).reshape(n, 3)
         steps.append(
             {
@@ -547,7 +527,7 @@ def _minimize_sequence(lmp, spec: dict) -> dict:
         )
         z_now = z
     x = np.array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3)
-    return {"steps": steps, "positions": x.tolist(), "n_runs": n_runs}
+    return {"steps": steps, "positions": x.tolist()}
 
 
 def _minimize_stats(log: str) -> list[tuple[int, int, str]]:
@@ -562,27 +542,23 @@ def _worker(path: str) -> None:
 
     spec = json.loads(Path(path).read_text())
     threads = int(spec["threads"])
-    if "minimize" in spec:
-        args = ["-log", spec["minimize"]["log"], "-screen", "none", "-nocite"]
-        if threads > 1:
-            args += ["-sf", "omp", "-pk", "omp", str(threads)]
-        lmp = lammps.lammps(cmdargs=args)
-        lmp.file(spec["model"])
-        out = _minimize_sequence(lmp, spec)
-        lmp.close()
-        stats = _minimize_stats(Path(spec["minimize"]["log"]).read_text())
-        if len(stats) != out.pop("n_runs"):
-            raise RuntimeError(f"the log holds {len(stats)} minimizations, not {len(out['steps'])}")
-        for step, (iterations, evaluations, stop) in zip(out["steps"], stats):
-            step.update(iterations=iterations, evaluations=evaluations, stop=stop)
-        out.update(style=spec["minimize"]["style"], threads=threads)
-        Path(path).with_name("result.json").write_text(json.dumps(out))
-        return
-    args = ["-log", "none", "-screen", "none", "-nocite"]
+    minimize = spec.get("minimize")
+    args = ["-log", minimize["log"] if minimize else "none", "-screen", "none", "-nocite"]
     if threads > 1:
         args += ["-sf", "omp", "-pk", "omp", str(threads)]
     lmp = lammps.lammps(cmdargs=args)
     lmp.file(spec["model"])
+    if minimize:
+        out = _minimize_sequence(lmp, spec)
+        lmp.close()
+        stats = _minimize_stats(Path(minimize["log"]).read_text())
+        if len(stats) != len(out["steps"]):
+            raise RuntimeError(f"the log holds {len(stats)} minimizations, not {len(out['steps'])}")
+        for step, (iterations, evaluations, stop) in zip(out["steps"], stats):
+            step.update(iterations=iterations, evaluations=evaluations, stop=stop)
+        out.update(style=minimize["style"], threads=threads)
+        Path(path).with_name("result.json").write_text(json.dumps(out))
+        return
     for line in spec["dynamics"]:
         lmp.command(line)
     out = {"threads": threads, "n_beads": spec["n_beads"], "steps_per_s": [], "cpu_s_per_step": []}
