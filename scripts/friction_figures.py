@@ -28,11 +28,10 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from similar_figures import where_it_starts  # noqa: E402
+from similar_figures import mode_order  # noqa: E402
 
 from omm_coreshell.analysis.pipeline import analyze_run, iter_frames  # noqa: E402
 from omm_coreshell.analysis.plot import plot_shell  # noqa: E402
-from omm_coreshell.analysis.summaries import mode_onsets  # noqa: E402
 from omm_coreshell.model.forces import lattice_of  # noqa: E402
 from omm_coreshell.model.scene import load_scene  # noqa: E402
 
@@ -69,8 +68,7 @@ def modes_of(run: Path) -> pd.DataFrame:
 def onsets(run: Path, name: str) -> pd.DataFrame:
     scene = load_scene(run / "scene.toml")
     m = modes_of(run)
-    on = mode_onsets(m)
-    on["starts_at"] = [where_it_starts(m, k, scene.shell.length) for k in on["mode"]]
+    on = mode_order(m, scene.shell.length)
     on.insert(0, "run", name)
     on.insert(1, "core_friction", scene.core.friction)
     on.insert(2, "wall_friction", scene.walls.friction)

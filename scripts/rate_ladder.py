@@ -35,11 +35,10 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from similar_figures import shells_at_onsets, where_it_starts  # noqa: E402
+from similar_figures import mode_order, shells_at_onsets  # noqa: E402
 
 from omm_coreshell.analysis.pipeline import analyze_run  # noqa: E402
 from omm_coreshell.analysis.plot import MODE_COLORS  # noqa: E402
-from omm_coreshell.analysis.summaries import mode_onsets  # noqa: E402
 from omm_coreshell.model.scene import load_scene  # noqa: E402
 
 #: The study's order (docs/model.md), written on the figure: for the thick response shell and for
@@ -92,8 +91,7 @@ def one_run(run: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     protocol = scene.walls.mode
     if protocol == "quasistatic":
         protocol = quasistatic_kind(run, scene)
-    on = mode_onsets(modes)
-    on["starts_at"] = [where_it_starts(modes, m, scene.shell.length) for m in on["mode"]]
+    on = mode_order(modes, scene.shell.length)
     depth = 1.0 - float(report["L_over_L0"].iloc[-1])
     n = evaluations(run, report, protocol)
     jumps = tr[tr["kind"] == "jump_F"]

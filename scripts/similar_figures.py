@@ -96,6 +96,14 @@ def where_it_starts(modes: pd.DataFrame, mode: str, L0: float) -> str:
     return "middle"
 
 
+def mode_order(modes: pd.DataFrame, length: float) -> pd.DataFrame:
+    """:func:`mode_onsets` of modes.csv with each mode's ``starts_at`` (:func:`where_it_starts`),
+    ``length`` the shell's built length (the L of L_over_L0)."""
+    on = mode_onsets(modes)
+    on["starts_at"] = [where_it_starts(modes, m, length) for m in on["mode"]]
+    return on
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("out")
@@ -121,9 +129,8 @@ def main() -> None:
         scene = load_scene(run / "scene.toml")
         sh = scene.shell
         report = pd.read_csv(run / "report.csv")
-        on = mode_onsets(modes)
+        on = mode_order(modes, sh.length)
         on.insert(0, "run", name)
-        on["starts_at"] = [where_it_starts(modes, m, sh.length) for m in on["mode"]]
         g = groups(scene)
         for k, v in g.items():
             on[k] = v

@@ -53,10 +53,9 @@ COLUMNS = [
 def modes_so_far(run: Path, out: Path) -> None:
     """modes_so_far.csv and shells_so_far.png from a copy of the run's frames so far."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from similar_figures import shells_at_onsets, where_it_starts
+    from similar_figures import mode_order, shells_at_onsets
 
     from omm_coreshell.analysis.pipeline import analyze_run, frame_count
-    from omm_coreshell.analysis.summaries import mode_onsets
     from omm_coreshell.model.scene import load_scene
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,9 +66,7 @@ def modes_so_far(run: Path, out: Path) -> None:
         print(f"{frame_count(copy / 'trajectory.dcd')} frames so far")
         modes = analyze_run(copy, pictures=False)
         modes.to_csv(out / "modes_so_far.csv", index=False, float_format="%.6g")
-        order = mode_onsets(modes)
-        L0 = load_scene(copy / "scene.toml").shell.L0
-        order["starts"] = [where_it_starts(modes, m, L0) for m in order["mode"]]
+        order = mode_order(modes, load_scene(copy / "scene.toml").shell.length)
         order.to_csv(out / "mode_order_so_far.csv", index=False, float_format="%.6g")
         shells_at_onsets(copy, modes, out / "shells_so_far.png")
         # the study's Fig. 3(c, d) quantities against L/L0, transitions marked (analysis/response.py)
