@@ -31,6 +31,7 @@ import numpy as np
 
 from omm_coreshell import build_system, make_context, scene_from_dict
 from omm_coreshell.model.scene import load_scene
+from omm_coreshell.model.schema import SceneError
 from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.quasistatic import carried
 from omm_coreshell.run.relax import moving_beads, relax
@@ -116,10 +117,21 @@ def main():
     p.add_argument("--fire-dt", type=float, help="LAMMPS fire's timestep (default the scene's dt)")
     p.add_argument("--no-plain", action="store_true", help="skip this package's plain L-BFGS")
     a = p.parse_args()
+    if a.increments < 1:
+        p.error(f"--increments must be at least 1, got {a.increments}")
+    if not 0 < a.increment < 1:  # NaN too
+        p.error(f"--increment must lie in (0, 1) of L/L0, got {a.increment}")
+    if a.fire_dt is not None and not a.fire_dt > 0:
+        p.error(f"--fire-dt must be positive, got {a.fire_dt}")
+    if a.scene and a.state:
+        p.error("give --scene or --state, not both")
     reason = lammps_model.lammps_available()
     if reason:
         raise SystemExit(f"LAMMPS is not available here: {reason}")
-    built, ctx, x0, z0, tol, label = start(a)
+    try:
+        built, ctx, x0, z0, tol, label = start(a)
+    except SceneError as exc:  # a scene file (or a run folder's scene.toml) that does not load
+        raise SystemExit(str(exc)) from None
     scene, length, n = built.scene, built.lattice.length, built.lattice.n_beads
     walls = [z0 - (k + 1) * a.increment * length for k in range(a.increments)]
     q = scene.walls.quasistatic
@@ -145,16 +157,21 @@ def main():
         for spec in a.lammps:
             style, _, modify = spec.partition(",")
             t = time.perf_counter()
-            got = lammps_model.minimize_lammps(
-                job,
-                walls,
-                tol,
-                style=style,
-                carry_range=scene.walls.range,
-                kicks=kicks,
-                timestep=a.fire_dt if style in ("fire", "quickmin") else None,
-                modify=modify,
-            )
+            try:
+                got = lammps_model.minimize_lammps(
+                    job,
+                    walls,
+                    tol,
+                    style=style,
+                    carry_range=scene.walls.range,
+                    kicks=kicks,
+                    timestep=a.fire_dt if style in ("fire", "quickmin") else None,
+                    modify=modify,
+                )
+            except RuntimeError as exc:  # LAMMPS refused the style or its keywords: its ERROR line
+                lines = str(exc).splitlines()
+                why = next((ln.strip() for ln in reversed(lines) if "ERROR" in ln), lines[-1])
+                raise SystemExit(f"LAMMPS minimiser {spec!r}: {why}") from None
             results[f"LAMMPS {style} {modify}".strip()] = (
                 got["steps"],
                 np.array(got["positions"]),

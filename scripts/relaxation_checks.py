@@ -28,9 +28,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+import openmm
 
 from omm_coreshell import build_system, make_context
 from omm_coreshell.model.scene import load_scene
+from omm_coreshell.model.schema import SceneError
+from omm_coreshell.run.integrity import checksum_problem
 from omm_coreshell.run.precondition import shell_preconditioner
 from omm_coreshell.run.quasistatic import Quasistatic
 from omm_coreshell.run.relax import relax
@@ -46,12 +49,21 @@ def last_increment(folder):
     for name in ("scene.toml", STATE_FILE):
         if not (folder / name).is_file():
             raise SystemExit(f"{folder} has no {name}: not a run folder, or one without a checkpoint yet")
-    scene = load_scene(folder / "scene.toml")
+    try:
+        scene = load_scene(folder / "scene.toml")
+    except SceneError as exc:
+        raise SystemExit(str(exc)) from None
     if scene.walls.mode != "quasistatic":
         raise SystemExit(f"{folder} is a {scene.walls.mode} run; these checks need a quasistatic one")
     built = build_system(scene)
     ctx = make_context(built, platform="CPU", threads=1)
-    ctx.setState(load_state(folder / STATE_FILE))
+    damaged = checksum_problem(folder / STATE_FILE)
+    try:
+        if damaged:
+            raise ValueError(damaged)
+        ctx.setState(load_state(folder / STATE_FILE))
+    except (ValueError, UnicodeDecodeError, openmm.OpenMMException) as exc:
+        raise SystemExit(f"{folder / STATE_FILE}: cannot be used ({str(exc).splitlines()[0]})") from None
     return scene, built, ctx
 
 
