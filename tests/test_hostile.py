@@ -236,6 +236,22 @@ def test_sizes_that_cannot_be_meant_are_refused_before_anything_is_built(tmp_pat
         Run(tiny(**{"walls.v": 0.0}), tmp_path / "long", steps=10**13, progress=False)
 
 
+def test_info_names_a_time_step_beyond_the_stability_limit(tmp_path):
+    # the lattice's fastest vibration, from the bond and angle stiffness alone: omega^2 = 6 ks/m +
+    # 16 kb/(m a0^2); a time step 20 times 2/omega blows up within the timing steps
+    sh = tiny().shell
+    limit = 2.0 / np.sqrt(6.0 * sh.ks + 16.0 * sh.bending_stiffness / sh.a0**2)
+    path = tmp_path / "fast.toml"
+    path.write_text(hs.scene_text({**hs.TINY, "dynamics": {"dt": float(20 * limit)}}))
+    status, out, err = hs.call(["info", path, "--timed-steps", 20, "--warmup", 5])
+    assert status == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert "dynamics.dt" in err and f"reduce dynamics.dt below {limit:.3g}" in err
+    # and half the limit times: a rate, no refusal
+    path.write_text(hs.scene_text({**hs.TINY, "dynamics": {"dt": float(limit / 2)}}))
+    status, out, err = hs.call(["info", path, "--timed-steps", 20, "--warmup", 5])
+    assert status == 0 and "steps/s" in out, err
+
+
 def test_a_resume_names_the_rows_it_would_skip(tmp_path, base):
     d = tmp_path / "run"
     shutil.copytree(base, d)

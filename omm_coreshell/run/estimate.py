@@ -31,13 +31,14 @@ from ..model.forces import build_system
 from ..model.scene import Scene
 from .drivers import WallReporter
 from .platform import get_platform, kelvin, make_integrator, on_platform
-from .sampling import sample
+from .sampling import BlowupBounds, sample
 
 __all__ = [
     "Estimate",
     "estimate",
     "resident_bytes",
     "ResourceError",
+    "UnstableSceneError",
     "BYTES_PER_BEAD",
     "MAX_STEPS",
     "memory_needed",
@@ -64,6 +65,10 @@ BYTES_PER_BEAD = 8_000
 BASE_BYTES = 200 * 2**20
 #: More steps than this are refused unless ``allow_huge``: at 1e4 steps/s, 3 years.
 MAX_STEPS = 10**12
+
+
+class UnstableSceneError(ValueError):
+    """The scene's dynamics blows up before it can be timed (the cause named where it is known)."""
 
 
 class ResourceError(ValueError):
@@ -350,6 +355,10 @@ def estimate(
         If ``steps`` or ``timed`` is not positive, or ``warmup`` is negative.
     ResourceError
         Without ``allow_huge``, if the shell would not fit in the memory available here.
+    UnstableSceneError
+        If the timing steps blow up: the scene's own cause named where it has one (a time step
+        beyond the lattice's stability limit, a thermostat above T_max, a wall too fast for its
+        contact; :meth:`~omm_coreshell.run.sampling.BlowupBounds.scene_causes`).
     """
     import openmm
 
@@ -385,11 +394,16 @@ def estimate(
             integrator.step(k)
             done += k
 
-    advance(warmup)
-    context.getState(positions=True)  # wait for the device
-    t1 = time.perf_counter()
-    advance(timed)
-    context.getState(positions=True)
+    try:
+        advance(warmup)
+        context.getState(positions=True)  # wait for the device
+        t1 = time.perf_counter()
+        advance(timed)
+        context.getState(positions=True)
+    except openmm.OpenMMException as exc:  # NaN coordinates: the dynamics cannot be timed
+        causes = BlowupBounds.for_built(built).scene_causes(built)
+        why = "; ".join(why for _, why in causes) or f"OpenMM: {str(exc).split('.')[0]}"
+        raise UnstableSceneError(f"the scene's dynamics blows up within {warmup + timed} steps: {why}") from None
     step_seconds = (time.perf_counter() - t1) / timed
     t2 = time.perf_counter()
     state = context.getState(positions=True, energy=True)
