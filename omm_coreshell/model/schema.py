@@ -66,6 +66,11 @@ QUASISTATIC_DEFAULTS = {
     "stability_check": False,
 }
 QUASISTATIC_KEYS = tuple(QUASISTATIC_DEFAULTS)
+#: The smallest walls.force_tolerance, in units of ks a0: the rounding of the forces in double
+#: precision (measured on Reference: a 152-bead shell, ks = 2e5, relaxed to 1e-9 in 1e5 evaluations
+#: at L/L0 = 0.999 and never to 1e-10; the row's 1e5 evaluations are then spent ten times over as the
+#: increment is refined).
+FORCE_RESOLUTION = 5e-15
 
 
 class SceneError(ValueError):
@@ -310,8 +315,8 @@ class WallParams(_Section):
     )
     force_tolerance: float | None = _param(
         None,
-        doc="quasistatic: the largest force on a bead at a relaxed state (unset: 0.01); the walls' "
-        "imbalance is held below it times sqrt(N)",
+        doc="quasistatic: the largest force on a bead at a relaxed state (unset: 0.01; at least 5e-15 ks a0, "
+        "the forces' rounding in double precision); the walls' imbalance is held below it times sqrt(N)",
         unit="epsilon/sigma",
     )
     increment: float | None = _param(
@@ -592,6 +597,14 @@ class Scene:
                 f"({w.update_interval}), got {self.run.report_interval}",
             )
         if w is not None and w.mode == "quasistatic":
+            floor = FORCE_RESOLUTION * s.ks * s.a0
+            _check(
+                w.quasistatic["force_tolerance"] >= floor,
+                "walls.force_tolerance",
+                f"below what the forces resolve in double precision, {FORCE_RESOLUTION:g} ks a0 = "
+                f"{floor:.2g} here: no relaxation would reach it (a 152-bead shell at ks = 2e5 reaches "
+                f"1e-9 in 1e5 force evaluations and never 1e-10); got {w.quasistatic['force_tolerance']:g}",
+            )
             _check(
                 s.plasticity != "permanent_set",
                 "walls.protocol",

@@ -403,7 +403,9 @@ def estimate(
     except openmm.OpenMMException as exc:  # NaN coordinates: the dynamics cannot be timed
         causes = BlowupBounds.for_built(built).scene_causes(built)
         why = "; ".join(why for _, why in causes) or f"OpenMM: {str(exc).split('.')[0]}"
-        raise UnstableSceneError(f"the scene's dynamics blows up within {warmup + timed} steps: {why}") from None
+        raise UnstableSceneError(
+            f"the scene's dynamics blows up within {warmup + timed} steps: {why}"
+        ) from None
     step_seconds = (time.perf_counter() - t1) / timed
     t2 = time.perf_counter()
     state = context.getState(positions=True, energy=True)

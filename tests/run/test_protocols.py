@@ -70,6 +70,7 @@ def test_quasistatic_run_folder(tmp_path):
         ({"walls.force_tolerance": 0.1, "walls.protocol": "steady"}, "walls.force_tolerance"),
         ({"walls.protocol": "quasi"}, "walls.protocol"),
         ({"walls.force_tolerance": -1.0}, "walls.force_tolerance"),
+        ({"walls.force_tolerance": 1e-12}, "walls.force_tolerance"),  # below the forces' rounding
         ({"walls.min_increment": 0.01}, "walls.min_increment"),
         ({"walls.increment": 1.5}, "walls.increment"),
         ({"walls.thermal_steps": 10}, "walls.thermal_steps"),
