@@ -13,7 +13,8 @@ topology and trajectory, so nothing is written into the running run's folder) an
 last frame, frames, median E_b/E_s on its region and where it starts), ``shells_so_far.png`` (the
 shell at the first frame showing each mode, scripts/similar_figures.py), ``response_so_far.png`` (the study's
 Fig. 3(c, d) quantities: E_b/E_s, E_tot/E_0, F/F_0 and Y against L/L0, transitions marked) and
-``transitions_so_far.csv``.
+``transitions_so_far.csv``.  Once the run has finished (status.json) the same files are written
+without ``_so_far``: they are then the run's results.
 
     python scripts/slow_run_progress.py RUN_DIR OUT_DIR --modes
 """
@@ -50,8 +51,8 @@ COLUMNS = [
 ]
 
 
-def modes_so_far(run: Path, out: Path) -> None:
-    """modes_so_far.csv and shells_so_far.png from a copy of the run's frames so far."""
+def modes_so_far(run: Path, out: Path, suffix: str = "_so_far") -> None:
+    """modes{suffix}.csv, shells{suffix}.png and the rest from a copy of the run's frames so far."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from similar_figures import mode_order, shells_at_onsets
 
@@ -65,13 +66,13 @@ def modes_so_far(run: Path, out: Path) -> None:
             shutil.copy2(run / name, copy / name)
         print(f"{frame_count(copy / 'trajectory.dcd')} frames so far")
         modes = analyze_run(copy, pictures=False)
-        modes.to_csv(out / "modes_so_far.csv", index=False, float_format="%.6g")
+        modes.to_csv(out / f"modes{suffix}.csv", index=False, float_format="%.6g")
         order = mode_order(modes, load_scene(copy / "scene.toml").shell.length)
-        order.to_csv(out / "mode_order_so_far.csv", index=False, float_format="%.6g")
-        shells_at_onsets(copy, modes, out / "shells_so_far.png")
+        order.to_csv(out / f"mode_order{suffix}.csv", index=False, float_format="%.6g")
+        shells_at_onsets(copy, modes, out / f"shells{suffix}.png")
         # the study's Fig. 3(c, d) quantities against L/L0, transitions marked (analysis/response.py)
-        shutil.copy2(copy / "response.png", out / "response_so_far.png")
-        shutil.copy2(copy / "transitions.csv", out / "transitions_so_far.csv")
+        shutil.copy2(copy / "response.png", out / f"response{suffix}.png")
+        shutil.copy2(copy / "transitions.csv", out / f"transitions{suffix}.csv")
 
 
 def main() -> None:
@@ -118,7 +119,7 @@ def main() -> None:
     fig.savefig(out / "progress.png", dpi=100)
     plt.close(fig)
     if args.modes:
-        modes_so_far(run, out)
+        modes_so_far(run, out, "" if status["status"] == "finished" else "_so_far")
 
 
 if __name__ == "__main__":

@@ -364,7 +364,7 @@ def analyze_run(
     title = (
         f"R0 = {R0:g}, L0 = {L0:.4g}, t = {sh.thickness:.3g}"
         + (f", R_in = {R_in:g}" if R_in is not None else "")
-        + (f", v = {scene.walls.v:g}" if scene.walls is not None else "")
+        + (_loading(scene.walls) if scene.walls is not None else "")
     )
     fig = plot_response(curves, tr, modes_df, title=title)
     fig.savefig(run_dir / "response.png", dpi=120)
@@ -390,3 +390,10 @@ def _write_pictures(pic_dir: Path, kept: dict, lat, core: bool) -> None:
             regions=fm.regions,
         )
         fig.savefig(pic_dir / f"shell_{step:09d}.png", dpi=100)
+
+
+def _loading(walls) -> str:
+    """How the wall moved, for a figure's title: its speed, or the protocol that has none."""
+    if walls.mode == "quasistatic":
+        return ", quasistatic"
+    return f", v = {walls.v:g}" + (" (adaptive: slowed or held)" if walls.mode == "adaptive" else "")
