@@ -98,8 +98,43 @@ class ReleaseStart:
         return "; ".join([text, *self.notes])
 
 
-def _L_over_L0(scene: Scene, step: int) -> float:
-    return scene.L_over_L0(step * scene.dynamics.dt)
+class _Track:
+    """Where a compression's wall was at a step: (time, L/L0).  A steady wall's follows from the
+    step (L = L0 + v t); a quasistatic or adaptive wall's is report.csv's, interpolated between its
+    rows (exact for the adaptive wall, whose speed changes only at a row, and for the quasistatic
+    rows, whose steps are the rows'), and the checkpoint's is its own wall position."""
+
+    def __init__(self, run_dir: Path, scene: Scene):
+        self.scene = scene
+        self.steady = scene.walls.mode == "steady"
+        self.rows = None
+        if not self.steady and (run_dir / "report.csv").exists():
+            report = read_report(run_dir)
+            self.rows = (
+                report["step"].to_numpy(dtype=float),
+                report["time"].to_numpy(dtype=float),
+                report["L_over_L0"].to_numpy(dtype=float),
+            )
+        self.known: dict[int, tuple[float, float]] = {}  # the checkpoint's own (time, L/L0)
+
+    def remember(self, step: int, time: float, L: float | None) -> None:
+        """The checkpoint's own wall position (a steady wall's follows from its step)."""
+        if L is not None and not self.steady:
+            self.known[int(step)] = (float(time), float(L))
+
+    def at(self, step: int) -> tuple[float, float]:
+        if step in self.known:
+            return self.known[step]
+        if self.steady:
+            time = step * self.scene.dynamics.dt
+            return time, self.scene.L_over_L0(time)
+        if self.rows is None or not len(self.rows[0]):
+            return 0.0, 1.0
+        steps, times, lengths = self.rows
+        return float(np.interp(step, steps, times)), float(np.interp(step, steps, lengths))
+
+    def L_over_L0(self, step: int) -> float:
+        return self.at(step)[1]
 
 
 def _frame_steps(run_dir: Path, scene: Scene) -> list[int]:
@@ -130,15 +165,21 @@ def _checkpoint_state(run_dir: Path, scene: Scene):
     with open(run_dir / "checkpoint.chk", "rb") as fh:
         context.loadCheckpoint(fh.read())
     st = context.getState(getPositions=True, getVelocities=True)
+    L = None
+    if "wall_moving" in built.groups:  # the wall where the checkpoint holds it
+        L = built.wall_length(context.getParameter("wall_moving_z")) / built.lattice.length
     return (
         context.getStepCount(),
         st.getTime()._value,
         st.getPositions(asNumpy=True)._value.copy(),
         st.getVelocities(asNumpy=True)._value.copy(),
+        L,
     )
 
 
-def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tuple[float, float, int]:
+def reached_range(
+    run_dir: str | Path, checkpoint_step: int | None = None, checkpoint_L: float | None = None
+) -> tuple[float, float, int]:
     """(lowest, highest) L/L0 a compression run has reached, and its last step on disk.
 
     The last step is the largest step of report.csv, trajectory.dcd and ``checkpoint_step`` (the final
@@ -150,6 +191,9 @@ def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tu
         The compression's run folder.
     checkpoint_step : int, optional
         The step of its checkpoint, when known.
+    checkpoint_L : float, optional
+        L/L0 at the checkpoint (its wall's position), when known; else it follows from the step (a
+        steady wall) or from report.csv (a quasistatic or adaptive one).
 
     Returns
     -------
@@ -172,7 +216,10 @@ def reached_range(run_dir: str | Path, checkpoint_step: int | None = None) -> tu
             *([checkpoint_step] if checkpoint_step is not None else []),
         ]
     )
-    ends = (1.0, _L_over_L0(scene, last))
+    track = _Track(run_dir, scene)
+    if checkpoint_step is not None:
+        track.remember(checkpoint_step, 0.0, checkpoint_L)
+    ends = (1.0, track.L_over_L0(last))
     return min(ends), max(ends), last
 
 
@@ -215,10 +262,12 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
     candidates = []  # (distance, order, kind, step, frame)
     notes = []
     ck_state = None
+    track = _Track(run_dir, scene)
     if (run_dir / "checkpoint.chk").exists():
         try:
             ck_state = _checkpoint_state(run_dir, scene)
-            candidates.append((abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None))
+            track.remember(ck_state[0], ck_state[1], ck_state[4])
+            candidates.append((abs(track.L_over_L0(ck_state[0]) - at), 0, "checkpoint", ck_state[0], None))
         except (openmm.OpenMMException, RuntimeError) as exc:
             why = (
                 f"the checkpoint could not be read on the {scene.run.platform} platform here "
@@ -232,18 +281,19 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
                     st.getTime()._value,
                     st.getPositions(asNumpy=True)._value.copy(),
                     st.getVelocities(asNumpy=True)._value.copy(),
+                    None,
                 )
                 candidates.append(
-                    (abs(_L_over_L0(scene, ck_state[0]) - at), 0, "checkpoint", ck_state[0], None)
+                    (abs(track.L_over_L0(ck_state[0]) - at), 0, "checkpoint", ck_state[0], None)
                 )
                 notes.append(f"{why}, so its {STATE_FILE} (the same step, portable) was used")
             else:
                 notes.append(f"{why}, so frames only were considered")
-    lo, hi, last = reached_range(run_dir, None if ck_state is None else ck_state[0])
+    lo, hi, last = reached_range(run_dir, *((None, None) if ck_state is None else ck_state[::4]))
     if not (lo - AT_TOLERANCE <= at <= hi + AT_TOLERANCE):
         raise ReleaseError(
             f"{run_dir}: the run never reached L/L0 = {at:g}: it went from L/L0 = 1 to "
-            f"{_L_over_L0(scene, last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
+            f"{track.L_over_L0(last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
             "or continue the run further (omm-coreshell run --resume --steps N)"
         )
     bad_frames = dcd_problem(run_dir / "trajectory.dcd", scene.shell.n_beads)
@@ -251,13 +301,13 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
         notes.append(f"{bad_frames}, so its frames were not considered")
     if not permanent and prefer == "nearest" and not bad_frames:
         for k, step in enumerate(_frame_steps(run_dir, scene)):
-            candidates.append((abs(_L_over_L0(scene, step) - at), 1, "frame", step, k))
+            candidates.append((abs(track.L_over_L0(step) - at), 1, "frame", step, k))
     if not candidates:
         raise ReleaseError(
             f"{run_dir}: holds no readable checkpoint" + ("" if permanent else " and no frames")
         )
     _, _, kind, step, frame = min(candidates)
-    L = _L_over_L0(scene, step)
+    L = track.L_over_L0(step)
     if permanent and abs(L - at) > 1e-3:
         raise ReleaseError(
             f"{run_dir}: a permanent_set shell can be released only from its checkpoint (the "
@@ -266,7 +316,7 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
         )
     rest = None
     if kind == "checkpoint":
-        step, time, x, v = ck_state
+        step, time, x, v, _ = ck_state
         if permanent:
             rest = load_rest_angles(run_dir / REST_ANGLES_FILE, step)
     else:
@@ -276,7 +326,7 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
 
         with keep_off_stdout():
             traj = md.load_frame(str(run_dir / "trajectory.dcd"), frame, top=read_topology(run_dir))
-        x, v, time = traj.xyz[0].astype(float), None, step * scene.dynamics.dt
+        x, v, time = traj.xyz[0].astype(float), None, track.at(step)[0]
     return ReleaseStart(
         kind=kind,
         step=int(step),

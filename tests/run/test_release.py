@@ -177,6 +177,39 @@ def test_release_from_the_nearest_frame(compressed, tmp_path):
     assert np.abs(md.load(str(out / "topology.pdb")).xyz[0] - start.positions).max() < 1e-3
 
 
+@pytest.mark.parametrize(
+    "protocol",
+    [
+        {"walls.protocol": "quasistatic", "walls.increment": 0.01, "run.trajectory_interval": 300},
+        {"walls.protocol": "adaptive"},  # held most of the way: L0 + v (step dt) would be far off
+    ],
+    ids=["quasistatic", "adaptive"],
+)
+def test_release_of_a_quasistatic_or_adaptive_run_starts_where_its_rows_put_the_wall(tmp_path, protocol):
+    """Such a wall's position is report.csv's, not L0 + v (step dt): the start's L/L0 and time are
+    its row's, the range reached is the rows', and the released shell's first row holds that L."""
+    run = small(**{"walls.target": 0.9, "run.report_interval": 100, **protocol})
+    compressed = tmp_path / "c"
+    Run(run, compressed, progress=False).run()
+    rows = pd.read_csv(compressed / "report.csv").set_index("step")
+    every = run.run.trajectory_interval
+    frame_rows = rows.loc[[s for s in rows.index if s % every == 0 and s > 0]]
+    aim = frame_rows.iloc[len(frame_rows) // 2]
+    start = find_start(compressed, aim.L_over_L0 + 1e-5)
+    assert start.kind == "frame" and start.step % every == 0
+    assert start.L_over_L0 == pytest.approx(rows.L_over_L0[start.step], abs=1e-12)
+    assert abs(start.L_over_L0 - aim.L_over_L0) < 1e-9  # the nearest frame is at the row aimed at
+    assert start.time == pytest.approx(rows.time[start.step], abs=1e-12)
+    end = rows.L_over_L0.iloc[-1]
+    assert abs(run.L_over_L0(rows.index[-1] * run.dynamics.dt) - end) > 0.01  # the formula's is not it
+    last = find_start(compressed, end)
+    assert last.kind == "checkpoint" and last.L_over_L0 == pytest.approx(end, abs=1e-9)
+    with pytest.raises(ReleaseError, match=f"to {end:.6g}"):
+        find_start(compressed, end - 0.05)
+    out = ReleaseRun(run, start, tmp_path / "rel", 0.05, progress=False).run()
+    assert pd.read_csv(out / "report.csv").L.iloc[0] == pytest.approx(rows.L[start.step], abs=1e-9)
+
+
 @pytest.mark.parametrize("at", [0.7, 1.05])
 def test_release_at_an_unreached_length_is_a_clear_error(compressed, tmp_path, capsys, at):
     scene = small()
