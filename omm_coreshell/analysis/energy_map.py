@@ -14,7 +14,8 @@ The same formulas as the forces of build.py (reduced units, theta in radians):
 - clamp, per end-ring bead: ``clamp_k ((x - x0)^2 + (y - y0)^2) / 2``.
 
 So ``bead_energies(x, built)[term].sum()`` is the energy of that term's force
-group.  The moving wall's position changes during a run: pass it.
+group.  The moving wall's position changes during a run: pass it (run/wall_track.py says
+where it was at a frame).
 """
 
 from __future__ import annotations
@@ -25,7 +26,11 @@ from scipy.spatial import cKDTree
 from ..model.lattice import angles_of, distances_of
 from ..model.scene import WCA_RANGE
 
-__all__ = ["bead_energies", "region_energies", "wall_position", "bend_energy_of"]
+__all__ = [
+    "bead_energies",
+    "region_energies",
+    "bend_energy_of",
+]
 
 
 def _wca(d: np.ndarray, eps: float, sigma: float) -> np.ndarray:
@@ -76,30 +81,6 @@ def bend_energy_of(
     elif plasticity == "torque_halved":
         e = np.where(np.abs(d) > yield_rad, 0.25 * (d**2 + yield_rad**2), e)
     return kb * e
-
-
-def wall_position(built, step: int) -> float:
-    """z of the moving wall during the chunk that ends at ``step`` (sigma).
-
-    The wall driver holds the wall at the chunk's mid-time, so after ``step``
-    steps (a multiple of walls.update_interval, >= one interval) the energies
-    were read with ``z = z0 + v dt (step - interval/2)``.
-
-    Parameters
-    ----------
-    built : BuiltSystem
-        The system; its scene must have walls.
-    step : int
-        Steps since the start; values below one interval count as one interval.
-
-    Returns
-    -------
-    float
-        z of the moving wall, in sigma.
-    """
-    w, d = built.scene.walls, built.scene.dynamics
-    ui = w.update_interval
-    return built.wall_z0[1] + w.v * d.dt * (max(step, ui) - 0.5 * ui)
 
 
 def bead_energies(

@@ -50,7 +50,8 @@ from ..model.forces import build_system
 from ..run.folder import RunFolderError, not_a_run_folder
 from ..run.integrity import read_report, read_run_scene
 from ..run.ownership import check_folder, mark_folder
-from .energy_map import bead_energies, wall_position
+from ..run.wall_track import report_track, wall_track
+from .energy_map import bead_energies
 from .modes import MODES, detect_modes
 from .pipeline import iter_frames
 from .shape import lattice_coordinates, lattice_triangles
@@ -179,14 +180,12 @@ def export_frames(run_dir: str | Path, every: int = 1, built=None):
     R_in = scene.core.R_in if scene.core is not None else None
     center = (0.0, 0.0) if R_in is not None else "centroid"
     report = read_report(run_dir)
-    step_to_x = dict(zip(report["step"].to_numpy(), report["L_over_L0"].to_numpy(float)))
-    dt = scene.dynamics.dt
+    l_over_l0, time_of = report_track(scene, report), report_track(scene, report, "time")
+    wall_z = wall_track(built, report) if scene.walls is not None else None
     for _, step, pos in iter_frames(run_dir, every):
-        x = step_to_x.get(step)
-        if x is None:
-            x = scene.L_over_L0(step * dt) if scene.walls is not None else float("nan")
+        x = l_over_l0(step)
         fm = detect_modes(pos, lat, lat.R0, R_in)
-        zm = wall_position(built, step) if scene.walls is not None else None
+        zm = wall_z(step) if wall_z is not None else None
         energies = bead_energies(pos, built, wall_moving_z=zm)
         mode, bits = mode_fields(fm, lat.n_beads)
         fields = {"radial_displacement": lattice_coordinates(pos, lat, center=center).w.reshape(-1)}
@@ -198,7 +197,7 @@ def export_frames(run_dir: str | Path, every: int = 1, built=None):
             column=lat.column.astype(np.int32),
             radius=np.full(lat.n_beads, BEAD_RADIUS),
         )
-        yield ExportFrame(step, step * dt, x, pos, fields, fm.label())
+        yield ExportFrame(step, time_of(step), x, pos, fields, fm.label())
 
 
 def export_run(run_dir: str | Path, fmt: str, every: int = 1, out: str | Path | None = None) -> list[Path]:

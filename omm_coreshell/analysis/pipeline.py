@@ -39,7 +39,8 @@ from ..model.forces import build_system
 from ..run.folder import frame_step, run_first_step
 from ..run.integrity import read_report, read_run_scene, read_topology
 from ..run.quiet import keep_off_stdout, keep_off_stdout_iter
-from .energy_map import bead_energies, region_energies, wall_position
+from ..run.wall_track import report_track, wall_track
+from .energy_map import bead_energies, region_energies
 from .modes import MODES, ModeCriteria, detect_modes
 from .response import find_transitions, response_curves
 
@@ -299,7 +300,6 @@ def analyze_run(
     curves = response_curves(report, L0, R0, sh.thickness)
 
     # transitions of the curves first: they say which frames to keep for pictures
-    x = curves["L_over_L0"].to_numpy(float)
     curve_tr = curve_transitions(report, curves)
 
     interval = scene.run.trajectory_interval
@@ -311,14 +311,7 @@ def analyze_run(
         later = analyzed[frame_steps[analyzed] >= t["step"]]
         if len(later):
             want.add(int(later[0]))
-    step_to_x = dict(zip(report["step"].to_numpy(), x))
-
-    def l_over_l0(step):
-        if step in step_to_x:
-            return float(step_to_x[step])
-        if scene.walls is None:
-            return float("nan")
-        return 1.0 + scene.walls.v * scene.dynamics.dt * step / L0
+    l_over_l0 = report_track(scene, report)
 
     if len(analyzed):
         want |= {int(analyzed[0]), int(analyzed[-1])}
@@ -330,9 +323,10 @@ def analyze_run(
     rows, kept, mode_tr = [], {}, []
     prev = None
     bar = tqdm(total=len(analyzed), unit="frame", disable=not progress, desc="analyze")
+    wall_z = wall_track(built, report) if scene.walls is not None else None
     for k, step, pos in iter_frames(run_dir, every, chunk):
         fm = detect_modes(pos, lat, R0, R_in, criteria, t=sh.thickness)
-        zm = wall_position(built, step) if scene.walls is not None else None
+        zm = wall_z(step) if wall_z is not None else None
         row = frame_row(step, l_over_l0(step), fm, bead_energies(pos, built, wall_moving_z=zm))
         rows.append(row)
         label = _label(fm)

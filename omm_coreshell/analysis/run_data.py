@@ -24,6 +24,7 @@ import numpy as np
 from ..model.scene import Scene
 from ..run.folder import RunFolderError, frame_step, read_status, run_first_step
 from ..run.integrity import read_report, read_run_scene, read_topology
+from ..run.wall_track import report_track
 
 __all__ = ["RunData", "open_run"]
 
@@ -193,7 +194,8 @@ class RunData:
         return x.xyz[0].astype(float)
 
     def L_over_L0(self, frame: int = -1) -> float:
-        """L/L0 at trajectory frame ``frame``: report.csv's value at its step, else L0 + v t.
+        """L/L0 at trajectory frame ``frame``: report.csv's value at its step, else between its rows
+        (L0 + v t for a steady wall; the rows interpolated for a quasistatic or adaptive one).
 
         Parameters
         ----------
@@ -205,12 +207,7 @@ class RunData:
         float
             L/L0.
         """
-        step = int(self.steps[frame])
-        rows = self.report
-        hit = rows.loc[rows["step"] == step, "L_over_L0"]
-        if len(hit):
-            return float(hit.iloc[0])
-        return self.scene.L_over_L0(step * self.scene.dynamics.dt)
+        return report_track(self.scene, self.report)(int(self.steps[frame]))
 
     # Modes -------------------------------------------------------------------------------------
     def modes_up_to_date(self) -> bool:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import openmm
+import pandas as pd
 
 from ..model.forces import build_system
 from ..model.scene import Scene
@@ -22,6 +23,7 @@ from .folder import REST_ANGLES_FILE, dcd_layout, frame_step, load_rest_angles, 
 from .integrity import checksum_problem, dcd_problem, read_report, read_run_scene, read_topology
 from .platform import get_platform, make_integrator
 from .restart import STATE_FILE, load_state
+from .wall_track import report_track
 
 __all__ = ["AT_TOLERANCE", "ReleaseError", "ReleaseStart", "reached_range", "find_start"]
 
@@ -99,23 +101,18 @@ class ReleaseStart:
 
 
 class _Track:
-    """Where a compression's wall was at a step: (time, L/L0).  A steady wall's follows from the
-    step (L = L0 + v t); a quasistatic or adaptive wall's is report.csv's, interpolated between its
-    rows (exact for the adaptive wall, whose speed changes only at a row, and for the quasistatic
-    rows, whose steps are the rows'), and the checkpoint's is its own wall position."""
+    """(time, L/L0) of a compression at a step (run/wall_track.py's report_track), with the
+    checkpoint's own wall position where it is known (a quasistatic or adaptive wall's)."""
 
     def __init__(self, run_dir: Path, scene: Scene):
-        self.scene = scene
         self.steady = scene.walls.mode == "steady"
-        self.rows = None
-        if not self.steady and (run_dir / "report.csv").exists():
-            report = read_report(run_dir)
-            self.rows = (
-                report["step"].to_numpy(dtype=float),
-                report["time"].to_numpy(dtype=float),
-                report["L_over_L0"].to_numpy(dtype=float),
-            )
-        self.known: dict[int, tuple[float, float]] = {}  # the checkpoint's own (time, L/L0)
+        report = (
+            read_report(run_dir)
+            if (run_dir / "report.csv").exists()
+            else pd.DataFrame({"step": [], "time": [], "L_over_L0": []})
+        )
+        self.time, self.L = report_track(scene, report, "time"), report_track(scene, report)
+        self.known: dict[int, tuple[float, float]] = {}
 
     def remember(self, step: int, time: float, L: float | None) -> None:
         """The checkpoint's own wall position (a steady wall's follows from its step)."""
@@ -123,15 +120,7 @@ class _Track:
             self.known[int(step)] = (float(time), float(L))
 
     def at(self, step: int) -> tuple[float, float]:
-        if step in self.known:
-            return self.known[step]
-        if self.steady:
-            time = step * self.scene.dynamics.dt
-            return time, self.scene.L_over_L0(time)
-        if self.rows is None or not len(self.rows[0]):
-            return 0.0, 1.0
-        steps, times, lengths = self.rows
-        return float(np.interp(step, steps, times)), float(np.interp(step, steps, lengths))
+        return self.known.get(step) or (self.time(step), self.L(step))
 
     def L_over_L0(self, step: int) -> float:
         return self.at(step)[1]

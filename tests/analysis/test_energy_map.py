@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from omm_coreshell import build_system, make_context, scene_from_dict
-from omm_coreshell.analysis.energy_map import bead_energies, region_energies, wall_position
+from omm_coreshell.analysis.energy_map import bead_energies, region_energies
 from omm_coreshell.model.plasticity import bend_force, set_bend_rest_angles
+from omm_coreshell.run.wall_track import wall_position, wall_track
 
 BASE = {
     "shell": {"R0": 4.0, "L0": 8.0, "ks": 2e3, "kb": 50.0, "excluded_volume": True},
@@ -111,3 +112,40 @@ def test_wall_position_is_the_chunk_mid_time():
     assert wall_position(built, step) == pytest.approx(
         built.wall_z0[1] + w.v * d.dt * (step - w.update_interval / 2)
     )
+
+
+@pytest.mark.parametrize("protocol", ["steady", "quasistatic", "adaptive"])
+def test_the_wall_energy_of_each_frame_is_the_report_s(tmp_path, protocol):
+    """Each frame's wall energy, from the beads and the moving wall's position (wall_track), is the
+    E_wall of its row that OpenMM computed while running: for a quasistatic or adaptive wall the
+    position comes from the rows, not from L0 + v t (which puts such a wall far past the shell)."""
+    import mdtraj as md
+    import pandas as pd
+
+    from omm_coreshell import Run
+
+    tables = {
+        "shell": {"R0": 3.0, "L0": 6.0},
+        "core": {"R_in": 2.0},
+        "walls": {"v": -0.1, "target": 0.97},
+        "dynamics": {"temperature": 0.01},
+        "run": {"platform": "Reference", "report_interval": 200, "trajectory_interval": 200},
+    }
+    if protocol != "steady":
+        tables["walls"]["protocol"] = protocol
+    if protocol == "quasistatic":
+        tables["run"].update(report_interval=10, trajectory_interval=10)
+    scene = scene_from_dict(tables)
+    Run(scene, tmp_path / "r", progress=False).run()
+    report = pd.read_csv(tmp_path / "r" / "report.csv").set_index("step")
+    traj = md.load(str(tmp_path / "r" / "trajectory.dcd"), top=str(tmp_path / "r" / "topology.pdb"))
+    built = build_system(scene)
+    z = wall_track(built, report.reset_index())
+    every = scene.run.trajectory_interval
+    steps = [every * (k + 1) for k in range(traj.n_frames)]
+    assert report.E_wall[steps].min() > 0  # the walls touch the shell at every frame compared
+    for step, x in zip(steps, traj.xyz.astype(float)):
+        e = bead_energies(x, built, wall_moving_z=z(step))
+        wall = e["wall_fixed"].sum() + e["wall_moving"].sum()
+        # the frames are float32 (the WCA's steep r^-13 turns 1e-7 sigma into 1e-4 of the energy)
+        assert wall == pytest.approx(report.E_wall[step], rel=2e-3)

@@ -19,7 +19,8 @@ import pandas as pd
 import pytest
 
 from omm_coreshell import build_system
-from omm_coreshell.analysis.energy_map import bead_energies, wall_position
+from omm_coreshell.analysis.energy_map import bead_energies
+from omm_coreshell.run.wall_track import wall_position
 from omm_coreshell.analysis.export import export_run
 from omm_coreshell.analysis.modes import MODES, detect_modes
 from omm_coreshell.analysis.shape import lattice_triangles
