@@ -20,6 +20,7 @@ killed at any moment resumes exactly.
 from __future__ import annotations
 
 import base64
+import hashlib
 import json
 import math
 import time
@@ -59,6 +60,12 @@ def _decode(d: dict) -> np.ndarray:
     return np.frombuffer(base64.b64decode(d["float64"]), dtype=np.float64).reshape(d["shape"]).copy()
 
 
+def _digest(entry: dict) -> str:
+    """The SHA-256 of one state of protocol.json (its step, state and arrays, as canonical JSON)."""
+    body = {k: v for k, v in entry.items() if k in ("step", "state", "arrays")}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
 class ProtocolState:
     """A checkpoint's companion: the protocol driver's ``state_dict`` beside it, as JSON, with its
     arrays (``arrays()``, where it has the method: the stability test's Ritz vectors, say) in the same
@@ -83,6 +90,7 @@ class ProtocolState:
         arrays = self.driver.arrays() if hasattr(self.driver, "arrays") else {}
         if arrays:
             data["arrays"] = {name: _encode(a) for name, a in arrays.items()}
+        data["sha256"] = _digest(data)
         try:  # the newest state of another step the file holds: the checkpoint's on disk
             old = json.loads(path.read_text())
             kept = [e for e in (old, old.get("previous")) if isinstance(e, dict) and e.get("step") != step]
@@ -117,6 +125,11 @@ class ProtocolState:
             holds = f"holds step {' and '.join(held)}" if held else "holds no step's state"
             raise RunFolderError(f"{path}: {holds}, the checkpoint step {step}")
         entry = found[0]
+        if "sha256" in entry and entry["sha256"] != _digest(entry):  # (folders before 0.2 have none)
+            raise RunFolderError(
+                f"{path}: the state of step {step} does not match its checksum (the file was changed "
+                "after it was written); the protocol's state cannot be resumed"
+            )
         try:
             self.driver.load_state_dict(entry["state"])
         except (KeyError, TypeError, ValueError) as exc:

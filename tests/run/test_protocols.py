@@ -319,6 +319,36 @@ def test_protocol_state_keeps_the_driver_s_arrays_and_refuses_a_damaged_one(tmp_
         ProtocolState(_Driver()).load_beside(chk, 700)
 
 
+def test_a_protocol_state_changed_after_it_was_written_is_refused(tmp_path):
+    """Each state in protocol.json carries the SHA-256 of its step, state and arrays: a number
+    changed to another valid one (the increment's index, which resumed and ran on unnoticed) is
+    refused; the previous state (kept for a run killed between the two writes) is checked too; a
+    folder written before the checksum (no sha256) still resumes."""
+    from omm_coreshell.run.folder import RunFolderError
+    from omm_coreshell.run.protocols import PROTOCOL_FILE, ProtocolState
+
+    chk = tmp_path / "checkpoint.chk"
+    ProtocolState(_Driver()).save_beside(chk, 700)
+    ProtocolState(_Driver()).save_beside(chk, 800)
+    path = tmp_path / PROTOCOL_FILE
+    data = json.loads(path.read_text())
+    assert data["step"] == 800 and data["previous"]["step"] == 700
+    for step in (800, 700):
+        ProtocolState(_Driver()).load_beside(chk, step)  # both load as written
+    for entry, step in ((data, 800), (data["previous"], 700)):
+        damaged = json.loads(json.dumps(data))
+        target = damaged if entry is data else damaged["previous"]
+        target["state"]["index"] = 4
+        path.write_text(json.dumps(damaged))
+        with pytest.raises(RunFolderError, match=f"state of step {step} does not match its checksum"):
+            ProtocolState(_Driver()).load_beside(chk, step)
+    older = {k: v for k, v in data.items() if k not in ("sha256", "previous")}
+    path.write_text(json.dumps(older))
+    back = _Driver()
+    ProtocolState(back).load_beside(chk, 800)
+    assert back.state == {"index": 3}
+
+
 _GOOD_STATE = {"index": 3, "dL": 0.01, "stiffness": None, "evaluations": 254, "events": [], "bound": None}
 
 
@@ -339,7 +369,7 @@ _GOOD_STATE = {"index": 3, "dL": 0.01, "stiffness": None, "evaluations": 254, "e
     ],
 )
 def test_a_damaged_quasistatic_state_is_refused_with_its_field_named(tmp_path, change, named):
-    """protocol.json has no checksum: a state of the wrong type, not finite or out of range (which
+    """A state of the wrong type, not finite or out of range, written so (without a checksum; which
     resumed, and ran on, with the increment negative or the index a string) is refused by name."""
     from toys import Truss
 
