@@ -20,11 +20,11 @@ import pytest
 
 from omm_coreshell import build_system
 from omm_coreshell.analysis.energy_map import bead_energies
-from omm_coreshell.run.wall_track import wall_position
 from omm_coreshell.analysis.export import export_run
 from omm_coreshell.analysis.modes import MODES, detect_modes
 from omm_coreshell.analysis.shape import lattice_triangles
 from omm_coreshell.cli import main as cli
+from omm_coreshell.run.wall_track import wall_position
 
 TERMS = ("stretch", "bend", "wca", "core", "wall_fixed", "wall_moving")
 #: (index, name) of each mode: the legend every format writes
