@@ -825,6 +825,11 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     if not isinstance(data, Mapping):
         raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
     unknown = set(data) - set(SECTIONS) - {"derived"}
+    if "sweep" in unknown and unknown <= {"sweep", "base", "axes", "points"}:
+        raise SceneError(
+            "a sweep file (tables sweep, base, axes), not a scene: run it with "
+            "omm-coreshell sweep FILE --out DIR"
+        )
     if unknown:
         raise SceneError(
             f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; known: {', '.join(list(SECTIONS))}"

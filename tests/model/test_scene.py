@@ -72,6 +72,11 @@ def test_unknown_table_and_missing_shell():
         scene_from_dict({**GOOD, "cores": {"R_in": 9.0}})
     with pytest.raises(SceneError, match="shell: the \\[shell\\] table is required"):
         scene_from_dict({"core": {"R_in": 9.0}})
+    # every shipped sweep file given where a scene goes is named for what it is
+    sweeps = Path(__file__).resolve().parents[2] / "systems" / "sweeps"
+    for path in sorted(sweeps.glob("*.toml")):
+        with pytest.raises(SceneError, match="a sweep file .* omm-coreshell sweep FILE"):
+            load_scene(path)
 
 
 def test_static_scene_needs_steps():
