@@ -80,6 +80,7 @@ class ProtocolState:
 
     def __init__(self, driver):
         self.driver = driver
+        self._written: str | None = None  # the text this object last wrote (the file's)
 
     def save_beside(self, checkpoint: Path, step: int) -> None:
         """Write the driver's state of ``step`` beside ``checkpoint`` (before the checkpoint itself),
@@ -92,14 +93,15 @@ class ProtocolState:
             data["arrays"] = {name: _encode(a) for name, a in arrays.items()}
         data["sha256"] = _digest(data)
         try:  # the newest state of another step the file holds: the checkpoint's on disk
-            old = json.loads(path.read_text())
+            old = json.loads(self._written if self._written is not None else path.read_text())
             kept = [e for e in (old, old.get("previous")) if isinstance(e, dict) and e.get("step") != step]
             if kept:
-                kept[0].pop("previous", None)
-                data["previous"] = kept[0]
+                data["previous"] = {k: v for k, v in kept[0].items() if k != "previous"}
         except (OSError, ValueError, TypeError, AttributeError):
             pass  # none yet (or unreadable): the new state alone
-        atomic_write(path, json.dumps(data))
+        text = json.dumps(data)
+        atomic_write(path, text)
+        self._written = text  # parsed at the next checkpoint instead of reading the file back
 
     def load_beside(self, checkpoint: Path, step: int) -> None:
         """Load the driver's state of ``step`` (the restored checkpoint's) from beside ``checkpoint``:
