@@ -1,4 +1,4 @@
-"""scripts/slow_run_progress.py, the figures and tables of a long quasistatic run (docs/results.md):
+"""scripts/slow_run_progress.py and scripts/shell_sequence.py, the figures and tables of a long quasistatic run (docs/results.md):
 its rows are report.csv's, it writes nothing into the run folder, and its mode tables are those the
 analysis writes into a run folder (read here on a second copy, with ``omm-coreshell analyze``'s
 function); a finished run's files carry no ``_so_far``."""
@@ -76,3 +76,35 @@ def test_a_steady_run_is_refused_by_name(tmp_path):
     (folder / "status.json").write_text('{"status": "finished"}')
     r = _script(folder, tmp_path / "out")
     assert r.returncode != 0 and "not a quasistatic run" in r.stderr
+
+
+def test_shell_sequence_draws_the_frames_nearest_each_length(tmp_path, finished):
+    """scripts/shell_sequence.py: the frame drawn for each L/L0 asked for is the one whose row is
+    nearest it (the rows read here with pandas), its positions those of the trajectory."""
+    import mdtraj as md
+    import numpy as np
+
+    sys.path.insert(0, str(SCRIPT.parent))
+    from shell_sequence import frames_nearest
+
+    report = pd.read_csv(finished / "report.csv").set_index("step")
+    every = QS["run"]["trajectory_interval"]
+    traj = md.load(str(finished / "trajectory.dcd"), top=str(finished / "topology.pdb"))
+    frame_L = np.array([report.L_over_L0[every * (k + 1)] for k in range(traj.n_frames)])
+    at = [1.0, 0.995, 0.99, 0.985]
+    picked = frames_nearest(finished, at)
+    for a, (L, x) in zip(at, picked):
+        k = int(np.argmin(np.abs(frame_L - a)))
+        assert L == pytest.approx(frame_L[k], abs=1e-12)
+        assert np.allclose(x, traj.xyz[k], atol=1e-6)
+    r = _script_named("shell_sequence.py", finished, tmp_path / "seq.png", "--at", *at)
+    assert r.returncode == 0 and (tmp_path / "seq.png").stat().st_size > 10_000, r.stderr
+    assert (
+        "must lie in (0, 1]"
+        in _script_named("shell_sequence.py", finished, tmp_path / "x.png", "--at", 2).stderr
+    )
+
+
+def _script_named(name, *args) -> subprocess.CompletedProcess:
+    path = SCRIPT.parent / name
+    return subprocess.run([sys.executable, str(path), *map(str, args)], capture_output=True, text=True)
