@@ -1,7 +1,7 @@
-"""scripts/slow_run_progress.py and scripts/shell_sequence.py, the figures and tables of a long quasistatic run (docs/results.md):
+"""scripts/slow_run_progress.py, the figures and tables of a long quasistatic run (docs/results.md):
 its rows are report.csv's, it writes nothing into the run folder, and its mode tables are those the
 analysis writes into a run folder (read here on a second copy, with ``omm-coreshell analyze``'s
-function); a finished run's files carry no ``_so_far``."""
+function); a finished run's files carry no ``_so_far``.  And scripts/shell_sequence.py's frames."""
 
 import json
 import shutil
