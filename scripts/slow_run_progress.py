@@ -64,7 +64,7 @@ def modes_so_far(run: Path, out: Path, suffix: str = "_so_far") -> None:
         copy.mkdir()
         for name in ("scene.toml", "report.csv", "topology.pdb", "trajectory.dcd", "status.json"):
             shutil.copy2(run / name, copy / name)
-        print(f"{frame_count(copy / 'trajectory.dcd')} frames so far")
+        print(f"{frame_count(copy / 'trajectory.dcd')} frames")
         modes = analyze_run(copy, pictures=False)
         modes.to_csv(out / f"modes{suffix}.csv", index=False, float_format="%.6g")
         order = mode_order(modes, load_scene(copy / "scene.toml").shell.length)
