@@ -4,8 +4,9 @@
     python scripts/shell_sequence.py RUN_DIR OUT.png --at 1 0.967 0.957 0.853 0.814 0.79 0.7 0.6 0.5
 
 For each L/L0 asked for, the frame nearest it: on top, every bead's radius against its height (the
-meridian section of the whole shell, all azimuths at once: a fold shows as a loop, the core as a
-line); below, the radial displacement r - R0 on the unrolled lattice (azimuth across, the bead's
+meridian section of the whole shell, all azimuths at once, in grey) and four meridians of the
+lattice at 0, 90, 180 and 270 degrees, bead by bead up the shell (a fold shows as a loop; the core
+is shaded); below, the radial displacement r - R0 on the unrolled lattice (azimuth across, the bead's
 ring up: material coordinates, so a fold's layers are the rows they came from), on one colour scale.
 Reads the run folder only.  Reduced LJ units.
 """
@@ -59,7 +60,12 @@ def draw(run: Path, at: list[float], out: Path) -> None:
     image = None
     for j, ((L, _), s) in enumerate(zip(picked, shapes)):
         top, bottom = axes[0, j], axes[1, j]
-        top.scatter(s.r.ravel(), s.z.ravel(), s=0.15, c="k", alpha=0.25, linewidths=0, rasterized=True)
+        top.scatter(s.r.ravel(), s.z.ravel(), s=0.3, c="0.6", alpha=0.3, linewidths=0, rasterized=True)
+        for q, color in zip(
+            range(4), ("C3", "C1", "C2", "C4")
+        ):  # four meridians, bead by bead up the lattice
+            j = q * s.r.shape[1] // 4
+            top.plot(s.r[:, j], s.z[:, j], color=color, lw=0.6)
         top.axvline(sh.R0, color="C0", lw=0.6, ls="--")
         if R_in is not None:
             top.axvspan(0, R_in, color="0.85", lw=0)
@@ -88,7 +94,7 @@ def draw(run: Path, at: list[float], out: Path) -> None:
         f"{run.name}: R0 = {sh.R0:g}, t = {sh.thickness:g}, L0 = {lat.length:.4g}"
         + (f", R_in = {R_in:g}" if R_in is not None else "")
         + f", {scene.walls.mode if scene.walls is not None else 'no walls'}: "
-        "top, every bead's r against z; bottom, r - R0 on the unrolled lattice",
+        "top, every bead's r against z and four meridians; bottom, r - R0 on the unrolled lattice",
         fontsize=9,
     )
     fig.savefig(out, dpi=110, bbox_inches="tight")
