@@ -18,7 +18,7 @@ import openmm
 from openmm import app
 
 from ..model.forces import BuiltSystem, build_system
-from ..model.scene import Scene, dump_scene, load_scene
+from ..model.scene import Scene, dump_scene, load_scene, replace
 from .drivers import PermanentSetReporter, WallReporter
 from .estimate import check_resources
 from .folder import (
@@ -26,6 +26,7 @@ from .folder import (
     RUN_FILES,
     FolderRepaired,
     RunFolderError,
+    atomic_write,
     comparable_scene,
     dcd_layout,
     truncate_dcd,
@@ -106,7 +107,9 @@ class Run:
     out : str or Path
         The run folder.
     resume : bool, default False
-        Continue the run in ``out`` from its checkpoint.
+        Continue the run in ``out`` from its checkpoint.  A scene given with it must be the run's,
+        except for walls.target (and where it runs): a finished compression goes on to the new
+        target, and the folder's scene.toml says so.
     overwrite : bool, default False
         Replace a run that ``out`` already holds.
     steps : int, optional
@@ -187,18 +190,22 @@ class Run:
         _check_steps(steps)
         _check_hours(max_hours)
         holds_run = _holds_run(self.out)
+        deeper = None  # with resume: a new walls.target, the only physics a resume may change
         if resume:
             if not holds_run:
                 raise RunFolderError(_nothing_to_resume(self.out))
             saved = read_run_scene(self.out)
             if scene is not None and _physics(scene) != _physics(saved):
-                raise RunFolderError(
-                    f"{self.out}: the scene given differs from the one this run was started "
-                    "with (scene.toml); resume without a scene or with the same one"
-                )
+                if not (_physics(_target_of(scene, saved)) == _physics(saved) and scene.walls is not None):
+                    raise RunFolderError(
+                        f"{self.out}: the scene given differs from the one this run was started "
+                        "with (scene.toml) in more than walls.target; resume without a scene or "
+                        "with the same one (a new walls.target continues the compression)"
+                    )
+                deeper = scene.walls.target
             if scene is not None and platform is None and scene.run.platform != saved.run.platform:
                 platform = scene.run.platform  # the scene given asks for its own platform
-            scene = saved
+            scene = saved if deeper is None else replace(saved, **{"walls.target": deeper})
         elif holds_run and not overwrite:
             raise RunFolderError(
                 f"{self.out}: already holds a run (scene.toml); use resume to continue it "
@@ -209,6 +216,8 @@ class Run:
         scene = on_platform(scene, platform)
         total = steps if steps is not None else scene.n_steps
         check_resources(scene, total, allow_huge)
+        if resume and deeper is not None:  # the folder's scene is the one that runs from here on
+            atomic_write(self.out / "scene.toml", dump_scene(replace(saved, **{"walls.target": deeper})))
         self._setup(scene, resume, progress, first_step=0, total_steps=total)
         self.set_time_limit(max_hours)
 
@@ -517,6 +526,13 @@ class Run:
         for reporter in self.simulation.reporters:
             if isinstance(reporter, app.DCDReporter):
                 reporter._out.close()
+
+
+def _target_of(scene: Scene, saved: Scene) -> Scene:
+    """``scene`` with ``saved``'s walls.target (both with walls), or ``scene`` itself."""
+    if scene.walls is None or saved.walls is None:
+        return scene
+    return replace(scene, **{"walls.target": saved.walls.target})
 
 
 def _physics(scene: Scene) -> dict:

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from omm_coreshell import Run, SceneError, build_system, dump_scene, scene_from_dict
+from omm_coreshell import Run, RunFolderError, SceneError, build_system, dump_scene, scene_from_dict
 from omm_coreshell.run.protocols import AdaptiveRun, QuasistaticRun
 from omm_coreshell.run.sampling import COLUMNS
 
@@ -415,3 +415,26 @@ def test_a_damaged_adaptive_state_is_refused(change):
     assert back.control == wall.control
     with pytest.raises(ValueError, match="'" + next(iter(change)) + "'"):
         back.load_state_dict({**saved, **change})
+
+
+@pytest.mark.parametrize("protocol", ["quasistatic", "steady"])
+def test_a_finished_compression_resumed_with_a_deeper_target_is_the_straight_run(tmp_path, protocol):
+    """A finished run resumed with its scene less compressed (walls.target only) goes on from its
+    checkpoint: its rows are those of one run straight to the new target, and its scene.toml holds
+    the new target; a scene that differs in anything else is still refused."""
+    tables = _tables(QS, **{"walls.target": 0.99})
+    if protocol == "steady":
+        tables = _tables(tables, **{"walls.protocol": "steady", "dynamics.temperature": 0.01})
+        for key in ("increment",):
+            tables["walls"].pop(key)
+    Run(scene_from_dict(tables), tmp_path / "a", progress=False).run()
+    deeper = scene_from_dict(_tables(tables, **{"walls.target": 0.98}))
+    Run(deeper, tmp_path / "a", resume=True, progress=False).run()
+    Run(deeper, tmp_path / "b", progress=False).run()
+    a, b = (pd.read_csv(tmp_path / d / "report.csv") for d in "ab")
+    assert len(a) == len(b) and a.L_over_L0.iloc[-1] < 0.985  # well past the first target
+    pd.testing.assert_frame_equal(a, b)
+    assert "target = 0.98" in (tmp_path / "a" / "scene.toml").read_text()
+    other = scene_from_dict(_tables(tables, **{"walls.target": 0.97, "shell.ks": 1e5}))
+    with pytest.raises(RunFolderError, match="in more than walls.target"):
+        Run(other, tmp_path / "a", resume=True, progress=False)
