@@ -283,7 +283,8 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
         raise ReleaseError(
             f"{run_dir}: the run never reached L/L0 = {at:g}: it went from L/L0 = 1 to "
             f"{track.L_over_L0(last):.6g} (step {last}); release within [{lo:.6g}, {hi:.6g}], "
-            "or continue the run further (omm-coreshell run --resume --steps N)"
+            "or continue the compression (omm-coreshell run SCENE --out RUN --resume, SCENE with a deeper "
+            "walls.target)"
         )
     bad_frames = dcd_problem(run_dir / "trajectory.dcd", scene.shell.n_beads)
     if bad_frames:
