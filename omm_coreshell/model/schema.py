@@ -66,10 +66,10 @@ QUASISTATIC_DEFAULTS = {
     "stability_check": False,
 }
 QUASISTATIC_KEYS = tuple(QUASISTATIC_DEFAULTS)
-#: The smallest walls.force_tolerance, in units of ks a0: the rounding of the forces in double
-#: precision (measured on Reference: a 152-bead shell, ks = 2e5, relaxed to 1e-9 in 1e5 evaluations
-#: at L/L0 = 0.999 and never to 1e-10; the row's 1e5 evaluations are then spent ten times over as the
-#: increment is refined).
+#: The tables of a sweep file (sweep/spec.py): a scene reader names one given where a scene goes.
+SWEEP_TABLES = frozenset({"sweep", "base", "axes", "points"})
+#: The smallest walls.force_tolerance, in units of ks a0: the forces' rounding in double precision
+#: (a 152-bead shell at ks = 2e5 relaxes to 1e-9 in 1e5 evaluations, never to 1e-10; docs/protocols.md).
 FORCE_RESOLUTION = 5e-15
 
 
@@ -825,7 +825,7 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     if not isinstance(data, Mapping):
         raise SceneError(f"a scene is a table of tables, got {type(data).__name__}")
     unknown = set(data) - set(SECTIONS) - {"derived"}
-    if "sweep" in unknown and unknown <= {"sweep", "base", "axes", "points"}:
+    if "sweep" in unknown and unknown <= SWEEP_TABLES:
         raise SceneError(
             "a sweep file (tables sweep, base, axes), not a scene: run it with "
             "omm-coreshell sweep FILE --out DIR"

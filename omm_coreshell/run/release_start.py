@@ -111,6 +111,7 @@ class _Track:
             if (run_dir / "report.csv").exists()
             else pd.DataFrame({"step": [], "time": [], "L_over_L0": []})
         )
+        self.steps = report["step"].to_numpy(dtype=int)
         self.time, self.L = report_track(scene, report, "time"), report_track(scene, report)
         self.known: dict[int, tuple[float, float]] = {}
 
@@ -134,12 +135,6 @@ def _frame_steps(run_dir: Path, scene: Scene) -> list[int]:
     n = 0 if layout is None else layout["n_frames"]
     first, interval = run_first_step(run_dir), scene.run.trajectory_interval
     return [frame_step(k, interval, first) for k in range(n)]
-
-
-def _report_steps(run_dir: Path) -> np.ndarray:
-    if not (run_dir / "report.csv").exists():
-        return np.zeros(0, dtype=int)
-    return read_report(run_dir)["step"].to_numpy(dtype=int)
 
 
 def _checkpoint_state(run_dir: Path, scene: Scene):
@@ -195,19 +190,25 @@ def reached_range(
     """
     run_dir = Path(run_dir)
     scene = read_run_scene(run_dir)
-    steps = _report_steps(run_dir)
+    track = _Track(run_dir, scene)
+    if checkpoint_step is not None:
+        track.remember(checkpoint_step, 0.0, checkpoint_L)
+    return _reached(run_dir, scene, track, checkpoint_step)
+
+
+def _reached(
+    run_dir: Path, scene: Scene, track: _Track, checkpoint_step: int | None
+) -> tuple[float, float, int]:
+    """:func:`reached_range` with the run's scene and track at hand."""
     frames = _frame_steps(run_dir, scene)
     last = max(
         [
             0,
-            *steps.tolist(),
+            *track.steps.tolist(),
             *frames[-1:],
             *([checkpoint_step] if checkpoint_step is not None else []),
         ]
     )
-    track = _Track(run_dir, scene)
-    if checkpoint_step is not None:
-        track.remember(checkpoint_step, 0.0, checkpoint_L)
     ends = (1.0, track.L_over_L0(last))
     return min(ends), max(ends), last
 
@@ -278,7 +279,7 @@ def find_start(run_dir: str | Path, at: float, *, prefer: str = "nearest") -> Re
                 notes.append(f"{why}, so its {STATE_FILE} (the same step, portable) was used")
             else:
                 notes.append(f"{why}, so frames only were considered")
-    lo, hi, last = reached_range(run_dir, *((None, None) if ck_state is None else ck_state[::4]))
+    lo, hi, last = _reached(run_dir, scene, track, None if ck_state is None else ck_state[0])
     if not (lo - AT_TOLERANCE <= at <= hi + AT_TOLERANCE):
         raise ReleaseError(
             f"{run_dir}: the run never reached L/L0 = {at:g}: it went from L/L0 = 1 to "

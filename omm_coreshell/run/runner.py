@@ -190,22 +190,22 @@ class Run:
         _check_steps(steps)
         _check_hours(max_hours)
         holds_run = _holds_run(self.out)
-        deeper = None  # with resume: a new walls.target, the only physics a resume may change
+        deeper = None  # with resume: the run's scene with a new walls.target (the only physics it may change)
         if resume:
             if not holds_run:
                 raise RunFolderError(_nothing_to_resume(self.out))
             saved = read_run_scene(self.out)
             if scene is not None and _physics(scene) != _physics(saved):
-                if not (_physics(_target_of(scene, saved)) == _physics(saved) and scene.walls is not None):
+                if _physics(_target_of(scene, saved)) != _physics(saved):
                     raise RunFolderError(
                         f"{self.out}: the scene given differs from the one this run was started "
                         "with (scene.toml) in more than walls.target; resume without a scene or "
                         "with the same one (a new walls.target continues the compression)"
                     )
-                deeper = scene.walls.target
+                deeper = replace(saved, **{"walls.target": scene.walls.target})
             if scene is not None and platform is None and scene.run.platform != saved.run.platform:
                 platform = scene.run.platform  # the scene given asks for its own platform
-            scene = saved if deeper is None else replace(saved, **{"walls.target": deeper})
+            scene = saved if deeper is None else deeper
         elif holds_run and not overwrite:
             raise RunFolderError(
                 f"{self.out}: already holds a run (scene.toml); use resume to continue it "
@@ -216,8 +216,8 @@ class Run:
         scene = on_platform(scene, platform)
         total = steps if steps is not None else scene.n_steps
         check_resources(scene, total, allow_huge)
-        if resume and deeper is not None:  # the folder's scene is the one that runs from here on
-            atomic_write(self.out / "scene.toml", dump_scene(replace(saved, **{"walls.target": deeper})))
+        if deeper is not None:  # the folder's scene is the one that runs from here on
+            atomic_write(self.out / "scene.toml", dump_scene(deeper))
         self._setup(scene, resume, progress, first_step=0, total_steps=total)
         self.set_time_limit(max_hours)
 

@@ -60,6 +60,7 @@ from ..model.scene import (
     read_toml,
     scene_from_dict,
 )
+from ..model.schema import SWEEP_TABLES
 
 __all__ = [
     "SweepError",
@@ -257,7 +258,7 @@ def sweep_from_dict(
         On an unknown table or key, an axis that is not a non-empty list, an unreadable base file, or a base
         without ``[shell]``.  A point whose values make no valid scene does not raise (its ``scene`` is None).
     """
-    unknown = set(data) - {"sweep", "base", "axes", "points"}
+    unknown = set(data) - SWEEP_TABLES
     if unknown:
         raise SweepError(
             f"unknown table(s) {', '.join(sorted(map(repr, unknown)))}; "

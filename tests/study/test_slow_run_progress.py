@@ -31,8 +31,10 @@ def finished(tmp_path_factory) -> Path:
     return folder
 
 
-def _script(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True)
+def _script(*args, name: str = SCRIPT.name) -> subprocess.CompletedProcess:
+    """Run scripts/NAME (slow_run_progress.py by default) with ``args``."""
+    path = SCRIPT.parent / name
+    return subprocess.run([sys.executable, str(path), *map(str, args)], capture_output=True, text=True)
 
 
 def test_a_finished_run_s_results(tmp_path, finished):
@@ -97,14 +99,9 @@ def test_shell_sequence_draws_the_frames_nearest_each_length(tmp_path, finished)
         k = int(np.argmin(np.abs(frame_L - a)))
         assert L == pytest.approx(frame_L[k], abs=1e-12)
         assert np.allclose(x, traj.xyz[k], atol=1e-6)
-    r = _script_named("shell_sequence.py", finished, tmp_path / "seq.png", "--at", *at)
+    r = _script(finished, tmp_path / "seq.png", "--at", *at, name="shell_sequence.py")
     assert r.returncode == 0 and (tmp_path / "seq.png").stat().st_size > 10_000, r.stderr
     assert (
         "must lie in (0, 1]"
-        in _script_named("shell_sequence.py", finished, tmp_path / "x.png", "--at", 2).stderr
+        in _script(finished, tmp_path / "x.png", "--at", 2, name="shell_sequence.py").stderr
     )
-
-
-def _script_named(name, *args) -> subprocess.CompletedProcess:
-    path = SCRIPT.parent / name
-    return subprocess.run([sys.executable, str(path), *map(str, args)], capture_output=True, text=True)
