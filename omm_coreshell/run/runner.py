@@ -35,7 +35,7 @@ from .folder import (
     write_status,
     write_topology,
 )
-from .integrity import read_run_scene, read_topology, resume_problems
+from .integrity import read_report, read_run_scene, read_topology, resume_problems
 from .ownership import FolderLock, check_folder, mark_folder
 from .platform import get_platform, make_integrator, on_platform, set_initial_state
 from .reporters import CheckpointReporter, CSVReporter, ProgressReporter
@@ -203,6 +203,7 @@ class Run:
                         "with the same one (a new walls.target continues the compression)"
                     )
                 deeper = replace(saved, **{"walls.target": scene.walls.target})
+                _check_beyond(self.out, deeper)
             if scene is not None and platform is None and scene.run.platform != saved.run.platform:
                 platform = scene.run.platform  # the scene given asks for its own platform
             scene = saved if deeper is None else deeper
@@ -526,6 +527,20 @@ class Run:
         for reporter in self.simulation.reporters:
             if isinstance(reporter, app.DCDReporter):
                 reporter._out.close()
+
+
+def _check_beyond(out: Path, scene: Scene) -> None:
+    """Refuse a new walls.target the run in ``out`` has already passed (its last row's L/L0): the run
+    would stop at once, and its scene.toml would name a target it never stopped at."""
+    rows = read_report(out)["L_over_L0"] if (out / "report.csv").exists() else ()
+    if len(rows) == 0:
+        return
+    reached, target = float(rows.iloc[-1]), scene.walls.target
+    if (target - reached) * scene.walls.v <= 0:  # (v < 0: the target must lie below reached)
+        raise RunFolderError(
+            f"{out}: walls.target = {target:g} is not beyond L/L0 = {reached:.6g}, where the run is; "
+            "a resume with a new target continues the compression past where it is"
+        )
 
 
 def _target_of(scene: Scene, saved: Scene) -> Scene:

@@ -438,3 +438,9 @@ def test_a_finished_compression_resumed_with_a_deeper_target_is_the_straight_run
     other = scene_from_dict(_tables(tables, **{"walls.target": 0.97, "shell.ks": 1e5}))
     with pytest.raises(RunFolderError, match="in more than walls.target"):
         Run(other, tmp_path / "a", resume=True, progress=False)
+    # a target the run has already passed would stop it at once under a scene.toml naming it
+    passed = scene_from_dict(_tables(tables, **{"walls.target": 0.99}))
+    reached = pd.read_csv(tmp_path / "a" / "report.csv").L_over_L0.iloc[-1]
+    with pytest.raises(RunFolderError, match=rf"walls.target = 0.99 is not beyond L/L0 = {reached:.6g},"):
+        Run(passed, tmp_path / "a", resume=True, progress=False)
+    assert "target = 0.98" in (tmp_path / "a" / "scene.toml").read_text()
